@@ -1,0 +1,30 @@
+"""Controllers: one command interface (state in, orifice areas and u1/u2 out)."""
+
+from __future__ import annotations
+
+from ..core.params import Params
+from ..core.plant import Plant
+from .base import Command, Controller, PassiveController
+from .baselines import ClippedLqrController, GroundhookController, HybridController, SkyhookController
+from .fl_lqr import FlLqrController
+
+CONTROLLERS: dict[str, type[Controller]] = {
+    "passive": PassiveController,
+    "fl_lqr": FlLqrController,
+    "skyhook": SkyhookController,
+    "groundhook": GroundhookController,
+    "hybrid": HybridController,
+    "clipped_lqr": ClippedLqrController,
+}
+
+
+def make_controller(name: str, params: Params, plant: Plant | None = None) -> Controller:
+    """Controller ``name`` (one of :data:`CONTROLLERS`) for ``params``."""
+    try:
+        cls = CONTROLLERS[name]
+    except KeyError:
+        raise ValueError(f"controller {name!r}: must be one of {', '.join(CONTROLLERS)}") from None
+    return cls(params, plant)
+
+
+__all__ = ["CONTROLLERS", "Command", "Controller", "make_controller"]

@@ -1,0 +1,58 @@
+# susp_ros parameters: every value of MODEL.md section 7, SI units, one source per value.
+# ROS 2 params-file format, so the same file feeds `python -m susp_ros.sim --config` and
+# `ros2 run susp_ros <node> --ros-args --params-file config/params.yaml` (groups become
+# dotted parameter names, e.g. vehicle.body_mass).
+/**:
+  ros__parameters:
+    vehicle:
+      half_track: 1.0            # a [m]; paper Table 1 (cylinder installation distance)
+      body_mass: 12000.0         # m_b [kg]; paper Table 1
+      roll_inertia: 4000.0       # J [kg m^2]; paper Table 1 (printed "Nm^2")
+      wheel_mass: 500.0          # m_w [kg] per wheel; paper Table 1
+      tire_stiffness: 3.0e6      # K_t [N/m]; paper Table 1
+      gravity: 9.81              # g [m/s^2]; standard value
+    strut:
+      bore: 0.11                 # D [m]; paper Table 1
+      rod: 0.09                  # d [m]; paper Table 1
+      stroke_limit: 0.10         # [m] from equilibrium, either way; assumption (MODEL.md 7)
+      end_stop_stiffness: 5.0e7  # [N/m] beyond the stroke limit; assumption (MODEL.md 7)
+    gas:
+      precharge_pressure: 9.25e6 # P0 [Pa]; paper Table 1 (balance pressure of accumulator)
+      gas_volume: 1.3e-3         # V0 [m^3]; paper Table 1 (1.3 L)
+      polytropic_exponent: 1.4   # n [-]; adiabatic, paper section 3.1
+      topology: connected        # connected (paper) | independent (each strut its own accumulator, same V0)
+    valve:
+      oil_density: 870.0         # rho [kg/m^3]; Shock and Vibration 2021, art. 5526106, Table 1
+      orifice_cd: 0.7            # c_z [-]; same source
+      check_valve_cd: 0.6        # c_d [-]; same source
+      nominal_orifice_area: 1.41e-5  # A_nominal [m^2]; same source
+      check_valve_area: 5.0e-6   # A_d [m^2]; assumption, calibrated by scripts/calibrate.py (MODEL.md 7)
+      orifice_area_min: 2.82e-6  # A_min [m^2] = 0.2 A_nominal; assumption (valve design)
+      orifice_area_max: 4.23e-5  # A_max [m^2] = 3 A_nominal; assumption (valve design)
+      pipe_diameter: 0.013       # d_g = d_g1 = d_g2 [m]; Shock and Vibration 2021, art. 5526106
+      pipe_length_1: 0.5         # l_g1 [m] (bore-side run); same source
+      pipe_length_2: 2.5         # l_g2 [m] (cross run to the annulus); same source
+      friction_factor: 0.03      # lambda [-]; assumption (turbulent steel pipe)
+      friction_model: constant   # constant | reynolds (laminar 64/Re, turbulent Blasius)
+      oil_viscosity: 3.0e-5      # nu [m^2/s], used only by friction_model reynolds; assumption (ISO VG 32 at 40 C)
+    road:
+      speed: 8.333333            # [m/s] over the bump; MODEL.md 7 "calibrate, start 30 km/h"
+      bump_height: 0.04          # h [m]; paper Fig. 4
+      bump_length: 0.4           # L [m]; paper Fig. 4
+      first_bump_time: 0.5       # [s] left wheel (and right, same_time) reaches the bump; MODEL.md 8
+      second_bump_time: 1.5      # [s] right wheel reaches the bump in different_time; MODEL.md 8
+      duration: 5.0              # [s] run length; MODEL.md 8
+    sim:
+      control_rate: 1000.0       # [Hz]; MODEL.md 7 choice
+      substeps: 4                # RK4 steps per control period (MODEL.md 10); see test_plant.py for accuracy
+      initial_condition: equilibrium  # equilibrium | unloaded_tires (the paper's drop start, MODEL.md 3)
+    control:
+      # LQR weights of MODEL.md 5: q on (z_b, theta, mean deflection, left/right wheel acceleration),
+      # r on (nu1, nu2). Set by scripts/tune.py (see its header for the objective).
+      q: [1.0e6, 1.0e6, 1.0e5, 1.0, 1.0]
+      r: [1.0, 1.0]
+      epsilon: 1.0e-3            # regularization of Q, MODEL.md 5
+      velocity_threshold: 1.0e-4 # [m/s] below |s_dot| the inverter returns the nominal k, MODEL.md 6
+      skyhook_gain: 1.0e5        # c_sky [N s/m] per strut (skyhook / hybrid)
+      groundhook_gain: 1.0e5     # c_gnd [N s/m] per strut (groundhook / hybrid)
+      hybrid_alpha: 0.5          # [-] blend: 1 = pure skyhook, 0 = pure groundhook

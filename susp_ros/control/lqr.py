@@ -1,0 +1,101 @@
+"""LQR design on the exactly linearized model (MODEL.md section 5, paper eqs. 17-24).
+
+After the decoupling of MODEL.md 4 the body obeys z_b'' = nu1, theta'' = nu2 and each
+wheel sees the strut force the decoupling demands. In equilibrium coordinates::
+
+    x' = A x + B nu,     Y = C x + D nu   (Y: z_b, theta, mean deflection, wheel accelerations)
+
+and the cost integral Y' q Y + nu' r nu gives Q = C' q C + eps I, R = r + D' q D, N = C' q D.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..core.params import Params
+
+
+class WeightError(ValueError):
+    """LQR weights rejected; the message names the weights."""
+
+
+def linear_model(params: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(A, B, C, D) of MODEL.md 5 (0-based indices, corrected signs)."""
+    v = params.vehicle
+    mb, j, mw, kt, a = v.body_mass, v.roll_inertia, v.wheel_mass, v.tire_stiffness, v.half_track
+    A = np.zeros((8, 8))
+    A[0, 1] = A[2, 3] = A[4, 5] = A[6, 7] = 1.0
+    A[1, 0] = A[3, 2] = -kt / mw
+    B = np.zeros((8, 2))
+    B[1] = [-mb / (2 * mw), -j / (2 * a * mw)]
+    B[3] = [-mb / (2 * mw), +j / (2 * a * mw)]
+    B[5] = [1.0, 0.0]
+    B[7] = [0.0, 1.0]
+    C = np.zeros((5, 8))
+    C[0, 4] = 1.0
+    C[1, 6] = 1.0
+    C[2, [0, 2, 4]] = [0.5, 0.5, -1.0]
+    C[3, 0] = -kt / mw
+    C[4, 2] = -kt / mw
+    D = np.zeros((5, 2))
+    D[3] = B[1]
+    D[4] = B[3]
+    return A, B, C, D
+
+
+def _symmetric(m: np.ndarray) -> np.ndarray:
+    return 0.5 * (m + m.T)
+
+
+def check_weights(q: Sequence[float], r: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    """Weights as arrays; WeightError for wrong lengths, non-finite, negative q or non-positive r."""
+    try:
+        qa = np.asarray(q, dtype=float).reshape(-1)
+        ra = np.asarray(r, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise WeightError(f"weights q={q!r}, r={r!r}: must be lists of numbers") from None
+    if qa.size != 5 or ra.size != 2:
+        raise WeightError(f"weights q={list(qa)}, r={list(ra)}: q needs 5 entries and r 2")
+    if not (np.all(np.isfinite(qa)) and np.all(np.isfinite(ra))):
+        raise WeightError(f"weights q={list(qa)}, r={list(ra)}: must be finite")
+    if np.any(qa < 0) or np.any(ra <= 0):
+        raise WeightError(f"weights q={list(qa)}, r={list(ra)}: q must be >= 0 and r > 0")
+    return qa, ra
+
+
+def cost_matrices(params: Params, q: Sequence[float], r: Sequence[float], epsilon: float):
+    """(A, B, Q, R, N) of MODEL.md 5, Q and R symmetrized."""
+    qa, ra = check_weights(q, r)
+    A, B, C, D = linear_model(params)
+    qm = np.diag(qa)
+    Q = _symmetric(C.T @ qm @ C + epsilon * np.eye(8))
+    R = _symmetric(np.diag(ra) + D.T @ qm @ D)
+    N = C.T @ qm @ D
+    return A, B, Q, R, N
+
+
+def lqr_gain(params: Params, q: Sequence[float], r: Sequence[float], epsilon: float) -> np.ndarray:
+    """K (2 x 8) with nu = -K x, from ``control.lqr(A, B, Q, R, N)``.
+
+    Raises
+    ------
+    WeightError
+        Weights of the wrong shape or sign, or for which the Riccati equation has no
+        stabilizing solution; the message names the weights.
+    """
+    import control  # deferred: python-control is slow to import and only needed here
+
+    A, B, Q, R, N = cost_matrices(params, q, r, epsilon)
+    try:
+        K, _, eig = control.lqr(A, B, Q, R, N)
+    except Exception as exc:  # noqa: BLE001 - python-control raises several types here
+        raise WeightError(
+            f"weights q={list(map(float, q))}, r={list(map(float, r))}, epsilon={epsilon}: "
+            f"Riccati equation not solvable ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})"
+        ) from None
+    K = np.asarray(K, dtype=float)
+    if not np.all(np.isfinite(K)) or np.any(np.real(eig) >= 0):
+        raise WeightError(f"weights q={list(q)}, r={list(r)}: LQR gives no stabilizing gain")
+    return K

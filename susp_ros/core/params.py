@@ -1,0 +1,371 @@
+"""Parameters of the connected hydropneumatic half vehicle (MODEL.md section 7).
+
+One frozen dataclass per group, validated on construction; :func:`load_params`
+reads ``config/params.yaml`` (ROS 2 params-file layout) and refuses unknown,
+missing, non-numeric and out-of-range values with a :class:`ConfigError` whose
+message names the key and the rule.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+__all__ = [
+    "ConfigError",
+    "VehicleParams",
+    "StrutParams",
+    "GasParams",
+    "ValveParams",
+    "RoadParams",
+    "SimParams",
+    "ControlParams",
+    "Params",
+    "default_config_path",
+    "load_params",
+    "params_from_dict",
+    "params_to_dict",
+    "with_overrides",
+]
+
+
+class ConfigError(ValueError):
+    """A configuration value breaks a rule; the message names the key."""
+
+
+# Rules, attached to each field as metadata: ("pos",) > 0, ("nonneg",) >= 0,
+# ("range", lo, hi) lo <= x <= hi, ("choice", ...) one of, ("int_pos",) integer >= 1,
+# ("vec", n, rule) a list of n numbers each obeying rule.
+def _f(rule: tuple, description: str, unit: str = "") -> Any:
+    return field(metadata={"rule": rule, "description": description, "unit": unit})
+
+
+def _rule_text(rule: tuple) -> str:
+    kind = rule[0]
+    if kind == "pos":
+        return "must be a number > 0"
+    if kind == "nonneg":
+        return "must be a number >= 0"
+    if kind == "range":
+        return f"must be a number in [{rule[1]}, {rule[2]}]"
+    if kind == "choice":
+        return "must be one of " + ", ".join(rule[1:])
+    if kind == "int_pos":
+        return "must be an integer >= 1"
+    if kind == "vec":
+        return f"must be a list of {rule[1]} numbers, each {_rule_text(rule[2])[8:]}"
+    raise AssertionError(kind)
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _check_scalar(value: Any, rule: tuple) -> bool:
+    kind = rule[0]
+    if kind == "choice":
+        return isinstance(value, str) and value in rule[1:]
+    if kind == "int_pos":
+        return isinstance(value, int) and not isinstance(value, bool) and value >= 1
+    if not _is_number(value):
+        return False
+    if kind == "pos":
+        return value > 0
+    if kind == "nonneg":
+        return value >= 0
+    if kind == "range":
+        return rule[1] <= value <= rule[2]
+    raise AssertionError(kind)
+
+
+def _validate(obj: Any, group: str) -> None:
+    for f in fields(obj):
+        rule = f.metadata["rule"]
+        value = getattr(obj, f.name)
+        key = f"{group}.{f.name}"
+        if rule[0] == "vec":
+            ok = isinstance(value, (list, tuple)) and len(value) == rule[1]
+            ok = ok and all(_check_scalar(v, rule[2]) for v in value)
+        else:
+            ok = _check_scalar(value, rule)
+        if not ok:
+            raise ConfigError(f"{key}: {_rule_text(rule)} (got {value!r})")
+
+
+class _Group:
+    GROUP = ""
+
+    def __post_init__(self) -> None:
+        _validate(self, self.GROUP)
+        for f in fields(self):  # normalise numbers to float, vectors to tuples
+            value = getattr(self, f.name)
+            rule = f.metadata["rule"]
+            if rule[0] in ("pos", "nonneg", "range"):
+                object.__setattr__(self, f.name, float(value))
+            elif rule[0] == "vec":
+                object.__setattr__(self, f.name, tuple(float(v) for v in value))
+
+
+@dataclass(frozen=True)
+class VehicleParams(_Group):
+    """Masses, geometry and tires (paper Table 1)."""
+
+    GROUP = "vehicle"
+    half_track: float = _f(("pos",), "lateral distance a from body centre to each strut", "m")
+    body_mass: float = _f(("pos",), "sprung mass m_b", "kg")
+    roll_inertia: float = _f(("pos",), "body roll inertia J", "kg m^2")
+    wheel_mass: float = _f(("pos",), "unsprung mass m_w per wheel", "kg")
+    tire_stiffness: float = _f(("pos",), "linear tire stiffness K_t", "N/m")
+    gravity: float = _f(("pos",), "gravitational acceleration g", "m/s^2")
+
+
+@dataclass(frozen=True)
+class StrutParams(_Group):
+    """Cylinder geometry and end stops."""
+
+    GROUP = "strut"
+    bore: float = _f(("pos",), "cylinder bore D", "m")
+    rod: float = _f(("pos",), "piston rod diameter d (< D)", "m")
+    stroke_limit: float = _f(("pos",), "stroke either way from equilibrium before the end stop", "m")
+    end_stop_stiffness: float = _f(("pos",), "end-stop stiffness beyond the stroke limit", "N/m")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.rod >= self.bore:
+            raise ConfigError(f"strut.rod: must be smaller than strut.bore (got {self.rod} >= {self.bore})")
+
+
+@dataclass(frozen=True)
+class GasParams(_Group):
+    """Accumulators (MODEL.md section 2)."""
+
+    GROUP = "gas"
+    precharge_pressure: float = _f(("pos",), "balance pressure P0 at gas volume V0", "Pa")
+    gas_volume: float = _f(("pos",), "gas volume V0 of each accumulator at P0", "m^3")
+    polytropic_exponent: float = _f(("range", 1.0, 1.67), "polytropic exponent n", "")
+    topology: str = _f(("choice", "connected", "independent"), "hydraulic topology", "")
+
+
+@dataclass(frozen=True)
+class ValveParams(_Group):
+    """Oil, valve block (CVDTV) and pipes (MODEL.md section 2)."""
+
+    GROUP = "valve"
+    oil_density: float = _f(("pos",), "oil density rho", "kg/m^3")
+    orifice_cd: float = _f(("range", 1e-3, 1.0), "discharge coefficient c_z of the damping orifice", "")
+    check_valve_cd: float = _f(("range", 1e-3, 1.0), "discharge coefficient c_d of the check valve", "")
+    nominal_orifice_area: float = _f(("pos",), "passive orifice area A_nominal", "m^2")
+    check_valve_area: float = _f(("nonneg",), "check valve area A_d (open for s_dot > 0)", "m^2")
+    orifice_area_min: float = _f(("pos",), "smallest commandable orifice area A_min", "m^2")
+    orifice_area_max: float = _f(("pos",), "largest commandable orifice area A_max", "m^2")
+    pipe_diameter: float = _f(("pos",), "pipe inner diameter d_g", "m")
+    pipe_length_1: float = _f(("nonneg",), "bore-side pipe length l_g1", "m")
+    pipe_length_2: float = _f(("nonneg",), "annulus-side pipe length l_g2", "m")
+    friction_factor: float = _f(("nonneg",), "Darcy friction factor lambda (constant model)", "")
+    friction_model: str = _f(("choice", "constant", "reynolds"), "pipe friction model", "")
+    oil_viscosity: float = _f(("pos",), "kinematic viscosity nu (reynolds model)", "m^2/s")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not self.orifice_area_min <= self.nominal_orifice_area <= self.orifice_area_max:
+            raise ConfigError(
+                "valve.nominal_orifice_area: must lie in [valve.orifice_area_min, valve.orifice_area_max] "
+                f"(got {self.nominal_orifice_area} not in [{self.orifice_area_min}, {self.orifice_area_max}])"
+            )
+
+
+@dataclass(frozen=True)
+class RoadParams(_Group):
+    """Sine bump scenarios (MODEL.md section 8)."""
+
+    GROUP = "road"
+    speed: float = _f(("pos",), "vehicle speed over the road", "m/s")
+    bump_height: float = _f(("pos",), "sine bump height h", "m")
+    bump_length: float = _f(("pos",), "sine bump length L", "m")
+    first_bump_time: float = _f(("nonneg",), "time the left wheel reaches the bump", "s")
+    second_bump_time: float = _f(("nonneg",), "time the right wheel reaches the bump in different_time", "s")
+    duration: float = _f(("pos",), "run length", "s")
+
+
+@dataclass(frozen=True)
+class SimParams(_Group):
+    """Integration (MODEL.md section 10)."""
+
+    GROUP = "sim"
+    control_rate: float = _f(("range", 10.0, 100000.0), "control rate; the command is held per period", "Hz")
+    substeps: int = _f(("int_pos",), "RK4 steps per control period", "")
+    initial_condition: str = _f(("choice", "equilibrium", "unloaded_tires"), "initial state", "")
+
+
+@dataclass(frozen=True)
+class ControlParams(_Group):
+    """Controller weights and gains (MODEL.md sections 5 and 6)."""
+
+    GROUP = "control"
+    q: tuple = _f(("vec", 5, ("nonneg",)), "LQR output weights (z_b, theta, mean deflection, wheel acc l, r)", "")
+    r: tuple = _f(("vec", 2, ("pos",)), "LQR input weights (nu1, nu2)", "")
+    epsilon: float = _f(("pos",), "regularization eps of Q = C'qC + eps I", "")
+    velocity_threshold: float = _f(("pos",), "|s_dot| below which the inverter uses the nominal k", "m/s")
+    skyhook_gain: float = _f(("nonneg",), "skyhook damping c_sky per strut", "N s/m")
+    groundhook_gain: float = _f(("nonneg",), "groundhook damping c_gnd per strut", "N s/m")
+    hybrid_alpha: float = _f(("range", 0.0, 1.0), "hybrid blend, 1 = skyhook, 0 = groundhook", "")
+
+
+_GROUPS: dict[str, type] = {
+    "vehicle": VehicleParams,
+    "strut": StrutParams,
+    "gas": GasParams,
+    "valve": ValveParams,
+    "road": RoadParams,
+    "sim": SimParams,
+    "control": ControlParams,
+}
+
+
+@dataclass(frozen=True)
+class Params:
+    """All parameter groups, plus the derived quantities the model uses."""
+
+    vehicle: VehicleParams
+    strut: StrutParams
+    gas: GasParams
+    valve: ValveParams
+    road: RoadParams
+    sim: SimParams
+    control: ControlParams
+
+    # Derived quantities (MODEL.md sections 1-2); cheap, but used in the hot path.
+    @property
+    def bore_area(self) -> float:
+        """A1 = pi D^2 / 4 [m^2]."""
+        return math.pi * self.strut.bore**2 / 4.0
+
+    @property
+    def annulus_area(self) -> float:
+        """A2 = pi (D^2 - d^2) / 4 [m^2]."""
+        return math.pi * (self.strut.bore**2 - self.strut.rod**2) / 4.0
+
+    @property
+    def control_period_s(self) -> float:
+        return 1.0 / self.sim.control_rate
+
+    @property
+    def static_tire_load_n(self) -> float:
+        """Static load on each tire, (m_w + m_b/2) g [N]."""
+        v = self.vehicle
+        return (v.wheel_mass + v.body_mass / 2.0) * v.gravity
+
+
+def default_config_path() -> Path:
+    """``config/params.yaml`` of a source checkout, else of the installed package share."""
+    here = Path(__file__).resolve().parents[2] / "config" / "params.yaml"
+    if here.is_file():
+        return here
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        return Path(get_package_share_directory("susp_ros")) / "config" / "params.yaml"
+    except Exception:  # noqa: BLE001 - any lookup failure means: not installed
+        return here
+
+
+def params_from_dict(data: Mapping[str, Any], source: str = "config") -> Params:
+    """Build :class:`Params` from ``{group: {key: value}}``; errors name ``group.key``."""
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{source}: must map parameter groups to keys")
+    for group in data:
+        if group not in _GROUPS:
+            raise ConfigError(f"{group}: unknown parameter group (known: {', '.join(_GROUPS)})")
+    built = {}
+    for group, cls in _GROUPS.items():
+        values = data.get(group)
+        if not isinstance(values, Mapping):
+            raise ConfigError(f"{group}: missing parameter group")
+        names = [f.name for f in fields(cls)]
+        for key in values:
+            if key not in names:
+                raise ConfigError(f"{group}.{key}: unknown key (known: {', '.join(names)})")
+        for key in names:
+            if key not in values:
+                raise ConfigError(f"{group}.{key}: missing key")
+        built[group] = cls(**dict(values))
+    return Params(**built)
+
+
+def params_to_dict(params: Params) -> dict[str, dict[str, Any]]:
+    """Plain nested dict of every parameter (inverse of :func:`params_from_dict`)."""
+    out = {}
+    for group in _GROUPS:
+        obj = getattr(params, group)
+        out[group] = {f.name: (list(v) if isinstance(v := getattr(obj, f.name), tuple) else v) for f in fields(obj)}
+    return out
+
+
+class _Yaml12FloatLoader(yaml.SafeLoader):
+    """SafeLoader that also reads YAML 1.2 floats such as ``3.0e6`` (PyYAML's 1.1 needs ``3.0e+6``)."""
+
+
+_Yaml12FloatLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?(?:[eE][-+]?[0-9]+)$|^[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?$"),
+    list("-+0123456789."),
+)
+
+
+def load_params(path: str | Path | None = None) -> Params:
+    """Load and validate a params file (ROS 2 params-file layout or plain groups).
+
+    Raises
+    ------
+    ConfigError
+        One line naming the file or the key and the rule broken.
+    """
+    path = Path(path) if path is not None else default_config_path()
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    try:
+        data = yaml.load(text, Loader=_Yaml12FloatLoader)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise ConfigError(f"{path}: malformed YAML{where}") from None
+    if isinstance(data, Mapping) and len(data) == 1:
+        (only,) = data.values()
+        if isinstance(only, Mapping) and "ros__parameters" in only:
+            data = only["ros__parameters"]
+    try:
+        return params_from_dict(data, source=str(path))
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+    except TypeError as exc:  # e.g. a group given as a list
+        raise ConfigError(f"{path}: {exc}") from None
+
+
+def with_overrides(params: Params, overrides: Mapping[str, Any]) -> Params:
+    """Copy of ``params`` with ``{"group.key": value}`` replaced (validated again)."""
+    groups: dict[str, dict[str, Any]] = {}
+    for dotted, value in overrides.items():
+        group, _, key = dotted.partition(".")
+        if group not in _GROUPS or key not in {f.name for f in fields(_GROUPS[group])}:
+            raise ConfigError(f"{dotted}: unknown parameter")
+        groups.setdefault(group, {})[key] = value
+    return dataclasses.replace(
+        params, **{g: dataclasses.replace(getattr(params, g), **kv) for g, kv in groups.items()}
+    )
+
+
+def group_fields(group: str) -> list[dataclasses.Field]:
+    """Fields (with rule, description, unit metadata) of one group; for ROS parameter declaration."""
+    return list(fields(_GROUPS[group]))
+
+
+GROUP_NAMES = tuple(_GROUPS)

@@ -1,0 +1,311 @@
+"""Equations of motion of the half vehicle and their fixed-step integration.
+
+State (MODEL.md 1, paper eq. 11), in equilibrium coordinates::
+
+    x = (z_lw, dz_lw, z_rw, dz_rw, z_b, dz_b, theta, dtheta)
+
+The equations (MODEL.md 3) are written in absolute coordinates (tires unloaded
+at z = 0, gas at V0 when s = 0); :class:`Plant` adds the equilibrium offsets
+inside the kernels, and that is the only place where the two meet. Road
+heights are always absolute.
+
+Integration (MODEL.md 10): the orifice areas are held over one control period;
+the period is split into ``substeps`` classical RK4 steps with the road height
+interpolated linearly between its samples at the start and end of the period.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from . import hydraulics as hy
+from .hydraulics import (
+    A_HALF,
+    J_ROLL,
+    K_STOP,
+    K_T,
+    M_B,
+    M_W,
+    N_POLY,
+    P0,
+    S_EQ,
+    STROKE,
+    V0,
+    ZB_EQ,
+    ZW_EQ,
+    G,
+    damping_force,
+    end_stop_force,
+    spring_forces,
+)
+from .params import Params
+
+STATE_NAMES = ("z_lw", "dz_lw", "z_rw", "dz_rw", "z_b", "dz_b", "theta", "dtheta")
+N_STATE = 8
+
+
+@njit(cache=True)
+def strut_kinematics(x: np.ndarray, c: np.ndarray) -> tuple:
+    """Strut compressions from equilibrium and their rates (e_l, e_r, sd_l, sd_r) [m, m/s]."""
+    a = c[A_HALF]
+    e_l = x[0] - x[4] - a * x[6]
+    e_r = x[2] - x[4] + a * x[6]
+    sd_l = x[1] - x[5] - a * x[7]
+    sd_r = x[3] - x[5] + a * x[7]
+    return e_l, e_r, sd_l, sd_r
+
+
+@njit(cache=True)
+def static_forces(x: np.ndarray, c: np.ndarray) -> tuple:
+    """Spring forces including end stops (Fs_l, Fs_r) [N]: the part the orifices cannot change."""
+    e_l, e_r, _, _ = strut_kinematics(x, c)
+    _, _, fs_l, fs_r = spring_forces(e_l + c[S_EQ], e_r + c[S_EQ], c)
+    return fs_l + end_stop_force(e_l, c), fs_r + end_stop_force(e_r, c)
+
+
+@njit(cache=True)
+def strut_forces(x: np.ndarray, area_l: float, area_r: float, c: np.ndarray) -> tuple:
+    """(P_l, P_r, Fs_l, Fs_r, Fd_l, Fd_r): pressures [Pa]; spring (with end stop) and damping forces [N]."""
+    e_l, e_r, sd_l, sd_r = strut_kinematics(x, c)
+    p_l, p_r, fs_l, fs_r = spring_forces(e_l + c[S_EQ], e_r + c[S_EQ], c)
+    fs_l += end_stop_force(e_l, c)
+    fs_r += end_stop_force(e_r, c)
+    return p_l, p_r, fs_l, fs_r, damping_force(area_l, sd_l, c), damping_force(area_r, sd_r, c)
+
+
+@njit(cache=True)
+def derivative_into(
+    x: np.ndarray, area_l: float, area_r: float, z_lr: float, z_rr: float, c: np.ndarray, out: np.ndarray
+) -> None:
+    """dx/dt of MODEL.md 3 (corrected eq. 10) written into ``out``."""
+    _, _, fs_l, fs_r, fd_l, fd_r = strut_forces(x, area_l, area_r, c)
+    f_l = fs_l + fd_l
+    f_r = fs_r + fd_r
+    m_w, g = c[M_W], c[G]
+    zw = c[ZW_EQ]
+    out[0] = x[1]
+    out[1] = (c[K_T] * (z_lr - (x[0] + zw)) - f_l) / m_w - g
+    out[2] = x[3]
+    out[3] = (c[K_T] * (z_rr - (x[2] + zw)) - f_r) / m_w - g
+    out[4] = x[5]
+    out[5] = (f_l + f_r) / c[M_B] - g
+    out[6] = x[7]
+    out[7] = c[A_HALF] * (f_l - f_r) / c[J_ROLL]
+
+
+@njit(cache=True)
+def rk4_period(
+    x: np.ndarray,
+    area_l: float,
+    area_r: float,
+    road0_l: float,
+    road0_r: float,
+    road1_l: float,
+    road1_r: float,
+    period: float,
+    substeps: int,
+    c: np.ndarray,
+) -> np.ndarray:
+    """Advance ``x`` over one control period with held areas; returns a new array."""
+    h = period / substeps
+    y = x.copy()
+    k1 = np.empty(8)
+    k2 = np.empty(8)
+    k3 = np.empty(8)
+    k4 = np.empty(8)
+    tmp = np.empty(8)
+    dl = road1_l - road0_l
+    dr = road1_r - road0_r
+    for i in range(substeps):
+        f0 = i / substeps
+        fm = (i + 0.5) / substeps
+        f1 = (i + 1.0) / substeps
+        derivative_into(y, area_l, area_r, road0_l + f0 * dl, road0_r + f0 * dr, c, k1)
+        for j in range(8):
+            tmp[j] = y[j] + 0.5 * h * k1[j]
+        derivative_into(tmp, area_l, area_r, road0_l + fm * dl, road0_r + fm * dr, c, k2)
+        for j in range(8):
+            tmp[j] = y[j] + 0.5 * h * k2[j]
+        derivative_into(tmp, area_l, area_r, road0_l + fm * dl, road0_r + fm * dr, c, k3)
+        for j in range(8):
+            tmp[j] = y[j] + h * k3[j]
+        derivative_into(tmp, area_l, area_r, road0_l + f1 * dl, road0_r + f1 * dr, c, k4)
+        for j in range(8):
+            y[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+    return y
+
+
+@dataclass(frozen=True)
+class Equilibrium:
+    """Static equilibrium in absolute coordinates (MODEL.md 3)."""
+
+    wheel_z_m: float  # both wheels (tire deflected by the static load)
+    body_z_m: float
+    compression_m: float  # s at equilibrium (nonzero: P0 (A1 - A2) != m_b g / 2)
+    pressure_pa: float
+
+
+def static_equilibrium(params: Params) -> Equilibrium:
+    """Exact static equilibrium on a flat road with zero velocities.
+
+    Symmetry gives s_l = s_r = s, so both gas volumes are V0 - (A1 - A2) s in either
+    topology and each strut carries m_b g / 2 with P (A1 - A2): closed form, no solver.
+    """
+    v = params.vehicle
+    net_area = params.bore_area - params.annulus_area
+    p_eq = v.body_mass * v.gravity / (2.0 * net_area)
+    gas = params.gas
+    vol_eq = gas.gas_volume * (gas.precharge_pressure / p_eq) ** (1.0 / gas.polytropic_exponent)
+    s_eq = (gas.gas_volume - vol_eq) / net_area
+    z_w = -(v.wheel_mass + 0.5 * v.body_mass) * v.gravity / v.tire_stiffness
+    return Equilibrium(wheel_z_m=z_w, body_z_m=z_w - s_eq, compression_m=s_eq, pressure_pa=p_eq)
+
+
+class Plant:
+    """The nonlinear half-vehicle model built from :class:`Params`.
+
+    All public methods take and return equilibrium coordinates; road heights are absolute.
+    """
+
+    def __init__(self, params: Params) -> None:
+        self.params = params
+        self.eq = static_equilibrium(params)
+        c = hy.pack_constants(params)
+        c[S_EQ], c[ZW_EQ], c[ZB_EQ] = self.eq.compression_m, self.eq.wheel_z_m, self.eq.body_z_m
+        self.c = c
+        self.period_s = params.control_period_s
+        self.substeps = params.sim.substeps
+        self._out = np.empty(N_STATE)
+
+    @property
+    def absolute_offset(self) -> np.ndarray:
+        """Absolute state of the static equilibrium (add to equilibrium coordinates)."""
+        e = self.eq
+        return np.array([e.wheel_z_m, 0.0, e.wheel_z_m, 0.0, e.body_z_m, 0.0, 0.0, 0.0])
+
+    def initial_state(self, condition: str | None = None) -> np.ndarray:
+        """``equilibrium`` (zeros) or ``unloaded_tires`` (everything at absolute zero, the paper's drop)."""
+        condition = condition or self.params.sim.initial_condition
+        if condition == "equilibrium":
+            return np.zeros(N_STATE)
+        if condition == "unloaded_tires":
+            return -self.absolute_offset
+        raise ValueError(f"initial_condition: must be equilibrium or unloaded_tires (got {condition!r})")
+
+    def derivative(self, x: np.ndarray, areas_m2: tuple[float, float], road_m: tuple[float, float]) -> np.ndarray:
+        """dx/dt at state ``x`` with orifice areas (A_l, A_r) and road heights (z_lr, z_rr)."""
+        out = np.empty(N_STATE)
+        derivative_into(np.asarray(x, float), areas_m2[0], areas_m2[1], road_m[0], road_m[1], self.c, out)
+        return out
+
+    def step(
+        self,
+        x: np.ndarray,
+        areas_m2: tuple[float, float],
+        road_start_m: tuple[float, float],
+        road_end_m: tuple[float, float],
+    ) -> np.ndarray:
+        """State one control period later, the areas held and the road interpolated linearly."""
+        return rk4_period(
+            np.asarray(x, float),
+            float(areas_m2[0]),
+            float(areas_m2[1]),
+            float(road_start_m[0]),
+            float(road_start_m[1]),
+            float(road_end_m[0]),
+            float(road_end_m[1]),
+            self.period_s,
+            self.substeps,
+            self.c,
+        )
+
+    def outputs(self, x: np.ndarray, areas_m2: tuple[float, float], road_m: tuple[float, float]) -> dict[str, float]:
+        """Derived quantities of one instant (the CSV columns beyond the state).
+
+        ``s_l, s_r`` are compressions from equilibrium [m]; ``p_l, p_r`` absolute gas
+        pressures [Pa]; ``f_l, f_r`` total strut forces on the body [N] (spring, end stop
+        and damping, static load included); ``ddz_b`` [m/s^2], ``ddtheta`` [rad/s^2].
+        """
+        x = np.asarray(x, float)
+        derivative_into(x, areas_m2[0], areas_m2[1], road_m[0], road_m[1], self.c, self._out)
+        e_l, e_r, sd_l, sd_r = strut_kinematics(x, self.c)
+        p_l, p_r, fs_l, fs_r, fd_l, fd_r = strut_forces(x, areas_m2[0], areas_m2[1], self.c)
+        return {
+            "ddz_b": self._out[5],
+            "ddtheta": self._out[7],
+            "ddz_lw": self._out[1],
+            "ddz_rw": self._out[3],
+            "s_l": e_l,
+            "s_r": e_r,
+            "ds_l": sd_l,
+            "ds_r": sd_r,
+            "p_l": p_l,
+            "p_r": p_r,
+            "f_l": fs_l + fd_l,
+            "f_r": fs_r + fd_r,
+            "fd_l": fd_l,
+            "fd_r": fd_r,
+        }
+
+    def energy(self, x: np.ndarray, road_m: tuple[float, float] = (0.0, 0.0)) -> float:
+        """Total mechanical energy [J] relative to the equilibrium: kinetic + gas + tires + gravity.
+
+        Gas energy of one accumulator: P V / (n - 1) (adiabatic internal energy); valid
+        inside the stroke limits and above the gas floor volume.
+        """
+        v = self.params.vehicle
+        c = self.c
+        xa = np.asarray(x, float) + self.absolute_offset
+        kinetic = 0.5 * v.wheel_mass * (xa[1] ** 2 + xa[3] ** 2)
+        kinetic += 0.5 * v.body_mass * xa[5] ** 2 + 0.5 * v.roll_inertia * xa[7] ** 2
+        e_l, e_r, _, _ = strut_kinematics(np.asarray(x, float), c)
+        vol_l, vol_r = hy.gas_volumes(e_l + c[S_EQ], e_r + c[S_EQ], c)
+        n = c[N_POLY]
+        gas = sum(c[P0] * c[V0] ** n * vol ** (1.0 - n) / (n - 1.0) for vol in (vol_l, vol_r))
+        # Each accumulator works on the bore of one strut and the annulus of the other;
+        # the gas energy above already accounts for both (forces are -dE/ds).
+        stops = sum(
+            0.5 * c[K_STOP] * max(abs(e) - c[STROKE], 0.0) ** 2 for e in (e_l, e_r)
+        )
+        tires = 0.5 * v.tire_stiffness * ((road_m[0] - xa[0]) ** 2 + (road_m[1] - xa[2]) ** 2)
+        gravity = v.gravity * (v.wheel_mass * (xa[0] + xa[2]) + v.body_mass * xa[4])
+        return kinetic + gas + stops + tires + gravity
+
+
+def roll_stiffness(params: Params, angle_rad: float = 1e-4) -> float:
+    """Static roll stiffness of the struts [N m/rad] by central difference of the roll moment.
+
+    Wheels held at equilibrium, the body rolled by +-``angle_rad``: moment a (Fs_l - Fs_r).
+    """
+    plant = Plant(params)
+    moments = []
+    for sign in (1.0, -1.0):
+        x = np.zeros(N_STATE)
+        x[6] = sign * angle_rad
+        fs_l, fs_r = static_forces(x, plant.c)
+        moments.append(params.vehicle.half_track * (fs_l - fs_r))
+    return -(moments[0] - moments[1]) / (2.0 * angle_rad)
+
+
+def check_finite(x: np.ndarray) -> bool:
+    """True when every state entry is finite."""
+    return all(math.isfinite(v) for v in x)
+
+
+__all__ = [
+    "STATE_NAMES",
+    "Equilibrium",
+    "Plant",
+    "check_finite",
+    "derivative_into",
+    "rk4_period",
+    "roll_stiffness",
+    "static_equilibrium",
+    "static_forces",
+    "strut_forces",
+    "strut_kinematics",
+]

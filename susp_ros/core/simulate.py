@@ -1,0 +1,120 @@
+"""Offline closed-loop run: controller at the control rate, plant integrated in between.
+
+The same loop order is used by the ROS plant node in lock-step mode, so both give
+the same numbers: at each period start t_k the controller sees x_k, its areas are
+held over [t_k, t_k+1), and the row recorded for t_k holds x_k, the applied areas,
+the accelerations they produce at t_k and the road heights at t_k.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .plant import STATE_NAMES, Plant
+
+CSV_COLUMNS = (
+    "t",
+    *STATE_NAMES,
+    "ddz_b",
+    "ddtheta",
+    "s_l",
+    "s_r",
+    "z_lr",
+    "z_rr",
+    "area_l",
+    "area_r",
+    "p_l",
+    "p_r",
+    "f_l",
+    "f_r",
+)
+EXTRA_COLUMNS = ("u1", "u2", "ddz_lw", "ddz_rw", "ds_l", "ds_r", "fd_l", "fd_r", "fallback")
+
+
+@dataclass
+class RunResult:
+    """Time series of one run, one row per control period, plus run facts."""
+
+    columns: dict[str, np.ndarray]
+    scenario: str
+    controller: str
+    period_s: float
+    impact_starts_s: tuple[float, ...]
+    nonfinite_states: int = 0
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self.columns[key]
+
+
+def row_values(plant: Plant, t: float, x: np.ndarray, command, road: tuple[float, float]) -> dict[str, float]:
+    """All columns of one row (CSV + extras) for state ``x`` under ``command`` at time ``t``."""
+    out = plant.outputs(x, command.areas_m2, road)
+    row = {"t": t}
+    row.update(zip(STATE_NAMES, (float(v) for v in x), strict=True))
+    row.update(out)
+    row["z_lr"], row["z_rr"] = road
+    row["area_l"], row["area_r"] = command.areas_m2
+    row["u1"], row["u2"] = command.u
+    row["fallback"] = float(command.fallback)
+    return row
+
+
+def simulate(
+    plant: Plant,
+    controller,
+    road,
+    duration_s: float,
+    *,
+    x0: np.ndarray | None = None,
+    scenario: str = "",
+    progress: Callable[[float], None] | None = None,
+) -> RunResult:
+    """Run ``controller`` on ``plant`` over ``road`` for ``duration_s``.
+
+    Parameters
+    ----------
+    plant : the model.
+    controller : object with ``command(x) -> Command`` and ``name``.
+    road : object with ``heights(t) -> (z_l, z_r)`` [m] and ``impact_starts_s``.
+    duration_s : run length [s]; rows at t = 0, T, ..., duration.
+    x0 : initial state (equilibrium coordinates); default the plant's initial condition.
+    progress : called with the fraction done, about 100 times per run.
+    """
+    if not duration_s > 0:
+        raise ValueError(f"duration_s must be > 0 (got {duration_s})")
+    period = plant.period_s
+    n_steps = int(round(duration_s / period))
+    times = np.arange(n_steps + 1) * period
+    grid = getattr(road, "heights_on_grid", None)
+    if grid is not None:
+        zl, zr = grid(times)
+    else:
+        zl, zr = road.heights(times)
+    zl = np.broadcast_to(np.asarray(zl, float), times.shape)
+    zr = np.broadcast_to(np.asarray(zr, float), times.shape)
+    x = plant.initial_state() if x0 is None else np.asarray(x0, float).copy()
+    names = CSV_COLUMNS + EXTRA_COLUMNS
+    data = np.empty((n_steps + 1, len(names)))
+    every = max(1, n_steps // 100)
+    for k in range(n_steps + 1):
+        cmd = controller.command(x)
+        row = row_values(plant, float(times[k]), x, cmd, (float(zl[k]), float(zr[k])))
+        data[k] = [row[n] for n in names]
+        if k == n_steps:
+            break
+        x = plant.step(x, cmd.areas_m2, (zl[k], zr[k]), (zl[k + 1], zr[k + 1]))
+        if progress is not None and k % every == 0:
+            progress(k / n_steps)
+    if progress is not None:
+        progress(1.0)
+    return RunResult(
+        columns={n: data[:, i] for i, n in enumerate(names)},
+        scenario=scenario,
+        controller=getattr(controller, "name", type(controller).__name__),
+        period_s=period,
+        impact_starts_s=tuple(getattr(road, "impact_starts_s", ())),
+        nonfinite_states=getattr(controller, "nonfinite_states", 0),
+    )
