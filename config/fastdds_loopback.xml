@@ -1,0 +1,84 @@
+<?xml version="1.0" encoding="UTF-8" ?>
+<!--
+  Fast DDS (2.14, as shipped with ROS 2 Jazzy / rmw_fastrtps_cpp 8.4.x) profile that keeps every
+  DDS packet of a susp_ros process on the loopback interface.
+
+  Load it with (susp_ros.ros.env.ros_env() / apply_ros_env() set all of these):
+    RMW_IMPLEMENTATION=rmw_fastrtps_cpp
+    FASTDDS_DEFAULT_PROFILES_FILE=<this file>   (FASTRTPS_DEFAULT_PROFILES_FILE for older readers)
+    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+    ROS_DOMAIN_ID=<per-process-group id>
+
+  What it does (element names checked against share/fastRTPS_profiles.xsd of Fast DDS 2.14):
+  * useBuiltinTransports=false: the default UDPv4 transport (all interfaces) and the default SHM
+    transport are NOT created; only the two user transports below exist.
+  * "udp_loopback": a UDPv4 transport whose interfaceWhiteList holds only 127.0.0.1, so sockets
+    are opened/bound on 127.0.0.1 and nothing is sent out of any other interface.
+    maxInitialPeersRange=32: an initial peer without a port is expanded to the unicast
+    discovery ports of participant ids 0..31 of the domain, so up to 32 participants
+    (processes) per domain on this host discover each other without multicast.
+  * "shm_local": the shared-memory transport (same-host only, no sockets) for user data.
+  * Participant profile "susp_loopback" (is_default_profile="true", so rmw_fastrtps uses it for
+    every participant it creates): metatrafficUnicastLocatorList and defaultUnicastLocatorList are
+    127.0.0.1 (port left to the RTPS port formula), and initialPeersList is 127.0.0.1.
+    Because a metatraffic unicast locator is given and no metatrafficMulticastLocatorList is
+    given, Fast DDS does not create its default 239.255.0.1:7400+250*domain multicast discovery
+    locator, and the initial peers replace the default multicast peer: discovery is unicast
+    over 127.0.0.1 only.  (The xsd requires >= 1 locator inside a locator list, so the
+    multicast list is left out rather than written empty.)
+  * ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST makes rmw_fastrtps additionally clear the
+    metatraffic multicast list and add 127.0.0.1 as an initial peer (rmw_fastrtps_shared_cpp
+    participant.cpp), which is consistent with this profile.
+-->
+<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <profiles>
+    <transport_descriptors>
+      <transport_descriptor>
+        <transport_id>udp_loopback</transport_id>
+        <type>UDPv4</type>
+        <maxInitialPeersRange>32</maxInitialPeersRange>
+        <interfaceWhiteList>
+          <address>127.0.0.1</address>
+        </interfaceWhiteList>
+      </transport_descriptor>
+      <transport_descriptor>
+        <transport_id>shm_local</transport_id>
+        <type>SHM</type>
+      </transport_descriptor>
+    </transport_descriptors>
+
+    <participant profile_name="susp_loopback" is_default_profile="true">
+      <rtps>
+        <defaultUnicastLocatorList>
+          <locator>
+            <udpv4>
+              <address>127.0.0.1</address>
+            </udpv4>
+          </locator>
+        </defaultUnicastLocatorList>
+        <builtin>
+          <avoid_builtin_multicast>true</avoid_builtin_multicast>
+          <metatrafficUnicastLocatorList>
+            <locator>
+              <udpv4>
+                <address>127.0.0.1</address>
+              </udpv4>
+            </locator>
+          </metatrafficUnicastLocatorList>
+          <initialPeersList>
+            <locator>
+              <udpv4>
+                <address>127.0.0.1</address>
+              </udpv4>
+            </locator>
+          </initialPeersList>
+        </builtin>
+        <userTransports>
+          <transport_id>udp_loopback</transport_id>
+          <transport_id>shm_local</transport_id>
+        </userTransports>
+        <useBuiltinTransports>false</useBuiltinTransports>
+      </rtps>
+    </participant>
+  </profiles>
+</dds>
