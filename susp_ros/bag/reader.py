@@ -1,0 +1,399 @@
+"""Read rosbag2 (MCAP) bags written by :mod:`susp_ros.bag.writer` or ``ros2 bag record``.
+
+No rclpy: messages are decoded with ``mcap_ros2`` from the ``ros2msg`` schemas stored in the
+bag, so decoded objects have attribute access (``msg.header.stamp.sec``).
+
+Every failure to read a bag is a :class:`BagError` (a ``ValueError``) with a one-line message
+that names the offending file or directory.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import shutil
+from collections import defaultdict
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+from mcap.exceptions import McapError
+from mcap.reader import SeekingReader
+from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap_ros2.decoder import DecoderFactory
+
+from .writer import build_metadata, write_metadata_yaml
+
+METADATA_FILE = 'metadata.yaml'
+ROOT_KEY = 'rosbag2_bagfile_information'
+MCAP_MAGIC = b'\x89MCAP0\r\n'
+_REQUIRED = ('version', 'storage_identifier', 'duration', 'starting_time', 'message_count',
+             'topics_with_message_count', 'relative_file_paths')
+
+
+class BagError(ValueError):
+    """A bag (directory, metadata.yaml or MCAP file) cannot be read."""
+
+
+@dataclass(frozen=True)
+class BagMessage:
+    topic: str
+    type: str
+    log_time_ns: int
+    publish_time_ns: int
+    sequence: int
+    data: bytes
+    msg: Any  # decoded message (attribute access)
+
+
+@dataclass
+class Bag:
+    """A bag directory with its parsed ``metadata.yaml``; messages are read on demand."""
+
+    path: Path
+    metadata: dict[str, Any]
+    files: list[Path]
+    topics: dict[str, str]  # topic -> type
+    counts: dict[str, int]  # topic -> message_count from metadata.yaml
+    _by_topic: dict[str, list[BagMessage]] | None = field(default=None, repr=False)
+
+    @property
+    def types(self) -> set[str]:
+        return set(self.topics.values())
+
+    @property
+    def message_count(self) -> int:
+        return int(self.metadata['message_count'])
+
+    @property
+    def starting_time_ns(self) -> int:
+        return int(self.metadata['starting_time']['nanoseconds_since_epoch'])
+
+    @property
+    def duration_ns(self) -> int:
+        return int(self.metadata['duration']['nanoseconds'])
+
+    def messages(self, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
+        """Decoded messages in log-time order per file (files in metadata order)."""
+        wanted = None if topics is None else set(topics)
+        for path in self.files:
+            yield from _iter_file(path, wanted)
+
+    __iter__ = messages
+
+    def by_topic(self) -> dict[str, list[BagMessage]]:
+        """All decoded messages grouped per topic (cached)."""
+        if self._by_topic is None:
+            out: dict[str, list[BagMessage]] = {t: [] for t in self.topics}
+            for m in self.messages():
+                out.setdefault(m.topic, []).append(m)
+            self._by_topic = out
+        return self._by_topic
+
+    def __getitem__(self, topic: str) -> list[BagMessage]:
+        return self.by_topic()[topic]
+
+
+# ---------------------------------------------------------------------------------------------
+# metadata.yaml
+# ---------------------------------------------------------------------------------------------
+
+def _load_metadata(bag_dir: Path) -> dict[str, Any]:
+    meta = bag_dir / METADATA_FILE
+    if not meta.is_file():
+        raise BagError(f'missing {METADATA_FILE} in bag directory: {meta}')
+    try:
+        text = meta.read_text(encoding='utf-8')
+    except (OSError, UnicodeDecodeError) as exc:
+        raise BagError(f'cannot read {meta}: {exc}') from None
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        where = getattr(exc, 'problem_mark', None)
+        pos = f' (line {where.line + 1})' if where is not None else ''
+        raise BagError(f'truncated or invalid YAML in {meta}{pos}') from None
+    if not isinstance(doc, dict) or ROOT_KEY not in doc:
+        raise BagError(f'not a rosbag2 metadata file (no {ROOT_KEY!r} key): {meta}')
+    info = doc[ROOT_KEY]
+    if not isinstance(info, dict):
+        raise BagError(f'{ROOT_KEY!r} is not a mapping (truncated?): {meta}')
+    missing = [k for k in _REQUIRED if k not in info]
+    if missing:
+        raise BagError(f'metadata is missing {", ".join(missing)} (truncated?): {meta}')
+    try:
+        int(info['version'])
+        int(info['message_count'])
+        int(info['duration']['nanoseconds'])
+        int(info['starting_time']['nanoseconds_since_epoch'])
+        topics = info['topics_with_message_count'] or []
+        for t in topics:
+            str(t['topic_metadata']['name'])
+            str(t['topic_metadata']['type'])
+            int(t['message_count'])
+        files = [str(p) for p in info['relative_file_paths']]
+    except (KeyError, TypeError, ValueError):
+        raise BagError(f'malformed rosbag2 metadata (bad field types): {meta}') from None
+    if str(info['storage_identifier']) != 'mcap':
+        raise BagError(f"unsupported storage_identifier {info['storage_identifier']!r} "
+                       f"(only 'mcap'): {meta}")
+    if not files:
+        raise BagError(f'metadata lists no relative_file_paths: {meta}')
+    info['topics_with_message_count'] = topics
+    return info
+
+
+def _check_mcap(path: Path) -> None:
+    if not path.is_file():
+        raise BagError(f'bag file listed in metadata.yaml is missing: {path}')
+    try:
+        with path.open('rb') as fh:
+            head = fh.read(len(MCAP_MAGIC))
+            if head != MCAP_MAGIC:
+                raise BagError(f'not an MCAP file (bad magic): {path}')
+            rec = next(StreamReader(fh, skip_magic=True).records)
+    except BagError:
+        raise
+    except (OSError, McapError, StopIteration, ValueError) as exc:
+        raise BagError(f'unreadable MCAP file ({type(exc).__name__}): {path}') from None
+    if not isinstance(rec, Header):
+        raise BagError(f'unreadable MCAP file (no header record): {path}')
+
+
+def read_bag(bag_dir: str | os.PathLike[str]) -> Bag:
+    """Open a bag directory: parse ``metadata.yaml`` and check its MCAP file(s)."""
+    d = Path(bag_dir)
+    if not d.is_dir():
+        raise BagError(f'bag directory not found: {d}')
+    info = _load_metadata(d)
+    files = [d / p for p in info['relative_file_paths']]
+    for f in files:
+        _check_mcap(f)
+    topics: dict[str, str] = {}
+    counts: dict[str, int] = {}
+    for t in info['topics_with_message_count']:
+        md = t['topic_metadata']
+        topics[md['name']] = md['type']
+        counts[md['name']] = int(t['message_count'])
+    return Bag(path=d, metadata=info, files=files, topics=topics, counts=counts)
+
+
+# ---------------------------------------------------------------------------------------------
+# MCAP access
+# ---------------------------------------------------------------------------------------------
+
+@dataclass
+class _Scan:
+    header: Header | None = None
+    schemas: dict[int, Schema] = field(default_factory=dict)
+    channels: dict[int, Channel] = field(default_factory=dict)
+    counts: dict[int, int] = field(default_factory=lambda: defaultdict(int))
+    start: int | None = None
+    end: int | None = None
+    complete: bool = False  # footer reached
+    stopped_at: str = ''  # why the scan stopped early
+    rosbag2_metadata: str | None = None
+
+
+def _scan_records(path: Path, on_message: Callable[[Message, _Scan], None] | None = None
+                  ) -> _Scan:
+    """Read every complete record, tolerating a truncated / torn tail (SIGKILLed writer).
+
+    Chunks are only used when they are complete and decompress (CRC-checked); anything after
+    the first bad record is ignored.
+    """
+    scan = _Scan()
+    with path.open('rb') as fh:
+        if fh.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+            raise BagError(f'not an MCAP file (bad magic): {path}')
+        fh.seek(0)
+        records = StreamReader(fh, emit_chunks=True).records
+        while True:
+            try:
+                rec = next(records)
+            except StopIteration:
+                break
+            except Exception as exc:  # noqa: BLE001 - a torn tail can fail in many ways
+                scan.stopped_at = f'{type(exc).__name__} at byte {fh.tell()}'
+                break
+            if isinstance(rec, Chunk):
+                try:
+                    inner = breakup_chunk(rec, validate_crc=True)
+                except Exception as exc:  # noqa: BLE001
+                    scan.stopped_at = f'bad chunk ({type(exc).__name__})'
+                    break
+            else:
+                inner = [rec]
+            for r in inner:
+                if isinstance(r, Header):
+                    scan.header = r
+                elif isinstance(r, Schema):
+                    scan.schemas[r.id] = r
+                elif isinstance(r, Channel):
+                    scan.channels[r.id] = r
+                elif isinstance(r, Message):
+                    scan.counts[r.channel_id] += 1
+                    scan.start = r.log_time if scan.start is None else min(scan.start, r.log_time)
+                    scan.end = r.log_time if scan.end is None else max(scan.end, r.log_time)
+                    if on_message is not None:
+                        on_message(r, scan)
+                elif isinstance(r, Metadata) and r.name == 'rosbag2':
+                    scan.rosbag2_metadata = r.metadata.get('serialized_metadata')
+                elif isinstance(r, Footer):
+                    scan.complete = True
+    if scan.header is None:
+        raise BagError(f'unreadable MCAP file (no header record): {path}')
+    return scan
+
+
+class _Decoders:
+    def __init__(self) -> None:
+        self._factory = DecoderFactory()
+        self._cache: dict[int, Callable[[bytes], Any]] = {}
+
+    def decode(self, path: Path, schema: Schema | None, channel: Channel, data: bytes) -> Any:
+        fn = self._cache.get(channel.id)
+        if fn is None:
+            fn = self._factory.decoder_for(channel.message_encoding, schema)
+            if fn is None:
+                raise BagError(f'no decoder for {channel.topic} '
+                               f'(encoding {channel.message_encoding!r}): {path}')
+            self._cache[channel.id] = fn
+        try:
+            return fn(data)
+        except Exception as exc:  # noqa: BLE001
+            raise BagError(f'cannot decode a message on {channel.topic} '
+                           f'({type(exc).__name__}: {exc}): {path}') from None
+
+
+def _message(path: Path, dec: _Decoders, schema: Schema | None, channel: Channel,
+             m: Message) -> BagMessage:
+    return BagMessage(topic=channel.topic, type=schema.name if schema else '',
+                      log_time_ns=m.log_time, publish_time_ns=m.publish_time,
+                      sequence=m.sequence, data=bytes(m.data),
+                      msg=dec.decode(path, schema, channel, m.data))
+
+
+def _iter_file(path: Path, topics: set[str] | None) -> Iterator[BagMessage]:
+    dec = _Decoders()
+    try:
+        fh = path.open('rb')
+    except OSError as exc:
+        raise BagError(f'cannot open {path}: {exc.strerror or exc}') from None
+    with fh:
+        summary = None
+        try:
+            fh.seek(-len(MCAP_MAGIC), io.SEEK_END)
+            if fh.read() == MCAP_MAGIC:  # complete file: trust footer + summary
+                fh.seek(0, io.SEEK_SET)
+                reader = SeekingReader(fh)
+                summary = reader.get_summary()
+        except Exception:  # noqa: BLE001 - no valid footer/summary: fall back to a scan
+            summary = None
+        if summary is not None:
+            fh.seek(0, io.SEEK_SET)
+            try:
+                for schema, channel, m in reader.iter_messages(topics=topics,
+                                                               log_time_order=True):
+                    yield _message(path, dec, schema, channel, m)
+            except BagError:
+                raise
+            except Exception as exc:  # noqa: BLE001
+                raise BagError(f'unreadable MCAP file ({type(exc).__name__}): {path}') from None
+            return
+    # Truncated file (e.g. recovered after SIGKILL): file-order scan of complete chunks.
+    found: list[BagMessage] = []
+
+    def keep(m: Message, scan: _Scan) -> None:
+        ch = scan.channels.get(m.channel_id)
+        if ch is None or (topics is not None and ch.topic not in topics):
+            return
+        found.append(_message(path, dec, scan.schemas.get(ch.schema_id), ch, m))
+
+    _scan_records(path, keep)
+    found.sort(key=lambda b: b.log_time_ns)
+    yield from found
+
+
+# ---------------------------------------------------------------------------------------------
+# recovery
+# ---------------------------------------------------------------------------------------------
+
+def _qos_from_channel(ch: Channel) -> list[dict[str, Any]]:
+    text = ch.metadata.get('offered_qos_profiles', '')
+    try:
+        data = yaml.safe_load(text) if text else []
+    except yaml.YAMLError:
+        return []
+    return data if isinstance(data, list) else []
+
+
+def recover_metadata(bag_dir: str | os.PathLike[str], *, force: bool = False) -> Path:
+    """Rebuild ``metadata.yaml`` from the bag's MCAP file(s) by scanning their records.
+
+    For recordings whose writer died (SIGKILL, power loss) before writing the MCAP summary,
+    footer and ``metadata.yaml``: every complete chunk is kept, the torn tail is ignored.
+    An existing *valid* ``metadata.yaml`` is left alone (FileExistsError) unless ``force``;
+    an invalid one is kept as ``metadata.yaml.bad`` and replaced.  Returns the path written.
+    """
+    d = Path(bag_dir)
+    if not d.is_dir():
+        raise BagError(f'bag directory not found: {d}')
+    meta = d / METADATA_FILE
+    if meta.exists():
+        try:
+            _load_metadata(d)
+        except BagError:
+            shutil.copy2(meta, meta.with_name(METADATA_FILE + '.bad'))
+        else:
+            if not force:
+                raise FileExistsError(f'valid {METADATA_FILE} already present (use force=True '
+                                      f'to rebuild it): {meta}')
+    files = sorted(d.glob('*.mcap'), key=_file_index)
+    if not files:
+        raise BagError(f'no .mcap file to recover in bag directory: {d}')
+
+    topics: dict[str, dict[str, Any]] = {}
+    file_entries: list[dict[str, Any]] = []
+    start: int | None = None
+    end: int | None = None
+    total = 0
+    for f in files:
+        scan = _scan_records(f)
+        n = sum(scan.counts.values())
+        total += n
+        for cid, ch in scan.channels.items():
+            schema = scan.schemas.get(ch.schema_id)
+            t = topics.setdefault(ch.topic, {
+                'name': ch.topic, 'type': schema.name if schema else '',
+                'qos': _qos_from_channel(ch),
+                'type_hash': ch.metadata.get('topic_type_hash', ''), 'count': 0})
+            t['count'] += scan.counts.get(cid, 0)
+        if scan.start is not None:
+            start = scan.start if start is None else min(start, scan.start)
+            end = scan.end if end is None else max(end, scan.end)
+        file_entries.append({
+            'path': f.name,
+            'starting_time': {'nanoseconds_since_epoch': scan.start if n else 2**63 - 1},
+            'duration': {'nanoseconds': (scan.end - scan.start) if n else 0},
+            'message_count': n,
+        })
+    info = build_metadata(topics=list(topics.values()), file_name=files[0].name,
+                          starting_ns=start if start is not None else 2**63 - 1,
+                          duration_ns=(end - start) if start is not None else 0,
+                          message_count=total)
+    info['relative_file_paths'] = [f.name for f in files]
+    info['files'] = file_entries
+    write_metadata_yaml(meta, info)
+    return meta
+
+
+def _file_index(p: Path) -> tuple[int, str]:
+    stem = p.stem
+    tail = stem.rsplit('_', 1)[-1]
+    return (int(tail) if tail.isdigit() else 1 << 30, p.name)
+
+
+__all__ = ['Bag', 'BagError', 'BagMessage', 'read_bag', 'recover_metadata']
