@@ -120,7 +120,17 @@ def _load_metadata(bag_dir: Path) -> dict[str, Any]:
     info = doc[ROOT_KEY]
     if not isinstance(info, dict):
         raise BagError(f'{ROOT_KEY!r} is not a mapping (truncated?): {meta}')
-    missing = [k for k in _REQUIRED if k not in info]
+    required = list(_REQUIRED)
+    try:
+        version = int(info.get('version', 0))
+    except (TypeError, ValueError):
+        version = 0
+    # fields rosbag2's yaml.hpp decode requires from the given metadata version on
+    for since, keys in ((3, ('compression_format', 'compression_mode')), (5, ('files',)),
+                        (6, ('custom_data',)), (8, ('ros_distro',))):
+        if version >= since:
+            required.extend(keys)
+    missing = [k for k in required if k not in info]
     if missing:
         raise BagError(f'metadata is missing {", ".join(missing)} (truncated?): {meta}')
     try:
