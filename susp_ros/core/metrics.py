@@ -160,8 +160,8 @@ def max_mean_of_impacts(t: ArrayLike, x: ArrayLike, impact_starts_s: Sequence[fl
     x : array_like
         Samples, same length as ``t``.
     impact_starts_s : sequence of float
-        Impact start times, s; sorted and de-duplicated here. Empty gives
-        the plain ``peak(x)``.
+        Impact start times, s; sorted and de-duplicated here; starts after the
+        last sample are dropped. None left gives the plain ``peak(x)``.
 
     Returns
     -------
@@ -180,10 +180,12 @@ def max_mean_of_impacts(t: ArrayLike, x: ArrayLike, impact_starts_s: Sequence[fl
     if tt.size > 1 and np.any(np.diff(tt) <= 0.0):
         raise ValueError("t must be strictly increasing")
     starts = np.unique(np.asarray(list(impact_starts_s), dtype=float))
-    if starts.size == 0:
-        return peak(xx)
     if not np.all(np.isfinite(starts)):
         raise ValueError("impact_starts_s must be finite")
+    if tt.size:  # impacts after the end of a shortened run have no window
+        starts = starts[starts <= tt[-1]]
+    if starts.size == 0:
+        return peak(xx)
     ends = np.append(starts[1:], np.inf)
     peaks = []
     for lo, hi in zip(starts, ends, strict=True):

@@ -83,8 +83,14 @@ def derivative_into(
 ) -> None:
     """dx/dt of MODEL.md 3 (corrected eq. 10) written into ``out``."""
     _, _, fs_l, fs_r, fd_l, fd_r = strut_forces(x, area_l, area_r, c)
-    f_l = fs_l + fd_l
-    f_r = fs_r + fd_r
+    dynamics_into(x, fs_l + fd_l, fs_r + fd_r, z_lr, z_rr, c, out)
+
+
+@njit(cache=True)
+def dynamics_into(
+    x: np.ndarray, f_l: float, f_r: float, z_lr: float, z_rr: float, c: np.ndarray, out: np.ndarray
+) -> None:
+    """dx/dt for given total strut forces (F_l, F_r) [N] on the body (MODEL.md 3)."""
     m_w, g = c[M_W], c[G]
     zw = c[ZW_EQ]
     out[0] = x[1]
@@ -202,6 +208,16 @@ class Plant:
         derivative_into(np.asarray(x, float), areas_m2[0], areas_m2[1], road_m[0], road_m[1], self.c, out)
         return out
 
+    def derivative_with_damping(
+        self, x: np.ndarray, damping_n: tuple[float, float], road_m: tuple[float, float]
+    ) -> np.ndarray:
+        """dx/dt with the damping forces (Fd_l, Fd_r) [N] given directly: an ideal actuator."""
+        x = np.asarray(x, float)
+        fs_l, fs_r = static_forces(x, self.c)
+        out = np.empty(N_STATE)
+        dynamics_into(x, fs_l + damping_n[0], fs_r + damping_n[1], road_m[0], road_m[1], self.c, out)
+        return out
+
     def step(
         self,
         x: np.ndarray,
@@ -302,6 +318,7 @@ __all__ = [
     "Plant",
     "check_finite",
     "derivative_into",
+    "dynamics_into",
     "rk4_period",
     "roll_stiffness",
     "static_equilibrium",

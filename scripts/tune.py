@@ -1,0 +1,204 @@
+"""Reproducible search of the LQR weights q (5) and r (2) of the fl_lqr controller.
+
+The paper chose q and r "by trial and error". This script states an objective
+and searches it:
+
+    objective(q, r) = max over the 16 entries of the paper's Tables 2 and 3
+                      of (change vs passive [%] + required reduction [%])
+
+where the required reduction is the paper's reported one (8.3, 11.5, 7.7; 6.7,
+9.1, 15.6, 26.3 %) for those 7 entries and 0 for the other 9. An objective
+below 0 means every target of the control issue is met; the value is the
+margin of the worst entry.
+
+Search: ``--samples`` points of a seeded log-uniform random design over
+(q1..q5, r2) with r1 = 1 (the gain is invariant to a common scale), evaluated
+in parallel on all cores, then ``--refine`` Nelder-Mead evaluations from the
+best point. The same seed and counts give the same weights; ``--budget-s``
+only stops early (and says so). Writes the weights and the objective to the
+params file and ``report/tuning.json``, plus the trade-off data (body
+acceleration RMS vs maximum suspension deflection over all evaluated weights)
+as ``report/tradeoff.png``.
+
+    python scripts/tune.py [--seed 0] [--samples 160] [--refine 120] [--budget-s 900]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import minimize
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from susp_ros.cli import user_errors, write_atomic  # noqa: E402
+from susp_ros.config_edit import update_params_file  # noqa: E402
+from susp_ros.control.fl_lqr import FlLqrController  # noqa: E402
+from susp_ros.control.lqr import WeightError, lqr_gain  # noqa: E402
+from susp_ros.core.experiment import PAPER_SCENARIOS, make_road, run_metrics  # noqa: E402
+from susp_ros.core.params import default_config_path, load_params  # noqa: E402
+from susp_ros.core.plant import Plant  # noqa: E402
+from susp_ros.core.simulate import simulate  # noqa: E402
+from susp_ros.reporting import target_verdicts  # noqa: E402
+
+# log10 bounds of (q1 z_b, q2 theta, q3 mean deflection, q4, q5 wheel accelerations, r2 roll input)
+LOWER = np.array([0.0, 0.0, 0.0, -4.0, -4.0, -2.0])
+UPPER = np.array([10.0, 10.0, 10.0, 4.0, 4.0, 2.0])
+
+_STATE: dict = {}
+
+
+def _init(config: str) -> None:
+    params = load_params(config)
+    plant = Plant(params)
+    passive = {}
+    from susp_ros.control import make_controller
+
+    for s in PAPER_SCENARIOS:
+        road = make_road(params, s)
+        passive[s] = run_metrics(
+            simulate(plant, make_controller("passive", params, plant), road, params.road.duration), params
+        )
+    _STATE.update(params=params, plant=plant, passive=passive)
+
+
+def weights_of(z: np.ndarray) -> tuple[list[float], list[float]]:
+    w = 10.0 ** np.clip(z, LOWER, UPPER)
+    return [float(v) for v in w[:5]], [1.0, float(w[5])]
+
+
+def evaluate(z: np.ndarray) -> dict:
+    """Objective and per-entry details of one weight vector (log10 coordinates)."""
+    params, plant, passive = _STATE["params"], _STATE["plant"], _STATE["passive"]
+    q, r = weights_of(np.asarray(z, float))
+    try:
+        gain = lqr_gain(params, q, r, params.control.epsilon)
+    except WeightError:
+        return {"z": list(map(float, z)), "q": q, "r": r, "objective": math.inf, "entries": []}
+    entries = []
+    extra = {}
+    for s in PAPER_SCENARIOS:
+        ctl = FlLqrController(params, plant, gain=gain)
+        m = run_metrics(simulate(plant, ctl, make_road(params, s), params.road.duration), params)
+        for v in target_verdicts(m, passive[s], s):
+            entries.append({"scenario": s, **v})
+        extra[s] = {"acc_rms": m["body_acceleration"]["rms"], "defl_max": m["suspension_deflection"]["max"]}
+    objective = max(e["change_pct"] - e["required_pct"] for e in entries)
+    return {"z": list(map(float, z)), "q": q, "r": r, "objective": float(objective), "entries": entries, "extra": extra}
+
+
+def plot_tradeoff(evals: list[dict], passive: dict, best: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for ax, s in zip(axes, PAPER_SCENARIOS, strict=True):
+        pts = [(e["extra"][s]["defl_max"], e["extra"][s]["acc_rms"]) for e in evals if e.get("extra")]
+        if pts:
+            d, a = np.array(pts).T
+            ax.scatter(1e3 * d, a, s=6, alpha=0.5, label="fl_lqr, evaluated weights")
+        ax.scatter(
+            [1e3 * passive[s]["suspension_deflection"]["max"]], [passive[s]["body_acceleration"]["rms"]],
+            color="k", marker="s", label="passive",
+        )  # fmt: skip
+        if best.get("extra"):
+            ax.scatter([1e3 * best["extra"][s]["defl_max"]], [best["extra"][s]["acc_rms"]], color="r", marker="*",
+                       s=80, label="chosen")  # fmt: skip
+        ax.set_xlabel("max suspension deflection (mm)")
+        ax.set_ylabel("RMS body acceleration (m/s²)")
+        ax.set_title(s)
+        ax.grid(True, lw=0.3)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default=str(default_config_path()))
+    ap.add_argument("--out", default="report")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--samples", type=int, default=160)
+    ap.add_argument("--refine", type=int, default=120)
+    ap.add_argument("--budget-s", type=float, default=900.0)
+    ap.add_argument("--no-write", action="store_true", help="leave the params file alone")
+    args = ap.parse_args(argv)
+    with user_errors():
+        started = time.monotonic()
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        _init(args.config)
+        rng = np.random.default_rng(args.seed)
+        current = load_params(args.config).control
+        z0 = np.log10(np.r_[np.maximum(current.q, 1e-4), current.r[1] / current.r[0]])
+        design = [np.clip(z0, LOWER, UPPER)] + [LOWER + (UPPER - LOWER) * rng.random(6) for _ in range(args.samples)]
+        evals: list[dict] = []
+        ctx = get_context("fork")
+        with ctx.Pool(os.cpu_count() or 1, initializer=_init, initargs=(args.config,)) as pool:
+            for i, e in enumerate(pool.imap(evaluate, design, chunksize=2)):
+                evals.append(e)
+                if i % 20 == 0:
+                    best = min(evals, key=lambda d: d["objective"])
+                    print(f"[tune] sample {i}/{len(design)} best objective {best['objective']:+.2f} %", file=sys.stderr)
+                if time.monotonic() - started > args.budget_s:
+                    pool.terminate()
+                    break
+        best = min(evals, key=lambda d: d["objective"])
+        stopped_early = time.monotonic() - started > args.budget_s
+        if not stopped_early and args.refine > 0:
+
+            def f(z):
+                if time.monotonic() - started > args.budget_s:
+                    return best["objective"]
+                e = evaluate(z)
+                evals.append(e)
+                return e["objective"]
+
+            minimize(f, np.asarray(best["z"]), method="Nelder-Mead",
+                     options={"maxfev": args.refine, "initial_simplex": np.asarray(best["z"]) + np.vstack(
+                         [np.zeros(6), 0.5 * np.eye(6)])})  # fmt: skip
+            best = min(evals, key=lambda d: d["objective"])
+            stopped_early = time.monotonic() - started > args.budget_s
+        elapsed = time.monotonic() - started
+        doc = {
+            "objective_definition": "max over Table 2/3 entries of (change vs passive % + required reduction %)",
+            "objective": best["objective"],
+            "all_targets_met": best["objective"] < 0 and all(e["met"] for e in best["entries"]),
+            "q": best["q"],
+            "r": best["r"],
+            "entries": best["entries"],
+            "seed": args.seed,
+            "samples": args.samples,
+            "refine": args.refine,
+            "evaluations": len(evals),
+            "elapsed_s": elapsed,
+            "stopped_by_budget": stopped_early,
+        }
+        write_atomic(out / "tuning.json", json.dumps(doc, indent=2) + "\n")
+        plot_tradeoff(evals, _STATE["passive"], best, out / "tradeoff.png")
+        if not args.no_write and math.isfinite(best["objective"]):
+            update_params_file(
+                args.config,
+                {"control.q": best["q"], "control.r": best["r"]},
+                {},
+            )
+        print(json.dumps({k: doc[k] for k in ("objective", "all_targets_met", "q", "r", "evaluations", "elapsed_s")}))
+        for e in best["entries"]:
+            print(f"  {e['scenario']:14s} {e['metric']:22s} {e['kind']}  {e['change_pct']:+7.1f} %  "
+                  f"(required {e['required_pct']:+.1f} %) {'ok' if e['met'] else 'NOT MET'}")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

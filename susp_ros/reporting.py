@@ -1,0 +1,235 @@
+"""Comparison tables (the layout of the paper's Tables 2 and 3) and plots (Figures 5 and 6).
+
+Input: for each (scenario, controller) the time series and the metrics of a run,
+whether it came from the offline engine or from a bag. Output: ``report.md``,
+``metrics.json`` and one PNG per scenario and controller in a folder.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from .cli import write_atomic
+from .core.metrics import PAPER_METRICS, TABLE_METRICS
+
+METRIC_LABELS = {
+    "body_displacement": ("Body displacement", "m", "z_b"),
+    "body_acceleration": ("Body acceleration", "m/s²", "ddz_b"),
+    "roll_angle": ("Roll angle", "rad", "theta"),
+    "roll_acceleration": ("Roll angle acceleration", "rad/s²", "ddtheta"),
+    "suspension_deflection": ("Suspension deflection", "m", None),
+}
+SCENARIO_TITLES = {
+    "same_time": "Situation 1 (`same_time`, paper Table 2)",
+    "different_time": "Situation 2 (`different_time`, paper Table 3)",
+}
+# The paper's reported reductions (semiactive vs passive, %), the targets of the control issue.
+PAPER_REDUCTIONS = {
+    ("same_time", "body_displacement", "rms"): 8.3,
+    ("same_time", "suspension_deflection", "rms"): 11.5,
+    ("same_time", "body_acceleration", "max"): 7.7,
+    ("different_time", "body_displacement", "rms"): 6.7,
+    ("different_time", "suspension_deflection", "rms"): 9.1,
+    ("different_time", "body_acceleration", "max"): 15.6,
+    ("different_time", "roll_acceleration", "max"): 26.3,
+}
+
+Runs = Mapping[tuple[str, str], tuple[Mapping[str, np.ndarray], Mapping]]
+
+
+def table_max(metrics: Mapping, scenario: str, name: str) -> float:
+    """The 'maximum' of the paper's tables: mean of the impacts' maxima in situation 2."""
+    return metrics[name]["max_mean_of_impacts" if scenario == "different_time" else "max"]
+
+
+def table_entries(scenario: str) -> list[tuple[str, str]]:
+    """(metric, rms|max) of the paper's table for ``scenario``."""
+    return [(name, kind) for name in TABLE_METRICS.get(scenario, ()) for kind in ("rms", "max")]
+
+
+def entry_value(metrics: Mapping, scenario: str, name: str, kind: str) -> float:
+    return metrics[name]["rms"] if kind == "rms" else table_max(metrics, scenario, name)
+
+
+def relative_change(metrics: Mapping, passive: Mapping, scenario: str, name: str, kind: str) -> float:
+    """Percent change of one table entry versus passive (negative = reduction)."""
+    base = entry_value(passive, scenario, name, kind)
+    return 100.0 * (entry_value(metrics, scenario, name, kind) / base - 1.0)
+
+
+def target_verdicts(metrics: Mapping, passive: Mapping, scenario: str) -> list[dict]:
+    """Per table entry: change vs passive, the required reduction and whether it is met.
+
+    The target of the control issue: every entry reduced, and by at least the paper's
+    reduction where the paper reported one.
+    """
+    out = []
+    for name, kind in table_entries(scenario):
+        change = relative_change(metrics, passive, scenario, name, kind)
+        required = PAPER_REDUCTIONS.get((scenario, name, kind), 0.0)
+        met = change < -required if required == 0.0 else change <= -required
+        out.append({"metric": name, "kind": kind, "change_pct": change, "required_pct": -required, "met": met})
+    return out
+
+
+def _fmt(value: float) -> str:
+    return f"{value:.4g}"
+
+
+def _pct(value: float) -> str:
+    return f"{value:+.1f} %"
+
+
+def scenario_table(scenario: str, runs: Runs, controllers: list[str]) -> list[str]:
+    passive = runs[(scenario, "passive")][1]
+    paper = PAPER_METRICS.get(scenario, {})
+    head = ["Variable", "kind", "passive"]
+    for c in controllers:
+        if c != "passive":
+            head += [c, "vs passive"]
+    if paper:
+        head += ["paper passive", "paper semiactive", "paper change"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    names = TABLE_METRICS.get(scenario) or tuple(METRIC_LABELS)
+    for name in names:
+        label, unit, _ = METRIC_LABELS[name]
+        for kind in ("rms", "max"):
+            row = [
+                f"{label} ({unit})",
+                "RMS" if kind == "rms" else "Maximum",
+                _fmt(entry_value(passive, scenario, name, kind)),
+            ]
+            for c in controllers:
+                if c == "passive":
+                    continue
+                m = runs[(scenario, c)][1]
+                row += [
+                    _fmt(entry_value(m, scenario, name, kind)),
+                    _pct(relative_change(m, passive, scenario, name, kind)),
+                ]
+            if paper:
+                pp, ps = paper[name]["passive"][kind], paper[name]["semiactive"][kind]
+                row += [_fmt(pp), _fmt(ps), _pct(100.0 * (ps / pp - 1.0))]
+            lines.append("| " + " | ".join(row) + " |")
+    return lines
+
+
+def extras_table(runs: Runs, scenarios: list[str], controllers: list[str]) -> list[str]:
+    lines = [
+        "| scenario | controller | Wk RMS body acc. (m/s²) | RMS dyn. tire load / static (max of L, R) "
+        "| peak strut travel / stroke | wheel lift-offs | fallbacks |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for s in scenarios:
+        for c in controllers:
+            cols, m = runs[(s, c)]
+            fallbacks = int(np.sum(cols["fallback"])) if "fallback" in cols else 0
+            lines.append(
+                f"| {s} | {c} | {_fmt(m['wk_rms_body_acceleration'])} "
+                f"| {_fmt(m['dynamic_tire_load_rms_ratio']['max'])} "
+                f"| {_fmt(m['peak_strut_travel_ratio'])} | {m['wheel_lift_off_count']} | {fallbacks} |"
+            )
+    return lines
+
+
+def verdict_lines(runs: Runs, scenarios: list[str], controller: str) -> tuple[list[str], bool]:
+    lines = [
+        f"| scenario | metric | kind | {controller} vs passive | required | met |",
+        "|---|---|---|---|---|---|",
+    ]
+    all_met = True
+    for s in scenarios:
+        if (s, controller) not in runs or not table_entries(s):
+            continue
+        for v in target_verdicts(runs[(s, controller)][1], runs[(s, "passive")][1], s):
+            all_met &= v["met"]
+            req = "< 0 %" if v["required_pct"] == 0 else f"<= {v['required_pct']:+.1f} %"
+            lines.append(
+                f"| {s} | {v['metric']} | {v['kind']} | {_pct(v['change_pct'])} | {req} "
+                f"| {'yes' if v['met'] else '**no**'} |"
+            )
+    return lines, all_met
+
+
+def plot_scenario(scenario: str, runs: Runs, controller: str, path: Path) -> None:
+    """Figure 5/6 style: the five signals vs time, passive against ``controller``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = [n for n in METRIC_LABELS if scenario != "same_time" or n not in ("roll_angle", "roll_acceleration")]
+    fig, axes = plt.subplots(len(names), 1, figsize=(8, 2.0 * len(names)), sharex=True)
+    for ax, name in zip(axes, names, strict=True):
+        label, unit, col = METRIC_LABELS[name]
+        for ctl, style in (("passive", dict(color="0.5", lw=1.0)), (controller, dict(color="C0", lw=1.0))):
+            cols = runs[(scenario, ctl)][0]
+            y = 0.5 * (cols["s_l"] + cols["s_r"]) if col is None else cols[col]
+            ax.plot(cols["t"], y, label=ctl, **style)
+        ax.set_ylabel(f"{label}\n({unit})", fontsize=8)
+        ax.grid(True, lw=0.3)
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[0].set_title(f"{scenario}: passive vs {controller}")
+    axes[-1].set_xlabel("time (s)")
+    fig.tight_layout()
+    tmp = path.with_name(path.stem + ".tmp.png")
+    fig.savefig(tmp, dpi=90)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def write_report(
+    runs: Runs,
+    out_dir: str | Path,
+    *,
+    title: str = "Passive vs semiactive comparison",
+    source: str = "",
+    notes: list[str] | None = None,
+) -> Path:
+    """Write ``report.md``, ``metrics.json`` and the plots; returns the Markdown path."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    scenarios = list(dict.fromkeys(s for s, _ in runs))
+    controllers = list(dict.fromkeys(c for _, c in runs))
+    if "passive" in controllers:
+        controllers.remove("passive")
+    controllers = ["passive", *controllers]
+    lines = [f"# {title}", ""]
+    if source:
+        lines += [source, ""]
+    lines += notes or []
+    for s in scenarios:
+        lines += [f"## {SCENARIO_TITLES.get(s, s)}", ""]
+        if s == "different_time":
+            lines += ["Maxima are the mean of the two impacts' maxima, as in the paper's Table 3.", ""]
+        lines += scenario_table(s, runs, [c for c in controllers if (s, c) in runs]) + [""]
+    lines += ["## Beyond the paper's tables", ""] + extras_table(runs, scenarios, controllers) + [""]
+    if "fl_lqr" in controllers:
+        vlines, all_met = verdict_lines(runs, scenarios, "fl_lqr")
+        lines += [
+            "## Targets for `fl_lqr`",
+            "",
+            "Every table entry reduced versus passive, and by at least the paper's reduction where it reported one.",
+            f"Verdict: **{'all targets met' if all_met else 'not all targets met'}**.",
+            "",
+            *vlines,
+            "",
+        ]
+    lines += ["## Plots", ""]
+    for s in scenarios:
+        for c in controllers[1:]:
+            if (s, c) not in runs:
+                continue
+            png = out / f"{s}_{c}.png"
+            plot_scenario(s, runs, c, png)
+            lines.append(f"![{s}: passive vs {c}]({png.name})")
+    lines.append("")
+    doc = {f"{s}/{c}": m for (s, c), (_, m) in runs.items()}
+    write_atomic(out / "metrics.json", json.dumps(doc, indent=2, default=float) + "\n")
+    md = out / "report.md"
+    write_atomic(md, "\n".join(lines))
+    return md

@@ -1,0 +1,169 @@
+"""Controllers: exact linearization, inverter, semiactive limits, LQR against a direct CARE solution."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from susp_ros.control import CONTROLLERS, make_controller
+from susp_ros.control.fl_lqr import FlLqrController
+from susp_ros.control.lqr import WeightError, cost_matrices, linear_model, lqr_gain
+from susp_ros.core import hydraulics as hy
+from susp_ros.core.params import load_params
+from susp_ros.core.plant import Plant, strut_kinematics
+
+
+@pytest.fixture(scope="module")
+def params():
+    return load_params()
+
+
+@pytest.fixture(scope="module")
+def plant(params):
+    return Plant(params)
+
+
+def _random_states(n: int, seed: int = 1) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    scale = np.array([0.01, 0.3, 0.01, 0.3, 0.01, 0.2, 0.005, 0.1])
+    return rng.normal(size=(n, 8)) * scale
+
+
+def test_ideal_actuator_makes_outputs_follow_nu(params, plant):
+    """With the orifice limits removed (the demanded damping force applied as is), the decoupling
+    gives z_b'' = nu1 and theta'' = nu2 to round-off."""
+    ctl = FlLqrController(params, plant)
+    for x in _random_states(50):
+        _, _, sd_l, sd_r = strut_kinematics(x, plant.c)
+        assert abs(sd_l) > 1e-6 and abs(sd_r) > 1e-6
+        nu = ctl.virtual_inputs(x)
+        acc = plant.derivative_with_damping(x, ctl.force_demand(x), (0.0, 0.0))
+        assert acc[5] == pytest.approx(nu[0], rel=1e-10, abs=1e-9)
+        assert acc[7] == pytest.approx(nu[1], rel=1e-10, abs=1e-9)
+
+
+def test_decoupling_matches_paper_matrix_form(params, plant):
+    """Per-strut force demands equal u = A(x)^-1 (nu - b(x)) of MODEL.md 4 where A(x) is regular."""
+    ctl = FlLqrController(params, plant)
+    v = params.vehicle
+    for x in _random_states(20, seed=2):
+        e_l, e_r, sd_l, sd_r = strut_kinematics(x, plant.c)
+        fs_l, fs_r = hy.spring_forces(e_l + plant.eq.compression_m, e_r + plant.eq.compression_m, plant.c)[2:]
+        b = np.array([(fs_l + fs_r) / v.body_mass - v.gravity, v.half_track * (fs_l - fs_r) / v.roll_inertia])
+        a_mat = np.array(
+            [
+                [sd_l**2 / v.body_mass, sd_r**2 / v.body_mass],
+                [v.half_track * sd_l**2 / v.roll_inertia, -v.half_track * sd_r**2 / v.roll_inertia],
+            ]
+        )
+        u = np.linalg.solve(a_mat, ctl.virtual_inputs(x) - b)
+        fd = ctl.force_demand(x)
+        assert fd[0] == pytest.approx(u[0] * sd_l**2, rel=1e-7)
+        assert fd[1] == pytest.approx(u[1] * sd_r**2, rel=1e-7)
+
+
+def test_inverter_round_trips_area_k_area(params, plant):
+    ctl = FlLqrController(params, plant)
+    for sd in (-0.3, -0.02, 0.01, 0.25):
+        for area in np.geomspace(params.valve.orifice_area_min, params.valve.orifice_area_max, 9):
+            force = hy.damping_force(area, sd, plant.c)
+            assert ctl.area_for_force(force, sd) == pytest.approx(area, rel=1e-9)
+
+
+@pytest.mark.parametrize("name", sorted(CONTROLLERS))
+def test_every_controller_is_dissipative_and_within_limits(params, plant, name):
+    ctl = make_controller(name, params, plant)
+    va = params.valve
+    for x in _random_states(300, seed=3):
+        cmd = ctl.command(x)
+        _, _, sd_l, sd_r = strut_kinematics(x, plant.c)
+        for area, sd, u in zip(cmd.areas_m2, (sd_l, sd_r), cmd.u, strict=True):
+            assert va.orifice_area_min <= area <= va.orifice_area_max
+            fd = hy.damping_force(area, sd, plant.c)
+            assert fd * sd >= 0.0
+            assert u * sd >= 0.0 and math.isfinite(u)
+            k_lo = hy.damping_coefficient(va.orifice_area_max, sd, plant.c)
+            k_hi = hy.damping_coefficient(va.orifice_area_min, sd, plant.c)
+            assert k_lo * (1 - 1e-12) <= abs(u) <= k_hi * (1 + 1e-12)
+
+
+@pytest.mark.parametrize("name", sorted(CONTROLLERS))
+def test_near_zero_strut_speed_no_nan_or_out_of_range(params, plant, name):
+    ctl = make_controller(name, params, plant)
+    va = params.valve
+    for tiny in (0.0, 1e-15, -1e-12, 1e-9, 5e-5, -5e-5):
+        x = np.array([0.001, tiny, -0.001, -tiny, 0.0005, 0.0, 0.0002, 0.0])
+        cmd = ctl.command(x)
+        for area, u in zip(cmd.areas_m2, cmd.u, strict=True):
+            assert math.isfinite(area) and math.isfinite(u)
+            assert va.orifice_area_min <= area <= va.orifice_area_max
+
+
+@pytest.mark.parametrize("name", sorted(CONTROLLERS))
+def test_nonfinite_state_gets_passive_command_and_is_counted(params, plant, name):
+    ctl = make_controller(name, params, plant)
+    for bad in (np.nan, np.inf, -np.inf):
+        x = np.zeros(8)
+        x[3] = bad
+        cmd = ctl.command(x)
+        assert cmd.fallback
+        assert cmd.areas_m2 == (params.valve.nominal_orifice_area,) * 2
+        assert all(math.isfinite(u) for u in cmd.u)
+    assert ctl.command(np.zeros(7)).fallback
+    assert ctl.nonfinite_states == 4
+
+
+def test_lqr_gain_matches_direct_care(params):
+    ctl = params.control
+    K = lqr_gain(params, ctl.q, ctl.r, ctl.epsilon)
+    A, B, Q, R, N = cost_matrices(params, ctl.q, ctl.r, ctl.epsilon)
+    P = scipy.linalg.solve_continuous_are(A, B, Q, R, s=N)
+    K_ref = np.linalg.solve(R, B.T @ P + N.T)
+    np.testing.assert_allclose(K, K_ref, rtol=1e-6, atol=1e-9 * np.abs(K_ref).max())
+    assert np.all(np.linalg.eigvals(A - B @ K).real < 0)
+
+
+def test_linear_model_is_the_decoupled_plant(params, plant):
+    """A x + B nu equals the nonlinear plant under the ideal decoupling, for small states."""
+    A, B, C, D = linear_model(params)
+    ctl = FlLqrController(params, plant)
+    for x in _random_states(10, seed=5) * 1e-3:
+        nu = ctl.virtual_inputs(x)
+        nonlinear = plant.derivative_with_damping(x, ctl.force_demand(x), (0.0, 0.0))
+        np.testing.assert_allclose(nonlinear, A @ x + B @ nu, rtol=1e-6, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    "q,r",
+    [
+        ([1.0, 1.0, 1.0, 1.0], [1.0, 1.0]),
+        ([1.0, 1.0, 1.0, 1.0, 1.0], [1.0]),
+        ([-1.0, 1.0, 1.0, 1.0, 1.0], [1.0, 1.0]),
+        ([1.0, 1.0, 1.0, 1.0, 1.0], [0.0, 1.0]),
+        ([1.0, 1.0, np.nan, 1.0, 1.0], [1.0, 1.0]),
+    ],
+)
+def test_bad_weights_are_refused_naming_them(params, q, r):
+    with pytest.raises(WeightError) as err:
+        lqr_gain(params, q, r, 1e-3)
+    assert "weights" in str(err.value) and "\n" not in str(err.value)
+
+
+def test_unsolvable_riccati_is_refused(params):
+    """epsilon = 0 with zero wheel weights leaves the wheel-hop mode undamped and unseen (MODEL.md 5)."""
+    with pytest.raises(WeightError) as err:
+        lqr_gain(params, [1.0, 1.0, 1.0, 0.0, 0.0], [1.0, 1.0], 0.0)
+    assert "weights" in str(err.value)
+
+
+def test_set_weights_keeps_old_gain_on_error(params, plant):
+    ctl = FlLqrController(params, plant)
+    before = ctl.gain.copy()
+    with pytest.raises(WeightError):
+        ctl.set_weights([-1, 1, 1, 1, 1], [1, 1])
+    np.testing.assert_array_equal(ctl.gain, before)
+    ctl.set_weights([2e6, 1e6, 1e5, 1.0, 1.0], [1.0, 1.0])
+    assert not np.array_equal(ctl.gain, before)

@@ -1,0 +1,154 @@
+"""Parameters: the shipped file is complete, and every kind of bad input stops with one line."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import pytest
+import yaml
+from helpers import assert_one_line_error, run_cli
+
+from susp_ros.config_edit import update_params_file
+from susp_ros.core.params import ConfigError, default_config_path, load_params, params_to_dict
+
+MODEL_MD_KEYS = [  # MODEL.md section 7, first column, as grouped in config/params.yaml
+    "vehicle.half_track",
+    "vehicle.body_mass",
+    "vehicle.roll_inertia",
+    "vehicle.wheel_mass",
+    "vehicle.tire_stiffness",
+    "strut.bore",
+    "strut.rod",
+    "strut.stroke_limit",
+    "strut.end_stop_stiffness",
+    "gas.precharge_pressure",
+    "gas.gas_volume",
+    "gas.polytropic_exponent",
+    "valve.oil_density",
+    "valve.orifice_cd",
+    "valve.check_valve_cd",
+    "valve.nominal_orifice_area",
+    "valve.pipe_diameter",
+    "valve.pipe_length_1",
+    "valve.pipe_length_2",
+    "valve.friction_factor",
+    "valve.check_valve_area",
+    "valve.orifice_area_min",
+    "valve.orifice_area_max",
+    "road.speed",
+    "sim.control_rate",
+]
+
+
+def _raw():
+    return yaml.safe_load(default_config_path().read_text())
+
+
+def _write(tmp_path, mutate) -> str:
+    data = _raw()
+    mutate(data["/**"]["ros__parameters"])
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return str(path)
+
+
+def test_shipped_file_holds_every_model_md_parameter_with_a_comment():
+    params = load_params()
+    flat = {f"{g}.{k}": v for g, kv in params_to_dict(params).items() for k, v in kv.items()}
+    for key in MODEL_MD_KEYS:
+        assert key in flat
+    text = default_config_path().read_text()
+    for key in MODEL_MD_KEYS:  # every value carries a unit/source comment on its line
+        name = key.split(".")[1]
+        line = next(ln for ln in text.splitlines() if re.match(rf"\s+{name}:", ln))
+        assert "#" in line, line
+    assert params.vehicle.body_mass == 12000.0 and params.gas.precharge_pressure == 9.25e6
+
+
+def test_table1_values():
+    p = load_params()
+    assert (p.vehicle.half_track, p.vehicle.roll_inertia, p.vehicle.wheel_mass) == (1.0, 4000.0, 500.0)
+    assert (p.vehicle.tire_stiffness, p.strut.bore, p.strut.rod, p.gas.gas_volume) == (3.0e6, 0.11, 0.09, 1.3e-3)
+    assert p.valve.orifice_area_min == pytest.approx(0.2 * p.valve.nominal_orifice_area)
+    assert p.valve.orifice_area_max == pytest.approx(3.0 * p.valve.nominal_orifice_area)
+
+
+BAD_CASES = [
+    ("unknown key", lambda d: d["vehicle"].__setitem__("body_mas", 1.0), "vehicle.body_mas", "unknown key"),
+    ("missing key", lambda d: d["vehicle"].pop("body_mass"), "vehicle.body_mass", "missing key"),
+    ("missing group", lambda d: d.pop("valve"), "valve", "missing"),
+    ("negative mass", lambda d: d["vehicle"].__setitem__("body_mass", -12000.0), "vehicle.body_mass", "> 0"),
+    ("zero stiffness", lambda d: d["vehicle"].__setitem__("tire_stiffness", 0), "vehicle.tire_stiffness", "> 0"),
+    ("zero area", lambda d: d["valve"].__setitem__("nominal_orifice_area", 0.0), "valve.nominal_orifice_area", "> 0"),
+    ("negative volume", lambda d: d["gas"].__setitem__("gas_volume", -1e-3), "gas.gas_volume", "> 0"),
+    ("non-numeric", lambda d: d["strut"].__setitem__("bore", "wide"), "strut.bore", "number"),
+    ("boolean", lambda d: d["vehicle"].__setitem__("wheel_mass", True), "vehicle.wheel_mass", "number"),
+    ("bad choice", lambda d: d["gas"].__setitem__("topology", "crossed"), "gas.topology", "one of"),
+    ("short q", lambda d: d["control"].__setitem__("q", [1.0, 2.0]), "control.q", "list of 5"),
+]
+
+
+@pytest.mark.parametrize("label,mutate,key,rule", BAD_CASES, ids=[c[0] for c in BAD_CASES])
+def test_bad_config_is_refused_naming_key_and_rule(tmp_path, label, mutate, key, rule):
+    path = _write(tmp_path, mutate)
+    with pytest.raises(ConfigError) as err:
+        load_params(path)
+    assert key in str(err.value) and rule in str(err.value)
+    assert "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize("label,mutate,key,rule", BAD_CASES[:8:2], ids=[c[0] for c in BAD_CASES[:8:2]])
+def test_cli_bad_config_one_line_nonzero_nothing_written(tmp_path, label, mutate, key, rule):
+    path = _write(tmp_path, mutate)
+    csv = tmp_path / "out.csv"
+    csv.write_text("precious")
+    proc = run_cli("susp_ros.sim", "--scenario", "same_time", "--config", path, "--csv", str(csv))
+    assert_one_line_error(proc, key, rule)
+    assert csv.read_text() == "precious"
+
+
+def test_cli_malformed_yaml_and_missing_file(tmp_path):
+    bad = tmp_path / "broken.yaml"
+    bad.write_text("/**:\n  ros__parameters:\n    vehicle: [1, 2\n")
+    assert_one_line_error(run_cli("susp_ros.sim", "--scenario", "same_time", "--config", str(bad)), "broken.yaml")
+    missing = tmp_path / "nope.yaml"
+    assert_one_line_error(run_cli("susp_ros.sim", "--scenario", "same_time", "--config", str(missing)), "nope.yaml")
+
+
+def test_cli_bad_scenario_and_output_dir(tmp_path):
+    assert_one_line_error(run_cli("susp_ros.sim", "--scenario", "sometime"), "sometime")
+    out = tmp_path / "no_such_dir" / "x.csv"
+    assert_one_line_error(run_cli("susp_ros.sim", "--scenario", "same_time", "--csv", str(out)), "does not exist")
+
+
+def test_cli_writes_csv_and_metrics(tmp_path):
+    csv, js = tmp_path / "run.csv", tmp_path / "run.json"
+    proc = run_cli(
+        "susp_ros.sim", "--scenario", "different_time", "--controller", "passive", "--duration", "2",
+        "--csv", str(csv), "--metrics-json", str(js),
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    header = csv.read_text().splitlines()[0]
+    assert header == (
+        "t,z_lw,dz_lw,z_rw,dz_rw,z_b,dz_b,theta,dtheta,ddz_b,ddtheta,s_l,s_r,z_lr,z_rr,area_l,area_r,p_l,p_r,f_l,f_r"
+    )
+    assert len(csv.read_text().splitlines()) == 1 + 2001
+    doc = json.loads(js.read_text())
+    for name in ("body_displacement", "body_acceleration", "roll_angle", "roll_acceleration", "suspension_deflection"):
+        assert set(doc[name]) == {"rms", "max", "max_mean_of_impacts"}
+        assert doc[name]["rms"] > 0
+    assert doc["wk_rms_body_acceleration"] > 0 and "dynamic_tire_load_rms_ratio" in doc
+
+
+def test_update_params_file_keeps_comments_and_validates(tmp_path):
+    path = tmp_path / "p.yaml"
+    path.write_text(default_config_path().read_text())
+    update_params_file(path, {"road.speed": 10.5, "control.q": [1.0, 2.0, 3.0, 4.0, 5.0]})
+    p = load_params(path)
+    assert p.road.speed == 10.5 and p.control.q == (1.0, 2.0, 3.0, 4.0, 5.0)
+    assert "# d [m]; paper Table 1" in path.read_text()
+    before = path.read_text()
+    with pytest.raises(ConfigError):
+        update_params_file(path, {"vehicle.body_mass": -1.0})
+    assert path.read_text() == before
