@@ -1,0 +1,45 @@
+"""Test helper process: one rclpy node that reports the node names it sees, as JSON lines.
+
+Usage: python test/dds_probe_node.py NODE_NAME MAX_LIFETIME_S
+Run it with ``susp_ros.ros.env.ros_env(domain)`` as its environment.  It prints
+``{"ready": name, "pid": ..., "domain": ...}`` once, then ``{"names": [...]}`` about every
+0.1 s, and exits when stdin is closed or MAX_LIFETIME_S has passed.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import threading
+import time
+
+
+def main() -> int:
+    name, lifetime = sys.argv[1], float(sys.argv[2])
+    import rclpy
+
+    rclpy.init()
+    node = rclpy.create_node(name)
+    stop = threading.Event()
+
+    def watch_stdin() -> None:
+        sys.stdin.read()
+        stop.set()
+
+    threading.Thread(target=watch_stdin, daemon=True).start()
+    deadline = time.monotonic() + lifetime
+    print(json.dumps({'ready': name, 'pid': os.getpid(),
+                      'domain': os.environ.get('ROS_DOMAIN_ID')}), flush=True)
+    try:
+        while not stop.is_set() and time.monotonic() < deadline:
+            print(json.dumps({'names': sorted(node.get_node_names())}), flush=True)
+            rclpy.spin_once(node, timeout_sec=0.1)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
