@@ -3,10 +3,11 @@
   Fast DDS (2.14, as shipped with ROS 2 Jazzy / rmw_fastrtps_cpp 8.4.x) profile that keeps every
   DDS packet of a susp_ros process on the loopback interface.
 
-  Load it with (susp_ros.ros.env.ros_env() / apply_ros_env() set all of these):
+  Load it with (susp_ros.ros.env.ros_env() / apply_ros_env() set all of these and first check
+  this file with check_loopback_profile()):
     RMW_IMPLEMENTATION=rmw_fastrtps_cpp
     FASTDDS_DEFAULT_PROFILES_FILE=<this file>   (FASTRTPS_DEFAULT_PROFILES_FILE for older readers)
-    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+    ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT   (rmw then uses this profile unchanged)
     ROS_DOMAIN_ID=<per-process-group id>
 
   What it does (element names checked against share/fastRTPS_profiles.xsd of Fast DDS 2.14):
@@ -26,9 +27,13 @@
     locator, and the initial peers replace the default multicast peer: discovery is unicast
     over 127.0.0.1 only.  (The xsd requires >= 1 locator inside a locator list, so the
     multicast list is left out rather than written empty.)
-  * ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST makes rmw_fastrtps additionally clear the
-    metatraffic multicast list and add 127.0.0.1 as an initial peer (rmw_fastrtps_shared_cpp
-    participant.cpp), which is consistent with this profile.
+  * Why not ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST: with it, rmw_fastrtps_cpp 8.4.x
+    (rmw_fastrtps_shared_cpp/src/participant.cpp) appends its own SHM transport and a UDPv4
+    transport WITHOUT an interface allowlist to the transports of this profile.  Measured with
+    this profile + LOCALHOST: extra sockets bound to 0.0.0.0:<port> and <eth0 address>:<port>
+    (per-interface sockets are what Fast DDS uses for multicast sends on that interface), and
+    about twice as many sendto() calls (strace, 3 processes, 5 s: 2518 vs 1272).  With SYSTEM_DEFAULT + this profile every socket is bound to 127.0.0.1 and strace
+    shows sendto() only to 127.0.0.1 (test/test_dds.py checks the bound addresses).
 -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
