@@ -342,6 +342,7 @@ class BagWriter:
         self._end_ns: int | None = None
         self._count = 0
         self._closed = False
+        self.custom_data: dict[str, str] = {}  # written to metadata.yaml custom_data on close
 
     # -- setup -------------------------------------------------------------------------------
 
@@ -445,7 +446,7 @@ class BagWriter:
             topics=[{'name': t.name, 'type': t.type, 'qos': t.qos, 'type_hash': t.type_hash,
                      'count': t.count} for t in self._topics.values()],
             file_name=fname, starting_ns=self._start_ns, duration_ns=duration,
-            message_count=self._count)
+            message_count=self._count, custom_data=self.custom_data)
 
     def close(self) -> Path:
         """Write the ``rosbag2`` metadata record, MCAP summary/footer and ``metadata.yaml``.
@@ -478,9 +479,11 @@ class BagWriter:
 
 
 def build_metadata(*, topics: list[dict[str, Any]], file_name: str, starting_ns: int,
-                   duration_ns: int, message_count: int) -> dict[str, Any]:
+                   duration_ns: int, message_count: int,
+                   custom_data: dict[str, str] | None = None) -> dict[str, Any]:
     """Bag metadata dict (version 9) for one MCAP file; ``topics`` entries have keys
-    name, type, qos (list of dicts), type_hash, count."""
+    name, type, qos (list of dicts), type_hash, count. ``custom_data``: rosbag2's free
+    string map (``ros2 bag record --custom-data``), None when empty."""
     return {
         'version': METADATA_VERSION,
         'storage_identifier': STORAGE_IDENTIFIER,
@@ -504,7 +507,7 @@ def build_metadata(*, topics: list[dict[str, Any]], file_name: str, starting_ns:
             'duration': {'nanoseconds': int(duration_ns)},
             'message_count': int(message_count),
         }],
-        'custom_data': None,
+        'custom_data': {str(k): str(v) for k, v in custom_data.items()} if custom_data else None,
         'ros_distro': ROS_DISTRO,
     }
 

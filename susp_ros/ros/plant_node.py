@@ -1,0 +1,361 @@
+"""Plant node: integrates the half-vehicle model and publishes its state and outputs.
+
+Lock-step mode (default, sim time): for each period t_k the plant publishes /clock
+and the state group (joint_states, body odom, accumulator pressures), waits for the
+orifice command stamped t_k and the road sample for t_k+1, publishes the applied
+group (body accel, struts, applied orifice) for t_k, steps, and repeats. The order
+and the arithmetic are those of :func:`susp_ros.core.simulate.simulate`, so a
+lock-step run equals the offline one.
+
+Realtime mode: a wall-clock timer at the control rate; each tick applies the newest
+command (in time when it answers the previous state), never waits, and counts late
+commands and missed ticks.
+
+Fail-safe (both modes): bad commands (NaN, inf, out of range, wrong length, stamped
+in the future or too old) are clamped or ignored and counted; without a valid command
+for ``command_timeout`` of sim time the plant falls back to the nominal passive area;
+without road samples it holds the last road height. All of it is reported on
+/diagnostics.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from rclpy.node import Node
+
+from ..control.base import Command, PassiveController
+from ..core.plant import Plant, static_forces, strut_kinematics
+from . import convert as cv
+from . import topics as tp
+from .node_main import RunFinished, run_node
+from .parameters import declare_model_parameters, declare_node_parameter, install_validation, model_params
+
+MODES = ("lockstep", "realtime")
+
+
+class PlantNode(Node):
+    def __init__(self) -> None:
+        super().__init__("plant")
+        declare_model_parameters(self)
+        self.mode = declare_node_parameter(self, "mode", "lockstep", "time mode", choices=MODES)
+        self.duration_s = declare_node_parameter(
+            self, "duration", 0.0, "run length [s]; 0 = road.duration", float_range=(0.0, 1e7)
+        )
+        self.min_subscribers = declare_node_parameter(
+            self,
+            "min_subscribers",
+            0,
+            "subscriptions (besides controller and road) every plant topic needs before t_0, e.g. 1 recorder",
+            int_range=(0, 64),
+        )
+        self.startup_timeout_s = declare_node_parameter(
+            self, "startup_timeout", 30.0, "wall time [s] to wait for the graph before starting anyway",
+            float_range=(0.0, 3600.0),
+        )  # fmt: skip
+        self.wait_bound_s = declare_node_parameter(
+            self,
+            "lockstep_wait",
+            1.0,
+            "lock-step: wall time [s] to wait for a command or road sample before treating its source as lost",
+            float_range=(0.001, 3600.0),
+        )
+        self.command_timeout_s = declare_node_parameter(
+            self,
+            "command_timeout",
+            0.02,
+            "sim time [s] without a valid command after which the plant falls back to the passive area",
+            float_range=(0.0, 10.0),
+        )
+        self.max_command_age_s = declare_node_parameter(
+            self,
+            "max_command_age",
+            0.005,
+            "a command answering a state older than this [s of sim time] is rejected as stale",
+            float_range=(0.0, 10.0),
+        )
+        self.params = model_params(self)
+        install_validation(self, on_model_change=lambda p: "model parameters are fixed while the plant runs")
+        self.plant = Plant(self.params)
+        self.passive = PassiveController(self.params, self.plant)
+        self.period_ns = int(round(1e9 / self.params.sim.control_rate))
+        duration = self.duration_s or self.params.road.duration
+        self.n_steps = int(round(duration * 1e9 / self.period_ns))
+        self.k = 0
+        self.x = self.plant.initial_state()
+        self.commands: dict[int, Command] = {}  # stamp -> validated command
+        self.road: dict[int, tuple[float, float]] = {}  # stamp -> heights
+        self.last_command: Command | None = None
+        self.last_command_ns = 0
+        self.last_road = (0.0, 0.0)
+        self.counts = dict.fromkeys(
+            (
+                "nan_commands",
+                "clamped_commands",
+                "bad_length_commands",
+                "future_commands",
+                "stale_commands",
+                "late_commands",
+                "fallback_periods",
+                "road_held_periods",
+                "missed_ticks",
+            ),
+            0,
+        )
+        self.published = dict.fromkeys((t.name for t in tp.PLANT_TOPICS), 0)
+        self.controller_lost = False
+        self.road_lost = False
+        self.started = False
+        self.waiting_since = time.monotonic()
+        self._make_endpoints()
+        self.created = time.monotonic()
+        self.gate_timer = self.create_timer(0.01, self._gate)
+        self.watch_timer = None
+        self.tick_timer = None
+        self.last_tick = None
+
+    # -- graph ---------------------------------------------------------------------------------
+
+    def _make_endpoints(self) -> None:
+        qos = tp.data_qos()
+        self.pubs = {t.name: self.create_publisher(tp.message_class(t.type), t.name, qos) for t in tp.PLANT_TOPICS}
+        self.diag_pub = self.create_publisher(tp.message_class(tp.DIAGNOSTICS.type), tp.DIAGNOSTICS.name, qos)
+        self.create_subscription(
+            tp.message_class(tp.ORIFICE_COMMAND.type), tp.ORIFICE_COMMAND.name, self._on_command, qos
+        )
+        self.create_subscription(tp.message_class(tp.ROAD.type), tp.ROAD.name, self._on_road, qos)
+
+    def _graph_ready(self) -> bool:
+        extra = self.min_subscribers
+        need = {t.name: extra for t in tp.PLANT_TOPICS}
+        need[tp.JOINT_STATES.name] += 1  # the controller
+        need[tp.CLOCK.name] += 1  # the road
+        subs_ok = all(self.pubs[n].get_subscription_count() >= c for n, c in need.items())
+        diag_ok = self.diag_pub.get_subscription_count() >= extra
+        sources = self.count_publishers(tp.ORIFICE_COMMAND.name) >= 1 and self.count_publishers(tp.ROAD.name) >= 1
+        return subs_ok and diag_ok and sources
+
+    def _gate(self) -> None:
+        if self.started:
+            return
+        ready = self._graph_ready()
+        if not ready and time.monotonic() - self.created < self.startup_timeout_s:
+            return
+        if not ready:
+            self.get_logger().warning("graph incomplete after startup_timeout; starting anyway")
+        self.started = True
+        self.gate_timer.cancel()
+        self.get_logger().info(
+            f"starting: {self.mode}, {self.n_steps} steps of {self.period_ns / 1e6:g} ms, {self.params.gas.topology}"
+        )
+        if self.mode == "lockstep":
+            self.watch_timer = self.create_timer(0.005, self._watchdog)
+            self._publish_state()
+        else:
+            self._publish_state()
+            self.tick_timer = self.create_timer(self.period_ns / 1e9, self._tick)
+
+    # -- inputs --------------------------------------------------------------------------------
+
+    def _on_command(self, msg) -> None:
+        stamp = cv.stamp_ns(msg)
+        now = self.k * self.period_ns
+        try:
+            areas, _ = cv.orifice_from_msg(msg)
+        except ValueError:
+            self.counts["bad_length_commands"] += 1
+            return
+        if not all(math.isfinite(a) for a in areas):
+            self.counts["nan_commands"] += 1
+            return
+        if stamp > now:
+            self.counts["future_commands"] += 1
+            return
+        if now - stamp > self.max_command_age_s * 1e9 + self.period_ns:
+            self.counts["stale_commands"] += 1
+            if self.controller_lost:
+                self.controller_lost = False  # it speaks again: wait for it from the next step on
+                self.get_logger().info("controller is back")
+            return
+        lo, hi = self.params.valve.orifice_area_min, self.params.valve.orifice_area_max
+        clamped = tuple(min(max(a, lo), hi) for a in areas)
+        if clamped != areas:
+            self.counts["clamped_commands"] += 1
+        if self.controller_lost:
+            self.controller_lost = False
+            self.get_logger().info("controller is back")
+        self.commands[stamp] = Command(clamped, (0.0, 0.0))  # u is computed when the areas are applied
+        if self.mode == "lockstep":
+            self._advance()
+
+    def _on_road(self, msg) -> None:
+        try:
+            heights = cv.road_from_msg(msg)
+        except ValueError:
+            return
+        if all(math.isfinite(h) for h in heights):
+            self.road[cv.stamp_ns(msg)] = heights
+            if self.road_lost:
+                self.road_lost = False
+                self.get_logger().info("road is back")
+            if self.mode == "lockstep":
+                self._advance()
+
+    # -- lock-step ---------------------------------------------------------------------------
+
+    def _advance(self) -> None:
+        """Step while the inputs of the current period are there (or their source is declared lost)."""
+        while self.started and self.k <= self.n_steps:
+            now = self.k * self.period_ns
+            have_cmd = now in self.commands or self.controller_lost
+            have_road = self.road_lost or (
+                now in self.road and (self.k == self.n_steps or now + self.period_ns in self.road)
+            )
+            if not (have_cmd and have_road):
+                return
+            self._step(now)
+
+    def _watchdog(self) -> None:
+        """Lock-step wait bound: a source that stays silent is declared lost (fail-safe)."""
+        if not self.started or self.k > self.n_steps:
+            return
+        if time.monotonic() - self.waiting_since < self.wait_bound_s:
+            return
+        now = self.k * self.period_ns
+        if now not in self.commands and not self.controller_lost:
+            self.controller_lost = True
+            self.get_logger().warning(
+                f"no orifice command for t={now / 1e9:.3f} s within {self.wait_bound_s} s: controller lost; "
+                f"holding the last command for {self.command_timeout_s * 1e3:g} ms, then passive"
+            )
+            self._diagnose(1, "controller lost: fail-safe")
+        nxt = now + self.period_ns
+        if self.k < self.n_steps and nxt not in self.road and not self.road_lost:
+            self.road_lost = True
+            self.get_logger().warning("no road sample within the wait bound: road lost, holding the last height")
+            self._diagnose(1, "road lost: holding the last road height")
+        self._advance()
+
+    # -- realtime -------------------------------------------------------------------------------
+
+    def _tick(self) -> None:
+        t = time.monotonic()
+        if self.last_tick is not None and t - self.last_tick > 1.5 * self.period_ns / 1e9:
+            self.counts["missed_ticks"] += int((t - self.last_tick) * 1e9 / self.period_ns) - 1
+        self.last_tick = t
+        now = self.k * self.period_ns
+        if now not in self.commands:  # the answer to the state published one tick ago is missing
+            self.counts["late_commands"] += 1
+        self._step(now)
+
+    # -- one period ----------------------------------------------------------------------------
+
+    def _select_command(self, now: int) -> Command:
+        cmd = self.commands.pop(now, None)
+        if cmd is None and self.mode == "realtime":  # newest command answering an earlier state
+            older = [s for s in self.commands if s < now]
+            if older:
+                newest = max(older)
+                cmd = self.commands[newest]
+                self.last_command_ns = newest
+        elif cmd is not None:
+            self.last_command_ns = now
+        for stamp in [s for s in self.commands if s <= now]:
+            del self.commands[stamp]
+        if cmd is not None:
+            self.last_command = cmd
+            return Command(cmd.areas_m2, self.passive.u_of(self.x, cmd.areas_m2))
+        if self.last_command is not None and now - self.last_command_ns <= self.command_timeout_s * 1e9:
+            return Command(self.last_command.areas_m2, self.passive.u_of(self.x, self.last_command.areas_m2))
+        self.counts["fallback_periods"] += 1
+        return self.passive.command(self.x)
+
+    def _road_pair(self, now: int) -> tuple[tuple[float, float], tuple[float, float]]:
+        start = self.road.pop(now, None)
+        if start is None:
+            start = self.last_road
+        end = self.road.get(now + self.period_ns)
+        if end is None:
+            end = start
+            if self.k < self.n_steps:
+                self.counts["road_held_periods"] += 1
+        self.last_road = end
+        for stamp in [s for s in self.road if s < now]:
+            del self.road[stamp]
+        return start, end
+
+    def _step(self, now: int) -> None:
+        cmd = self._select_command(now)
+        road0, road1 = self._road_pair(now)
+        self._publish_applied(now, cmd, road0)
+        if self.k == self.n_steps:
+            self._finish()
+        x = self.plant.step(self.x, cmd.areas_m2, road0, road1)
+        if not np.all(np.isfinite(x)):  # never integrate NaN: hold the state, go passive
+            self.counts["nonfinite_states"] = self.counts.get("nonfinite_states", 0) + 1
+            x = self.plant.step(self.x, self.passive.command(self.x).areas_m2, road0, road0)
+        self.x = x
+        self.k += 1
+        if self.k % int(round(1e9 / self.period_ns)) == 0:  # once per second of sim time
+            self._diagnose(0 if not (self.controller_lost or self.road_lost) else 1, "running")
+            self.get_logger().info(f"progress t={self.k * self.period_ns / 1e9:.3f} s")
+        self._publish_state()
+
+    # -- publishing -----------------------------------------------------------------------------
+
+    def _publish(self, topic: tp.Topic, msg) -> None:
+        self.pubs[topic.name].publish(msg)
+        self.published[topic.name] += 1
+
+    def _publish_state(self) -> None:
+        ns = self.k * self.period_ns
+        x = self.x
+        self.waiting_since = time.monotonic()
+        fs_l, fs_r = static_forces(x, self.plant.c)
+        a = self.params.vehicle.half_track
+        self._publish(tp.CLOCK, cv.clock_msg(ns))
+        self._publish(tp.JOINT_STATES, cv.state_to_joint_state(ns, x, (-fs_l, -fs_r, fs_l + fs_r, a * (fs_l - fs_r))))
+        self._publish(tp.BODY_ODOM, cv.odometry_msg(ns, x))
+        out = self.plant.outputs(x, (self.params.valve.nominal_orifice_area,) * 2, self.last_road)
+        self._publish(tp.ACCUMULATOR_LEFT, cv.pressure_msg(ns, out["p_l"], "left_accumulator"))
+        self._publish(tp.ACCUMULATOR_RIGHT, cv.pressure_msg(ns, out["p_r"], "right_accumulator"))
+
+    def _publish_applied(self, ns: int, cmd: Command, road: tuple[float, float]) -> None:
+        out = self.plant.outputs(self.x, cmd.areas_m2, road)
+        _, _, sd_l, sd_r = strut_kinematics(self.x, self.plant.c)
+        self._publish(tp.BODY_ACCEL, cv.accel_msg(ns, out["ddz_b"], out["ddtheta"]))
+        self._publish(tp.STRUTS, cv.struts_msg(ns, (out["s_l"], out["s_r"]), (sd_l, sd_r), (out["f_l"], out["f_r"])))
+        self._publish(tp.ORIFICE_APPLIED, cv.orifice_msg(ns, cmd.areas_m2, (sd_l, sd_r), cmd.u))
+
+    def _diagnose(self, level: int, message: str, extra: dict | None = None) -> None:
+        values = {"t": f"{self.k * self.period_ns / 1e9:.3f}", "mode": self.mode, **self.counts}
+        values.update(controller_lost=self.controller_lost, road_lost=self.road_lost)
+        values.update(extra or {})
+        self.diag_pub.publish(cv.diagnostic_msg(self.k * self.period_ns, "susp_ros: plant", level, message, values))
+
+    def close(self) -> None:
+        """Let reliable subscribers acknowledge what was published before the process exits."""
+        from rclpy.duration import Duration
+
+        for pub in (*self.pubs.values(), self.diag_pub):
+            try:
+                pub.wait_for_all_acked(Duration(seconds=2.0))
+            except Exception:  # noqa: BLE001 - best effort during shutdown
+                pass
+
+    def _finish(self) -> None:
+        counts = {f"published {name}": n for name, n in self.published.items()}
+        level = 1 if any(self.counts[k] for k in ("fallback_periods", "road_held_periods")) else 0
+        self._diagnose(level, "run complete", counts)
+        self.get_logger().info(f"run complete: {self.n_steps} steps; events {self.counts}")
+        raise RunFinished
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(PlantNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,82 @@
+"""Road node: the road height under each tire for the scenario, driven by the plant's /clock.
+
+On /clock t_k it publishes the sample for t_k (if not sent yet) and for t_k+1, so
+the plant always has the end of the period it integrates next.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+from rclpy.node import Node
+
+from ..core.experiment import make_road
+from . import convert as cv
+from . import topics as tp
+from .node_main import run_node
+from .parameters import declare_model_parameters, declare_node_parameter, install_validation, model_params
+
+
+class RoadNode(Node):
+    def __init__(self) -> None:
+        super().__init__("road")
+        declare_model_parameters(self)
+        self.scenario = declare_node_parameter(
+            self,
+            "scenario",
+            "same_time",
+            "same_time | different_time | iso8608:<A-H>:<seed>[:identical|independent|<coherence>] | step:<h_m>",
+        )
+        self.min_subscribers = declare_node_parameter(
+            self, "min_subscribers", 1, "subscriptions the road topic needs before samples are sent",
+            int_range=(0, 64),
+        )  # fmt: skip
+        self.params = model_params(self)
+        self.road = make_road(self.params, self.scenario)  # ValueError names the scenario
+        install_validation(self, on_model_change=lambda p: "road parameters are fixed while the node runs")
+        self.period_ns = int(round(1e9 / self.params.sim.control_rate))
+        qos = tp.data_qos()
+        self.pub = self.create_publisher(tp.message_class(tp.ROAD.type), tp.ROAD.name, qos)
+        self.create_subscription(tp.message_class(tp.CLOCK.type), tp.CLOCK.name, self._on_clock, qos)
+        self.sent: set[int] = set()
+        self.pending: deque = deque()
+        self.ready = False
+        self.gate_timer = self.create_timer(0.01, self._gate)
+        self.get_logger().info(f"road {self.scenario} ready")
+
+    def _gate(self) -> None:
+        if self.pub.get_subscription_count() >= self.min_subscribers:
+            self.ready = True
+            self.gate_timer.cancel()
+            while self.pending:
+                self._answer(self.pending.popleft())
+
+    def _on_clock(self, msg) -> None:
+        ns = cv.stamp_ns(msg)
+        if self.ready:
+            self._answer(ns)
+        else:
+            self.pending.append(ns)
+
+    def _send(self, ns: int) -> None:
+        if ns in self.sent:
+            return
+        t = ns / 1e9
+        zl, zr = self.road.heights(t)
+        dist = self.params.road.speed * t
+        self.pub.publish(cv.road_msg(ns, (float(zl), float(zr)), (dist, dist), self.params.vehicle.half_track))
+        self.sent.add(ns)
+        if len(self.sent) > 4096:  # only the last few stamps can be asked for again
+            self.sent = {s for s in self.sent if s >= ns - 100 * self.period_ns}
+
+    def _answer(self, ns: int) -> None:
+        self._send(ns)
+        self._send(ns + self.period_ns)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(RoadNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,132 @@
+"""The graph's topics: one table used by the nodes, the recorder, the bag report and the README.
+
+No rclpy import at module level, so the table can be read without ROS.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+NS = "/suspension"
+
+
+@dataclass(frozen=True)
+class Topic:
+    name: str
+    type: str  # pkg/msg/Type
+    publisher: str  # node
+    fields: str  # meaning, units
+    when: str  # when it is published
+
+
+CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", "plant", "sim time t_k of the step [s, ns]", "every period, first")
+JOINT_STATES = Topic(
+    f"{NS}/joint_states",
+    "sensor_msgs/msg/JointState",
+    "plant",
+    "name = [left_wheel, right_wheel, body_heave, body_roll]; position = z_lw, z_rw, z_b [m from equilibrium], "
+    "theta [rad]; velocity = their rates [m/s, rad/s]: the state x_k the controller acts on; effort = spring "
+    "and end-stop generalized forces -Fs_l, -Fs_r, Fs_l + Fs_r [N], a (Fs_l - Fs_r) [N m]",
+    "every period, at t_k",
+)
+BODY_ODOM = Topic(
+    f"{NS}/body/odom",
+    "nav_msgs/msg/Odometry",
+    "plant",
+    "frame body_equilibrium -> body: pose.position.z = z_b [m], orientation = roll theta about x; "
+    "twist.linear.z = dz_b [m/s], twist.angular.x = dtheta [rad/s]",
+    "every period, at t_k",
+)
+ACCUMULATOR_LEFT = Topic(
+    f"{NS}/accumulator/left", "sensor_msgs/msg/FluidPressure", "plant", "fluid_pressure = P_l [Pa]", "every period"
+)
+ACCUMULATOR_RIGHT = Topic(
+    f"{NS}/accumulator/right", "sensor_msgs/msg/FluidPressure", "plant", "fluid_pressure = P_r [Pa]", "every period"
+)
+BODY_ACCEL = Topic(
+    f"{NS}/body/accel",
+    "geometry_msgs/msg/AccelStamped",
+    "plant",
+    "accel.linear.z = ddz_b [m/s^2], accel.angular.x = ddtheta [rad/s^2] at t_k under the applied areas",
+    "every period, once the command for t_k is applied",
+)
+STRUTS = Topic(
+    f"{NS}/struts",
+    "sensor_msgs/msg/JointState",
+    "plant",
+    "name = [left_strut, right_strut]; position = compression s from equilibrium [m]; velocity = ds/dt [m/s]; "
+    "effort = total strut force F (spring + end stop + damping, static load included) [N]",
+    "every period, once the command for t_k is applied",
+)
+ORIFICE_APPLIED = Topic(
+    f"{NS}/orifice/applied",
+    "sensor_msgs/msg/JointState",
+    "plant",
+    "name = [left_orifice, right_orifice]; position = area held over [t_k, t_k+1) [m^2]; "
+    "velocity = strut rate ds/dt at t_k [m/s]; effort = u = k sign(ds/dt) [N s^2/m^2]",
+    "every period, once the command for t_k is applied",
+)
+ORIFICE_COMMAND = Topic(
+    f"{NS}/orifice/command",
+    "sensor_msgs/msg/JointState",
+    "controller",
+    "as orifice/applied; header.stamp = stamp of the joint_states it answers",
+    "once per joint_states message",
+)
+ROAD = Topic(
+    f"{NS}/road",
+    "geometry_msgs/msg/PoseArray",
+    "road",
+    "frame road; poses = [left, right] tire contact points: position.x = distance travelled [m], "
+    "y = +-a [m], z = road height under the tire [m, absolute]; header.stamp = the time it applies to",
+    "on /clock t_k: the samples for t_k (first time) and t_k+1",
+)
+DIAGNOSTICS = Topic(
+    "/diagnostics",
+    "diagnostic_msgs/msg/DiagnosticArray",
+    "plant, controller",
+    "status of the plant (fallbacks, rejected commands, late commands, road hold, run complete) "
+    "and of the controller (fallbacks, gain)",
+    "1 Hz of sim time, on events and at the end of a run",
+)
+
+PLANT_TOPICS = (CLOCK, JOINT_STATES, BODY_ODOM, ACCUMULATOR_LEFT, ACCUMULATOR_RIGHT, BODY_ACCEL, STRUTS, ORIFICE_APPLIED)
+ALL_TOPICS = (*PLANT_TOPICS, ORIFICE_COMMAND, ROAD, DIAGNOSTICS)
+BY_NAME = {t.name: t for t in ALL_TOPICS}
+
+JOINT_NAMES = ("left_wheel", "right_wheel", "body_heave", "body_roll")
+STRUT_NAMES = ("left_strut", "right_strut")
+ORIFICE_NAMES = ("left_orifice", "right_orifice")
+
+# QoS of every data topic: reliable, volatile, keep last DEPTH. Lock-step never has more
+# than a few messages in flight; the depth covers a slow recorder in realtime mode.
+DEPTH = 1000
+
+
+def data_qos():
+    """The rclpy QoSProfile of every topic of the graph (reliable, volatile, keep last DEPTH)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+    )
+
+
+def message_class(type_name: str):
+    """The Python message class of ``pkg/msg/Type``."""
+    import importlib
+
+    pkg, _, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+
+
+def readme_table() -> str:
+    """The topic table of the README (Markdown)."""
+    rows = ["| topic | type | publisher | fields (SI units) | published |", "|---|---|---|---|---|"]
+    rows += [f"| `{t.name}` | `{t.type}` | {t.publisher} | {t.fields} | {t.when} |" for t in ALL_TOPICS]
+    rows.append("")
+    rows.append(f"QoS of every topic: reliable, volatile, keep last {DEPTH}. Stamps are sim time (t_k = k / control_rate).")
+    return "\n".join(rows)

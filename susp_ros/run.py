@@ -1,0 +1,220 @@
+"""The main job on the ROS graph: one run as separate processes, recorded to a bag.
+
+    python -m susp_ros.run --scenario S --controller C --bag bags/NAME
+                           [--mode lockstep|realtime] [--duration SECONDS] [--config FILE]
+
+Starts recorder, road, controller and plant (the same executables ``ros2 run susp_ros
+<node>`` runs) on one ROS domain with the loopback-only DDS profile, waits for the plant
+to finish and the recorder to close the bag, stops every process cleanly and exits
+non-zero if any node failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .cli import UserError, user_errors
+from .control import CONTROLLERS
+from .core.experiment import make_road
+from .core.params import default_config_path, load_params
+from .ros.env import ros_env
+
+NODES = ("recorder", "road", "controller", "plant")
+DEFAULT_DOMAIN_ID = 77
+
+
+@dataclass
+class GraphRun:
+    """Processes of one run and where their logs go."""
+
+    procs: dict[str, subprocess.Popen] = field(default_factory=dict)
+    logs: dict[str, Path] = field(default_factory=dict)
+
+
+def node_command(node: str, config: Path, overrides: dict[str, object]) -> list[str]:
+    """Command line of one node: the module ``ros2 run susp_ros <node>`` would run, with params."""
+    cmd = [sys.executable, "-m", f"susp_ros.ros.{node}_node", "--ros-args", "--params-file", str(config)]
+    for key, value in overrides.items():
+        if isinstance(value, bool):
+            value = "true" if value else "false"
+        cmd += ["-p", f"{key}:={value}"]
+    cmd += ["--log-level", "info"]
+    return cmd
+
+
+def check_bag_target(bag: Path) -> None:
+    """Refuse a bag path that exists and is not an empty directory, or whose parent is unwritable."""
+    if bag.exists() and (not bag.is_dir() or any(bag.iterdir())):
+        raise UserError(f"{bag}: bag directory exists and is not empty (choose another --bag)")
+    parent = bag.parent if bag.parent != Path("") else Path(".")
+    parent.mkdir(parents=True, exist_ok=True)
+    if not os.access(parent, os.W_OK):
+        raise UserError(f"{bag}: directory {parent} is not writable")
+    st = os.statvfs(parent)
+    if st.f_bavail * st.f_frsize < 50 * 1024 * 1024:
+        raise UserError(f"{bag}: less than 50 MB free on {parent}")
+
+
+def _follow(proc: subprocess.Popen, log: Path, on_line) -> threading.Thread:
+    def pump():
+        with open(log, "w") as fh:
+            for line in proc.stdout:
+                fh.write(line)
+                fh.flush()
+                on_line(line)
+
+    th = threading.Thread(target=pump, daemon=True)
+    th.start()
+    return th
+
+
+def run_graph(
+    scenario: str,
+    controller: str,
+    bag: Path,
+    *,
+    mode: str = "lockstep",
+    duration_s: float | None = None,
+    config: Path | None = None,
+    domain_id: int | None = None,
+    timeout_s: float | None = None,
+    quiet: bool = False,
+) -> int:
+    """Run one graph; returns 0 when every node ended cleanly and the bag is complete."""
+    config = Path(config or default_config_path()).resolve()
+    params = load_params(config)  # validate before starting anything
+    make_road(params, scenario)
+    if controller not in CONTROLLERS:
+        raise UserError(f"--controller {controller!r}: must be one of {', '.join(CONTROLLERS)}")
+    bag = Path(bag)
+    check_bag_target(bag)
+    duration = duration_s or params.road.duration
+    if domain_id is None:
+        domain_id = int(os.environ.get("ROS_DOMAIN_ID", DEFAULT_DOMAIN_ID))
+    env = ros_env(domain_id)
+    env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1]) + os.pathsep + env.get("PYTHONPATH", "")
+    if timeout_s is None:
+        timeout_s = 120.0 + 30.0 * duration * (2.0 if mode == "lockstep" else 1.5)
+    overrides = {
+        "recorder": {
+            "bag": str(bag.resolve()),
+            "custom_data": f"scenario={scenario};controller={controller};mode={mode};duration={duration:g}",
+        },
+        "road": {"scenario": scenario, "min_subscribers": 2},
+        "controller": {"controller_type": controller, "min_subscribers": 2},
+        "plant": {"mode": mode, "duration": float(duration), "min_subscribers": 1},
+    }
+    run = GraphRun()
+    logdir = Path(tempfile.mkdtemp(prefix=f"susp_ros_{bag.name}_"))
+    progress = {"t": 0.0}
+
+    def on_plant_line(line: str) -> None:
+        if "progress t=" in line:
+            try:
+                progress["t"] = float(line.split("progress t=")[1].split()[0])
+            except (IndexError, ValueError):
+                pass
+
+    started = time.monotonic()
+    status = 0
+    try:
+        for node in NODES:
+            proc = subprocess.Popen(
+                node_command(node, config, overrides[node]),
+                env=env,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.STDOUT,
+                text=True,
+                start_new_session=True,
+            )
+            run.procs[node] = proc
+            run.logs[node] = logdir / f"{node}.log"
+            _follow(proc, run.logs[node], on_plant_line if node == "plant" else (lambda _line: None))
+        last_shown = -1.0
+        while True:
+            if run.procs["plant"].poll() is not None and run.procs["recorder"].poll() is not None:
+                break
+            failed = [n for n, p in run.procs.items() if p.poll() not in (None, 0)]
+            if failed:
+                status = 1
+                break
+            if time.monotonic() - started > timeout_s:
+                print(f"[run] timeout after {timeout_s:.0f} s", file=sys.stderr)
+                status = 1
+                break
+            if not quiet and sys.stderr.isatty() and progress["t"] != last_shown:
+                last_shown = progress["t"]
+                sys.stderr.write(f"\r[run] {bag.name}: t = {last_shown:6.2f} / {duration:g} s")
+                sys.stderr.flush()
+            time.sleep(0.05)
+        if not quiet and sys.stderr.isatty():
+            sys.stderr.write("\n")
+    finally:
+        codes = stop_all(run)
+    for node, code in codes.items():
+        if code not in (0, -signal.SIGINT):
+            status = 1
+            print(f"[run] node {node} exited with {code}; its log:", file=sys.stderr)
+            print(run.logs[node].read_text()[-4000:], file=sys.stderr)
+    if not (bag / "metadata.yaml").is_file():
+        status = 1
+        print(f"[run] {bag}: no metadata.yaml written", file=sys.stderr)
+    if not quiet:
+        print(
+            f"[run] {bag.name}: {scenario}/{controller} {mode}, {duration:g} s sim in "
+            f"{time.monotonic() - started:.1f} s wall, status {'ok' if status == 0 else 'FAILED'}",
+            file=sys.stderr,
+        )
+    return status
+
+
+def stop_all(run: GraphRun, grace_s: float = 10.0) -> dict[str, int]:
+    """SIGINT every node still running (recorder last), then SIGKILL stragglers; exit codes."""
+    order = [n for n in ("plant", "controller", "road", "recorder") if n in run.procs]
+    for node in order:
+        proc = run.procs[node]
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=grace_s)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+    return {n: p.returncode for n, p in run.procs.items()}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m susp_ros.run", description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", required=True)
+    ap.add_argument("--controller", default="fl_lqr", choices=sorted(CONTROLLERS))
+    ap.add_argument("--bag", required=True, help="bag directory to create, e.g. bags/same_time_fl_lqr")
+    ap.add_argument("--mode", default="lockstep", choices=("lockstep", "realtime"))
+    ap.add_argument("--duration", type=float)
+    ap.add_argument("--config", help="params file (default: config/params.yaml)")
+    ap.add_argument("--domain-id", type=int, help=f"ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or {DEFAULT_DOMAIN_ID})")
+    ap.add_argument("--timeout", type=float, help="wall-clock limit [s] for the whole run")
+    args = ap.parse_args(argv)
+    with user_errors():
+        return run_graph(
+            args.scenario,
+            args.controller,
+            Path(args.bag),
+            mode=args.mode,
+            duration_s=args.duration,
+            config=Path(args.config) if args.config else None,
+            domain_id=args.domain_id,
+            timeout_s=args.timeout,
+        )
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
