@@ -90,7 +90,16 @@ DIAGNOSTICS = Topic(
     "1 Hz of sim time, on events and at the end of a run",
 )
 
-PLANT_TOPICS = (CLOCK, JOINT_STATES, BODY_ODOM, ACCUMULATOR_LEFT, ACCUMULATOR_RIGHT, BODY_ACCEL, STRUTS, ORIFICE_APPLIED)
+PLANT_TOPICS = (
+    CLOCK,
+    JOINT_STATES,
+    BODY_ODOM,
+    ACCUMULATOR_LEFT,
+    ACCUMULATOR_RIGHT,
+    BODY_ACCEL,
+    STRUTS,
+    ORIFICE_APPLIED,
+)
 ALL_TOPICS = (*PLANT_TOPICS, ORIFICE_COMMAND, ROAD, DIAGNOSTICS)
 BY_NAME = {t.name: t for t in ALL_TOPICS}
 
@@ -128,5 +137,7 @@ def readme_table() -> str:
     rows = ["| topic | type | publisher | fields (SI units) | published |", "|---|---|---|---|---|"]
     rows += [f"| `{t.name}` | `{t.type}` | {t.publisher} | {t.fields} | {t.when} |" for t in ALL_TOPICS]
     rows.append("")
-    rows.append(f"QoS of every topic: reliable, volatile, keep last {DEPTH}. Stamps are sim time (t_k = k / control_rate).")
+    rows.append(
+        f"QoS of every topic: reliable, volatile, keep last {DEPTH}. Stamps are sim time (t_k = k / control_rate)."
+    )
     return "\n".join(rows)
