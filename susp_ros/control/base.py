@@ -8,14 +8,13 @@ state (MODEL.md 6). Controllers keep no clock; the caller passes the state.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..core import hydraulics as hy
 from ..core.params import Params
-from ..core.plant import Plant, strut_kinematics
+from ..core.plant import Plant
+from . import kernels
 
 
 @dataclass(frozen=True)
@@ -34,10 +33,46 @@ class Command:
     fallback: bool = False
 
 
+@dataclass(frozen=True)
+class ControllerKernel:
+    """What the compiled closed loop needs to run a controller without Python calls.
+
+    Attributes
+    ----------
+    kind : one of the ``kernels.KIND_*`` codes.
+    kp : controller constant vector (:func:`kernels.pack_controller_constants`).
+    gain : (2, 8) state-feedback gain, C-contiguous float64 (zeros when unused).
+    """
+
+    kind: int
+    kp: np.ndarray
+    gain: np.ndarray
+
+
+# Methods whose numbers the kernels reproduce; a subclass overriding one of them
+# has a control law the kernel does not know, and runs in the Python loop.
+_KERNEL_METHODS = (
+    "command",
+    "_areas",
+    "u_of",
+    "clip_area",
+    "area_for_force",
+    "desired_forces",
+    "force_demand",
+    "virtual_inputs",
+)
+
+
 class Controller:
-    """Base class: limits, the passive command, the NaN guard and the event count."""
+    """Base class: limits, the passive command, the NaN guard and the event count.
+
+    A subclass whose law has a compiled kernel sets ``_kernel_kind`` (a
+    ``kernels.KIND_*`` code); :attr:`kernel` then lets
+    :func:`susp_ros.core.simulate.simulate` run it in the compiled loop.
+    """
 
     name = "base"
+    _kernel_kind: int | None = None
 
     def __init__(self, params: Params, plant: Plant | None = None) -> None:
         self.params = params
@@ -48,6 +83,22 @@ class Controller:
         self.area_max = va.orifice_area_max
         self.area_nominal = va.nominal_orifice_area
         self.nonfinite_states = 0  # count of states with NaN/inf answered with the passive command
+        self.kp = kernels.pack_controller_constants(params)
+
+    @property
+    def kernel(self) -> ControllerKernel | None:
+        """Kernel description for the compiled loop, or None (no kernel, or a method overridden)."""
+        owner = next((k for k in type(self).__mro__ if "_kernel_kind" in k.__dict__), None)
+        if owner is None or owner._kernel_kind is None:
+            return None
+        for method in _KERNEL_METHODS:
+            if getattr(type(self), method, None) is not getattr(owner, method, None):
+                return None
+        gain = getattr(self, "gain", None)
+        gain = np.zeros((2, 8)) if gain is None else np.ascontiguousarray(gain, dtype=np.float64)
+        if gain.shape != (2, 8):
+            return None
+        return ControllerKernel(owner._kernel_kind, self.kp, gain)
 
     def command(self, x: np.ndarray) -> Command:
         """Command for state ``x``; a non-finite state gets the passive command and is counted."""
@@ -63,14 +114,11 @@ class Controller:
 
     def u_of(self, x: np.ndarray, areas: tuple[float, float]) -> tuple[float, float]:
         """u = k(A, s_dot) sign(s_dot) per strut (0 when s_dot = 0)."""
-        _, _, sd_l, sd_r = strut_kinematics(x, self.c)
-        return tuple(
-            hy.damping_coefficient(a, sd, self.c) * math.copysign(1.0, sd) if sd != 0.0 else 0.0
-            for a, sd in ((areas[0], sd_l), (areas[1], sd_r))
-        )
+        return kernels.u_pair(np.asarray(x, dtype=float), float(areas[0]), float(areas[1]), self.c)
 
     def clip_area(self, area: float) -> float:
-        return min(max(area, self.area_min), self.area_max)
+        """``area`` clipped to [A_min, A_max] [m^2]."""
+        return kernels.clip_area(float(area), self.kp)
 
     def area_for_force(self, force_n: float, sd: float) -> float:
         """Orifice area whose damping force is closest to ``force_n`` at rate ``sd`` (MODEL.md 6).
@@ -78,19 +126,14 @@ class Controller:
         A non-dissipative demand (force opposite to s_dot) gets the softest setting; below the
         velocity threshold the nominal area (no division by ~0).
         """
-        if abs(sd) < self.params.control.velocity_threshold:
-            return self.area_nominal
-        k_star = force_n / (sd * abs(sd))
-        k_soft = hy.damping_coefficient(self.area_max, sd, self.c)
-        k_hard = hy.damping_coefficient(self.area_min, sd, self.c)
-        k = min(max(k_star, k_soft), k_hard)
-        return self.clip_area(hy.area_for_coefficient(k, sd, self.c))
+        return kernels.area_for_force(float(force_n), float(sd), self.c, self.kp)
 
 
 class PassiveController(Controller):
     """Both orifices fixed at the nominal area: the passive connected suspension."""
 
     name = "passive"
+    _kernel_kind = kernels.KIND_PASSIVE
 
     def _areas(self, x: np.ndarray) -> tuple[float, float]:
         return self.area_nominal, self.area_nominal

@@ -6,6 +6,9 @@ comparison is between control laws, not actuators.
 
 Sign conventions: a positive damping force Fd pushes the body up and the wheel
 down, s_dot > 0 is compression; the damper can only give Fd s_dot >= 0.
+
+The force laws and the inverter are compiled kernels (:mod:`.kernels`), shared
+with the compiled closed loop.
 """
 
 from __future__ import annotations
@@ -14,51 +17,46 @@ import numpy as np
 import scipy.linalg
 
 from ..core.params import Params
-from ..core.plant import N_STATE, Plant, static_forces, strut_kinematics
+from ..core.plant import N_STATE, Plant, static_forces
+from . import kernels
 from .base import Controller
-
-
-def _body_point_velocities(x: np.ndarray, a: float) -> tuple[float, float]:
-    """Absolute vertical velocities of the body at the left and right strut [m/s]."""
-    return x[5] + a * x[7], x[5] - a * x[7]
 
 
 class SkyhookController(Controller):
     """Continuous skyhook: Fd = -c_sky * (body velocity at the strut), clipped."""
 
     name = "skyhook"
+    _kernel_kind = kernels.KIND_SKYHOOK
 
     def desired_forces(self, x: np.ndarray) -> tuple[float, float]:
-        c_sky = self.params.control.skyhook_gain
-        vl, vr = _body_point_velocities(x, self.params.vehicle.half_track)
-        return -c_sky * vl, -c_sky * vr
+        """Desired damping forces (Fd_l, Fd_r) [N]."""
+        return kernels.skyhook_forces(np.asarray(x, dtype=float), self.c, self.kp)
 
     def _areas(self, x: np.ndarray) -> tuple[float, float]:
         fl, fr = self.desired_forces(x)
-        _, _, sd_l, sd_r = strut_kinematics(x, self.c)
-        return self.area_for_force(fl, sd_l), self.area_for_force(fr, sd_r)
+        return kernels.areas_for_forces(x, fl, fr, self.c, self.kp)
 
 
 class GroundhookController(SkyhookController):
     """Groundhook: the wheel is damped to the ground, Fd = c_gnd * (wheel velocity), clipped."""
 
     name = "groundhook"
+    _kernel_kind = kernels.KIND_GROUNDHOOK
 
     def desired_forces(self, x: np.ndarray) -> tuple[float, float]:
-        c_gnd = self.params.control.groundhook_gain
-        return c_gnd * x[1], c_gnd * x[3]
+        """Desired damping forces (Fd_l, Fd_r) [N]."""
+        return kernels.groundhook_forces(np.asarray(x, dtype=float), self.kp)
 
 
 class HybridController(SkyhookController):
     """alpha * skyhook + (1 - alpha) * groundhook force, clipped."""
 
     name = "hybrid"
+    _kernel_kind = kernels.KIND_HYBRID
 
     def desired_forces(self, x: np.ndarray) -> tuple[float, float]:
-        alpha = self.params.control.hybrid_alpha
-        sl, sr = SkyhookController.desired_forces(self, x)
-        gl, gr = GroundhookController.desired_forces(self, x)
-        return alpha * sl + (1 - alpha) * gl, alpha * sr + (1 - alpha) * gr
+        """Desired damping forces (Fd_l, Fd_r) [N]."""
+        return kernels.hybrid_forces(np.asarray(x, dtype=float), self.c, self.kp)
 
 
 def physical_linear_model(plant: Plant) -> tuple[np.ndarray, np.ndarray]:
@@ -101,6 +99,7 @@ class ClippedLqrController(Controller):
     """
 
     name = "clipped_lqr"
+    _kernel_kind = kernels.KIND_CLIPPED_LQR
 
     def __init__(self, params: Params, plant: Plant | None = None) -> None:
         super().__init__(params, plant)
@@ -123,9 +122,12 @@ class ClippedLqrController(Controller):
         R = r + D.T @ q @ D
         N = C.T @ q @ D
         P = scipy.linalg.solve_continuous_are(A, B, 0.5 * (Q + Q.T), 0.5 * (R + R.T), s=N)
-        self.gain = np.linalg.solve(0.5 * (R + R.T), B.T @ P + N.T)
+        self.gain = np.ascontiguousarray(np.linalg.solve(0.5 * (R + R.T), B.T @ P + N.T))
+
+    def desired_forces(self, x: np.ndarray) -> tuple[float, float]:
+        """Desired damping forces (Fd_l, Fd_r) = -K x [N]."""
+        return kernels.state_feedback(np.asarray(x, dtype=float), self.gain)
 
     def _areas(self, x: np.ndarray) -> tuple[float, float]:
-        fl, fr = -self.gain @ x
-        _, _, sd_l, sd_r = strut_kinematics(x, self.c)
-        return self.area_for_force(fl, sd_l), self.area_for_force(fr, sd_r)
+        fl, fr = self.desired_forces(x)
+        return kernels.areas_for_forces(x, fl, fr, self.c, self.kp)

@@ -8,6 +8,9 @@ Per control period (MODEL.md 4-6):
    Fd* = F* - Fs (spring and end-stop force, which the orifices cannot change).
 3. Inverter: k* = Fd* / (s_dot |s_dot|), clipped to what the orifice range gives at s_dot,
    then the orifice area that produces it.
+
+The numbers come from the compiled kernels of :mod:`.kernels`, shared with the
+compiled closed loop.
 """
 
 from __future__ import annotations
@@ -15,7 +18,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..core.params import Params
-from ..core.plant import Plant, static_forces, strut_kinematics
+from ..core.plant import Plant
+from . import kernels
 from .base import Controller
 from .lqr import lqr_gain
 
@@ -24,13 +28,12 @@ class FlLqrController(Controller):
     """Feedback linearization + LQR, commanding both orifice areas."""
 
     name = "fl_lqr"
+    _kernel_kind = kernels.KIND_FL_LQR
 
     def __init__(self, params: Params, plant: Plant | None = None, gain: np.ndarray | None = None) -> None:
         super().__init__(params, plant)
         ctl = params.control
         self.gain = lqr_gain(params, ctl.q, ctl.r, ctl.epsilon) if gain is None else np.asarray(gain, float)
-        v = params.vehicle
-        self._mb, self._j, self._a, self._g = v.body_mass, v.roll_inertia, v.half_track, v.gravity
 
     def set_weights(self, q, r, epsilon: float | None = None) -> None:
         """Recompute the gain for new weights; on a WeightError the old gain stays."""
@@ -39,17 +42,22 @@ class FlLqrController(Controller):
 
     def virtual_inputs(self, x: np.ndarray) -> np.ndarray:
         """nu = -K x: demanded (z_b'', theta'') [m/s^2, rad/s^2]."""
-        return -self.gain @ x
+        return np.array(kernels.state_feedback(np.asarray(x, dtype=float), self._gain_c()))
 
     def force_demand(self, x: np.ndarray) -> tuple[float, float]:
         """Damping forces (Fd_l*, Fd_r*) [N] that make z_b'' = nu1 and theta'' = nu2 exactly."""
+        x = np.asarray(x, dtype=float)
         nu1, nu2 = self.virtual_inputs(x)
-        heave = self._mb * (nu1 + self._g)
-        roll = self._j * nu2 / self._a
-        fs_l, fs_r = static_forces(x, self.c)
-        return 0.5 * (heave + roll) - fs_l, 0.5 * (heave - roll) - fs_r
+        return kernels.decoupling_demand(x, float(nu1), float(nu2), self.c)
 
     def _areas(self, x: np.ndarray) -> tuple[float, float]:
         fd_l, fd_r = self.force_demand(x)
-        _, _, sd_l, sd_r = strut_kinematics(x, self.c)
-        return self.area_for_force(fd_l, sd_l), self.area_for_force(fd_r, sd_r)
+        return kernels.areas_for_forces(x, fd_l, fd_r, self.c, self.kp)
+
+    def _gain_c(self) -> np.ndarray:
+        # The kernels take a C-contiguous (2, 8) float64 array; set_weights and callers
+        # may assign any array-like to ``gain``.
+        g = self.gain
+        if not (isinstance(g, np.ndarray) and g.dtype == np.float64 and g.flags.c_contiguous):
+            g = np.ascontiguousarray(g, dtype=np.float64)
+        return g

@@ -4,6 +4,11 @@ The same loop order is used by the ROS plant node in lock-step mode, so both giv
 the same numbers: at each period start t_k the controller sees x_k, its areas are
 held over [t_k, t_k+1), and the row recorded for t_k holds x_k, the applied areas,
 the accelerations they produce at t_k and the road heights at t_k.
+
+Controllers with a compiled kernel (``controller.kernel is not None``: the
+built-in laws) run in the compiled twin of this loop, :mod:`.fastloop`, which
+gives the same numbers about 100x faster; ``engine="python"`` forces the loop
+below, which every other controller uses.
 """
 
 from __future__ import annotations
@@ -62,6 +67,21 @@ def row_values(plant: Plant, t: float, x: np.ndarray, command, road: tuple[float
     return row
 
 
+def road_on_grid(road, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Road heights (z_lr, z_rr) [m] at every time of ``times`` [s], as float arrays of its shape.
+
+    Uses the road's vectorized ``heights_on_grid`` when it has one, else ``heights(times)``.
+    """
+    grid = getattr(road, "heights_on_grid", None)
+    zl, zr = grid(times) if grid is not None else road.heights(times)
+    zl = np.ascontiguousarray(np.broadcast_to(np.asarray(zl, float), times.shape))
+    zr = np.ascontiguousarray(np.broadcast_to(np.asarray(zr, float), times.shape))
+    return zl, zr
+
+
+ENGINES = ("auto", "python", "compiled")
+
+
 def simulate(
     plant: Plant,
     controller,
@@ -71,6 +91,7 @@ def simulate(
     x0: np.ndarray | None = None,
     scenario: str = "",
     progress: Callable[[float], None] | None = None,
+    engine: str = "auto",
 ) -> RunResult:
     """Run ``controller`` on ``plant`` over ``road`` for ``duration_s``.
 
@@ -82,19 +103,22 @@ def simulate(
     duration_s : run length [s]; rows at t = 0, T, ..., duration.
     x0 : initial state (equilibrium coordinates); default the plant's initial condition.
     progress : called with the fraction done, about 100 times per run.
+    engine : ``auto`` (compiled loop when the controller has a kernel, else Python),
+        ``python`` (always the Python loop, the reference) or ``compiled`` (the compiled
+        loop; ValueError for a controller without a kernel).
     """
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)} (got {engine!r})")
     if not duration_s > 0:
         raise ValueError(f"duration_s must be > 0 (got {duration_s})")
+    if engine == "compiled" or (engine == "auto" and getattr(controller, "kernel", None) is not None):
+        from .fastloop import simulate_fast  # compiled twin; imports the controller kernels
+
+        return simulate_fast(plant, controller, road, duration_s, x0, scenario=scenario, progress=progress)
     period = plant.period_s
     n_steps = int(round(duration_s / period))
     times = np.arange(n_steps + 1) * period
-    grid = getattr(road, "heights_on_grid", None)
-    if grid is not None:
-        zl, zr = grid(times)
-    else:
-        zl, zr = road.heights(times)
-    zl = np.broadcast_to(np.asarray(zl, float), times.shape)
-    zr = np.broadcast_to(np.asarray(zr, float), times.shape)
+    zl, zr = road_on_grid(road, times)
     x = plant.initial_state() if x0 is None else np.asarray(x0, float).copy()
     names = CSV_COLUMNS + EXTRA_COLUMNS
     data = np.empty((n_steps + 1, len(names)))

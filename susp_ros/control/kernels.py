@@ -1,0 +1,196 @@
+"""Compiled controller math: the one implementation behind every controller class.
+
+The Python classes (:mod:`.base`, :mod:`.fl_lqr`, :mod:`.baselines`) call these
+kernels for their numbers, and the compiled closed loop
+(:mod:`susp_ros.core.fastloop`) calls them per control period, so the two paths
+give the same numbers by construction.
+
+Arguments shared by the kernels:
+
+``x``     state in equilibrium coordinates (MODEL.md 1), shape (8,).
+``c``     plant constant vector (:func:`susp_ros.core.hydraulics.pack_constants`).
+``kp``    controller constant vector, slots :data:`AREA_MIN` ... :data:`HYBRID_ALPHA`,
+          built by :func:`pack_controller_constants`.
+``gain``  state-feedback gain, shape (2, 8), C-contiguous (zeros when unused).
+``kind``  which control law, one of the ``KIND_*`` codes.
+
+Compiled with ``error_model="numpy"``: no divisor here can be zero (the inverter
+divides by s_dot |s_dot| only above the velocity threshold), and numba's default
+Python error model puts a zero check and an exception path on every division.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..core import hydraulics as hy
+from ..core.hydraulics import A_HALF, J_ROLL, M_B, G
+from ..core.params import Params
+from ..core.plant import static_forces, strut_kinematics
+
+# Index of each constant in ``kp``.
+AREA_MIN, AREA_MAX, AREA_NOMINAL, VELOCITY_THRESHOLD = 0, 1, 2, 3
+SKYHOOK_GAIN, GROUNDHOOK_GAIN, HYBRID_ALPHA = 4, 5, 6
+N_KP = 7
+
+# Control laws with a kernel.
+KIND_PASSIVE, KIND_FL_LQR, KIND_SKYHOOK, KIND_GROUNDHOOK, KIND_HYBRID, KIND_CLIPPED_LQR = 0, 1, 2, 3, 4, 5
+KIND_NAMES = ("passive", "fl_lqr", "skyhook", "groundhook", "hybrid", "clipped_lqr")
+
+
+def pack_controller_constants(params: Params) -> np.ndarray:
+    """Controller constant vector ``kp`` for the kernels (orifice limits, thresholds, gains)."""
+    va, ctl = params.valve, params.control
+    kp = np.zeros(N_KP)
+    kp[AREA_MIN], kp[AREA_MAX], kp[AREA_NOMINAL] = va.orifice_area_min, va.orifice_area_max, va.nominal_orifice_area
+    kp[VELOCITY_THRESHOLD] = ctl.velocity_threshold
+    kp[SKYHOOK_GAIN], kp[GROUNDHOOK_GAIN], kp[HYBRID_ALPHA] = ctl.skyhook_gain, ctl.groundhook_gain, ctl.hybrid_alpha
+    return kp
+
+
+@njit(cache=True, error_model="numpy")
+def clip_area(area: float, kp: np.ndarray) -> float:
+    """``area`` clipped to [A_min, A_max] [m^2]."""
+    return min(max(area, kp[AREA_MIN]), kp[AREA_MAX])
+
+
+@njit(cache=True, error_model="numpy")
+def area_for_force(force_n: float, sd: float, c: np.ndarray, kp: np.ndarray) -> float:
+    """Orifice area [m^2] whose damping force is closest to ``force_n`` [N] at rate ``sd`` [m/s] (MODEL.md 6).
+
+    k* = Fd* / (s_dot |s_dot|) clipped to [k(A_max), k(A_min)] at this rate (a
+    non-dissipative demand, k* < 0, gets the softest setting), then inverted to an
+    area. Below the velocity threshold: the nominal area (no division by ~0).
+    """
+    if abs(sd) < kp[VELOCITY_THRESHOLD]:
+        return kp[AREA_NOMINAL]
+    k_star = force_n / (sd * abs(sd))
+    k_soft = hy.damping_coefficient(kp[AREA_MAX], sd, c)
+    k_hard = hy.damping_coefficient(kp[AREA_MIN], sd, c)
+    k = min(max(k_star, k_soft), k_hard)
+    return clip_area(hy.area_for_coefficient(k, sd, c), kp)
+
+
+@njit(cache=True, error_model="numpy")
+def u_of(area: float, sd: float, c: np.ndarray) -> float:
+    """The paper's u = k(A_z, s_dot) sign(s_dot) [N s^2/m^2]; 0 when s_dot = 0 (MODEL.md 6)."""
+    if sd == 0.0:
+        return 0.0
+    k = hy.damping_coefficient(area, sd, c)
+    return k if sd > 0.0 else -k
+
+
+@njit(cache=True, error_model="numpy")
+def u_pair(x: np.ndarray, area_l: float, area_r: float, c: np.ndarray) -> tuple:
+    """(u1, u2) for areas (A_l, A_r) at state ``x``."""
+    _, _, sd_l, sd_r = strut_kinematics(x, c)
+    return u_of(area_l, sd_l, c), u_of(area_r, sd_r, c)
+
+
+@njit(cache=True, error_model="numpy")
+def state_feedback(x: np.ndarray, gain: np.ndarray) -> tuple:
+    """-gain @ x for a (2, 8) gain, summed left to right."""
+    s0 = 0.0
+    s1 = 0.0
+    for j in range(8):
+        s0 += gain[0, j] * x[j]
+        s1 += gain[1, j] * x[j]
+    return -s0, -s1
+
+
+@njit(cache=True, error_model="numpy")
+def decoupling_demand(x: np.ndarray, nu1: float, nu2: float, c: np.ndarray) -> tuple:
+    """Damping forces (Fd_l*, Fd_r*) [N] that make z_b'' = nu1, theta'' = nu2 exactly (MODEL.md 4).
+
+    F_l* = (m_b (nu1 + g) + J nu2 / a) / 2,  F_r* = (m_b (nu1 + g) - J nu2 / a) / 2,  Fd* = F* - Fs.
+    """
+    heave = c[M_B] * (nu1 + c[G])
+    roll = c[J_ROLL] * nu2 / c[A_HALF]
+    fs_l, fs_r = static_forces(x, c)
+    return 0.5 * (heave + roll) - fs_l, 0.5 * (heave - roll) - fs_r
+
+
+@njit(cache=True, error_model="numpy")
+def fl_lqr_force_demand(x: np.ndarray, gain: np.ndarray, c: np.ndarray) -> tuple:
+    """The paper's law: nu = -K x, then :func:`decoupling_demand`."""
+    nu1, nu2 = state_feedback(x, gain)
+    return decoupling_demand(x, nu1, nu2, c)
+
+
+@njit(cache=True, error_model="numpy")
+def skyhook_forces(x: np.ndarray, c: np.ndarray, kp: np.ndarray) -> tuple:
+    """Skyhook Fd = -c_sky (body velocity at the strut) [N], left and right."""
+    a = c[A_HALF]
+    c_sky = kp[SKYHOOK_GAIN]
+    return -c_sky * (x[5] + a * x[7]), -c_sky * (x[5] - a * x[7])
+
+
+@njit(cache=True, error_model="numpy")
+def groundhook_forces(x: np.ndarray, kp: np.ndarray) -> tuple:
+    """Groundhook Fd = c_gnd (wheel velocity) [N], left and right."""
+    c_gnd = kp[GROUNDHOOK_GAIN]
+    return c_gnd * x[1], c_gnd * x[3]
+
+
+@njit(cache=True, error_model="numpy")
+def hybrid_forces(x: np.ndarray, c: np.ndarray, kp: np.ndarray) -> tuple:
+    """alpha * skyhook + (1 - alpha) * groundhook force [N], left and right."""
+    alpha = kp[HYBRID_ALPHA]
+    sl, sr = skyhook_forces(x, c, kp)
+    gl, gr = groundhook_forces(x, kp)
+    return alpha * sl + (1 - alpha) * gl, alpha * sr + (1 - alpha) * gr
+
+
+@njit(cache=True, error_model="numpy")
+def desired_forces(kind: int, x: np.ndarray, c: np.ndarray, kp: np.ndarray, gain: np.ndarray) -> tuple:
+    """Desired damping forces (Fd_l, Fd_r) [N] of control law ``kind``; (0, 0) for KIND_PASSIVE.
+
+    No ``raise`` for an unknown kind (callers check it): a raising branch keeps numba from
+    inlining this dispatch and costs about 0.4 us per call in the closed loop.
+    """
+    fd_l = 0.0
+    fd_r = 0.0
+    if kind == KIND_FL_LQR:
+        fd_l, fd_r = fl_lqr_force_demand(x, gain, c)
+    elif kind == KIND_SKYHOOK:
+        fd_l, fd_r = skyhook_forces(x, c, kp)
+    elif kind == KIND_GROUNDHOOK:
+        fd_l, fd_r = groundhook_forces(x, kp)
+    elif kind == KIND_HYBRID:
+        fd_l, fd_r = hybrid_forces(x, c, kp)
+    elif kind == KIND_CLIPPED_LQR:
+        fd_l, fd_r = state_feedback(x, gain)
+    return fd_l, fd_r
+
+
+@njit(cache=True, error_model="numpy")
+def areas_for_forces(x: np.ndarray, fd_l: float, fd_r: float, c: np.ndarray, kp: np.ndarray) -> tuple:
+    """Orifice areas (A_l, A_r) [m^2] for desired damping forces at state ``x``."""
+    _, _, sd_l, sd_r = strut_kinematics(x, c)
+    return area_for_force(fd_l, sd_l, c, kp), area_for_force(fd_r, sd_r, c, kp)
+
+
+@njit(cache=True, error_model="numpy")
+def command_areas(kind: int, x: np.ndarray, c: np.ndarray, kp: np.ndarray, gain: np.ndarray) -> tuple:
+    """Orifice areas (A_l, A_r) [m^2] of control law ``kind`` at a finite state ``x``."""
+    if kind == KIND_PASSIVE:
+        return kp[AREA_NOMINAL], kp[AREA_NOMINAL]
+    fd_l, fd_r = desired_forces(kind, x, c, kp, gain)
+    return areas_for_forces(x, fd_l, fd_r, c, kp)
+
+
+@njit(cache=True, error_model="numpy")
+def command(kind: int, x: np.ndarray, c: np.ndarray, kp: np.ndarray, gain: np.ndarray) -> tuple:
+    """Full command (A_l, A_r, u1, u2, fallback) with the NaN guard of :class:`.base.Controller`.
+
+    A state with a non-finite entry gets the passive command, u = (0, 0) and fallback True.
+    """
+    for j in range(8):
+        if not math.isfinite(x[j]):
+            return kp[AREA_NOMINAL], kp[AREA_NOMINAL], 0.0, 0.0, True
+    area_l, area_r = command_areas(kind, x, c, kp, gain)
+    u1, u2 = u_pair(x, area_l, area_r, c)
+    return area_l, area_r, u1, u2, False
