@@ -49,3 +49,11 @@ def assert_one_line_error(proc: subprocess.CompletedProcess, *needles: str) -> N
     assert "Traceback" not in proc.stderr
     for needle in needles:
         assert needle in lines[0], lines[0]
+
+
+_DOMAINS = iter(range(201 + os.getpid() % 8, 233, 1))
+
+
+def next_domain() -> int:
+    """A ROS_DOMAIN_ID of its own for each graph a test starts (201..232; test_dds uses 100..200)."""
+    return next(_DOMAINS)

@@ -1,0 +1,58 @@
+"""A ROS user's build: colcon (colcon-common-extensions from PyPI) installs the executables and the index."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from helpers import ROOT, next_domain
+
+from susp_ros.ros.env import ros_env
+
+EXECUTABLES = ("plant", "controller", "road", "recorder", "player")
+SKIP = shutil.ignore_patterns(".venv", ".git", "bags", "report", "build", "install", "log", "__pycache__", "*.egg-info")
+
+
+@pytest.fixture(scope="module")
+def install(tmp_path_factory) -> Path:
+    ws = tmp_path_factory.mktemp("ws")
+    shutil.copytree(ROOT, ws / "src" / "susp_ros", ignore=SKIP)
+    colcon = Path(sys.executable).with_name("colcon")
+    proc = subprocess.run([str(colcon), "build"], cwd=ws, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return ws / "install" / "susp_ros"
+
+
+def test_colcon_installs_executables_index_and_share(install):
+    for name in EXECUTABLES:
+        exe = install / "lib" / "susp_ros" / name
+        assert exe.is_file() and os.access(exe, os.X_OK), exe
+    assert (install / "share" / "ament_index" / "resource_index" / "packages" / "susp_ros").is_file()
+    for rel in ("package.xml", "config/params.yaml", "config/fastdds_loopback.xml", "launch/suspension.launch.py"):
+        assert (install / "share" / "susp_ros" / rel).is_file(), rel
+
+
+def test_installed_package_is_found_and_its_executable_runs(install):
+    env = ros_env(next_domain())
+    env["AMENT_PREFIX_PATH"] = f"{install}{os.pathsep}{env['AMENT_PREFIX_PATH']}"
+    env.pop("PYTHONPATH", None)
+    site = next((install / "lib").glob("python3*/site-packages"))
+    env["PYTHONPATH"] = str(site)
+    lookup = subprocess.run(
+        [sys.executable, "-c", "from ament_index_python.packages import get_package_share_directory as g;"
+         "print(g('susp_ros'))"],
+        env=env, capture_output=True, text=True, timeout=60, cwd=install,
+    )  # fmt: skip
+    assert lookup.returncode == 0 and lookup.stdout.strip() == str(install / "share" / "susp_ros"), lookup.stderr
+    # `ros2 run susp_ros road` with a bad scenario: the installed executable starts rclpy and refuses it
+    exe = install / "lib" / "susp_ros" / "road"
+    proc = subprocess.run(
+        [str(exe), "--ros-args", "-p", "scenario:=nowhere"], env=env, capture_output=True, text=True,
+        timeout=60, cwd=install,
+    )  # fmt: skip
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert "nowhere" in proc.stderr
