@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -47,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
         if not args.skip_offline:
             _log("1/3 offline comparison of every controller")
             compare_main(["--out", str(report)])
-        stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
+        stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
         bag_root = Path(args.bags) / stamp
         runs = [(s, c) for s in PAPER_SCENARIOS for c in GRAPH_CONTROLLERS]
         bags = []
