@@ -26,7 +26,7 @@
       orifice_cd: 0.7            # c_z [-]; same source
       check_valve_cd: 0.6        # c_d [-]; same source
       nominal_orifice_area: 1.41e-5  # A_nominal [m^2]; same source
-      check_valve_area: 5.0e-6   # A_d [m^2]; assumption, calibrated by scripts/calibrate.py (MODEL.md 7)
+      check_valve_area: 3.09655e-12 # A_d [m^2]; assumption, calibrated by scripts/calibrate.py (MODEL.md 7)
       orifice_area_min: 2.82e-6  # A_min [m^2] = 0.2 A_nominal; assumption (valve design)
       orifice_area_max: 4.23e-5  # A_max [m^2] = 3 A_nominal; assumption (valve design)
       pipe_diameter: 0.013       # d_g = d_g1 = d_g2 [m]; Shock and Vibration 2021, art. 5526106
@@ -36,7 +36,7 @@
       friction_model: constant   # constant | reynolds (laminar 64/Re, turbulent Blasius)
       oil_viscosity: 3.0e-5      # nu [m^2/s], used only by friction_model reynolds; assumption (ISO VG 32 at 40 C)
     road:
-      speed: 8.333333            # [m/s] over the bump; MODEL.md 7 "calibrate, start 30 km/h"
+      speed: 12.0095             # [m/s] (43.2 km/h) over the bump; calibrated by scripts/calibrate.py
       bump_height: 0.04          # h [m]; paper Fig. 4
       bump_length: 0.4           # L [m]; paper Fig. 4
       first_bump_time: 0.5       # [s] left wheel (and right, same_time) reaches the bump; MODEL.md 8
@@ -49,8 +49,8 @@
     control:
       # LQR weights of MODEL.md 5: q on (z_b, theta, mean deflection, left/right wheel acceleration),
       # r on (nu1, nu2). Set by scripts/tune.py (see its header for the objective).
-      q: [1.0e6, 1.0e6, 1.0e5, 1.0, 1.0]
-      r: [1.0, 1.0]
+      q: [11815800.0, 330272.0, 16948200.0, 0.000309025, 0.0122462]
+      r: [1.0, 0.0719448]
       epsilon: 1.0e-3            # regularization of Q, MODEL.md 5
       velocity_threshold: 1.0e-4 # [m/s] below |s_dot| the inverter returns the nominal k, MODEL.md 6
       skyhook_gain: 1.0e5        # c_sky [N s/m] per strut (skyhook / hybrid)
