@@ -4,6 +4,9 @@
     python graph_probe.py set-param <node> <name> <json>    -> JSON {"successful": bool, "reason": str}
     python graph_probe.py get-param <node> <name>           -> JSON value
     python graph_probe.py nodes <n>                         -> JSON [node names] once n are seen
+    python graph_probe.py bad-controller <seconds>          -> answers every state with one bad command
+                                                               (cycling through the kinds) and then the
+                                                               nominal passive one; exits after <seconds>
 
 The environment (domain, loopback profile) comes from the test via susp_ros.ros.env.ros_env.
 """
@@ -68,12 +71,60 @@ def main(argv: list[str]) -> int:
                 result = _spin_until(node, client.get_parameters([argv[2]]))
                 print(json.dumps(Parameter.from_parameter_msg(
                     _named(argv[2], result.values[0])).value, default=list))  # fmt: skip
+        elif cmd == "bad-controller":
+            bad_controller(node, float(argv[1]))
         else:
             raise SystemExit(f"unknown probe command {cmd}")
     finally:
         node.destroy_node()
         rclpy.shutdown()
     return 0
+
+
+def bad_controller(node, seconds: float) -> None:
+    """Publish, per state, a bad orifice command (NaN, inf, negative, too large, future, stale,
+    wrong length, wrong names in turn) followed by a valid nominal one."""
+    import math
+
+    from sensor_msgs.msg import JointState
+
+    from susp_ros.core.params import load_params
+    from susp_ros.ros import convert as cv
+    from susp_ros.ros import topics as tp
+
+    nominal = load_params().valve.nominal_orifice_area
+    qos = tp.data_qos()
+    pub = node.create_publisher(JointState, tp.ORIFICE_COMMAND.name, qos)
+    count = [0]
+
+    def on_state(msg):
+        ns = cv.stamp_ns(msg)
+        kind = count[0] % 8
+        count[0] += 1
+        bad = {
+            0: cv.orifice_msg(ns, (math.nan, nominal), (0.0, 0.0), (0.0, 0.0)),
+            1: cv.orifice_msg(ns, (nominal, math.inf), (0.0, 0.0), (0.0, 0.0)),
+            2: cv.orifice_msg(ns, (-1e-5, nominal), (0.0, 0.0), (0.0, 0.0)),
+            3: cv.orifice_msg(ns, (nominal, 1.0), (0.0, 0.0), (0.0, 0.0)),
+            4: cv.orifice_msg(ns + 10_000_000, (nominal, nominal), (0.0, 0.0), (0.0, 0.0)),
+            5: cv.orifice_msg(ns - 100_000_000, (nominal, nominal), (0.0, 0.0), (0.0, 0.0)),
+        }.get(kind)
+        if kind == 6:
+            bad = cv.orifice_msg(ns, (nominal, nominal), (0.0, 0.0), (0.0, 0.0))
+            bad.position = [nominal] * 3
+        if kind == 7:
+            bad = cv.orifice_msg(ns, (nominal, nominal), (0.0, 0.0), (0.0, 0.0))
+            bad.name = ["a", "b"]
+        if kind not in (2, 3):  # clamped ones are accepted, so they answer the state themselves
+            pub.publish(bad)
+            pub.publish(cv.orifice_msg(ns, (nominal, nominal), (0.0, 0.0), (0.0, 0.0)))
+        else:
+            pub.publish(bad)
+
+    node.create_subscription(JointState, tp.JOINT_STATES.name, on_state, qos)
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
 
 
 def _named(name, value_msg):

@@ -56,7 +56,7 @@ def pack_constants(params: Params) -> np.ndarray:
     return c
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def gas_pressure(volume: float, c: np.ndarray) -> float:
     """Adiabatic gas pressure P0 (V0/V)^n [Pa], continued linearly below the floor volume."""
     vf = c[V_FLOOR]
@@ -66,7 +66,7 @@ def gas_pressure(volume: float, c: np.ndarray) -> float:
     return pf + c[N_POLY] * pf / vf * (vf - volume)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def gas_volumes(s_l: float, s_r: float, c: np.ndarray) -> tuple:
     """Gas volumes (V_l, V_r) [m^3] for absolute compressions (MODEL.md 2).
 
@@ -78,7 +78,7 @@ def gas_volumes(s_l: float, s_r: float, c: np.ndarray) -> tuple:
     return c[V0] - (c[A1] - c[A2]) * s_l, c[V0] - (c[A1] - c[A2]) * s_r
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def spring_forces(s_l: float, s_r: float, c: np.ndarray) -> tuple:
     """Gas pressures and spring forces (P_l, P_r, Fs_l, Fs_r), forces upward on the body [Pa, N]."""
     vl, vr = gas_volumes(s_l, s_r, c)
@@ -89,7 +89,7 @@ def spring_forces(s_l: float, s_r: float, c: np.ndarray) -> tuple:
     return pl, pr, pl * (c[A1] - c[A2]), pr * (c[A1] - c[A2])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def end_stop_force(stroke: float, c: np.ndarray) -> float:
     """End-stop force [N] for a stroke measured from equilibrium (zero inside the limit)."""
     lim = c[STROKE]
@@ -100,7 +100,7 @@ def end_stop_force(stroke: float, c: np.ndarray) -> float:
     return 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _friction_factor(velocity: float, c: np.ndarray) -> float:
     if c[REYNOLDS] < 0.5:
         return c[LAMBDA]
@@ -110,7 +110,7 @@ def _friction_factor(velocity: float, c: np.ndarray) -> float:
     return 0.3164 * re**-0.25  # Blasius, turbulent smooth pipe
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def pipe_coefficient(sd: float, c: np.ndarray) -> float:
     """k_pipe [N s^2/m^2] of both pipe runs at strut rate ``sd`` (MODEL.md 2)."""
     if c[REYNOLDS] < 0.5:
@@ -118,14 +118,14 @@ def pipe_coefficient(sd: float, c: np.ndarray) -> float:
     return _friction_factor(c[C1] * sd, c) * c[PIPE1] + _friction_factor(c[C2] * sd, c) * c[PIPE2]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def damping_coefficient(area: float, sd: float, c: np.ndarray) -> float:
     """k(A_z, s_dot) [N s^2/m^2]: pipes plus orifice with the check valve open for s_dot > 0."""
     open_area = c[C_Z] * area + (c[C_D] * c[A_D] if sd > 0.0 else 0.0)
     return pipe_coefficient(sd, c) + 0.5 * c[RHO] * c[A2] ** 3 / open_area**2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def area_for_coefficient(k: float, sd: float, c: np.ndarray) -> float:
     """Inverse of :func:`damping_coefficient` in the area (MODEL.md 6), unclipped.
 
@@ -138,7 +138,7 @@ def area_for_coefficient(k: float, sd: float, c: np.ndarray) -> float:
     return (math.sqrt(0.5 * c[RHO] * c[A2] ** 3 / excess) - check) / c[C_Z]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def damping_force(area: float, sd: float, c: np.ndarray) -> float:
     """Fd = k(A_z, s_dot) s_dot |s_dot| [N], along the compression (dissipative)."""
     return damping_coefficient(area, sd, c) * sd * abs(sd)

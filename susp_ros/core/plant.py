@@ -48,7 +48,7 @@ STATE_NAMES = ("z_lw", "dz_lw", "z_rw", "dz_rw", "z_b", "dz_b", "theta", "dtheta
 N_STATE = 8
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def strut_kinematics(x: np.ndarray, c: np.ndarray) -> tuple:
     """Strut compressions from equilibrium and their rates (e_l, e_r, sd_l, sd_r) [m, m/s]."""
     a = c[A_HALF]
@@ -59,7 +59,7 @@ def strut_kinematics(x: np.ndarray, c: np.ndarray) -> tuple:
     return e_l, e_r, sd_l, sd_r
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def static_forces(x: np.ndarray, c: np.ndarray) -> tuple:
     """Spring forces including end stops (Fs_l, Fs_r) [N]: the part the orifices cannot change."""
     e_l, e_r, _, _ = strut_kinematics(x, c)
@@ -67,7 +67,7 @@ def static_forces(x: np.ndarray, c: np.ndarray) -> tuple:
     return fs_l + end_stop_force(e_l, c), fs_r + end_stop_force(e_r, c)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def strut_forces(x: np.ndarray, area_l: float, area_r: float, c: np.ndarray) -> tuple:
     """(P_l, P_r, Fs_l, Fs_r, Fd_l, Fd_r): pressures [Pa]; spring (with end stop) and damping forces [N]."""
     e_l, e_r, sd_l, sd_r = strut_kinematics(x, c)
@@ -77,7 +77,7 @@ def strut_forces(x: np.ndarray, area_l: float, area_r: float, c: np.ndarray) -> 
     return p_l, p_r, fs_l, fs_r, damping_force(area_l, sd_l, c), damping_force(area_r, sd_r, c)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def derivative_into(
     x: np.ndarray, area_l: float, area_r: float, z_lr: float, z_rr: float, c: np.ndarray, out: np.ndarray
 ) -> None:
@@ -86,7 +86,7 @@ def derivative_into(
     dynamics_into(x, fs_l + fd_l, fs_r + fd_r, z_lr, z_rr, c, out)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def dynamics_into(
     x: np.ndarray, f_l: float, f_r: float, z_lr: float, z_rr: float, c: np.ndarray, out: np.ndarray
 ) -> None:
@@ -103,7 +103,7 @@ def dynamics_into(
     out[7] = c[A_HALF] * (f_l - f_r) / c[J_ROLL]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rk4_period(
     x: np.ndarray,
     area_l: float,

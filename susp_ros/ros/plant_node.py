@@ -101,12 +101,19 @@ class PlantNode(Node):
                 "fallback_periods",
                 "road_held_periods",
                 "missed_ticks",
+                "nonfinite_states",
+                "wheel_lift_offs",
             ),
             0,
         )
         self.published = dict.fromkeys((t.name for t in tp.PLANT_TOPICS), 0)
+        self.received = dict.fromkeys((tp.ORIFICE_COMMAND.name, tp.ROAD.name), 0)
         self.controller_lost = False
         self.road_lost = False
+        self.airborne = (False, False)
+        self.seen_command = False
+        self.seen_road = False
+        self.lost_timer = None
         self.started = False
         self.waiting_since = time.monotonic()
         self._make_endpoints()
@@ -160,6 +167,7 @@ class PlantNode(Node):
     # -- inputs --------------------------------------------------------------------------------
 
     def _on_command(self, msg) -> None:
+        self.received[tp.ORIFICE_COMMAND.name] += 1
         stamp = cv.stamp_ns(msg)
         now = self.k * self.period_ns
         try:
@@ -176,52 +184,76 @@ class PlantNode(Node):
         if now - stamp > self.max_command_age_s * 1e9 + self.period_ns:
             self.counts["stale_commands"] += 1
             if self.controller_lost:
-                self.controller_lost = False  # it speaks again: wait for it from the next step on
+                # It speaks again (a restart answering old states): wait for it from the next step
+                # on, with the startup bound until it answers a current state.
+                self.controller_lost = False
+                self.seen_command = False
                 self.get_logger().info("controller is back")
+                self._set_lost_timer()
             return
         lo, hi = self.params.valve.orifice_area_min, self.params.valve.orifice_area_max
         clamped = tuple(min(max(a, lo), hi) for a in areas)
         if clamped != areas:
             self.counts["clamped_commands"] += 1
+        self.seen_command = True
         if self.controller_lost:
             self.controller_lost = False
             self.get_logger().info("controller is back")
+            self._set_lost_timer()
         self.commands[stamp] = Command(clamped, (0.0, 0.0))  # u is computed when the areas are applied
         if self.mode == "lockstep":
             self._advance()
 
     def _on_road(self, msg) -> None:
+        self.received[tp.ROAD.name] += 1
         try:
             heights = cv.road_from_msg(msg)
         except ValueError:
             return
         if all(math.isfinite(h) for h in heights):
             self.road[cv.stamp_ns(msg)] = heights
+            self.seen_road = True
             if self.road_lost:
                 self.road_lost = False
                 self.get_logger().info("road is back")
+                self._set_lost_timer()
             if self.mode == "lockstep":
                 self._advance()
 
     # -- lock-step ---------------------------------------------------------------------------
 
     def _advance(self) -> None:
-        """Step while the inputs of the current period are there (or their source is declared lost)."""
+        """Step while the inputs of the current period are there (or their source is declared lost).
+
+        A step taken for a lost source ends the loop, so that the executor keeps taking messages
+        (a restarted controller, a late road sample); the lost-mode timer calls back at once.
+        """
         while self.started and self.k <= self.n_steps:
             now = self.k * self.period_ns
-            have_cmd = now in self.commands or self.controller_lost
-            have_road = self.road_lost or (
-                now in self.road and (self.k == self.n_steps or now + self.period_ns in self.road)
-            )
-            if not (have_cmd and have_road):
+            cmd_ready = now in self.commands
+            road_ready = now in self.road and (self.k == self.n_steps or now + self.period_ns in self.road)
+            if not ((cmd_ready or self.controller_lost) and (road_ready or self.road_lost)):
                 return
             self._step(now)
+            if not (cmd_ready and road_ready):
+                return
+
+    def _set_lost_timer(self) -> None:
+        lost = self.controller_lost or self.road_lost
+        if lost and self.lost_timer is None:
+            self.lost_timer = self.create_timer(0.0005, self._advance)
+        elif not lost and self.lost_timer is not None:
+            self.lost_timer.cancel()
+            self.destroy_timer(self.lost_timer)
+            self.lost_timer = None
 
     def _watchdog(self) -> None:
         """Lock-step wait bound: a source that stays silent is declared lost (fail-safe)."""
         if not self.started or self.k > self.n_steps:
             return
-        if time.monotonic() - self.waiting_since < self.wait_bound_s:
+        # Until each source has spoken once it may still be starting: allow the startup bound.
+        bound = self.wait_bound_s if (self.seen_command and self.seen_road) else self.startup_timeout_s
+        if time.monotonic() - self.waiting_since < bound:
             return
         now = self.k * self.period_ns
         if now not in self.commands and not self.controller_lost:
@@ -236,6 +268,7 @@ class PlantNode(Node):
             self.road_lost = True
             self.get_logger().warning("no road sample within the wait bound: road lost, holding the last height")
             self._diagnose(1, "road lost: holding the last road height")
+        self._set_lost_timer()
         self._advance()
 
     # -- realtime -------------------------------------------------------------------------------
@@ -294,14 +327,28 @@ class PlantNode(Node):
             self._finish()
         x = self.plant.step(self.x, cmd.areas_m2, road0, road1)
         if not np.all(np.isfinite(x)):  # never integrate NaN: hold the state, go passive
-            self.counts["nonfinite_states"] = self.counts.get("nonfinite_states", 0) + 1
+            self.counts["nonfinite_states"] += 1
             x = self.plant.step(self.x, self.passive.command(self.x).areas_m2, road0, road0)
         self.x = x
+        self._check_lift_off(road1)
         self.k += 1
         if self.k % int(round(1e9 / self.period_ns)) == 0:  # once per second of sim time
             self._diagnose(0 if not (self.controller_lost or self.road_lost) else 1, "running")
             self.get_logger().info(f"progress t={self.k * self.period_ns / 1e9:.3f} s")
         self._publish_state()
+
+    def _check_lift_off(self, road: tuple[float, float]) -> None:
+        """A tire whose total load (static + K_t (z_r - z_w)) turns negative has left the road: an event."""
+        static = self.params.static_tire_load_n
+        kt = self.params.vehicle.tire_stiffness
+        off = tuple(static + kt * (road[i] - self.x[2 * i]) < 0.0 for i in (0, 1))
+        for i, side in enumerate(("left", "right")):
+            if off[i] and not self.airborne[i]:
+                self.counts["wheel_lift_offs"] += 1
+                t = (self.k + 1) * self.period_ns / 1e9  # the state just computed
+                self.get_logger().warning(f"{side} wheel lifted off at t={t:.3f} s")
+                self._diagnose(1, f"{side} wheel lift-off")
+        self.airborne = off
 
     # -- publishing -----------------------------------------------------------------------------
 
@@ -346,7 +393,9 @@ class PlantNode(Node):
                 pass
 
     def _finish(self) -> None:
+        # what a recorder must have before it closes the bag: everything the plant sent and took in
         counts = {f"published {name}": n for name, n in self.published.items()}
+        counts.update({f"received {name}": n for name, n in self.received.items()})
         level = 1 if any(self.counts[k] for k in ("fallback_periods", "road_held_periods")) else 0
         self._diagnose(level, "run complete", counts)
         self.get_logger().info(f"run complete: {self.n_steps} steps; events {self.counts}")

@@ -80,9 +80,9 @@ class RecorderNode(Node):
         for status in msg.status:
             if status.name == "susp_ros: plant" and status.message == RUN_COMPLETE:
                 self.expected = {
-                    kv.key.removeprefix("published "): int(kv.value)
+                    kv.key.split(" ", 1)[1]: int(kv.value)
                     for kv in status.values
-                    if kv.key.startswith("published ")
+                    if kv.key.startswith(("published ", "received "))
                 }
 
     def _check_done(self) -> None:

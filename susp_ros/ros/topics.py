@@ -107,17 +107,18 @@ JOINT_NAMES = ("left_wheel", "right_wheel", "body_heave", "body_roll")
 STRUT_NAMES = ("left_strut", "right_strut")
 ORIFICE_NAMES = ("left_orifice", "right_orifice")
 
-# QoS of every data topic: reliable, volatile, keep last DEPTH. Lock-step never has more
-# than a few messages in flight; the depth covers a slow recorder in realtime mode.
+# QoS of every topic: reliable, volatile, keep all. Keep-all makes a slow subscriber (the
+# recorder) push back on the publisher instead of losing samples; DEPTH is the queue length
+# rclpy is given (keep-all ignores it for the history).
 DEPTH = 1000
 
 
 def data_qos():
-    """The rclpy QoSProfile of every topic of the graph (reliable, volatile, keep last DEPTH)."""
+    """The rclpy QoSProfile of every topic of the graph (reliable, volatile, keep all)."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
+        history=HistoryPolicy.KEEP_ALL,
         depth=DEPTH,
         reliability=ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.VOLATILE,
@@ -137,7 +138,5 @@ def readme_table() -> str:
     rows = ["| topic | type | publisher | fields (SI units) | published |", "|---|---|---|---|---|"]
     rows += [f"| `{t.name}` | `{t.type}` | {t.publisher} | {t.fields} | {t.when} |" for t in ALL_TOPICS]
     rows.append("")
-    rows.append(
-        f"QoS of every topic: reliable, volatile, keep last {DEPTH}. Stamps are sim time (t_k = k / control_rate)."
-    )
+    rows.append("QoS of every topic: reliable, volatile, keep all. Stamps are sim time (t_k = k / control_rate).")
     return "\n".join(rows)

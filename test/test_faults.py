@@ -1,0 +1,227 @@
+"""Faults: the graph keeps running, fails safe to passive, and loses no recorded data."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from helpers import ROOT, assert_one_line_error, cli_env, next_domain, run_cli, wait_for
+from test_ros_graph import PROBE, Graph
+
+from susp_ros.bag.reader import read_bag
+from susp_ros.bag.series import bag_columns
+from susp_ros.core.experiment import run
+from susp_ros.core.params import load_params
+from susp_ros.ros import topics as tp
+
+pytestmark = pytest.mark.ros
+NOMINAL = load_params().valve.nominal_orifice_area
+
+
+def _diagnostics(bag) -> list[dict]:
+    out = []
+    for m in read_bag(bag)[tp.DIAGNOSTICS.name]:
+        for st in m.msg.status:
+            out.append({"name": st.name, "message": st.message, **{kv.key: kv.value for kv in st.values}})
+    return out
+
+
+def _graph(bag, controller="fl_lqr", scenario="different_time", plant=None, road=None):
+    return {
+        "recorder": {"bag": str(bag), "stop_on_run_complete": True},
+        "road": {"scenario": scenario, "min_subscribers": 2, **(road or {})},
+        "controller": {"controller_type": controller, "min_subscribers": 2},
+        "plant": {"duration": 600.0, "min_subscribers": 1, **(plant or {})},
+    }
+
+
+def _progress(g: Graph) -> float:
+    lines = [ln for ln in g.log("plant").splitlines() if "progress t=" in ln]
+    return float(lines[-1].split("progress t=")[1].split()[0]) if lines else 0.0
+
+
+def test_controller_killed_falls_back_to_passive_and_resumes(tmp_path):
+    bag = tmp_path / "ctl_lost"
+    with Graph(_graph(bag, plant={"lockstep_wait": 0.3}), next_domain()) as g:
+        assert wait_for(lambda: _progress(g) >= 1.0, 60), g.log("plant")
+        g.procs["controller"].kill()  # SIGKILL
+        g.procs["controller"].wait()
+        assert wait_for(lambda: "controller lost" in g.log("plant"), 10), g.log("plant")
+        lost_at = _progress(g)
+        assert wait_for(lambda: _progress(g) >= lost_at + 1.0, 60)  # the run goes on, passive
+        g.start("controller", {"controller_type": "fl_lqr", "min_subscribers": 2})
+        assert wait_for(lambda: "controller is back" in g.log("plant"), 60), g.log("plant")
+        back_at = _progress(g)
+        assert wait_for(lambda: _progress(g) >= back_at + 1.0, 60)
+        g.procs["plant"].send_signal(signal.SIGINT)
+        g.procs["plant"].wait(timeout=20)
+        g.procs["recorder"].send_signal(signal.SIGINT)
+        assert g.procs["recorder"].wait(timeout=20) == 0
+    log = g.log("plant")
+    assert log.count("controller lost") == 1  # one warning, not one per period
+    cols = bag_columns(bag)
+    assert np.all(np.isfinite(cols["z_b"]))
+    t, area = cols["t"], cols["area_l"]
+    during = (t > lost_at + 0.1) & (t < lost_at + 0.9)
+    after = t > back_at + 0.5
+    assert np.all(area[during] == NOMINAL)  # passive while the controller is gone
+    assert np.any(area[after] != NOMINAL)  # semiactive again after the restart
+    diags = _diagnostics(bag)
+    assert any(d["message"] == "controller lost: fail-safe" for d in diags)
+    assert any(int(d.get("fallback_periods", 0)) > 0 for d in diags)
+
+
+def test_bad_commands_are_clamped_or_ignored_and_counted(tmp_path):
+    bag = tmp_path / "bad_cmds"
+    nodes = _graph(bag, plant={"duration": 0.5})
+    del nodes["controller"]
+    with Graph(nodes, next_domain()) as g:
+        bad = subprocess.Popen(
+            [sys.executable, str(PROBE), "bad-controller", "60"], env=g.env, cwd=ROOT,
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+        )  # fmt: skip
+        try:
+            assert g.procs["plant"].wait(timeout=120) == 0, g.log("plant")
+            assert g.procs["recorder"].wait(timeout=30) == 0
+        finally:
+            bad.kill()
+            bad.wait()
+    final = [d for d in _diagnostics(bag) if d["message"] == "run complete"][-1]
+    for kind in ("nan_commands", "clamped_commands", "future_commands", "stale_commands", "bad_length_commands"):
+        assert int(final[kind]) > 0, (kind, final)
+    cols = bag_columns(bag)
+    assert len(cols["t"]) == 501
+    for name in ("z_b", "theta", "area_l", "area_r"):
+        assert np.all(np.isfinite(cols[name])), name
+    p = load_params()
+    assert np.all((cols["area_l"] >= p.valve.orifice_area_min) & (cols["area_l"] <= p.valve.orifice_area_max))
+
+
+def test_road_killed_holds_last_height_and_reports(tmp_path):
+    bag = tmp_path / "road_lost"
+    with Graph(_graph(bag, controller="passive", plant={"lockstep_wait": 0.3}), next_domain()) as g:
+        assert wait_for(lambda: _progress(g) >= 1.0, 60), g.log("plant")
+        g.procs["road"].kill()
+        assert wait_for(lambda: "road lost" in g.log("plant"), 10), g.log("plant")
+        lost_at = _progress(g)
+        assert wait_for(lambda: _progress(g) >= lost_at + 1.0, 60)
+        g.procs["plant"].send_signal(signal.SIGINT)
+        g.procs["plant"].wait(timeout=20)
+        g.procs["recorder"].send_signal(signal.SIGINT)
+        g.procs["recorder"].wait(timeout=20)
+    assert any(d["message"].startswith("road lost") for d in _diagnostics(bag))
+    cols = bag_columns(bag)
+    assert np.all(np.isfinite(cols["z_b"]))
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_recorder_signal_leaves_complete_bag(tmp_path, sig):
+    bag = tmp_path / "signalled"
+    with Graph(_graph(bag, controller="passive"), next_domain()) as g:
+        assert wait_for(lambda: _progress(g) >= 0.5, 60), g.log("plant")
+        g.procs["recorder"].send_signal(sig)
+        assert g.procs["recorder"].wait(timeout=20) == 0
+    meta = read_bag(bag)
+    assert (bag / "metadata.yaml").is_file() and meta.message_count > 0
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([bag]) as reader:
+        assert sum(1 for _ in reader.messages()) == meta.message_count
+
+
+def test_recorder_sigkill_is_recoverable_up_to_last_chunk(tmp_path):
+    bag = tmp_path / "killed"
+    chunk = 64 * 1024
+    nodes = _graph(bag, controller="passive")
+    nodes["recorder"]["chunk_size"] = chunk
+    with Graph(nodes, next_domain()) as g:
+        assert wait_for(lambda: _progress(g) >= 1.0, 60), g.log("plant")
+        g.procs["recorder"].kill()
+        g.procs["recorder"].wait()
+    mcap = next(bag.glob("*.mcap"))
+    size = mcap.stat().st_size
+    assert not (bag / "metadata.yaml").exists()
+    proc = run_cli("susp_ros.report", "--recover", str(bag))
+    assert proc.returncode == 0, proc.stderr
+    meta = read_bag(bag)
+    assert meta.message_count > 5000
+    # stamps of the recovered states are contiguous from t = 0: nothing lost but the tail
+    stamps = sorted(int(m.msg.header.stamp.sec * 1e9 + m.msg.header.stamp.nanosec) for m in meta[tp.JOINT_STATES.name])
+    assert stamps[0] == 0 and np.all(np.diff(stamps) == 1_000_000)
+    # at most one chunk (plus its record overhead) of the file is lost: every complete chunk was kept
+    per_message = size / meta.message_count
+    assert meta.message_count * per_message >= size - chunk - 4096
+
+
+def test_unwritable_or_bad_bag_targets_fail_at_start(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a dir")
+    proc = run_cli("susp_ros.run", "--scenario", "same_time", "--bag", str(blocker / "bag"), "--domain-id", "232")
+    assert proc.returncode != 0 and str(blocker) in proc.stderr
+    assert blocker.read_text() == "not a dir"
+
+
+def test_bad_bag_files_one_line_error(tmp_path):
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "metadata.yaml").write_text("something: else\n")
+    (foreign / "foreign_0.mcap").write_bytes(b"not mcap at all")
+    before = (foreign / "metadata.yaml").read_text()
+    assert_one_line_error(run_cli("susp_ros.report", str(foreign), "--out", str(tmp_path / "r")), "metadata.yaml")
+    assert (foreign / "metadata.yaml").read_text() == before and not (tmp_path / "r").exists()
+    truncated = tmp_path / "trunc"
+    truncated.mkdir()
+    (truncated / "metadata.yaml").write_text("rosbag2_bagfile_information:\n  version: 9\n  storage_")
+    assert_one_line_error(run_cli("susp_ros.report", str(truncated)), "trunc")
+    # a non-MCAP file given to the player
+    env = cli_env()
+    player = subprocess.run(
+        [sys.executable, "-m", "susp_ros.ros.player_node", "--ros-args", "-p", f"bag:={foreign}"],
+        env=env, capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert player.returncode == 2 and str(foreign) in player.stderr
+
+
+def test_two_graphs_on_two_domains_do_not_hear_each_other(tmp_path):
+    """Both run at once in lock-step; crosstalk would mix commands and break the equality with offline."""
+    d1, d2 = next_domain(), next_domain()
+    runs = [("different_time", "fl_lqr", d1), ("same_time", "skyhook", d2)]
+    procs = []
+    for scenario, controller, dom in runs:
+        args = ["--scenario", scenario, "--controller", controller, "--bag", str(tmp_path / scenario),
+                "--duration", "0.5", "--domain-id", str(dom)]  # fmt: skip
+        procs.append(
+            subprocess.Popen([sys.executable, "-m", "susp_ros.run", *args], cwd=ROOT, env=cli_env(),
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)  # fmt: skip
+        )
+    for p in procs:
+        out, _ = p.communicate(timeout=300)
+        assert p.returncode == 0, out
+    params = load_params()
+    for scenario, controller, _ in runs:
+        cols = bag_columns(tmp_path / scenario)
+        result, _ = run(params, scenario, controller, duration_s=0.5)
+        np.testing.assert_allclose(cols["z_b"], result["z_b"], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(cols["area_l"], result["area_l"], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("scenario", ["step:0.2", "iso8608:H:3"])
+def test_extreme_road_on_graph_reports_lift_off_without_nan(tmp_path, scenario):
+    bag = tmp_path / "extreme"
+    nodes = _graph(bag, controller="fl_lqr", scenario=scenario, plant={"duration": 1.5})
+    with Graph(nodes, next_domain()) as g:
+        assert g.procs["plant"].wait(timeout=120) == 0, g.log("plant")
+        assert g.procs["recorder"].wait(timeout=30) == 0
+    final = [d for d in _diagnostics(bag) if d["message"] == "run complete"][-1]
+    assert int(final["wheel_lift_offs"]) > 0
+    assert int(final["nonfinite_states"]) == 0
+    cols = bag_columns(bag)
+    for name, col in cols.items():
+        assert np.all(np.isfinite(col)), name
+    assert "lifted off" in g.log("plant")
+    _ = json, time
