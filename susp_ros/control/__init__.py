@@ -6,6 +6,7 @@ from ..core.params import Params
 from ..core.plant import Plant
 from .base import Command, Controller, PassiveController
 from .baselines import ClippedLqrController, GroundhookController, HybridController, SkyhookController
+from .bounded_hybrid import BoundedHybridController
 from .fl_lqr import FlLqrController
 
 CONTROLLERS: dict[str, type[Controller]] = {
@@ -15,6 +16,7 @@ CONTROLLERS: dict[str, type[Controller]] = {
     "groundhook": GroundhookController,
     "hybrid": HybridController,
     "clipped_lqr": ClippedLqrController,
+    "bounded_hybrid": BoundedHybridController,
 }
 
 

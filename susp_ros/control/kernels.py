@@ -9,7 +9,7 @@ Arguments shared by the kernels:
 
 ``x``     state in equilibrium coordinates (MODEL.md 1), shape (8,).
 ``c``     plant constant vector (:func:`susp_ros.core.hydraulics.pack_constants`).
-``kp``    controller constant vector, slots :data:`AREA_MIN` ... :data:`HYBRID_ALPHA`,
+``kp``    controller constant vector, slots :data:`AREA_MIN` ... :data:`BH_ROLL_REL`,
           built by :func:`pack_controller_constants`.
 ``gain``  state-feedback gain, shape (2, 8), C-contiguous (zeros when unused).
 ``kind``  which control law, one of the ``KIND_*`` codes.
@@ -34,11 +34,15 @@ from ..core.plant import static_forces, strut_kinematics
 # Index of each constant in ``kp``.
 AREA_MIN, AREA_MAX, AREA_NOMINAL, VELOCITY_THRESHOLD = 0, 1, 2, 3
 SKYHOOK_GAIN, GROUNDHOOK_GAIN, HYBRID_ALPHA = 4, 5, 6
-N_KP = 7
+# Force-bounded hybrid law (:mod:`.bounded_hybrid`), slots 7 .. 15.
+BH_PASSIVE_SCALE, BH_REL_DAMPING, BH_HEAVE_SKY, BH_ROLL_SKY, BH_GROUND = 7, 8, 9, 10, 11
+BH_STIFFNESS, BH_FORCE_COMP, BH_FORCE_REB, BH_ROLL_REL = 12, 13, 14, 15
+N_KP = 16
 
 # Control laws with a kernel.
 KIND_PASSIVE, KIND_FL_LQR, KIND_SKYHOOK, KIND_GROUNDHOOK, KIND_HYBRID, KIND_CLIPPED_LQR = 0, 1, 2, 3, 4, 5
-KIND_NAMES = ("passive", "fl_lqr", "skyhook", "groundhook", "hybrid", "clipped_lqr")
+KIND_BOUNDED_HYBRID = 6
+KIND_NAMES = ("passive", "fl_lqr", "skyhook", "groundhook", "hybrid", "clipped_lqr", "bounded_hybrid")
 
 
 def pack_controller_constants(params: Params) -> np.ndarray:
@@ -48,6 +52,10 @@ def pack_controller_constants(params: Params) -> np.ndarray:
     kp[AREA_MIN], kp[AREA_MAX], kp[AREA_NOMINAL] = va.orifice_area_min, va.orifice_area_max, va.nominal_orifice_area
     kp[VELOCITY_THRESHOLD] = ctl.velocity_threshold
     kp[SKYHOOK_GAIN], kp[GROUNDHOOK_GAIN], kp[HYBRID_ALPHA] = ctl.skyhook_gain, ctl.groundhook_gain, ctl.hybrid_alpha
+    kp[BH_PASSIVE_SCALE], kp[BH_REL_DAMPING] = ctl.bh_passive_scale, ctl.bh_relative_damping
+    kp[BH_HEAVE_SKY], kp[BH_ROLL_SKY], kp[BH_GROUND] = ctl.bh_heave_skyhook, ctl.bh_roll_skyhook, ctl.bh_groundhook
+    kp[BH_STIFFNESS], kp[BH_ROLL_REL] = ctl.bh_deflection_stiffness, ctl.bh_roll_relative_damping
+    kp[BH_FORCE_COMP], kp[BH_FORCE_REB] = ctl.bh_force_compression, ctl.bh_force_rebound
     return kp
 
 
@@ -145,6 +153,48 @@ def hybrid_forces(x: np.ndarray, c: np.ndarray, kp: np.ndarray) -> tuple:
 
 
 @njit(cache=True, error_model="numpy")
+def bounded_hybrid_forces(x: np.ndarray, c: np.ndarray, kp: np.ndarray) -> tuple:
+    """Force-bounded hybrid demand (Fd_l*, Fd_r*) [N] (:mod:`.bounded_hybrid`).
+
+    Per strut (sigma = +1 left, -1 right; e, s_dot its compression from equilibrium and rate;
+    v_b = z_b' + sigma a theta' the body velocity and v_w the wheel velocity at the strut;
+    s_dot_roll = (s_dot_l - s_dot_r) / 2 the anti-symmetric strut rate)::
+
+        F_lin = beta k(A_nominal, s_dot) s_dot |s_dot| + c_rel s_dot + sigma c_rr s_dot_roll
+                - c_h z_b' - sigma c_r a theta' + c_g v_w + k_e e
+        Fd*   = clip(dFs + F_lin, -F_reb, F_comp) - dFs
+
+    with dFs = Fs - m_b g / 2 the change of the strut's spring (and end-stop) force from
+    equilibrium: the bound holds the strut's total dynamic force, which is what
+    accelerates the body, within [-F_reb, F_comp].
+    """
+    a = c[A_HALF]
+    e_l, e_r, sd_l, sd_r = strut_kinematics(x, c)
+    fs_l, fs_r = static_forces(x, c)
+    f0 = 0.5 * c[M_B] * c[G]
+    beta = kp[BH_PASSIVE_SCALE]
+    c_rel = kp[BH_REL_DAMPING]
+    c_rr = kp[BH_ROLL_REL]
+    sd_roll = 0.5 * (sd_l - sd_r)
+    heave = -kp[BH_HEAVE_SKY] * x[5]
+    roll = -kp[BH_ROLL_SKY] * a * x[7]
+    f_hi = kp[BH_FORCE_COMP]
+    f_lo = -kp[BH_FORCE_REB]
+    k_e = kp[BH_STIFFNESS]
+    c_g = kp[BH_GROUND]
+    nominal = kp[AREA_NOMINAL]
+    lin_l = beta * hy.damping_force(nominal, sd_l, c) + c_rel * sd_l + c_rr * sd_roll + heave + roll
+    lin_l += c_g * x[1] + k_e * e_l
+    lin_r = beta * hy.damping_force(nominal, sd_r, c) + c_rel * sd_r - c_rr * sd_roll + heave - roll
+    lin_r += c_g * x[3] + k_e * e_r
+    dfs_l = fs_l - f0
+    dfs_r = fs_r - f0
+    fd_l = min(max(dfs_l + lin_l, f_lo), f_hi) - dfs_l
+    fd_r = min(max(dfs_r + lin_r, f_lo), f_hi) - dfs_r
+    return fd_l, fd_r
+
+
+@njit(cache=True, error_model="numpy")
 def desired_forces(kind: int, x: np.ndarray, c: np.ndarray, kp: np.ndarray, gain: np.ndarray) -> tuple:
     """Desired damping forces (Fd_l, Fd_r) [N] of control law ``kind``; (0, 0) for KIND_PASSIVE.
 
@@ -163,6 +213,8 @@ def desired_forces(kind: int, x: np.ndarray, c: np.ndarray, kp: np.ndarray, gain
         fd_l, fd_r = hybrid_forces(x, c, kp)
     elif kind == KIND_CLIPPED_LQR:
         fd_l, fd_r = state_feedback(x, gain)
+    elif kind == KIND_BOUNDED_HYBRID:
+        fd_l, fd_r = bounded_hybrid_forces(x, c, kp)
     return fd_l, fd_r
 
 

@@ -10,6 +10,12 @@ checks that.
 
 Only controllers whose ``kernel`` attribute is not None run here (the
 built-in laws, unless a subclass overrides one of their methods).
+
+numba's on-disk cache of :func:`run_periods` is keyed on this file only, not on
+the kernels it inlines: a change to :mod:`susp_ros.control.kernels` (e.g. a new
+``KIND_*`` law) must come with an edit here, or a stale cache keeps running the
+old dispatch. Laws: passive, fl_lqr, skyhook, groundhook, hybrid, clipped_lqr,
+bounded_hybrid (``kernels.KIND_NAMES``).
 """
 
 from __future__ import annotations
