@@ -56,3 +56,14 @@
       skyhook_gain: 1.0e5        # c_sky [N s/m] per strut (skyhook / hybrid)
       groundhook_gain: 1.0e5     # c_gnd [N s/m] per strut (groundhook / hybrid)
       hybrid_alpha: 0.5          # [-] blend: 1 = pure skyhook, 0 = pure groundhook
+      # bounded_hybrid (susp_ros/control/bounded_hybrid.py); set by
+      # scripts/tune.py --controller bounded_hybrid (same objective as the LQR weights).
+      bh_passive_scale: 2.1148       # beta [-], multiple of the passive orifice force; tuned
+      bh_relative_damping: 3171.1    # c_rel [N s/m] on the strut rate; tuned
+      bh_roll_relative_damping: -273312.0 # c_rr [N s/m] on (s_dot_l - s_dot_r)/2; tuned
+      bh_heave_skyhook: 265913.0     # c_h [N s/m] on z_b'; tuned
+      bh_roll_skyhook: 298541.0      # c_r [N s/m] on a theta'; tuned
+      bh_groundhook: 161008.0        # c_g [N s/m] on the wheel velocity; tuned
+      bh_deflection_stiffness: 958586.0 # k_e [N/m] on the strut compression; tuned
+      bh_force_compression: 57675.9  # F_comp [N] bound on the total dynamic strut force (up); tuned
+      bh_force_rebound: 30295.3      # F_reb [N] bound on the total dynamic strut force (down); tuned

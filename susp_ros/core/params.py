@@ -216,6 +216,29 @@ class ControlParams(_Group):
     skyhook_gain: float = _f(("nonneg",), "skyhook damping c_sky per strut", "N s/m")
     groundhook_gain: float = _f(("nonneg",), "groundhook damping c_gnd per strut", "N s/m")
     hybrid_alpha: float = _f(("range", 0.0, 1.0), "hybrid blend, 1 = skyhook, 0 = groundhook", "")
+    # bounded_hybrid (susp_ros/control/bounded_hybrid.py): per-strut force law, then a bound on the
+    # strut's total dynamic force; set by scripts/tune.py --controller bounded_hybrid.
+    bh_passive_scale: float = _f(
+        ("range", 0.0, 25.0), "bounded_hybrid beta: multiple of the passive force k(A_nominal) s_dot |s_dot|", ""
+    )
+    bh_relative_damping: float = _f(
+        ("range", -1.0e7, 1.0e7), "bounded_hybrid c_rel: linear damping on the strut rate", "N s/m"
+    )
+    bh_roll_relative_damping: float = _f(
+        ("range", -1.0e7, 1.0e7), "bounded_hybrid c_rr: damping on the anti-symmetric strut rate", "N s/m"
+    )
+    bh_heave_skyhook: float = _f(("nonneg",), "bounded_hybrid c_h: skyhook on the body heave velocity", "N s/m")
+    bh_roll_skyhook: float = _f(("nonneg",), "bounded_hybrid c_r: skyhook on a times the roll rate", "N s/m")
+    bh_groundhook: float = _f(("nonneg",), "bounded_hybrid c_g: groundhook on the wheel velocity", "N s/m")
+    bh_deflection_stiffness: float = _f(
+        ("range", -1.0e9, 1.0e9), "bounded_hybrid k_e: force per metre of strut compression", "N/m"
+    )
+    bh_force_compression: float = _f(
+        ("pos",), "bounded_hybrid F_comp: bound on the total dynamic strut force, upward on the body", "N"
+    )
+    bh_force_rebound: float = _f(
+        ("pos",), "bounded_hybrid F_reb: bound on the total dynamic strut force, downward on the body", "N"
+    )
 
 
 _GROUPS: dict[str, type] = {
