@@ -21,6 +21,17 @@ acceleration RMS vs maximum suspension deflection over all evaluated weights)
 as ``report/tradeoff.png``.
 
     python scripts/tune.py [--seed 0] [--samples 160] [--refine 120] [--budget-s 900]
+
+Other controllers (``--controller NAME``, any controller class with a
+``tuning_space`` of (config key, low, high) entries, e.g. ``bounded_hybrid``):
+the same objective over those parameters, searched in coordinates normalized to
+[0, 1] per key: the current config values plus ``--samples`` seeded uniform
+points, evaluated in parallel, then ``--refine`` Nelder-Mead evaluations from
+each of the ``--starts`` best points. Writes ``report/tuning_<name>.json`` and
+``report/tradeoff_<name>.png``; the chosen values go into the params file only
+with ``--write``.
+
+    python scripts/tune.py --controller bounded_hybrid [--seed 0] [--samples 1000] [--refine 400] [--write]
 """
 
 from __future__ import annotations
@@ -95,7 +106,134 @@ def evaluate(z: np.ndarray) -> dict:
     return {"z": list(map(float, z)), "q": q, "r": r, "objective": float(objective), "entries": entries, "extra": extra}
 
 
-def plot_tradeoff(evals: list[dict], passive: dict, best: dict, path: Path) -> None:
+def tunable_controllers() -> dict[str, tuple]:
+    """Controllers other than fl_lqr that declare a ``tuning_space``: name -> space."""
+    from susp_ros.control import CONTROLLERS
+
+    return {n: tuple(c.tuning_space) for n, c in CONTROLLERS.items() if getattr(c, "tuning_space", None)}
+
+
+def values_of(space: tuple, u: np.ndarray) -> dict[str, float]:
+    """Config values for normalized coordinates ``u`` (clipped to [0, 1])."""
+    u = np.clip(np.asarray(u, float), 0.0, 1.0)
+    return {key: float(lo + (hi - lo) * ui) for (key, lo, hi), ui in zip(space, u, strict=True)}
+
+
+def coords_of(space: tuple, params) -> np.ndarray:
+    """Normalized coordinates of the values in ``params`` (clipped to the box)."""
+    out = []
+    for key, lo, hi in space:
+        group, _, name = key.partition(".")
+        out.append((float(getattr(getattr(params, group), name)) - lo) / (hi - lo))
+    return np.clip(np.array(out), 0.0, 1.0)
+
+
+def evaluate_controller(name: str, space: tuple, u: np.ndarray) -> dict:
+    """Objective and per-entry details of controller ``name`` at normalized coordinates ``u``."""
+    from susp_ros.control import make_controller
+    from susp_ros.core.params import ConfigError, with_overrides
+
+    params, plant, passive = _STATE["params"], _STATE["plant"], _STATE["passive"]
+    values = values_of(space, u)
+    record = {"u": list(map(float, np.clip(u, 0.0, 1.0))), "values": values, "objective": math.inf, "entries": []}
+    try:
+        trial = with_overrides(params, values)
+    except ConfigError:
+        return record
+    entries = []
+    extra = {}
+    for s in PAPER_SCENARIOS:
+        ctl = make_controller(name, trial, plant)
+        m = run_metrics(simulate(plant, ctl, make_road(trial, s), trial.road.duration), trial)
+        if not all(math.isfinite(m[k]["rms"]) for k in ("body_acceleration", "suspension_deflection")):
+            return record
+        for v in target_verdicts(m, passive[s], s):
+            entries.append({"scenario": s, **v})
+        extra[s] = {"acc_rms": m["body_acceleration"]["rms"], "defl_max": m["suspension_deflection"]["max"]}
+    record.update(objective=float(max(e["change_pct"] - e["required_pct"] for e in entries)), entries=entries,
+                  extra=extra)  # fmt: skip
+    return record
+
+
+def _evaluate_named(args: tuple) -> dict:
+    return evaluate_controller(*args)
+
+
+def tune_controller(args, name: str, space: tuple, started: float) -> int:
+    """Search of ``space`` for controller ``name`` (see the module docstring)."""
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    _init(args.config)
+    rng = np.random.default_rng(args.seed)
+    dim = len(space)
+    design = [coords_of(space, _STATE["params"])] + [rng.random(dim) for _ in range(args.samples)]
+    evals: list[dict] = []
+    ctx = get_context("fork")
+    stopped_early = False
+    with ctx.Pool(os.cpu_count() or 1, initializer=_init, initargs=(args.config,)) as pool:
+        jobs = ((name, space, u) for u in design)
+        for i, e in enumerate(pool.imap(_evaluate_named, jobs, chunksize=4)):
+            evals.append(e)
+            if i % 100 == 0:
+                best = min(evals, key=lambda d: d["objective"])
+                print(f"[tune] {name} sample {i}/{len(design)} best objective {best['objective']:+.2f} %",
+                      file=sys.stderr)  # fmt: skip
+            if time.monotonic() - started > args.budget_s:
+                stopped_early = True
+                pool.terminate()
+                break
+    order = sorted(range(len(evals)), key=lambda i: evals[i]["objective"])
+    if not stopped_early and args.refine > 0:
+        for rank, i in enumerate(order[: args.starts]):
+            start = np.asarray(evals[i]["u"])
+            if not math.isfinite(evals[i]["objective"]):
+                continue
+
+            def f(u):
+                if time.monotonic() - started > args.budget_s:
+                    return math.inf
+                e = evaluate_controller(name, space, u)
+                evals.append(e)
+                return e["objective"]
+
+            minimize(f, start, method="Nelder-Mead",
+                     options={"maxfev": args.refine, "initial_simplex": start + np.vstack(
+                         [np.zeros(dim), 0.1 * np.eye(dim)])})  # fmt: skip
+            best = min(evals, key=lambda d: d["objective"])
+            print(f"[tune] {name} refine {rank + 1}/{args.starts} best objective {best['objective']:+.2f} %",
+                  file=sys.stderr)  # fmt: skip
+        stopped_early = time.monotonic() - started > args.budget_s
+    best = min(evals, key=lambda d: d["objective"])
+    elapsed = time.monotonic() - started
+    doc = {
+        "controller": name,
+        "objective_definition": "max over Table 2/3 entries of (change vs passive % + required reduction %)",
+        "objective": best["objective"],
+        "all_targets_met": best["objective"] < 0 and all(e["met"] for e in best["entries"]),
+        "values": best["values"],
+        "entries": best["entries"],
+        "search_space": [{"key": k, "low": lo, "high": hi} for k, lo, hi in space],
+        "seed": args.seed,
+        "samples": args.samples,
+        "refine": args.refine,
+        "starts": args.starts,
+        "evaluations": len(evals),
+        "elapsed_s": elapsed,
+        "stopped_by_budget": stopped_early,
+    }
+    write_atomic(out / f"tuning_{name}.json", json.dumps(doc, indent=2) + "\n")
+    plot_tradeoff(evals, _STATE["passive"], best, out / f"tradeoff_{name}.png", label=name)
+    if args.write and math.isfinite(best["objective"]):
+        update_params_file(args.config, best["values"], {})
+    print(json.dumps({k: doc[k] for k in ("controller", "objective", "all_targets_met", "values", "evaluations",
+                                          "elapsed_s")}))  # fmt: skip
+    for e in best["entries"]:
+        print(f"  {e['scenario']:14s} {e['metric']:22s} {e['kind']}  {e['change_pct']:+7.1f} %  "
+              f"(required {e['required_pct']:+.1f} %) {'ok' if e['met'] else 'NOT MET'}")  # fmt: skip
+    return 0
+
+
+def plot_tradeoff(evals: list[dict], passive: dict, best: dict, path: Path, label: str = "fl_lqr") -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -106,7 +244,8 @@ def plot_tradeoff(evals: list[dict], passive: dict, best: dict, path: Path) -> N
         pts = [(e["extra"][s]["defl_max"], e["extra"][s]["acc_rms"]) for e in evals if e.get("extra")]
         if pts:
             d, a = np.array(pts).T
-            ax.scatter(1e3 * d, a, s=6, alpha=0.5, label="fl_lqr, evaluated weights")
+            what = "weights" if label == "fl_lqr" else "parameters"
+            ax.scatter(1e3 * d, a, s=6, alpha=0.5, label=f"{label}, evaluated {what}")
         ax.scatter(
             [1e3 * passive[s]["suspension_deflection"]["max"]], [passive[s]["body_acceleration"]["rms"]],
             color="k", marker="s", label="passive",
@@ -132,8 +271,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--samples", type=int, default=160)
     ap.add_argument("--refine", type=int, default=120)
     ap.add_argument("--budget-s", type=float, default=900.0)
-    ap.add_argument("--no-write", action="store_true", help="leave the params file alone")
+    ap.add_argument("--no-write", action="store_true", help="leave the params file alone (fl_lqr)")
+    ap.add_argument("--controller", default="fl_lqr",
+                    help="fl_lqr (default: LQR weights) or a controller with a tuning_space, e.g. bounded_hybrid")
+    ap.add_argument("--starts", type=int, default=2, help="Nelder-Mead starts from the best samples (not fl_lqr)")
+    ap.add_argument("--write", action="store_true", help="write the chosen values to the params file (not fl_lqr)")
     args = ap.parse_args(argv)
+    if args.controller != "fl_lqr":
+        spaces = tunable_controllers()
+        if args.controller not in spaces:
+            ap.error(f"--controller {args.controller!r}: must be fl_lqr or one of {', '.join(spaces) or '(none)'}")
+        with user_errors():
+            return tune_controller(args, args.controller, spaces[args.controller], time.monotonic())
     with user_errors():
         started = time.monotonic()
         out = Path(args.out)
