@@ -14,8 +14,11 @@ STAMP="$VENV/.requirements.sha256"
 WANT="$(sha256sum "$ROOT/requirements.txt" | cut -d' ' -f1)"
 if [ ! -f "$STAMP" ] || [ "$(cat "$STAMP")" != "$WANT" ]; then
   echo "[setup] installing requirements.txt into .venv (first run takes about a minute)" >&2
-  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check --upgrade pip >/dev/null
-  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r "$ROOT/requirements.txt"
+  # (grep drops this machine's pip notices about unused local index folders; pipefail keeps pip's status)
+  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check --upgrade pip 2>&1 \
+    | { grep -v "^WARNING: Location" || true; } >&2
+  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r "$ROOT/requirements.txt" 2>&1 \
+    | { grep -v "^WARNING: Location" || true; } >&2
   echo "$WANT" > "$STAMP"
 fi
 # What the ROS wheels need at run time: the ament index lives in the venv prefix.

@@ -179,13 +179,15 @@ def run_graph(
 
 def stop_all(run: GraphRun, grace_s: float = 10.0) -> dict[str, int]:
     """SIGINT every node still running (recorder last), then SIGKILL stragglers; exit codes."""
-    order = [n for n in ("plant", "controller", "road", "recorder") if n in run.procs]
-    for node in order:
-        proc = run.procs[node]
-        if proc.poll() is None:
+    # The sources first, then the recorder, so that it still takes what they sent last.
+    for group in (("plant", "controller", "road"), ("recorder",)):
+        procs = [run.procs[n] for n in group if n in run.procs and run.procs[n].poll() is None]
+        for proc in procs:
             proc.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + grace_s
+        for proc in procs:
             try:
-                proc.wait(timeout=grace_s)
+                proc.wait(timeout=max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()

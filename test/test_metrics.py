@@ -60,8 +60,11 @@ def test_max_mean_of_impacts_errors():
     t = np.arange(0, 1.0, 0.1)
     with pytest.raises(ValueError, match="equal length"):
         max_mean_of_impacts(t, t[:-1], [0.5])
-    with pytest.raises(ValueError, match="impact_starts_s"):
-        max_mean_of_impacts(t, t, [5.0])
+    # an impact after the end of a (shortened) run has no window and is dropped
+    assert max_mean_of_impacts(t, t, [5.0]) == pytest.approx(0.9)
+    assert max_mean_of_impacts(t, t, [0.25, 5.0]) == pytest.approx(0.9)
+    with pytest.raises(ValueError, match="impact_starts_s"):  # a window with no sample inside the run
+        max_mean_of_impacts(t, t, [0.51, 0.52])
 
 
 def _weighting_by_sine(f_hz, fs_hz=1000.0):

@@ -44,10 +44,9 @@ class ControllerNode(Node):
             on_model_change=self._on_model_change,
             node_checks={"controller_type": lambda v: "fixed at start; restart the node to change it"},
         )
-        qos = tp.data_qos()
-        self.pub = self.create_publisher(tp.message_class(tp.ORIFICE_COMMAND.type), tp.ORIFICE_COMMAND.name, qos)
-        self.diag_pub = self.create_publisher(tp.message_class(tp.DIAGNOSTICS.type), tp.DIAGNOSTICS.name, qos)
-        self.create_subscription(tp.message_class(tp.JOINT_STATES.type), tp.JOINT_STATES.name, self._on_state, qos)
+        self.pub = tp.publisher(self, tp.ORIFICE_COMMAND)
+        self.diag_pub = tp.publisher(self, tp.DIAGNOSTICS)
+        tp.subscription(self, tp.JOINT_STATES, self._on_state)
         self.pending: deque = deque()
         self.ready = False
         self.gate_timer = self.create_timer(0.01, self._gate)

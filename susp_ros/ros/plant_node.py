@@ -126,13 +126,10 @@ class PlantNode(Node):
     # -- graph ---------------------------------------------------------------------------------
 
     def _make_endpoints(self) -> None:
-        qos = tp.data_qos()
-        self.pubs = {t.name: self.create_publisher(tp.message_class(t.type), t.name, qos) for t in tp.PLANT_TOPICS}
-        self.diag_pub = self.create_publisher(tp.message_class(tp.DIAGNOSTICS.type), tp.DIAGNOSTICS.name, qos)
-        self.create_subscription(
-            tp.message_class(tp.ORIFICE_COMMAND.type), tp.ORIFICE_COMMAND.name, self._on_command, qos
-        )
-        self.create_subscription(tp.message_class(tp.ROAD.type), tp.ROAD.name, self._on_road, qos)
+        self.pubs = {t.name: tp.publisher(self, t) for t in tp.PLANT_TOPICS}
+        self.diag_pub = tp.publisher(self, tp.DIAGNOSTICS)
+        tp.subscription(self, tp.ORIFICE_COMMAND, self._on_command)
+        tp.subscription(self, tp.ROAD, self._on_road)
 
     def _graph_ready(self) -> bool:
         extra = self.min_subscribers

@@ -32,8 +32,7 @@ class PlayerNode(Node):
             self, "min_subscribers", 0, "subscriptions /clock needs before playback starts", int_range=(0, 64)
         )
         self.bag = read_bag(Path(bag))  # BagError names the file and the problem
-        qos = tp.data_qos()
-        self.pubs = {name: self.create_publisher(tp.message_class(t), name, qos) for name, t in self.bag.topics.items()}
+        self.pubs = {name: tp.publisher(self, name, t) for name, t in self.bag.topics.items()}
         self.sent = 0
         self.timer = self.create_timer(0.01, self._start)
         self.get_logger().info(f"playing {self.bag.path} ({self.bag.message_count} messages) at rate {self.rate:g}")

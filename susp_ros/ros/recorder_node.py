@@ -38,7 +38,7 @@ class RecorderNode(Node):
             self, "stop_on_run_complete", True, "close the bag and exit when the plant reports its run complete"
         )
         self.grace_s = declare_node_parameter(
-            self, "grace", 0.5, "wall time [s] to keep recording after the plant's counts are reached",
+            self, "grace", 0.2, "wall time [s] to keep recording after the plant's counts are reached",
             float_range=(0.0, 60.0),
         )  # fmt: skip
         custom = declare_node_parameter(
@@ -50,13 +50,10 @@ class RecorderNode(Node):
         self.counts: dict[str, int] = {}
         self.expected: dict[str, int] | None = None
         self.complete_at: float | None = None
-        qos = tp.data_qos()
         for topic in tp.ALL_TOPICS:
             self.writer.add_topic(topic.name, topic.type, qos_yaml)
             self.counts[topic.name] = 0
-            self.create_subscription(
-                tp.message_class(topic.type), topic.name, self._writer_for(topic.name), qos, raw=True
-            )
+            tp.subscription(self, topic, self._writer_for(topic.name), raw=True)
         self.diag_class = tp.message_class(tp.DIAGNOSTICS.type)
         self.create_timer(0.05, self._check_done)
         self.get_logger().info(f"recording {len(tp.ALL_TOPICS)} topics to {self.writer.mcap_path}")

@@ -35,9 +35,8 @@ class RoadNode(Node):
         self.road = make_road(self.params, self.scenario)  # ValueError names the scenario
         install_validation(self, on_model_change=lambda p: "road parameters are fixed while the node runs")
         self.period_ns = int(round(1e9 / self.params.sim.control_rate))
-        qos = tp.data_qos()
-        self.pub = self.create_publisher(tp.message_class(tp.ROAD.type), tp.ROAD.name, qos)
-        self.create_subscription(tp.message_class(tp.CLOCK.type), tp.CLOCK.name, self._on_clock, qos)
+        self.pub = tp.publisher(self, tp.ROAD)
+        tp.subscription(self, tp.CLOCK, self._on_clock)
         self.sent: set[int] = set()
         self.pending: deque = deque()
         self.ready = False

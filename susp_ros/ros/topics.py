@@ -125,6 +125,28 @@ def data_qos():
     )
 
 
+def publisher(node, topic: Topic | str, type_name: str | None = None):
+    """A publisher of the graph's QoS, without QoS event handlers (each one would be added to
+    every wait set of the executor: measurable overhead at 1 kHz)."""
+    from rclpy.event_handler import PublisherEventCallbacks
+
+    name = topic.name if isinstance(topic, Topic) else topic
+    msg_type = message_class(type_name or topic.type)
+    return node.create_publisher(
+        msg_type, name, data_qos(), event_callbacks=PublisherEventCallbacks(use_default_callbacks=False)
+    )
+
+
+def subscription(node, topic: Topic, callback, *, raw: bool = False):
+    """A subscription of the graph's QoS, without QoS event handlers (see :func:`publisher`)."""
+    from rclpy.event_handler import SubscriptionEventCallbacks
+
+    return node.create_subscription(
+        message_class(topic.type), topic.name, callback, data_qos(), raw=raw,
+        event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
+    )  # fmt: skip
+
+
 def message_class(type_name: str):
     """The Python message class of ``pkg/msg/Type``."""
     import importlib

@@ -1,0 +1,99 @@
+"""Refresh the generated parts of README.md from what the project measured.
+
+    python scripts/update_readme.py [--report report] [--bench bench/results/latest.json]
+
+Replaces the text between ``<!-- NAME:begin -->`` and ``<!-- NAME:end -->`` for
+``results`` (from report/metrics.json of ``python -m susp_ros.compare``), ``topics``
+(from susp_ros.ros.topics) and ``bench`` (from the benchmark JSON, when present).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from susp_ros.cli import write_atomic  # noqa: E402
+from susp_ros.reporting import METRIC_LABELS, PAPER_REDUCTIONS, entry_value, table_entries  # noqa: E402
+from susp_ros.ros.topics import readme_table  # noqa: E402
+
+CONTROLLERS = ("fl_lqr", "skyhook", "hybrid", "clipped_lqr")
+
+
+def results_table(metrics: dict) -> str:
+    from susp_ros.core.metrics import PAPER_METRICS
+
+    shown = [c for c in CONTROLLERS if f"same_time/{c}" in metrics]
+    extra = sorted({k.split("/")[1] for k in metrics} - {"passive", *CONTROLLERS})
+    shown += extra
+    head = "| situation | metric | passive | " + " | ".join(f"`{c}`" for c in shown) + " | paper |"
+    lines = [head, "|" + "---|" * (4 + len(shown))]
+    for scenario in ("same_time", "different_time"):
+        passive = metrics[f"{scenario}/passive"]
+        for name, kind in table_entries(scenario):
+            base = entry_value(passive, scenario, name, kind)
+            cells = []
+            for c in shown:
+                v = entry_value(metrics[f"{scenario}/{c}"], scenario, name, kind)
+                cells.append(f"{100 * (v / base - 1):+.1f} %")
+            pp = PAPER_METRICS[scenario][name]
+            paper = 100 * (pp["semiactive"][kind] / pp["passive"][kind] - 1)
+            mark = " (target)" if (scenario, name, kind) in PAPER_REDUCTIONS else ""
+            label = f"{METRIC_LABELS[name][0]} {kind.upper() if kind == 'rms' else 'max'}"
+            lines.append(
+                f"| {scenario} | {label} | {base:.4g} | " + " | ".join(cells) + f" | {paper:+.1f} %{mark} |"
+            )
+    return "\n".join(lines)
+
+
+def bench_table(doc: dict) -> str:
+    rows = [f"Measured {doc.get('date', '?')} on {doc.get('machine', {}).get('summary', doc.get('machine'))}:", ""]
+    rows += ["| figure | value |", "|---|---|"]
+    for key in (
+        "engine_rtf",
+        "engine_vs_best_scipy",
+        "engine_vs_python_control",
+        "ros_lockstep_rtf",
+        "realtime_in_time_fraction",
+        "realtime_latency_p99_ms",
+        "realtime_missed_steps",
+        "recorder_drops_1khz",
+        "recorder_max_msgs_per_s",
+    ):
+        if key in doc:
+            v = doc[key]
+            rows.append(f"| `{key}` | {v:.4g} |" if isinstance(v, float) else f"| `{key}` | {v} |")
+    return "\n".join(rows)
+
+
+def replace_block(text: str, name: str, body: str) -> str:
+    pattern = re.compile(rf"(<!-- {name}:begin -->\n)(?:.*?\n)?(<!-- {name}:end -->)", re.S)
+    if not pattern.search(text):
+        raise SystemExit(f"README.md: no <!-- {name}:begin/end --> block")
+    return pattern.sub(lambda m: m.group(1) + body + "\n" + m.group(2), text)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--report", default=str(ROOT / "report"))
+    ap.add_argument("--bench", default=str(ROOT / "bench" / "results" / "latest.json"))
+    args = ap.parse_args()
+    readme = ROOT / "README.md"
+    text = readme.read_text()
+    text = replace_block(text, "results", results_table(json.loads((Path(args.report) / "metrics.json").read_text())))
+    text = replace_block(text, "topics", readme_table())
+    bench = Path(args.bench)
+    if bench.is_file() and "<!-- bench:begin -->" in text:
+        text = replace_block(text, "bench", bench_table(json.loads(bench.read_text())))
+    write_atomic(readme, text)
+    print(f"updated {readme}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
