@@ -49,8 +49,8 @@
     control:
       # LQR weights of MODEL.md 5: q on (z_b, theta, mean deflection, left/right wheel acceleration),
       # r on (nu1, nu2). Set by scripts/tune.py (see its header for the objective).
-      q: [11815800.0, 330272.0, 16948200.0, 0.000309025, 0.0122462]
-      r: [1.0, 0.0719448]
+      q: [5676030000.0, 24226900.0, 6611640000.0, 4.13225, 4.13225]
+      r: [1.0, 63.0485]
       epsilon: 1.0e-3            # regularization of Q, MODEL.md 5
       velocity_threshold: 1.0e-4 # [m/s] below |s_dot| the inverter returns the nominal k, MODEL.md 6
       skyhook_gain: 1.0e5        # c_sky [N s/m] per strut (skyhook / hybrid)

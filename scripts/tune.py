@@ -12,7 +12,7 @@ below 0 means every target of the control issue is met; the value is the
 margin of the worst entry.
 
 Search: ``--samples`` points of a seeded log-uniform random design over
-(q1..q5, r2) with r1 = 1 (the gain is invariant to a common scale), evaluated
+(q1, q2, q3, q4 = q5, r2) with r1 = 1 (the gain is invariant to a common scale), evaluated
 in parallel on all cores, then ``--refine`` Nelder-Mead evaluations from the
 best point. The same seed and counts give the same weights; ``--budget-s``
 only stops early (and says so). Writes the weights and the objective to the
@@ -60,9 +60,12 @@ from susp_ros.core.plant import Plant  # noqa: E402
 from susp_ros.core.simulate import simulate  # noqa: E402
 from susp_ros.reporting import target_verdicts  # noqa: E402
 
-# log10 bounds of (q1 z_b, q2 theta, q3 mean deflection, q4, q5 wheel accelerations, r2 roll input)
-LOWER = np.array([0.0, 0.0, 0.0, -4.0, -4.0, -2.0])
-UPPER = np.array([10.0, 10.0, 10.0, 4.0, 4.0, 2.0])
+# log10 bounds of (q1 z_b, q2 theta, q3 mean deflection, q4 = q5 wheel accelerations, r2 roll input).
+# One weight for both wheels: the vehicle is symmetric, and unequal wheel weights make the
+# gain asymmetric, so that a symmetric road (same_time) would roll the body.
+LOWER = np.array([0.0, 0.0, 0.0, -4.0, -2.0])
+UPPER = np.array([10.0, 10.0, 10.0, 4.0, 2.0])
+DIM = LOWER.size
 
 _STATE: dict = {}
 
@@ -83,7 +86,7 @@ def _init(config: str) -> None:
 
 def weights_of(z: np.ndarray) -> tuple[list[float], list[float]]:
     w = 10.0 ** np.clip(z, LOWER, UPPER)
-    return [float(v) for v in w[:5]], [1.0, float(w[5])]
+    return [float(w[0]), float(w[1]), float(w[2]), float(w[3]), float(w[3])], [1.0, float(w[4])]
 
 
 def evaluate(z: np.ndarray) -> dict:
@@ -290,8 +293,11 @@ def main(argv: list[str] | None = None) -> int:
         _init(args.config)
         rng = np.random.default_rng(args.seed)
         current = load_params(args.config).control
-        z0 = np.log10(np.r_[np.maximum(current.q, 1e-4), current.r[1] / current.r[0]])
-        design = [np.clip(z0, LOWER, UPPER)] + [LOWER + (UPPER - LOWER) * rng.random(6) for _ in range(args.samples)]
+        q = np.maximum(current.q, 1e-4)
+        z0 = np.log10(np.r_[q[:3], np.sqrt(q[3] * q[4]), current.r[1] / current.r[0]])
+        design = [np.clip(z0, LOWER, UPPER)] + [
+            LOWER + (UPPER - LOWER) * rng.random(DIM) for _ in range(args.samples)
+        ]
         evals: list[dict] = []
         ctx = get_context("fork")
         with ctx.Pool(os.cpu_count() or 1, initializer=_init, initargs=(args.config,)) as pool:
@@ -316,7 +322,7 @@ def main(argv: list[str] | None = None) -> int:
 
             minimize(f, np.asarray(best["z"]), method="Nelder-Mead",
                      options={"maxfev": args.refine, "initial_simplex": np.asarray(best["z"]) + np.vstack(
-                         [np.zeros(6), 0.5 * np.eye(6)])})  # fmt: skip
+                         [np.zeros(DIM), 0.5 * np.eye(DIM)])})  # fmt: skip
             best = min(evals, key=lambda d: d["objective"])
             stopped_early = time.monotonic() - started > args.budget_s
         elapsed = time.monotonic() - started
