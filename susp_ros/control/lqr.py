@@ -98,4 +98,24 @@ def lqr_gain(params: Params, q: Sequence[float], r: Sequence[float], epsilon: fl
     K = np.asarray(K, dtype=float)
     if not np.all(np.isfinite(K)) or np.any(np.real(eig) >= 0):
         raise WeightError(f"weights q={list(q)}, r={list(r)}: LQR gives no stabilizing gain")
+    return _mirror_symmetric(K, Q, R, N)
+
+
+# Left-right mirror: wheels swap, roll changes sign (states); nu2 changes sign (inputs).
+_MIRROR_X = np.zeros((8, 8))
+for _i, _j, _sign in ((0, 2, 1), (1, 3, 1), (2, 0, 1), (3, 1, 1), (4, 4, 1), (5, 5, 1), (6, 6, -1), (7, 7, -1)):
+    _MIRROR_X[_i, _j] = _sign
+_MIRROR_U = np.diag([1.0, -1.0])
+
+
+def _mirror_symmetric(K: np.ndarray, Q: np.ndarray, R: np.ndarray, N: np.ndarray) -> np.ndarray:
+    """For a left-right symmetric cost (equal wheel weights) the optimal gain is mirror-symmetric;
+    the Riccati solver leaves ~1e-12 of asymmetry, which a symmetric road turns into roll. Remove it."""
+    mx, mu = _MIRROR_X, _MIRROR_U
+
+    def same(a: np.ndarray, b: np.ndarray) -> bool:
+        return bool(np.max(np.abs(a - b)) <= 1e-12 * max(np.max(np.abs(b)), 1e-300))
+
+    if same(mx @ Q @ mx, Q) and same(mu @ R @ mu, R) and same(mx @ N @ mu, N):
+        return 0.5 * (K + mu @ K @ mx)
     return K
