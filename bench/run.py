@@ -660,6 +660,119 @@ def bench_scaling(ctx: Context) -> dict:
     }
 
 
+# --------------------------------------------------------------------------- ROS graph
+
+
+def _ros_domain() -> int:
+    return 180 + os.getpid() % 20  # its own domain (test_dds uses 100..200 by pid, tests 201..232)
+
+
+def _final_diag(bag: Path) -> dict:
+    from susp_ros.bag.reader import read_bag
+
+    for m in reversed(read_bag(bag)["/diagnostics"]):
+        for st in m.msg.status:
+            if st.name == "susp_ros: plant" and st.message == "run complete":
+                return {kv.key: kv.value for kv in st.values}
+    raise RuntimeError(f"{bag}: no 'run complete' diagnostic")
+
+
+def _graph_run(mode: str, duration: float) -> tuple[Path, dict, dict]:
+    """One recorded graph run; (bag, final plant diagnostic, recorded counts per topic)."""
+    from susp_ros.bag.reader import read_bag
+    from susp_ros.run import run_graph
+
+    bag = Path(tempfile.mkdtemp(prefix="bench_ros_")) / f"{mode}"
+    status = run_graph("different_time", "fl_lqr", bag, mode=mode, duration_s=duration,
+                       domain_id=_ros_domain(), quiet=True)  # fmt: skip
+    if status != 0:
+        raise RuntimeError(f"graph run ({mode}) failed")
+    return bag, _final_diag(bag), read_bag(bag).counts
+
+
+def _drops(diag: dict, counts: dict) -> int:
+    """Messages the plant published or took in that the bag does not hold."""
+    lost = 0
+    for key, value in diag.items():
+        if key.startswith(("published ", "received ")):
+            topic = key.split(" ", 1)[1]
+            lost += max(0, int(value) - counts.get(topic, 0))
+    return lost
+
+
+@section("ros_lockstep")
+def bench_ros_lockstep(ctx: Context) -> dict:
+    duration = 2.0 if ctx.quick else 10.0
+    bag, diag, counts = _graph_run("lockstep", duration)
+    wall = float(diag["wall_s"])
+    rtf = duration / wall
+    ctx.summary["ros_lockstep_rtf"] = rtf
+    ctx.row("ros_lockstep", f"lock-step RTF, {duration:g} s fl_lqr, 4 nodes + recorder", rtf, "x")
+    ctx.row("ros_lockstep", "state -> command latency p50", float(diag.get("latency_p50_ms", "nan")), "ms")
+    drops = _drops(diag, counts)
+    ctx.row("ros_lockstep", "messages missing from the bag", drops)
+    return {"duration_s": duration, "wall_s": wall, "rtf": rtf, "drops": drops, "diagnostic": diag}
+
+
+@section("ros_realtime")
+def bench_ros_realtime(ctx: Context) -> dict:
+    duration = 3.0 if ctx.quick else 60.0
+    bag, diag, counts = _graph_run("realtime", duration)
+    fraction = float(diag["in_time_fraction"])
+    p99 = float(diag.get("latency_p99_ms", "nan"))
+    missed = int(diag["missed_ticks"])
+    drops = _drops(diag, counts)
+    ctx.summary.update(
+        realtime_in_time_fraction=fraction,
+        realtime_latency_p99_ms=p99,
+        realtime_latency_p50_ms=float(diag.get("latency_p50_ms", "nan")),
+        realtime_latency_max_ms=float(diag.get("latency_max_ms", "nan")),
+        realtime_missed_steps=missed,
+        recorder_drops_1khz=drops,
+    )
+    ctx.row("ros_realtime", f"commands in time, {duration:g} s at 1 kHz", fraction)
+    ctx.row("ros_realtime", "latency p50 / p99 / max", f"{diag.get('latency_p50_ms')} / {p99} / "
+            f"{diag.get('latency_max_ms')}", "ms")  # fmt: skip
+    ctx.row("ros_realtime", "missed plant ticks", missed)
+    ctx.row("ros_realtime", "recorder drops at 1 kHz (all topics)", drops)
+    return {"duration_s": duration, "diagnostic": diag, "drops": drops}
+
+
+@section("recorder")
+def bench_recorder(ctx: Context) -> dict:
+    """Flood one topic into the recorder: the rate it sustains with reliable keep-all QoS (no drops:
+    the publisher is held back instead), and MB/s into MCAP."""
+    from susp_ros.bag.reader import read_bag
+    from susp_ros.core.params import default_config_path
+    from susp_ros.ros.env import ros_env
+    from susp_ros.run import node_command
+
+    seconds = 2.0 if ctx.quick else 10.0
+    env = ros_env(_ros_domain())
+    env["PYTHONPATH"] = str(ROOT)
+    bag = Path(tempfile.mkdtemp(prefix="bench_rec_")) / "flood"
+    rec = subprocess.Popen(node_command("recorder", default_config_path(), {"bag": str(bag)}), env=env,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    try:
+        out = subprocess.run([sys.executable, str(ROOT / "bench" / "flood.py"), str(seconds)], env=env,
+                             capture_output=True, text=True, timeout=120)  # fmt: skip
+        if out.returncode != 0:
+            raise RuntimeError(out.stderr[-500:])
+        sent = json.loads(out.stdout)
+    finally:
+        rec.send_signal(2)
+        rec.wait(timeout=30)
+    recorded = read_bag(bag).counts.get("/suspension/joint_states", 0)
+    size_mb = sum(f.stat().st_size for f in bag.glob("*.mcap")) / 1e6
+    rate = recorded / sent["seconds"]
+    ctx.summary["recorder_max_msgs_per_s"] = rate
+    ctx.row("recorder", "sustained into MCAP (JointState, keep-all)", rate, "msg/s")
+    ctx.row("recorder", "throughput", size_mb / sent["seconds"], "MB/s")
+    ctx.row("recorder", "dropped in the flood", sent["sent"] - recorded)
+    return {"sent": sent["sent"], "recorded": recorded, "seconds": sent["seconds"], "mb": size_mb,
+            "msgs_per_s": rate, "mb_per_s": size_mb / sent["seconds"], "dropped": sent["sent"] - recorded}  # fmt: skip
+
+
 # --------------------------------------------------------------------------- main
 
 
@@ -696,6 +809,12 @@ def main(argv: list[str] | None = None) -> int:
         "engine_rtf": None,
         "engine_vs_best_scipy": None,
         "engine_vs_python_control": None,
+        "ros_lockstep_rtf": None,
+        "realtime_in_time_fraction": None,
+        "realtime_latency_p99_ms": None,
+        "realtime_missed_steps": None,
+        "recorder_drops_1khz": None,
+        "recorder_max_msgs_per_s": None,
     }
     for name, func in SECTIONS:
         if only and name not in only:

@@ -109,7 +109,7 @@ def run_graph(
             "bag": str(bag.resolve()),
             "custom_data": f"scenario={scenario};controller={controller};mode={mode};duration={duration:g}",
         },
-        "road": {"scenario": scenario, "min_subscribers": 2},
+        "road": {"scenario": scenario, "min_subscribers": 2, "lookahead": 1 if mode == "lockstep" else 50},
         "controller": {"controller_type": controller, "min_subscribers": 2},
         "plant": {"mode": mode, "duration": float(duration), "min_subscribers": 1},
     }

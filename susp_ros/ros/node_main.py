@@ -21,6 +21,29 @@ def _terminate(signum, frame):  # SIGTERM: leave spin the same way as SIGINT doe
     raise KeyboardInterrupt
 
 
+def drain(node, limit: int = 10000) -> int:
+    """Take every message already waiting on the node's subscriptions and run its callback.
+
+    rclpy's executor rebuilds its wait set for each callback it runs (hundreds of µs with a
+    dozen subscriptions); at 1 kHz with ten topics that, not the work, is what limits a node.
+    Taking the queued messages directly costs one take per message. Order across topics is
+    that of the subscriptions, which no node here depends on (lock-step matches by stamp).
+    """
+    done = 0
+    busy = True
+    while busy and done < limit:
+        busy = False
+        for sub in list(node.subscriptions):
+            with sub.handle:
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            if taken is None:
+                continue
+            busy = True
+            done += 1
+            sub.callback(taken[0])
+    return done
+
+
 def run_node(factory: Callable[[], object], args: list[str] | None = None) -> int:
     """Create the node with ``factory`` and spin it until done, interrupted or shut down.
 
@@ -37,6 +60,7 @@ def run_node(factory: Callable[[], object], args: list[str] | None = None) -> in
         executor.add_node(node)
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
+            drain(node)
     except RunFinished:
         status = 0
     except (KeyboardInterrupt, ExternalShutdownException):

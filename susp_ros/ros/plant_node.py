@@ -114,6 +114,9 @@ class PlantNode(Node):
         self.seen_command = False
         self.seen_road = False
         self.lost_timer = None
+        self.state_sent_at: dict[int, float] = {}
+        self.latencies_s: list[float] = []
+        self.run_started: float | None = None
         self.started = False
         self.waiting_since = time.monotonic()
         self._make_endpoints()
@@ -150,6 +153,7 @@ class PlantNode(Node):
         if not ready:
             self.get_logger().warning("graph incomplete after startup_timeout; starting anyway")
         self.started = True
+        self.run_started = time.monotonic()
         self.gate_timer.cancel()
         self.get_logger().info(
             f"starting: {self.mode}, {self.n_steps} steps of {self.period_ns / 1e6:g} ms, {self.params.gas.topology}"
@@ -166,6 +170,9 @@ class PlantNode(Node):
     def _on_command(self, msg) -> None:
         self.received[tp.ORIFICE_COMMAND.name] += 1
         stamp = cv.stamp_ns(msg)
+        sent = self.state_sent_at.pop(stamp, None)
+        if sent is not None:  # state published -> its command back: the loop latency
+            self.latencies_s.append(time.monotonic() - sent)
         now = self.k * self.period_ns
         try:
             areas, _ = cv.orifice_from_msg(msg)
@@ -319,8 +326,9 @@ class PlantNode(Node):
     def _step(self, now: int) -> None:
         cmd = self._select_command(now)
         road0, road1 = self._road_pair(now)
-        self._publish_applied(now, cmd, road0)
+        applied = self._applied_messages(now, cmd, road0)  # of x_k, sent once x_k+1 is out
         if self.k == self.n_steps:
+            self._publish_all(applied)
             self._finish()
         x = self.plant.step(self.x, cmd.areas_m2, road0, road1)
         if not np.all(np.isfinite(x)):  # never integrate NaN: hold the state, go passive
@@ -332,7 +340,8 @@ class PlantNode(Node):
         if self.k % int(round(1e9 / self.period_ns)) == 0:  # once per second of sim time
             self._diagnose(0 if not (self.controller_lost or self.road_lost) else 1, "running")
             self.get_logger().info(f"progress t={self.k * self.period_ns / 1e9:.3f} s")
-        self._publish_state()
+        self._publish_state()  # first, so that controller and road work while the rest goes out
+        self._publish_all(applied)
 
     def _check_lift_off(self, road: tuple[float, float]) -> None:
         """A tire whose total load (static + K_t (z_r - z_w)) turns negative has left the road: an event."""
@@ -357,21 +366,32 @@ class PlantNode(Node):
         ns = self.k * self.period_ns
         x = self.x
         self.waiting_since = time.monotonic()
+        self.state_sent_at[ns] = self.waiting_since
+        if len(self.state_sent_at) > 1000:  # unanswered states (controller lost) are forgotten
+            for old in sorted(self.state_sent_at)[:500]:
+                del self.state_sent_at[old]
         fs_l, fs_r = static_forces(x, self.plant.c)
         a = self.params.vehicle.half_track
-        self._publish(tp.CLOCK, cv.clock_msg(ns))
         self._publish(tp.JOINT_STATES, cv.state_to_joint_state(ns, x, (-fs_l, -fs_r, fs_l + fs_r, a * (fs_l - fs_r))))
+        self._publish(tp.CLOCK, cv.clock_msg(ns))
         self._publish(tp.BODY_ODOM, cv.odometry_msg(ns, x))
         out = self.plant.outputs(x, (self.params.valve.nominal_orifice_area,) * 2, self.last_road)
         self._publish(tp.ACCUMULATOR_LEFT, cv.pressure_msg(ns, out["p_l"], "left_accumulator"))
         self._publish(tp.ACCUMULATOR_RIGHT, cv.pressure_msg(ns, out["p_r"], "right_accumulator"))
 
-    def _publish_applied(self, ns: int, cmd: Command, road: tuple[float, float]) -> None:
+    def _applied_messages(self, ns: int, cmd: Command, road: tuple[float, float]) -> list:
+        """The applied group of t_k: body accelerations, struts and orifice under ``cmd`` at x_k."""
         out = self.plant.outputs(self.x, cmd.areas_m2, road)
         _, _, sd_l, sd_r = strut_kinematics(self.x, self.plant.c)
-        self._publish(tp.BODY_ACCEL, cv.accel_msg(ns, out["ddz_b"], out["ddtheta"]))
-        self._publish(tp.STRUTS, cv.struts_msg(ns, (out["s_l"], out["s_r"]), (sd_l, sd_r), (out["f_l"], out["f_r"])))
-        self._publish(tp.ORIFICE_APPLIED, cv.orifice_msg(ns, cmd.areas_m2, (sd_l, sd_r), cmd.u))
+        return [
+            (tp.BODY_ACCEL, cv.accel_msg(ns, out["ddz_b"], out["ddtheta"])),
+            (tp.STRUTS, cv.struts_msg(ns, (out["s_l"], out["s_r"]), (sd_l, sd_r), (out["f_l"], out["f_r"]))),
+            (tp.ORIFICE_APPLIED, cv.orifice_msg(ns, cmd.areas_m2, (sd_l, sd_r), cmd.u)),
+        ]
+
+    def _publish_all(self, messages: list) -> None:
+        for topic, msg in messages:
+            self._publish(topic, msg)
 
     def _diagnose(self, level: int, message: str, extra: dict | None = None) -> None:
         values = {"t": f"{self.k * self.period_ns / 1e9:.3f}", "mode": self.mode, **self.counts}
@@ -389,10 +409,27 @@ class PlantNode(Node):
             except Exception:  # noqa: BLE001 - best effort during shutdown
                 pass
 
+    def _timing(self) -> dict[str, str]:
+        """Wall time of the run and the state -> command latency (median, p99, max) [ms]."""
+        wall = time.monotonic() - (self.run_started or time.monotonic())
+        out = {"wall_s": f"{wall:.6f}", "steps": str(self.n_steps + 1)}
+        if self.latencies_s:
+            lat = np.asarray(self.latencies_s) * 1e3
+            out.update(
+                latency_p50_ms=f"{np.percentile(lat, 50):.4f}",
+                latency_p99_ms=f"{np.percentile(lat, 99):.4f}",
+                latency_max_ms=f"{lat.max():.4f}",
+                latency_samples=str(lat.size),
+            )
+        if self.mode == "realtime":
+            out["in_time_fraction"] = f"{1.0 - self.counts['late_commands'] / (self.n_steps + 1):.6f}"
+        return out
+
     def _finish(self) -> None:
         # what a recorder must have before it closes the bag: everything the plant sent and took in
         counts = {f"published {name}": n for name, n in self.published.items()}
         counts.update({f"received {name}": n for name, n in self.received.items()})
+        counts.update(self._timing())
         level = 1 if any(self.counts[k] for k in ("fallback_periods", "road_held_periods")) else 0
         self._diagnose(level, "run complete", counts)
         self.get_logger().info(f"run complete: {self.n_steps} steps; events {self.counts}")

@@ -1,7 +1,8 @@
 """Road node: the road height under each tire for the scenario, driven by the plant's /clock.
 
-On /clock t_k it publishes the sample for t_k (if not sent yet) and for t_k+1, so
-the plant always has the end of the period it integrates next.
+On /clock t_k it publishes the samples for t_k .. t_k+lookahead not sent yet, so the
+plant always has the end of the period it integrates next (lookahead 1 in lock-step;
+more in realtime, where the plant does not wait).
 """
 
 from __future__ import annotations
@@ -30,6 +31,10 @@ class RoadNode(Node):
         self.min_subscribers = declare_node_parameter(
             self, "min_subscribers", 1, "subscriptions the road topic needs before samples are sent",
             int_range=(0, 64),
+        )  # fmt: skip
+        self.lookahead = declare_node_parameter(
+            self, "lookahead", 1, "periods of road ahead of each /clock sent (realtime: enough to cover the "
+            "graph's latency)", int_range=(1, 10000),
         )  # fmt: skip
         self.params = model_params(self)
         self.road = make_road(self.params, self.scenario)  # ValueError names the scenario
@@ -69,8 +74,8 @@ class RoadNode(Node):
             self.sent = {s for s in self.sent if s >= ns - 100 * self.period_ns}
 
     def _answer(self, ns: int) -> None:
-        self._send(ns)
-        self._send(ns + self.period_ns)
+        for i in range(self.lookahead + 1):
+            self._send(ns + i * self.period_ns)
 
 
 def main(args: list[str] | None = None) -> int:

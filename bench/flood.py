@@ -1,0 +1,46 @@
+"""Publish JointState messages on /suspension/joint_states as fast as the subscribers take them.
+
+    python bench/flood.py SECONDS [MIN_SUBSCRIBERS]   -> prints {"sent": n, "seconds": s} as JSON
+
+Used by bench/run.py to measure how many messages per second the recorder sustains.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+import rclpy
+
+from susp_ros.ros import convert as cv
+from susp_ros.ros import topics as tp
+
+
+def main() -> int:
+    seconds = float(sys.argv[1])
+    min_subs = int(sys.argv[2]) if len(sys.argv) > 2 else 1
+    rclpy.init()
+    node = rclpy.create_node("flood")
+    pub = tp.publisher(node, tp.JOINT_STATES)
+    deadline = time.monotonic() + 30.0
+    while pub.get_subscription_count() < min_subs and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    x = [0.001 * i for i in range(8)]
+    sent = 0
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < seconds:
+        pub.publish(cv.state_to_joint_state(sent * 1_000_000, x, (0.0, 0.0, 0.0, 0.0)))
+        sent += 1
+    elapsed = time.monotonic() - t0
+    from rclpy.duration import Duration
+
+    pub.wait_for_all_acked(Duration(seconds=10.0))
+    print(json.dumps({"sent": sent, "seconds": elapsed}))
+    node.destroy_node()
+    rclpy.shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
