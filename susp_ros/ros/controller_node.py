@@ -46,7 +46,7 @@ class ControllerNode(Node):
         )
         self.pub = tp.publisher(self, tp.ORIFICE_COMMAND)
         self.diag_pub = tp.publisher(self, tp.DIAGNOSTICS)
-        tp.subscription(self, tp.JOINT_STATES, self._on_state)
+        tp.subscription(self, tp.JOINT_STATES, self._on_state, latest=10)
         self.pending: deque = deque()
         self.ready = False
         self.gate_timer = self.create_timer(0.01, self._gate)

@@ -58,7 +58,7 @@ class PlantNode(Node):
         self.wait_bound_s = declare_node_parameter(
             self,
             "lockstep_wait",
-            1.0,
+            5.0,
             "lock-step: wall time [s] to wait for a command or road sample before treating its source as lost",
             float_range=(0.001, 3600.0),
         )
@@ -131,8 +131,8 @@ class PlantNode(Node):
     def _make_endpoints(self) -> None:
         self.pubs = {t.name: tp.publisher(self, t) for t in tp.PLANT_TOPICS}
         self.diag_pub = tp.publisher(self, tp.DIAGNOSTICS)
-        tp.subscription(self, tp.ORIFICE_COMMAND, self._on_command)
-        tp.subscription(self, tp.ROAD, self._on_road)
+        tp.subscription(self, tp.ORIFICE_COMMAND, self._on_command, latest=100)
+        tp.subscription(self, tp.ROAD, self._on_road, latest=200)
 
     def _graph_ready(self) -> bool:
         extra = self.min_subscribers

@@ -41,7 +41,7 @@ class RoadNode(Node):
         install_validation(self, on_model_change=lambda p: "road parameters are fixed while the node runs")
         self.period_ns = int(round(1e9 / self.params.sim.control_rate))
         self.pub = tp.publisher(self, tp.ROAD)
-        tp.subscription(self, tp.CLOCK, self._on_clock)
+        tp.subscription(self, tp.CLOCK, self._on_clock, latest=10)
         self.sent: set[int] = set()
         self.pending: deque = deque()
         self.ready = False

@@ -137,12 +137,24 @@ def publisher(node, topic: Topic | str, type_name: str | None = None):
     )
 
 
-def subscription(node, topic: Topic, callback, *, raw: bool = False):
-    """A subscription of the graph's QoS, without QoS event handlers (see :func:`publisher`)."""
-    from rclpy.event_handler import SubscriptionEventCallbacks
+def subscription(node, topic: Topic, callback, *, raw: bool = False, latest: int | None = None):
+    """A subscription of the graph's QoS, without QoS event handlers (see :func:`publisher`).
 
+    ``latest=n``: keep only the newest n samples (keep-last). For inputs where an old sample is
+    worthless (a controller's state, a plant's command), so that a consumer that falls behind
+    (realtime mode, a restart) neither grows its queue without bound nor holds the publisher
+    back. Lock-step never has more than a couple in flight, so nothing it needs is dropped.
+    The recorder keeps all.
+    """
+    from rclpy.event_handler import SubscriptionEventCallbacks
+    from rclpy.qos import HistoryPolicy
+
+    qos = data_qos()
+    if latest is not None:
+        qos.history = HistoryPolicy.KEEP_LAST
+        qos.depth = latest
     return node.create_subscription(
-        message_class(topic.type), topic.name, callback, data_qos(), raw=raw,
+        message_class(topic.type), topic.name, callback, qos, raw=raw,
         event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
     )  # fmt: skip
 
