@@ -51,23 +51,31 @@ def results_table(metrics: dict) -> str:
     return "\n".join(lines)
 
 
+BENCH_TARGETS = {  # key: (target text, test on the value)
+    "engine_rtf": (">= 200x", lambda v: v >= 200),
+    "engine_vs_best_scipy": (">= 5x", lambda v: v >= 5),
+    "engine_vs_python_control": ("", None),
+    "ros_lockstep_rtf": (">= 3x", lambda v: v >= 3),
+    "realtime_in_time_fraction": (">= 0.999", lambda v: v >= 0.999),
+    "realtime_latency_p99_ms": ("< 1 ms", lambda v: v < 1.0),
+    "realtime_missed_steps": ("0", lambda v: v == 0),
+    "recorder_drops_1khz": ("0", lambda v: v == 0),
+    "recorder_max_msgs_per_s": ("", None),
+}
+
+
 def bench_table(doc: dict) -> str:
-    rows = [f"Measured {doc.get('date', '?')} on {doc.get('machine', {}).get('summary', doc.get('machine'))}:", ""]
-    rows += ["| figure | value |", "|---|---|"]
-    for key in (
-        "engine_rtf",
-        "engine_vs_best_scipy",
-        "engine_vs_python_control",
-        "ros_lockstep_rtf",
-        "realtime_in_time_fraction",
-        "realtime_latency_p99_ms",
-        "realtime_missed_steps",
-        "recorder_drops_1khz",
-        "recorder_max_msgs_per_s",
-    ):
-        if key in doc:
-            v = doc[key]
-            rows.append(f"| `{key}` | {v:.4g} |" if isinstance(v, float) else f"| `{key}` | {v} |")
+    m = doc.get("machine", {})
+    machine = f"{m.get('cpu_model', '?')}, {m.get('cores', '?')} cores, {m.get('ram_gb', 0):.0f} GB, " \
+        f"Python {m.get('python', '?')}, numba {m.get('numba', '?')}"  # fmt: skip
+    rows = [f"Measured {doc.get('date', '?')} on {machine} (`python bench/run.py`):", ""]
+    rows += ["| figure | value | target | met |", "|---|---|---|---|"]
+    for key, (target, ok) in BENCH_TARGETS.items():
+        v = doc.get(key)
+        if v is None:
+            continue
+        text = f"{v:.4g}" if isinstance(v, float) else str(v)
+        rows.append(f"| `{key}` | {text} | {target} | {'' if ok is None else ('yes' if ok(v) else '**no**')} |")
     return "\n".join(rows)
 
 

@@ -155,6 +155,35 @@ def verdict_lines(runs: Runs, scenarios: list[str], controller: str) -> tuple[li
     return lines, all_met
 
 
+def target_summary(runs: Runs, scenarios: list[str], controllers: list[str]) -> list[str]:
+    """One line per controller: targets met out of all, and the worst entry's margin."""
+    lines = [
+        "## Control targets, every controller",
+        "",
+        "Margin = change vs passive + required reduction, worst entry of both tables (< 0: every target met).",
+        "",
+        "| controller | targets met | worst entry | margin |",
+        "|---|---|---|---|",
+    ]
+    for ctl in controllers:
+        verdicts = [
+            {"scenario": s, **v}
+            for s in scenarios
+            if (s, ctl) in runs and (s, "passive") in runs and table_entries(s)
+            for v in target_verdicts(runs[(s, ctl)][1], runs[(s, "passive")][1], s)
+        ]
+        if not verdicts:
+            continue
+        worst = max(verdicts, key=lambda v: v["change_pct"] - v["required_pct"])
+        margin = worst["change_pct"] - worst["required_pct"]
+        met = sum(v["met"] for v in verdicts)
+        lines.append(
+            f"| {ctl} | {met}/{len(verdicts)} | {worst['scenario']} {worst['metric']} {worst['kind']} "
+            f"| {_pct(margin)} |"
+        )
+    return lines + [""]
+
+
 def plot_scenario(scenario: str, runs: Runs, controller: str, path: Path) -> None:
     """Figure 5/6 style: the five signals vs time, passive against ``controller``."""
     import matplotlib
@@ -208,10 +237,13 @@ def write_report(
             lines += ["Maxima are the mean of the two impacts' maxima, as in the paper's Table 3.", ""]
         lines += scenario_table(s, runs, [c for c in controllers if (s, c) in runs]) + [""]
     lines += ["## Beyond the paper's tables", ""] + extras_table(runs, scenarios, controllers) + [""]
-    if "fl_lqr" in controllers:
-        vlines, all_met = verdict_lines(runs, scenarios, "fl_lqr")
+    lines += target_summary(runs, scenarios, controllers[1:])
+    for ctl in ("fl_lqr", "bounded_hybrid"):
+        if ctl not in controllers:
+            continue
+        vlines, all_met = verdict_lines(runs, scenarios, ctl)
         lines += [
-            "## Targets for `fl_lqr`",
+            f"## Targets for `{ctl}`",
             "",
             "Every table entry reduced versus passive, and by at least the paper's reduction where it reported one.",
             f"Verdict: **{'all targets met' if all_met else 'not all targets met'}**.",

@@ -9,11 +9,11 @@ import subprocess
 import sys
 import textwrap
 import threading
-import time
 from pathlib import Path
 
 import pytest
 import yaml
+from helpers import wait_for
 from mcap.data_stream import ReadDataStream
 from mcap.reader import make_reader
 from mcap.records import Chunk, Message
@@ -28,16 +28,6 @@ REPO = Path(__file__).resolve().parents[1]
 T0 = 1_700_000_000_000_000_000
 SEP = '=' * 80
 
-
-def wait_for(cond, timeout: float, interval: float = 0.01) -> bool:
-    """Poll ``cond`` until it is truthy or ``timeout`` s (time.monotonic) have passed."""
-    deadline = time.monotonic() + timeout
-    while True:
-        if cond():
-            return True
-        if time.monotonic() >= deadline:
-            return False
-        time.sleep(interval)
 
 
 # ---------------------------------------------------------------------------------------------

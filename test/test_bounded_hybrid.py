@@ -21,21 +21,11 @@ from susp_ros.control import CONTROLLERS, make_controller
 from susp_ros.control.bounded_hybrid import TUNING_SPACE, BoundedHybridController
 from susp_ros.core import hydraulics as hy
 from susp_ros.core.experiment import PAPER_SCENARIOS, run
-from susp_ros.core.params import ConfigError, load_params, with_overrides
-from susp_ros.core.plant import Plant, static_forces, strut_kinematics
+from susp_ros.core.params import ConfigError, with_overrides
+from susp_ros.core.plant import static_forces, strut_kinematics
 from susp_ros.reporting import target_verdicts
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-@pytest.fixture(scope="module")
-def params():
-    return load_params()
-
-
-@pytest.fixture(scope="module")
-def plant(params):
-    return Plant(params)
 
 
 @pytest.fixture(scope="module")

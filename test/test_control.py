@@ -12,18 +12,7 @@ from susp_ros.control import CONTROLLERS, make_controller
 from susp_ros.control.fl_lqr import FlLqrController
 from susp_ros.control.lqr import WeightError, cost_matrices, linear_model, lqr_gain
 from susp_ros.core import hydraulics as hy
-from susp_ros.core.params import load_params
-from susp_ros.core.plant import Plant, strut_kinematics
-
-
-@pytest.fixture(scope="module")
-def params():
-    return load_params()
-
-
-@pytest.fixture(scope="module")
-def plant(params):
-    return Plant(params)
+from susp_ros.core.plant import strut_kinematics
 
 
 def _random_states(n: int, seed: int = 1) -> np.ndarray:

@@ -9,10 +9,10 @@ import struct
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 import pytest
+from helpers import wait_for
 
 from susp_ros.ros.env import (
     apply_ros_env,
@@ -28,16 +28,6 @@ PROBE_LIFETIME = 60.0  # hard upper bound on every probe process
 # Distinct test domains in 100..200, derived from the pid: base, base+1, base+2.
 DOMAIN_BASE = 100 + (os.getpid() % 33) * 3
 
-
-def wait_for(cond, timeout: float, interval: float = 0.05) -> bool:
-    """Poll ``cond`` until it is truthy or ``timeout`` s (time.monotonic) have passed."""
-    deadline = time.monotonic() + timeout
-    while True:
-        if cond():
-            return True
-        if time.monotonic() >= deadline:
-            return False
-        time.sleep(interval)
 
 
 class Probe:

@@ -14,21 +14,9 @@ from susp_ros.control import CONTROLLERS, make_controller
 from susp_ros.control.baselines import SkyhookController
 from susp_ros.core.experiment import make_road
 from susp_ros.core.fastloop import simulate_fast, supports
-from susp_ros.core.params import load_params
-from susp_ros.core.plant import Plant
 from susp_ros.core.simulate import CSV_COLUMNS, EXTRA_COLUMNS, simulate
 
 DURATIONS_S = {"same_time": 1.5, "different_time": 2.0, "iso8608:C:5": 1.0, "step:0.4": 1.0}
-
-
-@pytest.fixture(scope="module")
-def params():
-    return load_params()
-
-
-@pytest.fixture(scope="module")
-def plant(params):
-    return Plant(params)
 
 
 def _assert_same_run(fast, slow):

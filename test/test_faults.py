@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import json
 import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -224,4 +222,19 @@ def test_extreme_road_on_graph_reports_lift_off_without_nan(tmp_path, scenario):
     for name, col in cols.items():
         assert np.all(np.isfinite(col)), name
     assert "lifted off" in g.log("plant")
-    _ = json, time
+
+
+def test_full_disk_is_refused_at_start(tmp_path, monkeypatch):
+    """Less than 50 MB free where the bag would go: refused before any process starts."""
+    import os as _os
+
+    from susp_ros.cli import UserError
+    from susp_ros.run import check_bag_target
+
+    class Full:
+        f_bavail, f_frsize = 10, 4096
+
+    monkeypatch.setattr(_os, "statvfs", lambda path: Full())
+    with pytest.raises(UserError, match="free"):
+        check_bag_target(tmp_path / "bag")
+    assert not (tmp_path / "bag").exists()

@@ -11,14 +11,9 @@ from scipy.integrate import solve_ivp
 from susp_ros.control import make_controller
 from susp_ros.core import hydraulics as hy
 from susp_ros.core.experiment import make_road, run
-from susp_ros.core.params import load_params, with_overrides
+from susp_ros.core.params import with_overrides
 from susp_ros.core.plant import Plant, roll_stiffness, static_equilibrium
 from susp_ros.core.simulate import simulate
-
-
-@pytest.fixture(scope="module")
-def params():
-    return load_params()
 
 
 @pytest.mark.parametrize("topology", ["connected", "independent"])

@@ -9,7 +9,6 @@ change is refused with the reason (and the running gain kept).
 from __future__ import annotations
 
 import time
-from collections import deque
 
 from rclpy.node import Node
 
@@ -19,7 +18,7 @@ from ..control.lqr import WeightError, lqr_gain
 from ..core.plant import strut_kinematics
 from . import convert as cv
 from . import topics as tp
-from .node_main import run_node
+from .node_main import ReadyGate, run_node
 from .parameters import declare_model_parameters, declare_node_parameter, install_validation, model_params
 
 
@@ -27,9 +26,7 @@ class ControllerNode(Node):
     def __init__(self) -> None:
         super().__init__("controller")
         declare_model_parameters(self)
-        self.kind = declare_node_parameter(
-            self, "controller_type", "fl_lqr", "control law", choices=tuple(CONTROLLERS)
-        )
+        self.kind = declare_node_parameter(self, "controller_type", "fl_lqr", "control law", choices=tuple(CONTROLLERS))
         self.min_subscribers = declare_node_parameter(
             self,
             "min_subscribers",
@@ -46,10 +43,7 @@ class ControllerNode(Node):
         )
         self.pub = tp.publisher(self, tp.ORIFICE_COMMAND)
         self.diag_pub = tp.publisher(self, tp.DIAGNOSTICS)
-        tp.subscription(self, tp.JOINT_STATES, self._on_state, latest=10)
-        self.pending: deque = deque()
-        self.ready = False
-        self.gate_timer = self.create_timer(0.01, self._gate)
+        tp.subscription(self, tp.JOINT_STATES, ReadyGate(self, self.pub, self.min_subscribers, self._answer), latest=10)
         self.answered = 0
         self.bad_states = 0
         self.get_logger().info(f"controller {self.kind} ready")
@@ -68,19 +62,6 @@ class ControllerNode(Node):
         self.params = new
         self.get_logger().info(f"LQR gain recomputed for q={list(new.control.q)}, r={list(new.control.r)}")
         return None
-
-    def _gate(self) -> None:
-        if self.pub.get_subscription_count() >= self.min_subscribers:
-            self.ready = True
-            self.gate_timer.cancel()
-            while self.pending:
-                self._answer(self.pending.popleft())
-
-    def _on_state(self, msg) -> None:
-        if self.ready:
-            self._answer(msg)
-        else:
-            self.pending.append(msg)
 
     def _answer(self, msg) -> None:
         ns = cv.stamp_ns(msg)

@@ -21,6 +21,36 @@ def _terminate(signum, frame):  # SIGTERM: leave spin the same way as SIGINT doe
     raise KeyboardInterrupt
 
 
+class ReadyGate:
+    """Hold a node's inputs until its publisher has ``min_subscribers``, then pass them on in order.
+
+    A reply sent before the plant (and the recorder) are matched would be lost; the gate keeps
+    the inputs that arrive early instead.
+    """
+
+    def __init__(self, node, publisher, min_subscribers: int, handler: Callable[[object], None]) -> None:
+        self.publisher = publisher
+        self.min_subscribers = min_subscribers
+        self.handler = handler
+        self.pending: list = []
+        self.ready = False
+        self.timer = node.create_timer(0.01, self._check)
+
+    def _check(self) -> None:
+        if self.publisher.get_subscription_count() >= self.min_subscribers:
+            self.ready = True
+            self.timer.cancel()
+            pending, self.pending = self.pending, []
+            for item in pending:
+                self.handler(item)
+
+    def __call__(self, item) -> None:
+        if self.ready:
+            self.handler(item)
+        else:
+            self.pending.append(item)
+
+
 def drain(node, limit: int = 10000) -> int:
     """Take every message already waiting on the node's subscriptions and run its callback.
 

@@ -7,14 +7,12 @@ more in realtime, where the plant does not wait).
 
 from __future__ import annotations
 
-from collections import deque
-
 from rclpy.node import Node
 
 from ..core.experiment import make_road
 from . import convert as cv
 from . import topics as tp
-from .node_main import run_node
+from .node_main import ReadyGate, run_node
 from .parameters import declare_model_parameters, declare_node_parameter, install_validation, model_params
 
 
@@ -41,26 +39,10 @@ class RoadNode(Node):
         install_validation(self, on_model_change=lambda p: "road parameters are fixed while the node runs")
         self.period_ns = int(round(1e9 / self.params.sim.control_rate))
         self.pub = tp.publisher(self, tp.ROAD)
-        tp.subscription(self, tp.CLOCK, self._on_clock, latest=10)
+        gate = ReadyGate(self, self.pub, self.min_subscribers, self._answer)
+        tp.subscription(self, tp.CLOCK, lambda msg: gate(cv.stamp_ns(msg)), latest=10)
         self.sent: set[int] = set()
-        self.pending: deque = deque()
-        self.ready = False
-        self.gate_timer = self.create_timer(0.01, self._gate)
         self.get_logger().info(f"road {self.scenario} ready")
-
-    def _gate(self) -> None:
-        if self.pub.get_subscription_count() >= self.min_subscribers:
-            self.ready = True
-            self.gate_timer.cancel()
-            while self.pending:
-                self._answer(self.pending.popleft())
-
-    def _on_clock(self, msg) -> None:
-        ns = cv.stamp_ns(msg)
-        if self.ready:
-            self._answer(ns)
-        else:
-            self.pending.append(ns)
 
     def _send(self, ns: int) -> None:
         if ns in self.sent:
