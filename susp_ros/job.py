@@ -1,7 +1,7 @@
 """The main job (README's first command): the paper's comparison, offline and on the ROS graph.
 
 1. Offline: every controller on both scenarios -> ``report/`` (tables, plots, verdicts).
-2. ROS graph, lock-step, separate processes: passive and fl_lqr on both scenarios, one bag
+2. ROS graph, lock-step, separate processes: passive, fl_lqr and bounded_hybrid on both scenarios, one bag
    each under ``bags/<stamp>/`` (``bags/latest`` points at the newest set).
 3. From the bags alone: ``report/ros/`` with the same tables, and a check that the bag
    metrics equal the offline ones.
@@ -25,7 +25,7 @@ from .report import bag_run
 from .reporting import write_report
 from .run import run_graph
 
-GRAPH_CONTROLLERS = ("passive", "fl_lqr")
+GRAPH_CONTROLLERS = ("passive", "fl_lqr", "bounded_hybrid")
 
 
 def _log(text: str) -> None:
