@@ -50,7 +50,7 @@
       # LQR weights of MODEL.md 5: q on (z_b, theta, mean deflection, left/right wheel acceleration),
       # r on (nu1, nu2). Set by scripts/tune.py (see its header for the objective).
       q: [5676030000.0, 24226900.0, 6611640000.0, 4.13225, 4.13225]
-      r: [1.0, 63.0485]
+      r: [1.0, 63.0485] # scripts/tune.py --seed 0: objective +12.98 % (worst Table 2/3 entry, < 0 = all targets met)
       epsilon: 1.0e-3            # regularization of Q, MODEL.md 5
       velocity_threshold: 1.0e-4 # [m/s] below |s_dot| the inverter returns the nominal k, MODEL.md 6
       skyhook_gain: 1.0e5        # c_sky [N s/m] per strut (skyhook / hybrid)
@@ -67,3 +67,24 @@
       bh_deflection_stiffness: 958586.0 # k_e [N/m] on the strut compression; tuned
       bh_force_compression: 57675.9  # F_comp [N] bound on the total dynamic strut force (up); tuned
       bh_force_rebound: 30295.3      # F_reb [N] bound on the total dynamic strut force (down); tuned
+
+# Node parameters (what `python -m susp_ros.run` sets on the command line; a ROS user edits
+# them here). Ranges and descriptions: `ros2 param describe /<node> <name>`.
+plant:
+  ros__parameters:
+    mode: lockstep             # lockstep (sim time, waits for command and road) | realtime (1 kHz wall clock)
+    duration: 0.0              # [s] run length; 0 = road.duration
+    min_subscribers: 0         # subscribers besides controller and road each plant topic waits for (1 with a recorder)
+    startup_timeout: 30.0      # [s] wall time to wait for the graph before starting anyway
+    lockstep_wait: 5.0         # [s] wall time without a command / road sample before its source counts as lost
+    command_timeout: 0.02      # [s] sim time the last command is held before the passive fallback
+    max_command_age: 0.005     # [s] sim time after which a command is stale
+controller:
+  ros__parameters:
+    controller_type: fl_lqr    # fl_lqr | passive | skyhook | groundhook | hybrid | clipped_lqr | bounded_hybrid
+    min_subscribers: 1         # subscribers the command topic waits for (plant, + 1 with a recorder)
+road:
+  ros__parameters:
+    scenario: same_time        # same_time | different_time | iso8608:<A-H>:<seed>[:tracks] | step:<h_m>
+    min_subscribers: 1         # subscribers the road topic waits for (plant, + 1 with a recorder)
+    lookahead: 1               # periods of road sent ahead of each /clock (more in realtime)

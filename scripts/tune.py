@@ -346,8 +346,9 @@ def main(argv: list[str] | None = None) -> int:
             update_params_file(
                 args.config,
                 {"control.q": best["q"], "control.r": best["r"]},
-                {},
-            )
+                {"control.r": f"scripts/tune.py --seed {args.seed}: objective {best['objective']:+.2f} % "
+                 "(worst Table 2/3 entry, < 0 = all targets met)"},
+            )  # fmt: skip
         print(json.dumps({k: doc[k] for k in ("objective", "all_targets_met", "q", "r", "evaluations", "elapsed_s")}))
         for e in best["entries"]:
             print(f"  {e['scenario']:14s} {e['metric']:22s} {e['kind']}  {e['change_pct']:+7.1f} %  "

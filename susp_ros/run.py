@@ -22,6 +22,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import yaml
+
 from .cli import UserError, user_errors
 from .control import CONTROLLERS
 from .core.experiment import make_road
@@ -41,12 +43,18 @@ class GraphRun:
 
 
 def node_command(node: str, config: Path, overrides: dict[str, object]) -> list[str]:
-    """Command line of one node: the module ``ros2 run susp_ros <node>`` would run, with params."""
+    """Command line of one node: the module ``ros2 run susp_ros <node>`` would run, with params.
+
+    The overrides go into a second params file under the node's own name: a node-specific
+    entry of the first file (``plant: ros__parameters: duration: ...``) would win over a
+    ``-p`` override, which rcl applies as a wildcard.
+    """
     cmd = [sys.executable, "-m", f"susp_ros.ros.{node}_node", "--ros-args", "--params-file", str(config)]
-    for key, value in overrides.items():
-        if isinstance(value, bool):
-            value = "true" if value else "false"
-        cmd += ["-p", f"{key}:={value}"]
+    if overrides:
+        fd, path = tempfile.mkstemp(prefix=f"susp_ros_{node}_", suffix=".yaml")
+        with os.fdopen(fd, "w") as fh:
+            yaml.safe_dump({node: {"ros__parameters": dict(overrides)}}, fh)
+        cmd += ["--params-file", path]
     cmd += ["--log-level", "info"]
     return cmd
 

@@ -361,10 +361,13 @@ def load_params(path: str | Path | None = None) -> Params:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
         raise ConfigError(f"{path}: malformed YAML{where}") from None
-    if isinstance(data, Mapping) and len(data) == 1:
-        (only,) = data.values()
-        if isinstance(only, Mapping) and "ros__parameters" in only:
-            data = only["ros__parameters"]
+    if isinstance(data, Mapping) and any(isinstance(v, Mapping) and "ros__parameters" in v for v in data.values()):
+        # ROS params-file layout: the model is the wildcard section; per-node sections
+        # (plant:, controller:, ...) hold node parameters the core does not use.
+        section = data.get("/**")
+        if not (isinstance(section, Mapping) and "ros__parameters" in section):
+            raise ConfigError(f"{path}: a ROS params file needs the model under '/**: ros__parameters:'")
+        data = section["ros__parameters"]
     try:
         return params_from_dict(data, source=str(path))
     except ConfigError as exc:
