@@ -183,7 +183,9 @@ def test_iso8608_scalar_matches_grid_and_is_fast():
     elapsed = time.perf_counter() - start
     np.testing.assert_allclose(np.array(scalar), np.column_stack((z_l, z_r)), rtol=1e-9, atol=1e-15)
     assert isinstance(scalar[0][0], float)
-    assert elapsed < 1.0, f"10 000 scalar evaluations took {elapsed:.2f} s"
+    # ~0.3 s on an idle 2-core machine (the road node evaluates one per period); the bound only
+    # catches an order-of-magnitude regression, not a loaded machine (bench/run.py measures).
+    assert elapsed < 5.0, f"10 000 scalar evaluations took {elapsed:.2f} s"
     assert road.impact_starts_s == ()
 
 
@@ -254,3 +256,19 @@ def test_heights_of_array_time_have_the_time_shape():
         z_l, z_r = road.heights(np.zeros((3, 4)) + 1.0)
         assert np.shape(z_l) == (3, 4) and np.shape(z_r) == (3, 4)
         assert not math.isnan(float(np.sum(z_l)))
+
+
+def test_iso8608_fast_uniform_grid_equals_direct_sum():
+    """The evenly spaced fast path (block recurrence) agrees with the direct sum per sample."""
+    road = Iso8608Road("D", 11, 12.0, tracks=0.5)
+    t = np.arange(30001) * 1e-3  # 30 s at 1 kHz: evenly spaced, takes the fast path
+    zl, zr = road.heights_on_grid(t)
+    pick = np.r_[0:150, 12345:12400, 29900:30001]
+    direct = np.array([road.heights(float(x)) for x in t[pick]])
+    np.testing.assert_allclose(zl[pick], direct[:, 0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(zr[pick], direct[:, 1], rtol=0, atol=1e-12)
+    uneven = np.sort(np.random.default_rng(0).uniform(0, 30, 500))  # the general path
+    ul, ur = road.heights_on_grid(uneven)
+    direct = np.array([road.heights(float(x)) for x in uneven])
+    np.testing.assert_allclose(ul, direct[:, 0], rtol=0, atol=1e-12)
+    assert np.std(zl) > 1e-3

@@ -49,6 +49,8 @@ Heights = tuple[float, float] | tuple[NDArray[np.float64], NDArray[np.float64]]
 # Rows evaluated at once by Iso8608Road.heights_on_grid; bounds the
 # (rows x components) scratch matrices to a few MB.
 _GRID_CHUNK = 4096
+# Samples per block of the evenly spaced fast path of Iso8608Road.profile.
+_BLOCK = 64
 
 
 def _check_finite(name: str, value: float) -> float:
@@ -365,12 +367,34 @@ class Iso8608Road:
         if xi.ndim == 0:
             return self._profile_scalar(float(xi))
         flat = xi.ravel()
-        z = np.empty((2, flat.size))
-        for lo in range(0, flat.size, _GRID_CHUNK):
-            kx = np.multiply.outer(self._k_rad_per_m, flat[lo : lo + _GRID_CHUNK])
-            z[:, lo : lo + _GRID_CHUNK] = (self._coef @ np.exp(1j * kx)).real
+        z = self._uniform_grid(flat)
+        if z is None:
+            z = np.empty((2, flat.size))
+            for lo in range(0, flat.size, _GRID_CHUNK):
+                kx = np.multiply.outer(self._k_rad_per_m, flat[lo : lo + _GRID_CHUNK])
+                z[:, lo : lo + _GRID_CHUNK] = (self._coef @ np.exp(1j * kx)).real
         z *= self._fade(flat)
         return z[0].reshape(xi.shape), z[1].reshape(xi.shape)
+
+    def _uniform_grid(self, xi: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        """Evenly spaced distances (a simulation's time grid): blocks of _BLOCK samples, each
+        from one complex exponential per component times precomputed powers e^{j k m dx},
+        instead of one exponential per component and sample (about 5x faster; re-anchored
+        every block, so it agrees with the direct sum to ~1e-14). None if not evenly spaced."""
+        n = xi.size
+        if n < 2 * _BLOCK:
+            return None
+        dx = (xi[-1] - xi[0]) / (n - 1)
+        if dx <= 0.0 or not np.allclose(np.diff(xi), dx, rtol=1e-9, atol=1e-12 * max(1.0, abs(xi[-1]))):
+            return None
+        k = self._k_rad_per_m
+        powers = np.exp(1j * np.multiply.outer(k, dx * np.arange(_BLOCK)))  # (components, _BLOCK)
+        z = np.empty((2, n))
+        for lo in range(0, n, _BLOCK):
+            m = min(_BLOCK, n - lo)
+            anchor = self._coef * np.exp(1j * k * xi[lo])  # (2, components)
+            z[:, lo : lo + m] = (anchor @ powers[:, :m]).real
+        return z
 
     def _profile_scalar(self, x: float) -> tuple[float, float]:
         # The hot path of a simulation loop: no array checks, one complex exp.
