@@ -45,7 +45,8 @@ def _progress(g: Graph) -> float:
 
 def test_controller_killed_falls_back_to_passive_and_resumes(tmp_path):
     bag = tmp_path / "ctl_lost"
-    with Graph(_graph(bag, plant={"lockstep_wait": 0.3}), next_domain()) as g:
+    # a random road keeps the struts moving, so semiactive areas differ from nominal whenever it resumes
+    with Graph(_graph(bag, scenario="iso8608:C:1", plant={"lockstep_wait": 0.3}), next_domain()) as g:
         assert wait_for(lambda: _progress(g) >= 1.0, 60), g.log("plant")
         g.procs["controller"].kill()  # SIGKILL
         g.procs["controller"].wait()

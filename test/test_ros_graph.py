@@ -190,8 +190,10 @@ def test_player_replays_bag_on_original_topics(tmp_path):
     domain = next_domain()
     env = cli_env(ros_env(domain))
     replay = tmp_path / "replayed"
+    # The replayed /diagnostics carry the plant's "run complete" with its counts: the recorder
+    # closes the bag by itself once it holds all of them.
     rec = subprocess.Popen(
-        node_command("recorder", default_config_path(), {"bag": str(replay), "stop_on_run_complete": False}),
+        node_command("recorder", default_config_path(), {"bag": str(replay)}),
         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True,
     )  # fmt: skip
     try:
@@ -200,9 +202,11 @@ def test_player_replays_bag_on_original_topics(tmp_path):
             env=env, capture_output=True, text=True, timeout=120,
         )  # fmt: skip
         assert play.returncode == 0, play.stdout + play.stderr
+        assert rec.wait(timeout=60) == 0
     finally:
-        rec.send_signal(signal.SIGINT)
-        rec.wait(timeout=20)
+        if rec.poll() is None:
+            rec.send_signal(signal.SIGINT)
+            rec.wait(timeout=20)
     original, again = read_bag(bag), read_bag(replay)
     for topic in (tp.CLOCK.name, tp.JOINT_STATES.name, tp.ROAD.name):
         assert again.counts[topic] == original.counts[topic], topic

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import signal
 import sys
+import threading
 from collections.abc import Callable
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 
 from ..control.lqr import WeightError
 from ..core.params import ConfigError
@@ -17,8 +19,18 @@ class RunFinished(Exception):
     """Raised inside a callback when a node has done its job (the plant at the end of a run)."""
 
 
-def _terminate(signum, frame):  # SIGTERM: leave spin the same way as SIGINT does
-    raise KeyboardInterrupt
+_STOP = threading.Event()
+
+
+def stop_requested() -> bool:
+    """True once SIGINT or SIGTERM arrived: for a callback that loops for long (the player)."""
+    return _STOP.is_set()
+
+
+def _request_stop(signum, frame) -> None:
+    # SIGINT/SIGTERM only set a flag: an exception raised from a signal handler can land inside
+    # a C extension call (message deserialization) and come out as a different error.
+    _STOP.set()
 
 
 class ReadyGate:
@@ -77,20 +89,25 @@ def drain(node, limit: int = 10000) -> int:
 def run_node(factory: Callable[[], object], args: list[str] | None = None) -> int:
     """Create the node with ``factory`` and spin it until done, interrupted or shut down.
 
+    SIGINT and SIGTERM end the loop between callbacks; the messages already queued are still
+    handed to the node, then ``node.close()`` runs (the recorder closes its bag there).
     Exit status: 0 when finished or interrupted cleanly, 2 for a bad parameter
     (one line on stderr, naming the parameter), 1 for anything else.
     """
-    rclpy.init(args=args if args is not None else sys.argv)
-    signal.signal(signal.SIGTERM, _terminate)
+    rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, _request_stop)
+    signal.signal(signal.SIGTERM, _request_stop)
     node = None
     status = 0
     try:
         node = factory()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        while rclpy.ok():
+        while rclpy.ok() and not _STOP.is_set():
             executor.spin_once(timeout_sec=0.1)
             drain(node)
+        if _STOP.is_set():
+            drain(node)  # keep what had already arrived (the recorder writes it to the bag)
     except RunFinished:
         status = 0
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -15,7 +15,7 @@ from rclpy.node import Node
 
 from ..bag.reader import read_bag
 from . import topics as tp
-from .node_main import RunFinished, run_node
+from .node_main import RunFinished, run_node, stop_requested
 from .parameters import declare_node_parameter
 
 
@@ -47,6 +47,8 @@ class PlayerNode(Node):
         for path in self.bag.files:
             with open(path, "rb") as fh:
                 for _, channel, message in make_reader(fh).iter_messages(log_time_order=True):
+                    if stop_requested():
+                        break
                     if t0_log is None:
                         t0_log = message.log_time
                     if self.rate > 0:
@@ -66,7 +68,7 @@ class PlayerNode(Node):
 
         for pub in self.pubs.values():
             try:
-                pub.wait_for_all_acked(Duration(seconds=2.0))
+                pub.wait_for_all_acked(Duration(seconds=10.0))
             except Exception:  # noqa: BLE001 - best effort during shutdown
                 pass
 
