@@ -19,21 +19,43 @@ def _stamp(msg) -> int:
     return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
 
 
-def _by_stamp(bag: Bag, topic: str) -> dict[int, object]:
-    if topic not in bag.topics:
-        raise BagError(f"{bag.path}: topic {topic} not recorded")
-    return {_stamp(m.msg): m.msg for m in bag[topic]}
-
-
 def run_info(bag: Bag) -> dict[str, str]:
     """The run's custom_data (scenario, controller, mode, duration) from metadata.yaml."""
     info = bag.metadata.get("custom_data") or {}
     return {str(k): str(v) for k, v in info.items()}
 
 
+def _state_values(js) -> list[float]:
+    idx = {name: i for i, name in enumerate(js.name)}
+    out = []
+    for joint in tp.JOINT_NAMES:
+        i = idx[joint]
+        out += [js.position[i], js.velocity[i]]
+    return out
+
+
+# Per topic: the floats a row needs from one message (the message itself is not kept).
+_EXTRACT = {
+    tp.JOINT_STATES.name: _state_values,
+    tp.BODY_ACCEL.name: lambda m: [m.accel.linear.z, m.accel.angular.x],
+    tp.STRUTS.name: lambda m: [m.position[0], m.position[1], m.effort[0], m.effort[1]],
+    tp.ORIFICE_APPLIED.name: lambda m: [m.position[0], m.position[1], m.effort[0], m.effort[1]],
+    tp.ROAD.name: lambda m: [m.poses[0].position.z, m.poses[1].position.z],
+    tp.ACCUMULATOR_LEFT.name: lambda m: [m.fluid_pressure],
+    tp.ACCUMULATOR_RIGHT.name: lambda m: [m.fluid_pressure],
+}
+COLUMN_NAMES = (
+    "t", "z_lw", "dz_lw", "z_rw", "dz_rw", "z_b", "dz_b", "theta", "dtheta", "ddz_b", "ddtheta",
+    "s_l", "s_r", "z_lr", "z_rr", "area_l", "area_r", "p_l", "p_r", "f_l", "f_r", "u1", "u2",
+)  # fmt: skip
+
+
 def bag_columns(bag: Bag | str | Path) -> dict[str, np.ndarray]:
     """Columns t, state, ddz_b, ddtheta, s_l, s_r, z_lr, z_rr, area_l, area_r, p_l, p_r, f_l, f_r,
     u1, u2, fallback for every period that has a state and an applied command.
+
+    One pass over the bag, keeping only the numbers a row needs (a 10-minute run holds
+    millions of messages). Road heights or pressures a period lacks are NaN.
 
     Raises
     ------
@@ -42,37 +64,27 @@ def bag_columns(bag: Bag | str | Path) -> dict[str, np.ndarray]:
     """
     if not isinstance(bag, Bag):
         bag = read_bag(bag)
-    states = _by_stamp(bag, tp.JOINT_STATES.name)
-    accel = _by_stamp(bag, tp.BODY_ACCEL.name)
-    struts = _by_stamp(bag, tp.STRUTS.name)
-    applied = _by_stamp(bag, tp.ORIFICE_APPLIED.name)
-    road = _by_stamp(bag, tp.ROAD.name)
-    p_left = _by_stamp(bag, tp.ACCUMULATOR_LEFT.name)
-    p_right = _by_stamp(bag, tp.ACCUMULATOR_RIGHT.name)
+    for topic in _EXTRACT:
+        if topic not in bag.topics:
+            raise BagError(f"{bag.path}: topic {topic} not recorded")
+    values: dict[str, dict[int, list[float]]] = {topic: {} for topic in _EXTRACT}
+    for m in bag.messages(_EXTRACT):
+        values[m.topic][_stamp(m.msg)] = _EXTRACT[m.topic](m.msg)
+    states, accel = values[tp.JOINT_STATES.name], values[tp.BODY_ACCEL.name]
+    struts, applied = values[tp.STRUTS.name], values[tp.ORIFICE_APPLIED.name]
+    road, p_left, p_right = values[tp.ROAD.name], values[tp.ACCUMULATOR_LEFT.name], values[tp.ACCUMULATOR_RIGHT.name]
     stamps = sorted(s for s in states if s in applied and s in accel and s in struts)
     if not stamps:
         raise BagError(f"{bag.path}: no complete control period recorded")
-    rows = []
-    for s in stamps:
-        js, ac, st, ap = states[s], accel[s], struts[s], applied[s]
-        idx = {name: i for i, name in enumerate(js.name)}
-        x = []
-        for joint in tp.JOINT_NAMES:
-            i = idx[joint]
-            x += [js.position[i], js.velocity[i]]
-        rd = road.get(s)
-        zl, zr = (rd.poses[0].position.z, rd.poses[1].position.z) if rd is not None else (np.nan, np.nan)
-        rows.append(
-            [s / 1e9, *x, ac.accel.linear.z, ac.accel.angular.x, st.position[0], st.position[1], zl, zr,
-             ap.position[0], ap.position[1], p_left[s].fluid_pressure if s in p_left else np.nan,
-             p_right[s].fluid_pressure if s in p_right else np.nan, st.effort[0], st.effort[1],
-             ap.effort[0], ap.effort[1]]
-        )  # fmt: skip
-    names = (
-        "t", "z_lw", "dz_lw", "z_rw", "dz_rw", "z_b", "dz_b", "theta", "dtheta", "ddz_b", "ddtheta",
-        "s_l", "s_r", "z_lr", "z_rr", "area_l", "area_r", "p_l", "p_r", "f_l", "f_r", "u1", "u2",
+    nan2, nan1 = [np.nan, np.nan], [np.nan]
+    data = np.array(
+        [
+            [s / 1e9, *states[s], *accel[s], *struts[s][:2], *road.get(s, nan2), *applied[s][:2],
+             *p_left.get(s, nan1), *p_right.get(s, nan1), *struts[s][2:], *applied[s][2:]]
+            for s in stamps
+        ],
+        dtype=float,
     )  # fmt: skip
-    data = np.asarray(rows, dtype=float)
-    cols = {n: data[:, i] for i, n in enumerate(names)}
+    cols = {n: data[:, i] for i, n in enumerate(COLUMN_NAMES)}
     cols["fallback"] = np.zeros(len(stamps))
     return cols
