@@ -72,7 +72,7 @@ def test_long_run_no_drops_flat_memory_no_nan(tmp_path, mode, duration):
     assert proc.returncode == 0, out
     meta = read_bag(bag)
     final = None
-    for m in meta["/diagnostics"]:
+    for m in meta.messages(["/diagnostics"]):  # streamed: the bag holds millions of messages
         for st in m.msg.status:
             if st.message == "run complete":
                 final = {kv.key: kv.value for kv in st.values}
