@@ -103,6 +103,7 @@ class PlantNode(Node):
                 "missed_ticks",
                 "nonfinite_states",
                 "wheel_lift_offs",
+                "publish_failures",
             ),
             0,
         )
@@ -245,7 +246,7 @@ class PlantNode(Node):
     def _set_lost_timer(self) -> None:
         lost = self.controller_lost or self.road_lost
         if lost and self.lost_timer is None:
-            self.lost_timer = self.create_timer(0.0005, self._advance)
+            self.lost_timer = self.create_timer(0.001, self._advance)  # about the graph's own rate
         elif not lost and self.lost_timer is not None:
             self.lost_timer.cancel()
             self.destroy_timer(self.lost_timer)
@@ -359,7 +360,12 @@ class PlantNode(Node):
     # -- publishing -----------------------------------------------------------------------------
 
     def _publish(self, topic: tp.Topic, msg) -> None:
-        self.pubs[topic.name].publish(msg)
+        try:
+            self.pubs[topic.name].publish(msg)
+        except Exception as exc:  # noqa: BLE001 - rclpy's RCLError: never let a send stop the plant
+            self.counts["publish_failures"] += 1
+            self.get_logger().error(f"publish on {topic.name} failed: {exc}", throttle_duration_sec=1.0)
+            return
         self.published[topic.name] += 1
 
     def _publish_state(self) -> None:

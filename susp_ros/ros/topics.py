@@ -107,18 +107,19 @@ JOINT_NAMES = ("left_wheel", "right_wheel", "body_heave", "body_roll")
 STRUT_NAMES = ("left_strut", "right_strut")
 ORIFICE_NAMES = ("left_orifice", "right_orifice")
 
-# QoS of every topic: reliable, volatile, keep all. Keep-all makes a slow subscriber (the
-# recorder) push back on the publisher instead of losing samples; DEPTH is the queue length
-# rclpy is given (keep-all ignores it for the history).
-DEPTH = 1000
+# QoS of every topic: reliable, volatile. Publishers keep the last DEPTH samples: a reader that
+# stops acknowledging (a SIGKILLed controller, until its lease expires) can then never make a
+# publish block or fail, and a live reader loses nothing unless it falls DEPTH samples behind
+# (10 s at 1 kHz). The recorder's readers keep all; the nodes' inputs keep only the newest.
+DEPTH = 10000
 
 
-def data_qos():
-    """The rclpy QoSProfile of every topic of the graph (reliable, volatile, keep all)."""
+def data_qos(keep_all: bool = False):
+    """The rclpy QoSProfile of the graph (reliable, volatile; keep last DEPTH, or keep all)."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     return QoSProfile(
-        history=HistoryPolicy.KEEP_ALL,
+        history=HistoryPolicy.KEEP_ALL if keep_all else HistoryPolicy.KEEP_LAST,
         depth=DEPTH,
         reliability=ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.VOLATILE,
@@ -149,7 +150,7 @@ def subscription(node, topic: Topic, callback, *, raw: bool = False, latest: int
     from rclpy.event_handler import SubscriptionEventCallbacks
     from rclpy.qos import HistoryPolicy
 
-    qos = data_qos()
+    qos = data_qos(keep_all=latest is None)
     if latest is not None:
         qos.history = HistoryPolicy.KEEP_LAST
         qos.depth = latest
@@ -172,5 +173,8 @@ def readme_table() -> str:
     rows = ["| topic | type | publisher | fields (SI units) | published |", "|---|---|---|---|---|"]
     rows += [f"| `{t.name}` | `{t.type}` | {t.publisher} | {t.fields} | {t.when} |" for t in ALL_TOPICS]
     rows.append("")
-    rows.append("QoS of every topic: reliable, volatile, keep all. Stamps are sim time (t_k = k / control_rate).")
+    rows.append(
+        f"QoS: reliable, volatile; publishers keep the last {DEPTH} samples, the recorder keeps all, node inputs "
+        "keep the newest few. Stamps are sim time (t_k = k / control_rate)."
+    )
     return "\n".join(rows)
