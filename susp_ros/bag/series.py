@@ -12,11 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from ..ros import topics as tp
+from ..ros.convert import stamp_ns
 from .reader import Bag, BagError, read_bag
-
-
-def _stamp(msg) -> int:
-    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
 
 
 def run_info(bag: Bag) -> dict[str, str]:
@@ -69,7 +66,7 @@ def bag_columns(bag: Bag | str | Path) -> dict[str, np.ndarray]:
             raise BagError(f"{bag.path}: topic {topic} not recorded")
     values: dict[str, dict[int, list[float]]] = {topic: {} for topic in _EXTRACT}
     for m in bag.messages(_EXTRACT):
-        values[m.topic][_stamp(m.msg)] = _EXTRACT[m.topic](m.msg)
+        values[m.topic][stamp_ns(m.msg)] = _EXTRACT[m.topic](m.msg)
     states, accel = values[tp.JOINT_STATES.name], values[tp.BODY_ACCEL.name]
     struts, applied = values[tp.STRUTS.name], values[tp.ORIFICE_APPLIED.name]
     road, p_left, p_right = values[tp.ROAD.name], values[tp.ACCUMULATOR_LEFT.name], values[tp.ACCUMULATOR_RIGHT.name]

@@ -63,6 +63,18 @@ class ReadyGate:
             self.pending.append(item)
 
 
+def wait_acked(publishers, timeout_s: float) -> None:
+    """Give reliable subscribers up to ``timeout_s`` per publisher to acknowledge what was sent
+    (best effort: called while a node shuts down)."""
+    from rclpy.duration import Duration
+
+    for pub in publishers:
+        try:
+            pub.wait_for_all_acked(Duration(seconds=timeout_s))
+        except Exception:  # noqa: BLE001 - best effort during shutdown
+            pass
+
+
 def drain(node, limit: int = 10000) -> int:
     """Take every message already waiting on the node's subscriptions and run its callback.
 

@@ -30,7 +30,7 @@ from ..control.base import Command, PassiveController
 from ..core.plant import Plant, static_forces, strut_kinematics
 from . import convert as cv
 from . import topics as tp
-from .node_main import RunFinished, run_node
+from .node_main import RunFinished, run_node, wait_acked
 from .parameters import declare_model_parameters, declare_node_parameter, install_validation, model_params
 
 MODES = ("lockstep", "realtime")
@@ -407,13 +407,7 @@ class PlantNode(Node):
 
     def close(self) -> None:
         """Let reliable subscribers acknowledge what was published before the process exits."""
-        from rclpy.duration import Duration
-
-        for pub in (*self.pubs.values(), self.diag_pub):
-            try:
-                pub.wait_for_all_acked(Duration(seconds=2.0))
-            except Exception:  # noqa: BLE001 - best effort during shutdown
-                pass
+        wait_acked((*self.pubs.values(), self.diag_pub), 2.0)
 
     def _timing(self) -> dict[str, str]:
         """Wall time of the run and the state -> command latency (median, p99, max) [ms]."""

@@ -15,7 +15,7 @@ from rclpy.node import Node
 
 from ..bag.reader import read_bag
 from . import topics as tp
-from .node_main import RunFinished, run_node, stop_requested
+from .node_main import RunFinished, run_node, stop_requested, wait_acked
 from .parameters import declare_node_parameter
 
 
@@ -64,13 +64,7 @@ class PlayerNode(Node):
         raise RunFinished
 
     def close(self) -> None:
-        from rclpy.duration import Duration
-
-        for pub in self.pubs.values():
-            try:
-                pub.wait_for_all_acked(Duration(seconds=10.0))
-            except Exception:  # noqa: BLE001 - best effort during shutdown
-                pass
+        wait_acked(self.pubs.values(), 10.0)
 
 
 def main(args: list[str] | None = None) -> int:
