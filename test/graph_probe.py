@@ -121,6 +121,11 @@ def bad_controller(node, seconds: float) -> None:
         else:
             pub.publish(bad)
 
+    # Like the real controller's ReadyGate: answer only once plant and recorder both take the
+    # commands, or the recorder misses the first ones and never sees the plant's count.
+    ready_by = time.monotonic() + 30.0
+    while pub.get_subscription_count() < 2 and time.monotonic() < ready_by:
+        rclpy.spin_once(node, timeout_sec=0.05)
     node.create_subscription(JointState, tp.JOINT_STATES.name, on_state, qos)
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
