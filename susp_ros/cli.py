@@ -9,8 +9,10 @@ from collections.abc import Callable
 from contextlib import contextmanager
 from pathlib import Path
 
+from .errors import SuspRosError
 
-class UserError(Exception):
+
+class UserError(SuspRosError):
     """Bad input from the user: printed as one line, exit status 2, no traceback."""
 
 

@@ -25,6 +25,7 @@ from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Sche
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap_ros2.decoder import DecoderFactory
 
+from ..errors import InputError
 from .writer import build_metadata, write_metadata_yaml
 
 METADATA_FILE = 'metadata.yaml'
@@ -34,7 +35,7 @@ _REQUIRED = ('version', 'storage_identifier', 'duration', 'starting_time', 'mess
              'topics_with_message_count', 'relative_file_paths')
 
 
-class BagError(ValueError):
+class BagError(InputError):
     """A bag (directory, metadata.yaml or MCAP file) cannot be read."""
 
 

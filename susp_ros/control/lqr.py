@@ -15,9 +15,10 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..core.params import Params
+from ..errors import InputError
 
 
-class WeightError(ValueError):
+class WeightError(InputError):
     """LQR weights rejected; the message names the weights."""
 
 

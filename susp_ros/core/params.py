@@ -18,6 +18,8 @@ from typing import Any
 
 import yaml
 
+from ..errors import InputError
+
 __all__ = [
     "ConfigError",
     "VehicleParams",
@@ -36,7 +38,7 @@ __all__ = [
 ]
 
 
-class ConfigError(ValueError):
+class ConfigError(InputError):
     """A configuration value breaks a rule; the message names the key."""
 
 
