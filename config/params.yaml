@@ -68,23 +68,8 @@
       bh_force_compression: 57675.9  # F_comp [N] bound on the total dynamic strut force (up); tuned
       bh_force_rebound: 30295.3      # F_reb [N] bound on the total dynamic strut force (down); tuned
 
-# Node parameters (what `python -m susp_ros.run` sets on the command line; a ROS user edits
-# them here). Ranges and descriptions: `ros2 param describe /<node> <name>`.
-plant:
-  ros__parameters:
-    mode: lockstep             # lockstep (sim time, waits for command and road) | realtime (1 kHz wall clock)
-    duration: 0.0              # [s] run length; 0 = road.duration
-    min_subscribers: 0         # subscribers besides controller and road each plant topic waits for (1 with a recorder)
-    startup_timeout: 30.0      # [s] wall time to wait for the graph before starting anyway
-    lockstep_wait: 5.0         # [s] wall time without a command / road sample before its source counts as lost
-    command_timeout: 0.02      # [s] sim time the last command is held before the passive fallback
-    max_command_age: 0.005     # [s] sim time after which a command is stale
-controller:
-  ros__parameters:
-    controller_type: fl_lqr    # fl_lqr | passive | skyhook | groundhook | hybrid | clipped_lqr | bounded_hybrid
-    min_subscribers: 1         # subscribers the command topic waits for (plant, + 1 with a recorder)
-road:
-  ros__parameters:
-    scenario: same_time        # same_time | different_time | iso8608:<A-H>:<seed>[:tracks] | step:<h_m>
-    min_subscribers: 1         # subscribers the road topic waits for (plant, + 1 with a recorder)
-    lookahead: 1               # periods of road sent ahead of each /clock (more in realtime)
+# Node parameters (plant mode/duration, controller_type, road scenario, ...) are not set here:
+# they keep their declared defaults unless given on the command line or by a launch file, so
+# `ros2 run susp_ros plant --ros-args --params-file config/params.yaml -p mode:=realtime` and
+# `ros2 launch susp_ros suspension.launch.py mode:=realtime` do what they say. Their names,
+# defaults and ranges: `ros2 param describe /<node> <name>` or the README.

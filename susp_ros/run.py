@@ -12,7 +12,9 @@ non-zero if any node failed.
 from __future__ import annotations
 
 import argparse
+import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -22,15 +24,14 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
-
 from .cli import UserError, user_errors
 from .control import CONTROLLERS
 from .core.experiment import make_road
 from .core.params import default_config_path, load_params
+from .graph import NODE_ORDER, graph_spec, ros_args
 from .ros.env import ros_env
 
-NODES = ("recorder", "road", "controller", "plant")
+NODES = NODE_ORDER
 DEFAULT_DOMAIN_ID = 77
 
 
@@ -42,30 +43,26 @@ class GraphRun:
     logs: dict[str, Path] = field(default_factory=dict)
 
 
-def node_command(node: str, config: Path, overrides: dict[str, object]) -> list[str]:
-    """Command line of one node: the module ``ros2 run susp_ros <node>`` would run, with params.
-
-    The overrides go into a second params file under the node's own name: a node-specific
-    entry of the first file (``plant: ros__parameters: duration: ...``) would win over a
-    ``-p`` override, which rcl applies as a wildcard.
-    """
-    cmd = [sys.executable, "-m", f"susp_ros.ros.{node}_node", "--ros-args", "--params-file", str(config)]
-    if overrides:
-        fd, path = tempfile.mkstemp(prefix=f"susp_ros_{node}_", suffix=".yaml")
-        with os.fdopen(fd, "w") as fh:
-            yaml.safe_dump({node: {"ros__parameters": dict(overrides)}}, fh)
-        cmd += ["--params-file", path]
-    cmd += ["--log-level", "info"]
-    return cmd
+def node_command(node: str, config: Path, parameters: dict[str, object]) -> list[str]:
+    """Command line of one node: the module ``ros2 run susp_ros <node>`` runs, with the shared
+    params file and the node's parameters as ``-p name:=value`` (after the file, so they win)."""
+    return [
+        sys.executable, "-m", f"susp_ros.ros.{node}_node",
+        "--ros-args", "--params-file", str(config), *ros_args(parameters), "--log-level", "info",
+    ]  # fmt: skip
 
 
 def check_bag_target(bag: Path) -> None:
-    """Refuse a bag path that exists and is not an empty directory, or whose parent is unwritable."""
+    """Refuse a bag path that exists and is not an empty directory, whose nearest existing parent
+    is not a writable directory, or with less than 50 MB free. Creates nothing."""
     if bag.exists() and (not bag.is_dir() or any(bag.iterdir())):
         raise UserError(f"{bag}: bag directory exists and is not empty (choose another --bag)")
-    parent = bag.parent if bag.parent != Path("") else Path(".")
-    parent.mkdir(parents=True, exist_ok=True)
-    if not os.access(parent, os.W_OK):
+    parent = bag.parent if str(bag.parent) else Path(".")
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise UserError(f"{bag}: {parent} is not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
         raise UserError(f"{bag}: directory {parent} is not writable")
     st = os.statvfs(parent)
     if st.f_bavail * st.f_frsize < 50 * 1024 * 1024:
@@ -103,6 +100,8 @@ def run_graph(
     make_road(params, scenario)
     if controller not in CONTROLLERS:
         raise UserError(f"--controller {controller!r}: must be one of {', '.join(CONTROLLERS)}")
+    if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0):
+        raise UserError(f"--duration: must be a finite number > 0 (got {duration_s})")
     bag = Path(bag)
     check_bag_target(bag)
     duration = duration_s or params.road.duration
@@ -112,17 +111,9 @@ def run_graph(
     env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1]) + os.pathsep + env.get("PYTHONPATH", "")
     if timeout_s is None:
         timeout_s = 120.0 + 30.0 * duration * (2.0 if mode == "lockstep" else 1.5)
-    overrides = {
-        "recorder": {
-            "bag": str(bag.resolve()),
-            "custom_data": f"scenario={scenario};controller={controller};mode={mode};duration={duration:g}",
-        },
-        "road": {"scenario": scenario, "min_subscribers": 2, "lookahead": 1 if mode == "lockstep" else 50},
-        "controller": {"controller_type": controller, "min_subscribers": 2},
-        "plant": {"mode": mode, "duration": float(duration), "min_subscribers": 1},
-    }
+    specs = {spec.name: spec for spec in graph_spec(scenario, controller, mode, duration, bag.resolve())}
     run = GraphRun()
-    logdir = Path(tempfile.mkdtemp(prefix=f"susp_ros_{bag.name}_"))
+    logdir = Path(tempfile.mkdtemp(prefix=f"susp_ros_{bag.name}_"))  # node logs, kept for a failed run
     progress = {"t": 0.0}
 
     def on_plant_line(line: str) -> None:
@@ -137,7 +128,7 @@ def run_graph(
     try:
         for node in NODES:
             proc = subprocess.Popen(
-                node_command(node, config, overrides[node]),
+                node_command(node, config, specs[node].parameters),
                 env=env,
                 stdout=subprocess.PIPE,
                 stderr=subprocess.STDOUT,
@@ -176,6 +167,10 @@ def run_graph(
     if not (bag / "metadata.yaml").is_file():
         status = 1
         print(f"[run] {bag}: no metadata.yaml written", file=sys.stderr)
+    if status == 0:
+        shutil.rmtree(logdir, ignore_errors=True)
+    else:
+        print(f"[run] node logs kept in {logdir}", file=sys.stderr)
     if not quiet:
         print(
             f"[run] {bag.name}: {scenario}/{controller} {mode}, {duration:g} s sim in "

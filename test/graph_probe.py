@@ -4,6 +4,10 @@
     python graph_probe.py set-param <node> <name> <json>    -> JSON {"successful": bool, "reason": str}
     python graph_probe.py get-param <node> <name>           -> JSON value
     python graph_probe.py nodes <n>                         -> JSON [node names] once n are seen
+    python graph_probe.py describe-param <node> <name>      -> JSON {"type": int, "read_only": bool, ...}
+    python graph_probe.py monitor                           -> one JSON line per /diagnostics and
+                                                               /suspension/config status, as they arrive
+                                                               (first line: {"ready": true} once subscribed)
     python graph_probe.py bad-controller <seconds>          -> answers every state with one bad command
                                                                (cycling through the kinds) and then the
                                                                nominal passive one; exits after <seconds>
@@ -71,6 +75,15 @@ def main(argv: list[str]) -> int:
                 result = _spin_until(node, client.get_parameters([argv[2]]))
                 print(json.dumps(Parameter.from_parameter_msg(
                     _named(argv[2], result.values[0])).value, default=list))  # fmt: skip
+        elif cmd == "describe-param":
+            client = AsyncParameterClient(node, argv[1])
+            if not client.wait_for_services(timeout_sec=TIMEOUT_S):
+                raise TimeoutError(f"parameter services of {argv[1]} not found")
+            d = _spin_until(node, client.describe_parameters([argv[2]])).descriptors[0]
+            print(json.dumps({"name": d.name, "type": d.type, "read_only": d.read_only,
+                              "description": d.description, "constraints": d.additional_constraints}))
+        elif cmd == "monitor":
+            monitor(node)
         elif cmd == "bad-controller":
             bad_controller(node, float(argv[1]))
         else:
@@ -130,6 +143,27 @@ def bad_controller(node, seconds: float) -> None:
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
         rclpy.spin_once(node, timeout_sec=0.05)
+
+
+def monitor(node) -> None:
+    """Print every status of /diagnostics and /suspension/config as a JSON line until killed."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from susp_ros.ros import topics as tp
+
+    def printer(topic):
+        def callback(msg):
+            for st in msg.status:
+                row = {"topic": topic, "stamp_ns": msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec,
+                       "name": st.name, "message": st.message, **{kv.key: kv.value for kv in st.values}}
+                print(json.dumps(row), flush=True)
+        return callback
+
+    node.create_subscription(DiagnosticArray, tp.DIAGNOSTICS.name, printer(tp.DIAGNOSTICS.name), tp.data_qos(True))
+    node.create_subscription(DiagnosticArray, tp.CONFIG.name, printer(tp.CONFIG.name), tp.data_qos(True, True))
+    print(json.dumps({"ready": True}), flush=True)
+    while True:
+        rclpy.spin_once(node, timeout_sec=0.1)
 
 
 def _named(name, value_msg):

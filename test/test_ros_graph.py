@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -15,9 +16,12 @@ from helpers import ROOT, cli_env, next_domain, run_cli, wait_for
 
 from susp_ros.bag.reader import read_bag
 from susp_ros.bag.series import bag_columns
+from susp_ros.control import make_controller
 from susp_ros.core.experiment import run
-from susp_ros.core.params import default_config_path, load_params
+from susp_ros.core.params import default_config_path, load_params, with_overrides
 from susp_ros.core.simulate import CSV_COLUMNS
+from susp_ros.graph import graph_spec
+from susp_ros.ros import convert as cv
 from susp_ros.ros import topics as tp
 from susp_ros.ros.env import ros_env
 from susp_ros.run import node_command
@@ -27,15 +31,61 @@ PROBE = Path(__file__).with_name("graph_probe.py")
 
 
 class Graph:
-    """Nodes started as separate processes on one domain; everything is killed on exit."""
+    """Nodes started as separate processes on one domain; everything is killed on exit.
 
-    def __init__(self, nodes: dict[str, dict], domain: int) -> None:
+    With ``monitor=True`` a probe process records every /diagnostics and /suspension/config
+    status (``self.events``), so tests wait on what the nodes report, not on log text.
+    """
+
+    def __init__(self, nodes: dict[str, dict], domain: int, *, monitor: bool = True) -> None:
         self.domain = domain
         self.env = cli_env(ros_env(domain))
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs = Path(tempfile.mkdtemp(prefix="susp_graph_"))
+        self.events: list[dict] = []
+        self._monitor = None
+        if monitor:
+            self._start_monitor()
         for name, overrides in nodes.items():
             self.start(name, overrides)
+
+    def _start_monitor(self) -> None:
+        self._monitor = subprocess.Popen(
+            [sys.executable, str(PROBE), "monitor"], env=self.env, cwd=ROOT,
+            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, start_new_session=True,
+        )  # fmt: skip
+        ready = threading.Event()
+
+        def pump():
+            for line in self._monitor.stdout:
+                row = json.loads(line)
+                if row.get("ready"):
+                    ready.set()
+                else:
+                    self.events.append(row)
+
+        threading.Thread(target=pump, daemon=True).start()
+        assert ready.wait(60), "diagnostics monitor did not start"
+
+    def wait_event(self, predicate, timeout: float = 60.0) -> dict:
+        """The first reported status for which ``predicate(status)`` holds (AssertionError after ``timeout``)."""
+        found: list[dict] = []
+
+        def check() -> bool:
+            found.extend(e for e in list(self.events) if predicate(e))
+            return bool(found)
+
+        assert wait_for(check, timeout), f"no such event within {timeout} s; last: {self.events[-3:]}"
+        return found[0]
+
+    def sim_time(self) -> float:
+        """The newest sim time the plant reported on /diagnostics [s] (0 before its first report)."""
+        ts = [float(e["t"]) for e in list(self.events) if e["name"] == "susp_ros: plant" and "t" in e]
+        return max(ts, default=0.0)
+
+    def wait_sim_time(self, t: float, timeout: float = 60.0) -> float:
+        assert wait_for(lambda: self.sim_time() >= t, timeout), (self.sim_time(), self.log("plant")[-2000:])
+        return self.sim_time()
 
     def start(self, name: str, overrides: dict) -> subprocess.Popen:
         log = open(self.logs / f"{name}.log", "a")  # noqa: SIM115 - closed with the process
@@ -57,6 +107,9 @@ class Graph:
         return json.loads(out.stdout)
 
     def close(self) -> None:
+        if self._monitor is not None and self._monitor.poll() is None:
+            self._monitor.kill()
+            self._monitor.wait()
         for proc in self.procs.values():
             if proc.poll() is None:
                 proc.send_signal(signal.SIGINT)
@@ -75,6 +128,54 @@ class Graph:
 
 
 LONG_RUN = {"duration": 600.0}
+CONFIG = str(default_config_path())
+
+
+def _probe(env, *args, timeout: float = 60.0):
+    out = subprocess.run([sys.executable, str(PROBE), *args], env=env, capture_output=True, text=True, timeout=timeout)
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout)
+
+
+def test_p_overrides_win_over_the_shipped_params_file_and_read_only_is_refused():
+    """`ros2 run susp_ros plant --ros-args --params-file config/params.yaml -p mode:=realtime -p duration:=1.5`."""
+    env = cli_env(ros_env(next_domain()))
+    cmd = [sys.executable, "-m", "susp_ros.ros.plant_node", "--ros-args", "--params-file", CONFIG,
+           "-p", "mode:=realtime", "-p", "duration:=1.5", "-p", "startup_timeout:=0.0"]  # fmt: skip
+    plant = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        assert _probe(env, "get-param", "/plant", "mode") == "realtime"
+        assert _probe(env, "get-param", "/plant", "duration") == 1.5
+        assert _probe(env, "get-param", "/plant", "vehicle.body_mass") == load_params().vehicle.body_mass
+        desc = _probe(env, "describe-param", "/plant", "mode")
+        assert desc["read_only"] and "lockstep" in desc["constraints"]
+        refused = _probe(env, "set-param", "/plant", "mode", json.dumps("lockstep"))
+        assert not refused["successful"] and "read-only" in refused["reason"]
+        assert _probe(env, "get-param", "/plant", "mode") == "realtime"
+        # a parameter the plant applies at runtime; an integer for a float keeps the float type
+        ok = _probe(env, "set-param", "/plant", "command_timeout", "1")
+        assert ok["successful"], ok
+        assert _probe(env, "get-param", "/plant", "command_timeout") == 1.0
+        assert _probe(env, "describe-param", "/plant", "command_timeout")["type"] == 3  # PARAMETER_DOUBLE
+        wrong = _probe(env, "set-param", "/plant", "command_timeout", json.dumps("soon"))
+        assert not wrong["successful"] and "type" in wrong["reason"]
+        assert plant.poll() is None
+    finally:
+        plant.send_signal(signal.SIGINT)
+        plant.wait(timeout=20)
+
+
+def test_bad_override_at_start_is_one_line_naming_the_parameter():
+    env = cli_env(ros_env(next_domain()))
+    for arg, needle in (("mode:=fast", "mode"), ("duration:=soon", "duration"), ("vehicle.body_mass:=-3.0",
+                        "vehicle.body_mass"), ("min_subscribers:=1000", "min_subscribers")):  # fmt: skip
+        proc = subprocess.run(
+            [sys.executable, "-m", "susp_ros.ros.plant_node", "--ros-args", "--params-file", CONFIG, "-p", arg],
+            env=env, capture_output=True, text=True, timeout=60,
+        )  # fmt: skip
+        assert proc.returncode == 2, (arg, proc.stdout, proc.stderr)
+        lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+        assert len(lines) == 1 and needle in lines[0] and "Traceback" not in proc.stderr, (arg, proc.stderr)
 
 
 def test_topics_types_and_runtime_parameters():
@@ -89,25 +190,67 @@ def test_topics_types_and_runtime_parameters():
         for topic in tp.ALL_TOPICS:
             assert topic.name in seen, (topic.name, g.log("plant"))
             assert seen[topic.name] == [topic.type]
-        # weights: a valid change recomputes the gain; invalid ones are refused with a reason
+        # weights: a valid change rebuilds the law (reported on /suspension/config); invalid ones are refused
         ok = g.probe("set-param", "/controller", "control.q", json.dumps([2e6, 1e6, 1e5, 1.0, 1.0]))
         assert ok["successful"], ok
-        assert "LQR gain recomputed" in g.log("controller") or wait_for(
-            lambda: "LQR gain recomputed" in g.log("controller"), 5
-        )
+        g.wait_event(lambda e: e["name"] == "susp_ros: controller configuration" and "2000000.0" in e["q"])
         neg = g.probe("set-param", "/controller", "control.q", json.dumps([-1.0, 1.0, 1.0, 1.0, 1.0]))
         assert not neg["successful"] and "control.q" in neg["reason"]
         short = g.probe("set-param", "/controller", "control.r", json.dumps([1.0]))
         assert not short["successful"] and "control.r" in short["reason"]
+        zero = g.probe("set-param", "/controller", "control.q", json.dumps([0.0] * 5))
+        assert not zero["successful"] and "q" in zero["reason"]
         wrong_type = g.probe("set-param", "/controller", "vehicle.body_mass", json.dumps("heavy"))
-        assert not wrong_type["successful"] and "vehicle.body_mass" in wrong_type["reason"]
+        assert not wrong_type["successful"] and "type" in wrong_type["reason"]
         out_of_range = g.probe("set-param", "/controller", "control.hybrid_alpha", json.dumps(1.5))
         assert not out_of_range["successful"]
+        fixed = g.probe("set-param", "/controller", "controller_type", json.dumps("passive"))
+        assert not fixed["successful"] and "read-only" in fixed["reason"]
         assert g.probe("get-param", "/controller", "control.q") == [2e6, 1e6, 1e5, 1.0, 1.0]
+        assert g.probe("describe-param", "/controller", "control.q")["type"] == 8  # PARAMETER_DOUBLE_ARRAY
         plant_change = g.probe("set-param", "/plant", "vehicle.body_mass", json.dumps(9000.0))
-        assert not plant_change["successful"] and plant_change["reason"]
+        assert not plant_change["successful"] and "read-only" in plant_change["reason"]
         for proc in g.procs.values():
             assert proc.poll() is None  # nothing crashed
+
+
+def _stamps(msgs) -> list[int]:
+    return [cv.stamp_ns(m.msg) for m in msgs]
+
+
+def test_runtime_gain_change_is_used_from_the_next_state(tmp_path):
+    """`ros2 param set /controller control.skyhook_gain` mid-run: every command after it is the
+    law with the new gain, every command before it the old one (recomputed offline from the
+    recorded states)."""
+    bag = tmp_path / "gain_change"
+    nodes = {spec.name: spec.parameters for spec in graph_spec("iso8608:C:1", "skyhook", "lockstep", 600.0, bag)}
+    with Graph(nodes, next_domain()) as g:
+        g.wait_sim_time(0.5)
+        ok = g.probe("set-param", "/controller", "control.skyhook_gain", "300000")
+        assert ok["successful"], ok
+        g.wait_event(lambda e: e["name"] == "susp_ros: controller configuration" and "skyhook_gain" in e
+                     and float(e["skyhook_gain"]) == 3e5)  # fmt: skip
+        g.wait_sim_time(g.sim_time() + 0.5)
+        g.procs["plant"].send_signal(signal.SIGINT)
+        assert g.procs["plant"].wait(timeout=20) == 0
+        g.procs["recorder"].send_signal(signal.SIGINT)
+        assert g.procs["recorder"].wait(timeout=20) == 0
+    recorded = read_bag(bag)
+    states = {cv.stamp_ns(m.msg): cv.joint_state_to_state(m.msg) for m in recorded[tp.JOINT_STATES.name]}
+    commands = [(cv.stamp_ns(m.msg), cv.orifice_from_msg(m.msg)[0]) for m in recorded[tp.ORIFICE_COMMAND.name]]
+    old = make_controller("skyhook", load_params())
+    new = make_controller("skyhook", with_overrides(load_params(), {"control.skyhook_gain": 3e5}))
+    kinds = []
+    for ns, areas in commands:
+        x = states[ns]
+        a_old, a_new = old.command(x).areas_m2, new.command(x).areas_m2
+        if a_old == a_new:
+            continue  # both laws agree here (e.g. both at a limit): says nothing
+        assert areas in (a_old, a_new), ns
+        kinds.append(areas == a_new)
+    switch = kinds.index(True)
+    assert switch > 100 and all(kinds[switch:]) and not any(kinds[:switch]), "commands mix old and new gain"
+    assert len(kinds) - switch > 100
 
 
 def _run_graph_cli(tmp_path, scenario, controller, duration, **extra):
@@ -142,6 +285,7 @@ def test_lockstep_run_equals_offline_engine_and_bag_is_readable_by_others(tmp_pa
     assert counts == {t: n for t, n in meta.counts.items() if n}
     assert sum(counts.values()) == meta.message_count
     assert counts[tp.JOINT_STATES.name] == 801
+    assert counts[tp.CONFIG.name] == 3  # plant, controller, road: one report each
 
     # mcap's own ROS 2 decoder
     from mcap.reader import make_reader
@@ -152,16 +296,48 @@ def test_lockstep_run_equals_offline_engine_and_bag_is_readable_by_others(tmp_pa
     assert n == meta.message_count
 
 
+def _check_passive_different_time(bag, duration_s: float) -> None:
+    """The data of a passive different_time run: nominal areas, right track flat until its bump."""
+    p = load_params()
+    cols = bag_columns(bag)
+    assert len(cols["t"]) == int(round(duration_s * 1000)) + 1
+    assert np.all(cols["area_l"] == p.valve.nominal_orifice_area)
+    assert np.all(cols["area_r"] == p.valve.nominal_orifice_area)
+    t, zl, zr = cols["t"], cols["z_lr"], cols["z_rr"]
+    assert np.max(zl[(t > 0.5) & (t < 0.6)]) > 0.5 * p.road.bump_height  # the left wheel's bump
+    assert np.all(zr[t < p.road.second_bump_time] == 0.0)  # right track flat until the second bump
+    assert np.max(zr) > 0.5 * p.road.bump_height
+    assert np.max(np.abs(cols["theta"])) > 1e-3  # a one-sided bump rolls the body
+
+
+def test_run_cli_bag_names_what_ran_and_data_agree(tmp_path):
+    bag = _run_graph_cli(tmp_path, "different_time", "passive", 1.7)
+    info = read_bag(bag).metadata["custom_data"]
+    assert (info["scenario"], info["controller"], info["mode"], info["duration"]) == (
+        "different_time", "passive", "lockstep", "1.7")  # fmt: skip
+    _check_passive_different_time(bag, 1.7)
+
+
+def test_bag_labels_come_from_the_nodes_not_from_the_label(tmp_path):
+    """A recorder told the wrong story: the bag says what the nodes ran."""
+    bag = tmp_path / "mislabelled"
+    nodes = {spec.name: spec.parameters for spec in graph_spec("different_time", "passive", "lockstep", 1.7, bag)}
+    nodes["recorder"]["custom_data"] = "scenario=same_time;controller=fl_lqr;mode=realtime;operator=me"
+    with Graph(nodes, next_domain(), monitor=False) as g:
+        assert g.procs["plant"].wait(timeout=120) == 0, g.log("plant")
+        assert g.procs["recorder"].wait(timeout=60) == 0, g.log("recorder")
+    info = read_bag(bag).metadata["custom_data"]
+    assert info["scenario"] == "different_time" and info["controller"] == "passive" and info["mode"] == "lockstep"
+    assert info["operator"] == "me"  # a key the nodes do not report is kept
+    assert "disagrees" in g.log("recorder")
+    _check_passive_different_time(bag, 1.7)
+
+
 def test_sigint_to_recorder_leaves_complete_bag(tmp_path):
     bag = tmp_path / "interrupted"
-    nodes = {
-        "recorder": {"bag": str(bag)},
-        "road": {"scenario": "same_time", "min_subscribers": 2},
-        "controller": {"controller_type": "passive", "min_subscribers": 2},
-        "plant": {**LONG_RUN, "min_subscribers": 1},
-    }
+    nodes = {spec.name: spec.parameters for spec in graph_spec("same_time", "passive", "lockstep", 600.0, bag)}
     with Graph(nodes, next_domain()) as g:
-        assert wait_for(lambda: "progress t=1.000" in g.log("plant"), 60), g.log("plant")
+        g.wait_sim_time(1.0)
         g.procs["recorder"].send_signal(signal.SIGINT)
         assert g.procs["recorder"].wait(timeout=20) == 0
     meta = read_bag(bag)
@@ -177,28 +353,70 @@ def test_run_refuses_existing_bag_and_bad_scenario(tmp_path):
     bag = tmp_path / "exists"
     bag.mkdir()
     (bag / "keep.txt").write_text("mine")
-    proc = run_cli("susp_ros.run", "--scenario", "same_time", "--bag", str(bag), "--domain-id", "231")
+    domain = str(next_domain())
+    proc = run_cli("susp_ros.run", "--scenario", "same_time", "--bag", str(bag), "--domain-id", domain)
     assert proc.returncode != 0 and "not empty" in proc.stderr
     assert (bag / "keep.txt").read_text() == "mine"
-    proc = run_cli("susp_ros.run", "--scenario", "nowhere", "--bag", str(tmp_path / "b"), "--domain-id", "231")
+    proc = run_cli("susp_ros.run", "--scenario", "nowhere", "--bag", str(tmp_path / "a" / "b"), "--domain-id", domain)
     assert proc.returncode != 0 and "nowhere" in proc.stderr
-    assert not (tmp_path / "b").exists()
+    assert not (tmp_path / "a").exists()  # nothing created before every check passed
 
 
-def test_player_replays_bag_on_original_topics(tmp_path):
-    bag = _run_graph_cli(tmp_path, "same_time", "passive", 0.3)
-    domain = next_domain()
-    env = cli_env(ros_env(domain))
+def _messages_by_topic(bag) -> dict[str, list[bytes]]:
+    from mcap.reader import make_reader
+
+    out: dict[str, list[bytes]] = {}
+    for path in read_bag(bag).files:
+        with open(path, "rb") as fh:
+            for _, channel, message in make_reader(fh).iter_messages(log_time_order=True):
+                out.setdefault(channel.topic, []).append(bytes(message.data))
+    return out
+
+
+def test_three_recorded_replays_each_hold_every_message(tmp_path):
+    source = _run_graph_cli(tmp_path, "same_time", "passive", 0.3)
+    original = _messages_by_topic(source)
+    assert set(original) >= {t.name for t in tp.ALL_TOPICS}
+    for i in range(3):
+        domain = next_domain()
+        env = cli_env(ros_env(domain))
+        replay = tmp_path / f"replayed_{i}"
+        # The replayed /diagnostics carry the plant's "run complete" with its counts: the recorder
+        # closes the bag by itself once it holds all of them.
+        rec = subprocess.Popen(
+            node_command("recorder", default_config_path(), {"bag": str(replay)}),
+            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True,
+        )  # fmt: skip
+        try:
+            play = subprocess.run(
+                node_command("player", default_config_path(), {"bag": str(source), "rate": 0.0, "min_subscribers": 1}),
+                env=env, capture_output=True, text=True, timeout=120,
+            )  # fmt: skip
+            assert play.returncode == 0, play.stdout + play.stderr
+            assert rec.wait(timeout=60) == 0
+        finally:
+            if rec.poll() is None:
+                rec.send_signal(signal.SIGINT)
+                rec.wait(timeout=20)
+        again = _messages_by_topic(replay)
+        for topic, messages in original.items():
+            assert again.get(topic) == messages, (i, topic, len(again.get(topic, [])), len(messages))
+    np.testing.assert_array_equal(bag_columns(replay)["z_b"], bag_columns(source)["z_b"])
+
+
+def test_player_waits_for_a_subscriber_that_was_there_first(tmp_path):
+    """min_subscribers 0 and an `echo` started first: it still gets the first message."""
+    source = _run_graph_cli(tmp_path, "same_time", "passive", 0.2)
+    env = cli_env(ros_env(next_domain()))
     replay = tmp_path / "replayed"
-    # The replayed /diagnostics carry the plant's "run complete" with its counts: the recorder
-    # closes the bag by itself once it holds all of them.
     rec = subprocess.Popen(
         node_command("recorder", default_config_path(), {"bag": str(replay)}),
         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True,
     )  # fmt: skip
     try:
+        assert wait_for(lambda: _probe(env, "nodes", "1") == ["recorder"], 60)
         play = subprocess.run(
-            node_command("player", default_config_path(), {"bag": str(bag), "rate": 0.0, "min_subscribers": 1}),
+            node_command("player", default_config_path(), {"bag": str(source), "rate": 0.0}),
             env=env, capture_output=True, text=True, timeout=120,
         )  # fmt: skip
         assert play.returncode == 0, play.stdout + play.stderr
@@ -207,7 +425,30 @@ def test_player_replays_bag_on_original_topics(tmp_path):
         if rec.poll() is None:
             rec.send_signal(signal.SIGINT)
             rec.wait(timeout=20)
-    original, again = read_bag(bag), read_bag(replay)
-    for topic in (tp.CLOCK.name, tp.JOINT_STATES.name, tp.ROAD.name):
-        assert again.counts[topic] == original.counts[topic], topic
-    np.testing.assert_array_equal(bag_columns(replay)["z_b"], bag_columns(bag)["z_b"])
+    assert _messages_by_topic(replay)[tp.CLOCK.name] == _messages_by_topic(source)[tp.CLOCK.name]
+
+
+def test_player_without_subscribers_gives_up_with_a_clear_error(tmp_path):
+    source = _run_graph_cli(tmp_path, "same_time", "passive", 0.1)
+    env = cli_env(ros_env(next_domain()))
+    play = subprocess.run(
+        node_command("player", default_config_path(),
+                     {"bag": str(source), "min_subscribers": 1, "startup_timeout": 3.0}),
+        env=env, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert play.returncode == 2, play.stdout + play.stderr
+    assert "gave up" in play.stderr and tp.CLOCK.name in play.stderr
+    assert "waiting" in play.stdout  # it said what it waited for while it waited
+
+
+def test_plant_without_a_graph_says_what_it_waits_for_and_gives_up():
+    env = cli_env(ros_env(next_domain()))
+    proc = subprocess.run(
+        [sys.executable, "-m", "susp_ros.ros.plant_node", "--ros-args", "--params-file", CONFIG,
+         "-p", "startup_timeout:=3.0"],
+        env=env, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    err = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(err) == 1 and "gave up" in err[0] and "controller" in err[0] and "road" in err[0]
+    assert "waiting" in proc.stdout

@@ -63,6 +63,9 @@ def check_weights(q: Sequence[float], r: Sequence[float]) -> tuple[np.ndarray, n
         raise WeightError(f"weights q={list(qa)}, r={list(ra)}: must be finite")
     if np.any(qa < 0) or np.any(ra <= 0):
         raise WeightError(f"weights q={list(qa)}, r={list(ra)}: q must be >= 0 and r > 0")
+    if not np.any(qa > 0):
+        # Q would be the epsilon regularization alone: a gain that weighs nothing of MODEL.md 5
+        raise WeightError(f"weights q={list(qa)}: at least one entry of q must be > 0")
     return qa, ra
 
 

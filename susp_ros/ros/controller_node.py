@@ -1,66 +1,78 @@
 """Controller node: state in (joint_states), orifice command out, stamped with the state's time.
 
-``controller_type`` picks the law (fl_lqr, passive, skyhook, groundhook, hybrid,
-clipped_lqr). The LQR weights ``control.q`` / ``control.r`` / ``control.epsilon``
-can be changed at runtime with ``ros2 param set``: the gain is recomputed, or the
-change is refused with the reason (and the running gain kept).
+``controller_type`` picks the law (one of :data:`susp_ros.control.CONTROLLERS`); it is fixed
+while the node runs. Every other parameter the law uses can be changed at runtime with
+``ros2 param set``: the weights and gains under ``control.*`` and the controller's model of
+the vehicle (``vehicle.*``, ``strut.*``, ``gas.*``, ``valve.*``). The law is rebuilt from the
+new values and used from the next state on; a change it cannot take (LQR weights without a
+stabilizing gain, a value outside its range) is refused with the reason and the running law
+is kept. ``road.*`` and ``sim.*`` are the plant's and the road's business: read-only here.
 """
 
 from __future__ import annotations
 
-import time
-
 from rclpy.node import Node
 
 from ..control import CONTROLLERS, make_controller
-from ..control.fl_lqr import FlLqrController
-from ..control.lqr import WeightError, lqr_gain
+from ..core.params import params_to_dict
 from ..core.plant import strut_kinematics
+from ..errors import SuspRosError
 from . import convert as cv
 from . import topics as tp
-from .node_main import ReadyGate, run_node
-from .parameters import declare_model_parameters, declare_node_parameter, install_validation, model_params
+from .node_main import ConfigReporter, GraphWait, ReadyGate, run_node, subscribers_missing
+from .parameters import NodeParam, declare_model_parameters, declare_node_parameters, install_validation
+
+NODE_PARAMS = (
+    NodeParam("controller_type", "fl_lqr", "control law", choices=tuple(CONTROLLERS)),
+    NodeParam("min_subscribers", 1, "subscriptions the command topic needs before commands are sent "
+              "(the plant, + 1 with a recorder)", int_range=(0, 64)),
+    NodeParam("startup_timeout", 60.0, "wall time [s] to wait for the plant and the command subscribers "
+              "before giving up with an error; 0 = wait forever", float_range=(0.0, 86400.0)),
+)  # fmt: skip
+READ_ONLY_GROUPS = ("road", "sim")
 
 
 class ControllerNode(Node):
     def __init__(self) -> None:
         super().__init__("controller")
-        declare_model_parameters(self)
-        self.kind = declare_node_parameter(self, "controller_type", "fl_lqr", "control law", choices=tuple(CONTROLLERS))
-        self.min_subscribers = declare_node_parameter(
-            self,
-            "min_subscribers",
-            1,
-            "subscriptions the command topic needs before commands are sent (plant + recorders)",
-            int_range=(0, 64),
-        )
-        self.params = model_params(self)
+        self.params = declare_model_parameters(self, read_only_groups=READ_ONLY_GROUPS)
+        values = declare_node_parameters(self, NODE_PARAMS)
+        self.kind = values["controller_type"]
+        self.min_subscribers = values["min_subscribers"]
         self.controller = make_controller(self.kind, self.params)
-        install_validation(
-            self,
-            on_model_change=self._on_model_change,
-            node_checks={"controller_type": lambda v: "fixed at start; restart the node to change it"},
-        )
+        install_validation(self, on_model_change=self._on_model_change, node_specs=NODE_PARAMS)
         self.pub = tp.publisher(self, tp.ORIFICE_COMMAND)
         self.diag_pub = tp.publisher(self, tp.DIAGNOSTICS)
-        tp.subscription(self, tp.JOINT_STATES, ReadyGate(self, self.pub, self.min_subscribers, self._answer), latest=10)
+        self.config = ConfigReporter(self)
+        self._report()
+        wait = GraphWait(self, self._graph_missing, values["startup_timeout"])
+        tp.subscription(self, tp.JOINT_STATES, ReadyGate(self, wait, self._answer), latest=10)
         self.answered = 0
         self.bad_states = 0
-        self.get_logger().info(f"controller {self.kind} ready")
+        self.last_stamp_ns = 0
+        self.get_logger().info(f"controller {self.kind} ready; waiting for the plant")
+
+    def _graph_missing(self) -> list[str]:
+        missing = subscribers_missing(self.pub, self.min_subscribers, tp.ORIFICE_COMMAND.name)
+        if self.count_publishers(tp.JOINT_STATES.name) < 1:
+            missing.append(f"a plant publishing {tp.JOINT_STATES.name}")
+        return missing
+
+    def _report(self) -> None:
+        control = params_to_dict(self.params)["control"]
+        self.config.report({"controller_type": self.kind, **control})
 
     def _on_model_change(self, new) -> str | None:
-        """Recompute the gain for new weights; refuse (keeping the old one) if it cannot be solved."""
-        if not isinstance(self.controller, FlLqrController):
-            self.params = new
-            return None
+        """Rebuild the law for the new values; refuse (keeping the running one) if it cannot be built."""
         try:
-            gain = lqr_gain(new, new.control.q, new.control.r, new.control.epsilon)
-        except WeightError as exc:
+            controller = make_controller(self.kind, new)
+        except SuspRosError as exc:
             return str(exc)
-        self.controller.gain = gain
-        self.controller.params = new
+        controller.nonfinite_states = self.controller.nonfinite_states
+        self.controller = controller  # the next state is answered by the new law
         self.params = new
-        self.get_logger().info(f"LQR gain recomputed for q={list(new.control.q)}, r={list(new.control.r)}")
+        self.get_logger().info(f"{self.kind}: parameters changed; law rebuilt")
+        self._report()
         return None
 
     def _answer(self, msg) -> None:
@@ -71,8 +83,9 @@ class ControllerNode(Node):
             self.bad_states += 1
             self.get_logger().warning(f"ignoring state: {exc}", throttle_duration_sec=1.0)
             return
-        cmd = self.controller.command(x)
-        _, _, sd_l, sd_r = strut_kinematics(x, self.controller.c)
+        controller = self.controller
+        cmd = controller.command(x)
+        _, _, sd_l, sd_r = strut_kinematics(x, controller.c)
         self.pub.publish(cv.orifice_msg(ns, cmd.areas_m2, (sd_l, sd_r), cmd.u))
         self.answered += 1
         if cmd.fallback:
@@ -82,7 +95,7 @@ class ControllerNode(Node):
                     "susp_ros: controller",
                     1,
                     "non-finite state: passive command sent",
-                    {"nonfinite_states": self.controller.nonfinite_states, "t": f"{time.time():.3f}"},
+                    {"nonfinite_states": controller.nonfinite_states, "t": f"{ns / 1e9:.3f}"},
                 )
             )
 

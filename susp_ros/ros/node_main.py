@@ -1,22 +1,29 @@
-"""The ``main()`` every node shares: init, spin, clean shutdown on SIGINT/SIGTERM, one-line errors."""
+"""What every node shares: init, spin, clean shutdown on SIGINT/SIGTERM, one-line errors,
+waiting for the graph out loud, and the configuration report on ``/suspension/config``."""
 
 from __future__ import annotations
 
 import signal
 import sys
 import threading
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Mapping
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
-from ..control.lqr import WeightError
-from ..core.params import ConfigError
+from ..errors import SuspRosError
+from . import convert as cv
+from . import topics as tp
 
 
 class RunFinished(Exception):
     """Raised inside a callback when a node has done its job (the plant at the end of a run)."""
+
+
+class StartupTimeout(SuspRosError):
+    """A node gave up waiting for its graph; the message says what was missing."""
 
 
 _STOP = threading.Event()
@@ -33,23 +40,61 @@ def _request_stop(signum, frame) -> None:
     _STOP.set()
 
 
-class ReadyGate:
-    """Hold a node's inputs until its publisher has ``min_subscribers``, then pass them on in order.
+class GraphWait:
+    """Wait for a node's graph out loud: what is missing is logged every ``log_every_s``, and
+    after ``timeout_s`` (0 = no limit) the node gives up with :class:`StartupTimeout`.
 
-    A reply sent before the plant (and the recorder) are matched would be lost; the gate keeps
-    the inputs that arrive early instead.
+    ``missing()`` returns the list of what is still missing (empty: ready).
     """
 
-    def __init__(self, node, publisher, min_subscribers: int, handler: Callable[[object], None]) -> None:
-        self.publisher = publisher
-        self.min_subscribers = min_subscribers
+    def __init__(self, node, missing: Callable[[], list[str]], timeout_s: float, log_every_s: float = 2.0) -> None:
+        self.node = node
+        self.missing = missing
+        self.timeout_s = timeout_s
+        self.log_every_s = log_every_s
+        self.started = time.monotonic()
+        self.last_log = self.started
+
+    def check(self) -> bool:
+        """True once nothing is missing; logs and raises while waiting (call it from a timer)."""
+        missing = self.missing()
+        if not missing:
+            return True
+        now = time.monotonic()
+        waited = now - self.started
+        if self.timeout_s > 0 and waited >= self.timeout_s:
+            raise StartupTimeout(
+                f"{self.node.get_name()}: gave up after startup_timeout = {self.timeout_s:g} s waiting for "
+                + "; ".join(missing)
+            )
+        if now - self.last_log >= self.log_every_s:
+            self.last_log = now
+            self.node.get_logger().info(f"waiting ({waited:.0f} s) for " + "; ".join(missing))
+        return False
+
+
+def subscribers_missing(pub, need: int, what: str) -> list[str]:
+    """``["<what>: 1 of 2 subscribers"]`` when ``pub`` has fewer than ``need`` matched subscriptions."""
+    have = pub.get_subscription_count()
+    return [f"{what}: {have} of {need} subscribers"] if have < need else []
+
+
+class ReadyGate:
+    """Hold a node's inputs until its graph is ready, then pass them on in order.
+
+    A reply sent before the plant (and the recorder) are matched would be lost; the gate keeps
+    the inputs that arrive early instead. ``wait`` says what is missing (logged while waiting).
+    """
+
+    def __init__(self, node, wait: GraphWait, handler: Callable[[object], None]) -> None:
+        self.wait = wait
         self.handler = handler
         self.pending: list = []
         self.ready = False
         self.timer = node.create_timer(0.01, self._check)
 
     def _check(self) -> None:
-        if self.publisher.get_subscription_count() >= self.min_subscribers:
+        if self.wait.check():
             self.ready = True
             self.timer.cancel()
             pending, self.pending = self.pending, []
@@ -61,6 +106,19 @@ class ReadyGate:
             self.handler(item)
         else:
             self.pending.append(item)
+
+
+class ConfigReporter:
+    """The node's configuration on the latched ``/suspension/config`` topic: what it runs,
+    as facts (the recorder labels the bag from these, not from what it was told)."""
+
+    def __init__(self, node) -> None:
+        self.node = node
+        self.pub = tp.publisher(node, tp.CONFIG)
+
+    def report(self, values: Mapping[str, object], stamp_ns: int = 0) -> None:
+        name = f"susp_ros: {self.node.get_name()} configuration"
+        self.pub.publish(cv.diagnostic_msg(stamp_ns, name, 0, "configuration", dict(values)))
 
 
 def wait_acked(publishers, timeout_s: float) -> None:
@@ -103,8 +161,9 @@ def run_node(factory: Callable[[], object], args: list[str] | None = None) -> in
 
     SIGINT and SIGTERM end the loop between callbacks; the messages already queued are still
     handed to the node, then ``node.close()`` runs (the recorder closes its bag there).
-    Exit status: 0 when finished or interrupted cleanly, 2 for a bad parameter
-    (one line on stderr, naming the parameter), 1 for anything else.
+    Exit status: 0 when finished or interrupted cleanly, 2 for a user error (a bad parameter,
+    a graph that never came up: one line on stderr naming it), 1 for anything else (with its
+    traceback: a bug, not a user error).
     """
     rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _request_stop)
@@ -124,7 +183,7 @@ def run_node(factory: Callable[[], object], args: list[str] | None = None) -> in
         status = 0
     except (KeyboardInterrupt, ExternalShutdownException):
         status = 0
-    except (ConfigError, WeightError, ValueError, FileExistsError, PermissionError, OSError) as exc:
+    except SuspRosError as exc:
         print(f"error: {exc}", file=sys.stderr)
         status = 2
     finally:

@@ -30,54 +30,40 @@ from ..control.base import Command, PassiveController
 from ..core.plant import Plant, static_forces, strut_kinematics
 from . import convert as cv
 from . import topics as tp
-from .node_main import RunFinished, run_node, wait_acked
-from .parameters import declare_model_parameters, declare_node_parameter, install_validation, model_params
+from .node_main import ConfigReporter, GraphWait, RunFinished, run_node, subscribers_missing, wait_acked
+from .parameters import NodeParam, declare_model_parameters, declare_node_parameters, install_validation
 
 MODES = ("lockstep", "realtime")
+
+
+NODE_PARAMS = (
+    NodeParam("mode", "lockstep", "lockstep: sim time, each period waits for its command and road sample; "
+              "realtime: a wall-clock timer at sim.control_rate that never waits", choices=MODES),
+    NodeParam("duration", 0.0, "run length [s] of sim time; 0 = road.duration", float_range=(0.0, 1e7)),
+    NodeParam("min_subscribers", 0, "subscriptions besides controller and road that every plant topic waits "
+              "for before t_0 (1 with a recorder)", int_range=(0, 64)),
+    NodeParam("startup_timeout", 60.0, "wall time [s] to wait for the graph (controller, road, subscribers) "
+              "before giving up with an error; 0 = wait forever", float_range=(0.0, 86400.0)),
+    NodeParam("lockstep_wait", 5.0, "lock-step: wall time [s] without a command or road sample before its "
+              "source counts as lost (fail-safe)", float_range=(0.001, 3600.0), read_only=False),
+    NodeParam("command_timeout", 0.02, "sim time [s] the last valid command is held before the passive "
+              "fallback", float_range=(0.0, 10.0), read_only=False),
+    NodeParam("max_command_age", 0.005, "a command answering a state older than this [s of sim time] is "
+              "rejected as stale", float_range=(0.0, 10.0), read_only=False),
+)  # fmt: skip
 
 
 class PlantNode(Node):
     def __init__(self) -> None:
         super().__init__("plant")
-        declare_model_parameters(self)
-        self.mode = declare_node_parameter(self, "mode", "lockstep", "time mode", choices=MODES)
-        self.duration_s = declare_node_parameter(
-            self, "duration", 0.0, "run length [s]; 0 = road.duration", float_range=(0.0, 1e7)
-        )
-        self.min_subscribers = declare_node_parameter(
-            self,
-            "min_subscribers",
-            0,
-            "subscriptions (besides controller and road) every plant topic needs before t_0, e.g. 1 recorder",
-            int_range=(0, 64),
-        )
-        self.startup_timeout_s = declare_node_parameter(
-            self, "startup_timeout", 30.0, "wall time [s] to wait for the graph before starting anyway",
-            float_range=(0.0, 3600.0),
-        )  # fmt: skip
-        self.wait_bound_s = declare_node_parameter(
-            self,
-            "lockstep_wait",
-            5.0,
-            "lock-step: wall time [s] to wait for a command or road sample before treating its source as lost",
-            float_range=(0.001, 3600.0),
-        )
-        self.command_timeout_s = declare_node_parameter(
-            self,
-            "command_timeout",
-            0.02,
-            "sim time [s] without a valid command after which the plant falls back to the passive area",
-            float_range=(0.0, 10.0),
-        )
-        self.max_command_age_s = declare_node_parameter(
-            self,
-            "max_command_age",
-            0.005,
-            "a command answering a state older than this [s of sim time] is rejected as stale",
-            float_range=(0.0, 10.0),
-        )
-        self.params = model_params(self)
-        install_validation(self, on_model_change=lambda p: "model parameters are fixed while the plant runs")
+        self.params = declare_model_parameters(self)  # all read-only: the plant is what it is
+        values = declare_node_parameters(self, NODE_PARAMS)
+        self.mode = values["mode"]
+        self.duration_s = values["duration"]
+        self.min_subscribers = values["min_subscribers"]
+        self.startup_timeout_s = values["startup_timeout"]
+        self._apply_node_params(values)
+        install_validation(self, node_specs=NODE_PARAMS, on_node_change=self._apply_node_params)
         self.plant = Plant(self.params)
         self.passive = PassiveController(self.params, self.plant)
         self.period_ns = int(round(1e9 / self.params.sim.control_rate))
@@ -121,11 +107,36 @@ class PlantNode(Node):
         self.started = False
         self.waiting_since = time.monotonic()
         self._make_endpoints()
-        self.created = time.monotonic()
+        self.graph_wait = GraphWait(self, self._graph_missing, self.startup_timeout_s)
+        self.config = ConfigReporter(self)
+        self.config.report(
+            {
+                "mode": self.mode,
+                "duration": f"{duration:g}",
+                "steps": self.n_steps,
+                "control_rate": f"{self.params.sim.control_rate:g}",
+                "substeps": self.params.sim.substeps,
+                "topology": self.params.gas.topology,
+                "initial_condition": self.params.sim.initial_condition,
+            }
+        )
         self.gate_timer = self.create_timer(0.01, self._gate)
         self.watch_timer = None
         self.tick_timer = None
         self.last_tick = None
+        self.get_logger().info(
+            f"plant ready: {self.mode}, {duration:g} s ({self.n_steps} steps of {self.period_ns / 1e6:g} ms); "
+            "waiting for controller, road and subscribers"
+        )
+
+    def _apply_node_params(self, values: dict) -> None:
+        """The parameters that may change while the plant runs; used from the next period on."""
+        if "lockstep_wait" in values:
+            self.wait_bound_s = values["lockstep_wait"]
+        if "command_timeout" in values:
+            self.command_timeout_s = values["command_timeout"]
+        if "max_command_age" in values:
+            self.max_command_age_s = values["max_command_age"]
 
     # -- graph ---------------------------------------------------------------------------------
 
@@ -135,24 +146,26 @@ class PlantNode(Node):
         tp.subscription(self, tp.ORIFICE_COMMAND, self._on_command, latest=100)
         tp.subscription(self, tp.ROAD, self._on_road, latest=200)
 
-    def _graph_ready(self) -> bool:
+    def _graph_missing(self) -> list[str]:
+        """What the plant still waits for before t_0 (empty: ready)."""
         extra = self.min_subscribers
-        need = {t.name: extra for t in tp.PLANT_TOPICS}
-        need[tp.JOINT_STATES.name] += 1  # the controller
-        need[tp.CLOCK.name] += 1  # the road
-        subs_ok = all(self.pubs[n].get_subscription_count() >= c for n, c in need.items())
-        diag_ok = self.diag_pub.get_subscription_count() >= extra
-        sources = self.count_publishers(tp.ORIFICE_COMMAND.name) >= 1 and self.count_publishers(tp.ROAD.name) >= 1
-        return subs_ok and diag_ok and sources
+        missing = []
+        for topic in tp.PLANT_TOPICS:
+            need = extra + (1 if topic in (tp.JOINT_STATES, tp.CLOCK) else 0)  # + the controller / the road
+            missing += subscribers_missing(self.pubs[topic.name], need, topic.name)
+        missing += subscribers_missing(self.diag_pub, extra, tp.DIAGNOSTICS.name)
+        missing += subscribers_missing(self.config.pub, extra, tp.CONFIG.name)
+        if self.count_publishers(tp.ORIFICE_COMMAND.name) < 1:
+            missing.append(f"a controller publishing {tp.ORIFICE_COMMAND.name}")
+        if self.count_publishers(tp.ROAD.name) < 1:
+            missing.append(f"a road publishing {tp.ROAD.name}")
+        return missing
 
     def _gate(self) -> None:
         if self.started:
             return
-        ready = self._graph_ready()
-        if not ready and time.monotonic() - self.created < self.startup_timeout_s:
+        if not self.graph_wait.check():  # logs what is missing; gives up after startup_timeout
             return
-        if not ready:
-            self.get_logger().warning("graph incomplete after startup_timeout; starting anyway")
         self.started = True
         self.run_started = time.monotonic()
         self.gate_timer.cancel()
@@ -339,7 +352,11 @@ class PlantNode(Node):
         self._check_lift_off(road1)
         self.k += 1
         if self.k % int(round(1e9 / self.period_ns)) == 0:  # once per second of sim time
-            self._diagnose(0 if not (self.controller_lost or self.road_lost) else 1, "running")
+            self._diagnose(
+                0 if not (self.controller_lost or self.road_lost) else 1,
+                "running",
+                {"published": sum(self.published.values())},
+            )
             self.get_logger().info(f"progress t={self.k * self.period_ns / 1e9:.3f} s")
         self._publish_state()  # first, so that controller and road work while the rest goes out
         self._publish_all(applied)

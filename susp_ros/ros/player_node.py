@@ -1,8 +1,15 @@
 """Player node: a recorded bag back onto its original topics (with its /clock), at a rate factor.
 
 Messages are sent as stored (serialized CDR, not re-encoded), paced by their recorded
-receive times divided by ``rate``; ``rate: 0`` sends as fast as the subscribers take them.
-The bag is checked (metadata.yaml and MCAP) before anything is published.
+receive times divided by ``rate``; ``rate: 0`` sends as fast as the subscribers take them
+(the player waits for acknowledgements often enough that no publisher's history, of
+DEPTH samples, is ever overwritten before every subscriber has it).
+
+Before the first message the player waits, logging what it waits for, until every topic
+it will publish has matched all the subscriptions the graph knows of (at least
+``min_subscribers`` each, and never before ``discovery_wait`` has passed, so that a
+subscriber that was there first is discovered and gets every message); it gives up after
+``startup_timeout``. The bag is checked (metadata.yaml and MCAP) before anything is published.
 """
 
 from __future__ import annotations
@@ -11,39 +18,69 @@ import time
 from pathlib import Path
 
 from mcap.reader import make_reader
+from rclpy.duration import Duration
 from rclpy.node import Node
 
 from ..bag.reader import read_bag
+from ..errors import InputError
 from . import topics as tp
-from .node_main import RunFinished, run_node, stop_requested, wait_acked
-from .parameters import declare_node_parameter
+from .node_main import GraphWait, RunFinished, run_node, stop_requested, wait_acked
+from .parameters import NodeParam, declare_node_parameters
+
+NODE_PARAMS = (
+    NodeParam("bag", "", "bag directory to play"),
+    NodeParam("rate", 1.0, "playback rate factor (0 = as fast as the subscribers take the messages)",
+              float_range=(0.0, 1000.0)),
+    NodeParam("min_subscribers", 0, "subscriptions every played topic needs before playback starts",
+              int_range=(0, 64)),
+    NodeParam("discovery_wait", 1.0, "wall time [s] given to discovery before playback starts, so that "
+              "subscribers already running are found", float_range=(0.0, 60.0)),
+    NodeParam("startup_timeout", 60.0, "wall time [s] to wait for the subscribers before giving up with an "
+              "error; 0 = wait forever", float_range=(0.0, 86400.0)),
+)  # fmt: skip
+ACK_EVERY = 1000  # messages between acknowledgement waits at rate 0 (well below tp.DEPTH per topic)
 
 
 class PlayerNode(Node):
     def __init__(self) -> None:
         super().__init__("player")
-        bag = declare_node_parameter(self, "bag", "", "bag directory to play")
-        if not bag:
-            raise ValueError("player: parameter bag is required (e.g. -p bag:=bags/run1)")
-        self.rate = declare_node_parameter(
-            self, "rate", 1.0, "playback rate factor (0 = as fast as possible)", float_range=(0.0, 1000.0)
-        )
-        self.min_subscribers = declare_node_parameter(
-            self, "min_subscribers", 0, "subscriptions /clock needs before playback starts", int_range=(0, 64)
-        )
-        self.bag = read_bag(Path(bag))  # BagError names the file and the problem
+        values = declare_node_parameters(self, NODE_PARAMS)
+        if not values["bag"]:
+            raise InputError("bag: parameter required (e.g. -p bag:=bags/run1)")
+        self.rate = values["rate"]
+        self.min_subscribers = values["min_subscribers"]
+        self.discovery_wait_s = values["discovery_wait"]
+        self.bag = read_bag(Path(values["bag"]))  # BagError names the file and the problem
+        # keep-last DEPTH, reliable; the configuration topic latched, like its original publishers
         self.pubs = {name: tp.publisher(self, name, t) for name, t in self.bag.topics.items()}
         self.sent = 0
+        self.created = time.monotonic()
+        self.wait = GraphWait(self, self._missing, values["startup_timeout"])
         self.timer = self.create_timer(0.01, self._start)
-        self.get_logger().info(f"playing {self.bag.path} ({self.bag.message_count} messages) at rate {self.rate:g}")
+        self.get_logger().info(
+            f"playing {self.bag.path} ({self.bag.message_count} messages) at rate {self.rate:g}; "
+            f"waiting for subscribers"
+        )
+
+    def _missing(self) -> list[str]:
+        missing = []
+        waited = time.monotonic() - self.created
+        if waited < self.discovery_wait_s:
+            missing.append(f"discovery ({waited:.1f} of {self.discovery_wait_s:g} s)")
+        for name, pub in self.pubs.items():
+            need = max(self.min_subscribers, self.count_subscribers(name))
+            have = pub.get_subscription_count()
+            if have < need:
+                missing.append(f"{name}: {have} of {need} subscribers")
+        return missing
 
     def _start(self) -> None:
-        clock = self.pubs.get(tp.CLOCK.name)
-        if clock is not None and clock.get_subscription_count() < self.min_subscribers:
+        if not self.wait.check():
             return
         self.timer.cancel()
         t0_log = None
         t0_wall = time.monotonic()
+        since_ack = 0
         for path in self.bag.files:
             with open(path, "rb") as fh:
                 for _, channel, message in make_reader(fh).iter_messages(log_time_order=True):
@@ -57,9 +94,15 @@ class PlayerNode(Node):
                         if delay > 0:
                             time.sleep(delay)
                     pub = self.pubs.get(channel.topic)
-                    if pub is not None:
-                        pub.publish(bytes(message.data))
-                        self.sent += 1
+                    if pub is None:
+                        continue
+                    pub.publish(bytes(message.data))
+                    self.sent += 1
+                    since_ack += 1
+                    if since_ack >= ACK_EVERY:
+                        since_ack = 0
+                        for p in self.pubs.values():
+                            p.wait_for_all_acked(Duration(seconds=10.0))
         self.get_logger().info(f"played {self.sent} messages")
         raise RunFinished
 

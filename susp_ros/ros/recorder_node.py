@@ -3,10 +3,16 @@
 The bag directory is checked (creatable, empty, writable) at start, not after the run.
 The bag is closed cleanly on SIGINT/SIGTERM, and by itself once the plant reports
 ``run complete`` and every message the plant counted has arrived.
+
+The bag's metadata ``custom_data`` says what ran, from the nodes' own reports on the
+latched ``/suspension/config`` topic (scenario from the road, controller from the
+controller, mode and duration from the plant): a label handed to the recorder
+(``custom_data``) can add keys, never contradict those.
 """
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -14,43 +20,79 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
 from ..bag.writer import BagWriter, qos_profile, qos_profiles_yaml
+from ..errors import InputError
 from . import topics as tp
 from .node_main import RunFinished, run_node
-from .parameters import declare_node_parameter
+from .parameters import NodeParam, declare_node_parameters
 
 RUN_COMPLETE = "run complete"
+# custom_data key <- (reporting node, its configuration key)
+FACTS = {
+    "scenario": ("road", "scenario"),
+    "controller": ("controller", "controller_type"),
+    "mode": ("plant", "mode"),
+    "duration": ("plant", "duration"),
+    "control_rate": ("plant", "control_rate"),
+    "topology": ("plant", "topology"),
+}
+
+
+def _custom_pairs(text: str) -> dict[str, str]:
+    pairs = {}
+    for item in filter(None, (kv.strip() for kv in text.split(";"))):
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise InputError(f"custom_data: {item!r} is not key=value (pairs separated by ';')")
+        pairs[key.strip()] = value.strip()
+    return pairs
+
+
+def _check_bag_dir(bag: Path) -> None:
+    """Refuse a bag path that exists and is not an empty directory, or cannot be created."""
+    if bag.exists() and (not bag.is_dir() or any(bag.iterdir())):
+        raise InputError(f"bag: {bag} exists and is not an empty directory")
+    parent = bag
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise InputError(f"bag: {bag} cannot be created ({parent} is not a directory)")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(f"bag: {bag} cannot be created ({parent} is not writable)")
+
+
+NODE_PARAMS = (
+    NodeParam("bag", "", "bag directory to create (must not exist, or be empty)"),
+    NodeParam("chunk_size", 256 * 1024, "MCAP chunk size [bytes]: at most this much is lost on SIGKILL",
+              int_range=(1024, 1 << 30)),
+    NodeParam("compression", "none", "MCAP chunk compression", choices=("none", "zstd")),
+    NodeParam("stop_on_run_complete", True, "close the bag and exit when the plant reports its run complete"),
+    NodeParam("grace", 0.2, "wall time [s] to keep recording after the plant's counts are reached",
+              float_range=(0.0, 60.0)),
+    NodeParam("custom_data", "", "extra key=value pairs separated by ';' for metadata.yaml custom_data "
+              f"(the keys {', '.join(FACTS)} always come from the nodes' reports)"),
+)  # fmt: skip
 
 
 class RecorderNode(Node):
     def __init__(self) -> None:
         super().__init__("recorder")
-        bag = declare_node_parameter(self, "bag", "", "bag directory to create (must not exist or be empty)")
-        if not bag:
-            raise ValueError("recorder: parameter bag is required (e.g. -p bag:=bags/run1)")
-        self.chunk_size = declare_node_parameter(
-            self, "chunk_size", 256 * 1024, "MCAP chunk size [bytes]: at most this much is lost on SIGKILL",
-            int_range=(1024, 1 << 30),
-        )  # fmt: skip
-        compression = declare_node_parameter(
-            self, "compression", "none", "MCAP chunk compression", choices=("none", "zstd")
-        )
-        self.stop_on_complete = declare_node_parameter(
-            self, "stop_on_run_complete", True, "close the bag and exit when the plant reports its run complete"
-        )
-        self.grace_s = declare_node_parameter(
-            self, "grace", 0.2, "wall time [s] to keep recording after the plant's counts are reached",
-            float_range=(0.0, 60.0),
-        )  # fmt: skip
-        custom = declare_node_parameter(
-            self, "custom_data", "", "key=value pairs separated by ';' for metadata.yaml custom_data"
-        )
-        self.writer = BagWriter(Path(bag), chunk_size=self.chunk_size, compression=compression)
-        self.writer.custom_data = dict(kv.split("=", 1) for kv in custom.split(";") if "=" in kv)
-        qos_yaml = qos_profiles_yaml([qos_profile(reliability="reliable", durability="volatile")])
+        values = declare_node_parameters(self, NODE_PARAMS)
+        if not values["bag"]:
+            raise InputError("bag: parameter required (e.g. -p bag:=bags/run1)")
+        self.label = _custom_pairs(values["custom_data"])
+        bag = Path(values["bag"])
+        _check_bag_dir(bag)
+        self.stop_on_complete = values["stop_on_run_complete"]
+        self.grace_s = values["grace"]
+        self.writer = BagWriter(bag, chunk_size=values["chunk_size"], compression=values["compression"])
         self.counts: dict[str, int] = {}
         self.expected: dict[str, int] | None = None
         self.complete_at: float | None = None
+        self.reports: dict[str, dict[str, str]] = {}  # node -> its latest configuration
         for topic in tp.ALL_TOPICS:
+            qos_yaml = qos_profiles_yaml(
+                [qos_profile(reliability="reliable", durability=tp.durability_name(topic))]
+            )
             self.writer.add_topic(topic.name, topic.type, qos_yaml)
             self.counts[topic.name] = 0
             tp.subscription(self, topic, self._writer_for(topic.name), raw=True)
@@ -62,6 +104,7 @@ class RecorderNode(Node):
         write = self.writer.write
         counts = self.counts
         is_diag = name == tp.DIAGNOSTICS.name
+        is_config = name == tp.CONFIG.name
 
         def callback(data: bytes) -> None:
             now = time.time_ns()
@@ -69,8 +112,16 @@ class RecorderNode(Node):
             counts[name] += 1
             if is_diag and self.stop_on_complete:
                 self._on_diagnostics(data)
+            elif is_config:
+                self._on_config(data)
 
         return callback
+
+    def _on_config(self, data: bytes) -> None:
+        msg = deserialize_message(data, self.diag_class)
+        for status in msg.status:
+            name = status.name.removeprefix("susp_ros: ").removesuffix(" configuration")
+            self.reports[name] = {kv.key: kv.value for kv in status.values}
 
     def _on_diagnostics(self, data: bytes) -> None:
         msg = deserialize_message(data, self.diag_class)
@@ -93,7 +144,23 @@ class RecorderNode(Node):
             self.get_logger().info(f"run complete: {self.writer.message_count} messages recorded")
             raise RunFinished
 
+    def custom_data(self) -> dict[str, str]:
+        """The label, then the facts the nodes reported (a fact always wins over the label)."""
+        data = dict(self.label)
+        for key, (node, field) in FACTS.items():
+            fact = self.reports.get(node, {}).get(field)
+            if fact is None:
+                if key in data:
+                    self.get_logger().warning(f"custom_data {key}={data[key]!r}: no node reported it; dropped")
+                    del data[key]
+                continue
+            if key in data and data[key] != fact:
+                self.get_logger().warning(f"custom_data {key}={data[key]!r} disagrees with what ran ({fact!r})")
+            data[key] = fact
+        return data
+
     def close(self) -> None:
+        self.writer.custom_data = self.custom_data()
         self.writer.close()
 
 

@@ -17,6 +17,7 @@ class Topic:
     publisher: str  # node
     fields: str  # meaning, units
     when: str  # when it is published
+    latched: bool = False  # transient-local durability: a late subscriber gets the last sample
 
 
 CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", "plant", "sim time t_k of the step [s, ns]", "every period, first")
@@ -90,6 +91,18 @@ DIAGNOSTICS = Topic(
     "1 Hz of sim time, on events and at the end of a run",
 )
 
+CONFIG = Topic(
+    f"{NS}/config",
+    "diagnostic_msgs/msg/DiagnosticArray",
+    "plant, controller, road",
+    "what each node runs, as it reports it: one status per node (name 'susp_ros: <node> configuration'), "
+    "values = its node parameters and the model facts it uses (plant: mode, duration [s], steps, control_rate "
+    "[Hz]; controller: controller_type, weights; road: scenario, speed [m/s]); the recorder writes the bag's "
+    "custom_data from these",
+    "latched (transient local, last one per node): at start and after every accepted parameter change",
+    latched=True,
+)
+
 PLANT_TOPICS = (
     CLOCK,
     JOINT_STATES,
@@ -100,7 +113,7 @@ PLANT_TOPICS = (
     STRUTS,
     ORIFICE_APPLIED,
 )
-ALL_TOPICS = (*PLANT_TOPICS, ORIFICE_COMMAND, ROAD, DIAGNOSTICS)
+ALL_TOPICS = (*PLANT_TOPICS, ORIFICE_COMMAND, ROAD, DIAGNOSTICS, CONFIG)
 BY_NAME = {t.name: t for t in ALL_TOPICS}
 
 JOINT_NAMES = ("left_wheel", "right_wheel", "body_heave", "body_roll")
@@ -114,10 +127,21 @@ ORIFICE_NAMES = ("left_orifice", "right_orifice")
 DEPTH = 10000
 
 
-def data_qos(keep_all: bool = False):
-    """The rclpy QoSProfile of the graph (reliable, volatile; keep last DEPTH, or keep all)."""
+def data_qos(keep_all: bool = False, latched: bool = False):
+    """The rclpy QoSProfile of the graph (reliable, volatile; keep last DEPTH, or keep all).
+
+    ``latched``: transient local, keep last 1 for a publisher (each node's last report) or
+    keep all for a subscriber (every node's report).
+    """
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+    if latched:
+        return QoSProfile(
+            history=HistoryPolicy.KEEP_ALL if keep_all else HistoryPolicy.KEEP_LAST,
+            depth=1,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
     return QoSProfile(
         history=HistoryPolicy.KEEP_ALL if keep_all else HistoryPolicy.KEEP_LAST,
         depth=DEPTH,
@@ -126,15 +150,23 @@ def data_qos(keep_all: bool = False):
     )
 
 
+def durability_name(topic: Topic | str) -> str:
+    """``transient_local`` or ``volatile``: for the bag's offered_qos_profiles."""
+    t = BY_NAME.get(topic) if isinstance(topic, str) else topic
+    return "transient_local" if t is not None and t.latched else "volatile"
+
+
 def publisher(node, topic: Topic | str, type_name: str | None = None):
     """A publisher of the graph's QoS, without QoS event handlers (each one would be added to
     every wait set of the executor: measurable overhead at 1 kHz)."""
     from rclpy.event_handler import PublisherEventCallbacks
 
     name = topic.name if isinstance(topic, Topic) else topic
-    msg_type = message_class(type_name or topic.type)
+    known = topic if isinstance(topic, Topic) else BY_NAME.get(name)
+    msg_type = message_class(type_name or known.type)
+    qos = data_qos(latched=known is not None and known.latched)
     return node.create_publisher(
-        msg_type, name, data_qos(), event_callbacks=PublisherEventCallbacks(use_default_callbacks=False)
+        msg_type, name, qos, event_callbacks=PublisherEventCallbacks(use_default_callbacks=False)
     )
 
 
@@ -150,8 +182,8 @@ def subscription(node, topic: Topic, callback, *, raw: bool = False, latest: int
     from rclpy.event_handler import SubscriptionEventCallbacks
     from rclpy.qos import HistoryPolicy
 
-    qos = data_qos(keep_all=latest is None)
-    if latest is not None:
+    qos = data_qos(keep_all=latest is None, latched=topic.latched)
+    if latest is not None and not topic.latched:
         qos.history = HistoryPolicy.KEEP_LAST
         qos.depth = latest
     return node.create_subscription(
@@ -175,6 +207,7 @@ def readme_table() -> str:
     rows.append("")
     rows.append(
         f"QoS: reliable, volatile; publishers keep the last {DEPTH} samples, the recorder keeps all, node inputs "
-        "keep the newest few. Stamps are sim time (t_k = k / control_rate)."
+        f"keep the newest few; `{CONFIG.name}` is transient local (each node's last report). "
+        "Stamps are sim time (t_k = k / control_rate)."
     )
     return "\n".join(rows)
