@@ -4,8 +4,12 @@ Each bag's metadata.yaml names its scenario and controller (custom_data, written
 ``python -m susp_ros.run``); the metrics are computed from the recorded time series
 exactly as the offline engine computes them from its own.
 
-``python -m susp_ros.report --recover BAG`` rebuilds metadata.yaml of a bag whose
-recorder was killed (SIGKILL), from the complete chunks of its MCAP file.
+``python -m susp_ros.report --recover BAG`` repairs a bag whose recorder was killed
+(SIGKILL): each truncated MCAP file is rewritten from its complete chunks into a complete
+file (summary, footer) that rosbags, mcap's SeekingReader and ``ros2 bag`` open, the
+damaged original is kept beside it as ``<file>.orig``, and metadata.yaml is written for the
+repaired files. One line per bag tells the messages recovered and the bytes dropped from the
+tail; an intact bag is left alone (see :mod:`susp_ros.bag.recover`).
 """
 
 from __future__ import annotations
@@ -14,7 +18,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from .bag.reader import BagError, read_bag, recover_metadata
+from .bag.reader import BagError, read_bag
+from .bag.recover import recover_bag
 from .bag.series import bag_columns, run_info
 from .cli import user_errors
 from .core.experiment import make_road, run_metrics
@@ -46,14 +51,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("bags", nargs="+", type=Path)
     ap.add_argument("--out", default="report/ros", help="output folder (default: report/ros)")
     ap.add_argument("--config", help="params file the runs used (default: config/params.yaml)")
-    ap.add_argument("--recover", action="store_true", help="rebuild metadata.yaml of killed recordings")
-    ap.add_argument("--force", action="store_true", help="with --recover: replace a valid metadata.yaml")
+    ap.add_argument(
+        "--recover",
+        action="store_true",
+        help="repair bags whose recorder was killed: rewrite each truncated .mcap from its complete chunks "
+        "into a complete file, keep the original as <file>.orig, write metadata.yaml; intact bags are left alone",
+    )
+    ap.add_argument(
+        "--force", action="store_true", help="with --recover: also rebuild a valid metadata.yaml of an intact bag"
+    )
     args = ap.parse_args(argv)
     with user_errors():
         if args.recover:
             for bag in args.bags:
-                path = recover_metadata(bag, force=args.force)
-                print(f"[report] recovered {path} ({read_bag(bag).message_count} messages)", file=sys.stderr)
+                print(f"[report] {recover_bag(bag, force=args.force).summary()}", file=sys.stderr)
             return 0
         params = load_params(args.config)
         runs = dict(bag_run(b, params) for b in args.bags)

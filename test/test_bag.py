@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import shutil
 import signal
+import struct
 import subprocess
 import sys
 import textwrap
@@ -22,6 +23,7 @@ from mcap_ros2.decoder import DecoderFactory
 from mcap_ros2.reader import read_ros2_messages
 
 from susp_ros.bag.reader import BagError, read_bag, recover_metadata
+from susp_ros.bag.recover import recover_bag
 from susp_ros.bag.writer import BagWriter, message_definition, type_description_hash
 
 REPO = Path(__file__).resolve().parents[1]
@@ -367,14 +369,22 @@ def test_recover_after_sigkill(tmp_path):
     assert not (bag_dir / 'metadata.yaml').exists()
     with pytest.raises(BagError, match='metadata.yaml'):
         read_bag(bag_dir)
+    damaged = (bag_dir / 'killed_0.mcap').read_bytes()
 
-    meta_path = recover_metadata(bag_dir)
-    info = yaml.safe_load(meta_path.read_text())['rosbag2_bagfile_information']
+    result = recover_bag(bag_dir)
+    (fr,) = result.repaired
+    assert fr.original == bag_dir / 'killed_0.mcap.orig'
+    assert (bag_dir / 'killed_0.mcap.orig').read_bytes() == damaged
+    assert sorted(p.name for p in bag_dir.iterdir()) == [
+        'killed_0.mcap', 'killed_0.mcap.orig', 'metadata.yaml']
+    info = yaml.safe_load(result.metadata_path.read_text())['rosbag2_bagfile_information']
     recovered = info['message_count']
+    assert fr.messages == recovered
     # One JointState record here is > 80 bytes, so an unfinished chunk holds < chunk/80 msgs.
     per_chunk = chunk // 80 + 1
     assert n - per_chunk <= recovered <= n
     assert recovered > 0
+    assert info['relative_file_paths'] == ['killed_0.mcap']
     topic = info['topics_with_message_count'][0]
     assert topic['message_count'] == recovered
     assert topic['topic_metadata']['type'] == 'sensor_msgs/msg/JointState'
@@ -385,49 +395,95 @@ def test_recover_after_sigkill(tmp_path):
     msgs = bag['/joint_states']
     assert len(msgs) == recovered
     assert [m.msg.position[0] for m in msgs] == [float(i) for i in range(recovered)]
+    assert [m.sequence for m in msgs] == list(range(1, recovered + 1))
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([bag_dir]) as areader:
+        assert sum(1 for _ in areader.messages()) == recovered
+
+
+def _records(data: bytes) -> list[tuple[int, int]]:
+    """(opcode, end offset) of every record of a complete MCAP file (walking the length fields)."""
+    out, pos = [], 8
+    while pos < len(data) - 8:
+        opcode, length = struct.unpack_from('<BQ', data, pos)
+        pos += 9 + length
+        out.append((opcode, pos))
+    return out
 
 
 def test_recover_truncated_copy_keeps_every_complete_chunk(tmp_path):
+    from rosbags.highlevel import AnyReader
+
     msgs = make_messages(60)
     full = write_bag(tmp_path / 'full', msgs, chunk_size=1500)
     data = (full / 'full_0.mcap').read_bytes()
     with (full / 'full_0.mcap').open('rb') as fh:
         summary = make_reader(fh).get_summary()
-    cut = int(len(data) * 0.6)
-    complete = [c for c in summary.chunk_indexes
-                if c.chunk_start_offset + c.chunk_length <= cut]
-    assert 2 <= len(complete) < len(summary.chunk_indexes)
-    expect = 0  # messages in the chunks that lie completely inside the kept prefix
-    with (full / 'full_0.mcap').open('rb') as fh:
-        for c in complete:
-            fh.seek(c.chunk_start_offset + 1 + 8)
-            chunk = Chunk.read(ReadDataStream(fh))
-            expect += sum(isinstance(r, Message) for r in breakup_chunk(chunk))
-    assert 0 < expect < len(msgs)
-    cut_dir = tmp_path / 'cut'
-    cut_dir.mkdir()
-    (cut_dir / 'cut_0.mcap').write_bytes(data[:cut])
-    recover_metadata(cut_dir)
-    bag = read_bag(cut_dir)
-    assert bag.message_count == expect
-    assert sum(bag.counts.values()) == expect
-    assert sum(1 for _ in bag.messages()) == expect
+    records = _records(data)
+    ends = [8] + [end for _op, end in records]
+    (data_end,) = [end for op, end in records if op == 0x0F]  # DataEnd: the summary follows
+    middle = summary.chunk_indexes[len(summary.chunk_indexes) // 2]
+    assert len(summary.chunk_indexes) >= 4
+    cuts = {
+        'inside a chunk': middle.chunk_start_offset + middle.chunk_length // 2,
+        'after a chunk, before its message indexes': middle.chunk_start_offset + middle.chunk_length,
+        'inside the summary': data_end + 20,
+        'end magic torn': len(data) - 3,
+    }
+    for what, cut in cuts.items():
+        complete = [c for c in summary.chunk_indexes if c.chunk_start_offset + c.chunk_length <= cut]
+        expect = 0  # messages in the chunks that lie completely inside the kept prefix
+        with (full / 'full_0.mcap').open('rb') as fh:
+            for c in complete:
+                fh.seek(c.chunk_start_offset + 1 + 8)
+                chunk = Chunk.read(ReadDataStream(fh))
+                expect += sum(isinstance(r, Message) for r in breakup_chunk(chunk))
+        assert 0 < expect <= len(msgs), what
+        cut_dir = tmp_path / f'cut{cut}'
+        cut_dir.mkdir()
+        (cut_dir / f'{cut_dir.name}_0.mcap').write_bytes(data[:cut])
+        result = recover_bag(cut_dir)
+        (fr,) = result.repaired
+        assert fr.messages == expect, what
+        assert fr.chunks == len(complete), what
+        assert fr.dropped_bytes == cut - max(e for e in ends if e <= cut), what
+        assert f'{fr.dropped_bytes} bytes dropped from the tail' in result.summary()
+        assert (cut_dir / f'{cut_dir.name}_0.mcap.orig').read_bytes() == data[:cut]
+        bag = read_bag(cut_dir)
+        assert bag.message_count == expect
+        assert sum(bag.counts.values()) == expect
+        assert sum(1 for _ in bag.messages()) == expect
+        with AnyReader([cut_dir]) as reader:
+            assert sum(1 for _ in reader.messages()) == expect
+        if cut > data_end:  # the data section was complete: the very same messages
+            assert expect == len(msgs)
+            assert [(m.topic, m.log_time_ns, m.publish_time_ns, m.sequence, m.data) for m in bag.messages()] == \
+                [(m.topic, m.log_time_ns, m.publish_time_ns, m.sequence, m.data) for m in read_bag(full).messages()]
+        else:
+            assert expect < len(msgs)
 
 
-def test_recover_refuses_valid_metadata_unless_forced(tmp_path):
+def test_recover_intact_bag_is_a_noop_unless_forced(tmp_path):
     bag = write_bag(tmp_path / 'ok', make_messages(4))
     original = (bag / 'metadata.yaml').read_text()
-    with pytest.raises(FileExistsError, match='force=True'):
-        recover_metadata(bag)
+    mcap_bytes = (bag / 'ok_0.mcap').read_bytes()
+    result = recover_bag(bag)
+    assert not result.metadata_written and not result.repaired
+    assert 'nothing to recover' in result.summary() and '(20 messages)' in result.summary()
+    assert recover_metadata(bag) == bag / 'metadata.yaml'  # the old name, same no-op
     assert (bag / 'metadata.yaml').read_text() == original
-    recover_metadata(bag, force=True)
+    assert sorted(p.name for p in bag.iterdir()) == ['metadata.yaml', 'ok_0.mcap']
+    assert recover_bag(bag, force=True).metadata_written
     a = yaml.safe_load(original)['rosbag2_bagfile_information']
     b = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     assert a == b  # a complete bag recovers to identical metadata
     (bag / 'metadata.yaml').write_text(original[: len(original) // 3])
-    recover_metadata(bag)  # an invalid metadata.yaml is replaced (and kept as .bad)
+    recover_bag(bag)  # an invalid metadata.yaml is replaced (and kept as .bad)
     assert (bag / 'metadata.yaml.bad').exists()
     assert read_bag(bag).message_count == 20
+    assert (bag / 'ok_0.mcap').read_bytes() == mcap_bytes  # a complete file is never rewritten
+    assert not (bag / 'ok_0.mcap.orig').exists()
 
 
 # ---------------------------------------------------------------------------------------------

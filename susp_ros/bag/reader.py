@@ -5,13 +5,17 @@ bag, so decoded objects have attribute access (``msg.header.stamp.sec``).
 
 Every failure to read a bag is a :class:`BagError` (a ``ValueError``) with a one-line message
 that names the offending file or directory.
+
+A file without footer/summary (a killed recording) is still read, by a file-order scan of its
+complete chunks (:func:`iter_complete_records`, which :mod:`susp_ros.bag.recover` also uses to
+rewrite such a file into a complete one that every MCAP/rosbag2 reader opens).
 """
 
 from __future__ import annotations
 
 import io
 import os
-import shutil
+import struct
 from collections import defaultdict
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
@@ -21,12 +25,11 @@ from typing import Any
 import yaml
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
-from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Schema
+from mcap.records import Channel, Chunk, Footer, Header, McapRecord, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap_ros2.decoder import DecoderFactory
 
 from ..errors import InputError
-from .writer import build_metadata, write_metadata_yaml
 
 METADATA_FILE = 'metadata.yaml'
 ROOT_KEY = 'rosbag2_bagfile_information'
@@ -196,6 +199,87 @@ def read_bag(bag_dir: str | os.PathLike[str]) -> Bag:
 # ---------------------------------------------------------------------------------------------
 
 @dataclass
+class ScanEnd:
+    """Where :func:`iter_complete_records` stopped reading an MCAP file."""
+
+    size: int = 0  # bytes in the file
+    good_end: int = 0  # offset just past the last complete, valid record
+    complete: bool = False  # footer and end magic reached
+    reason: str = ''  # why the scan stopped before the end ('' when complete)
+
+    @property
+    def dropped(self) -> int:
+        """Bytes at the tail that are not part of a complete, valid record."""
+        return self.size - self.good_end
+
+
+def _open_mcap(path: Path) -> io.BufferedReader:
+    try:
+        fh = path.open('rb')
+    except OSError as exc:
+        raise BagError(f'cannot open {path}: {exc.strerror or exc}') from None
+    if fh.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+        fh.close()
+        raise BagError(f'not an MCAP file (bad magic): {path}')
+    return fh
+
+
+def iter_complete_records(path: str | os.PathLike[str], end: ScanEnd | None = None
+                          ) -> Iterator[tuple[McapRecord, list[McapRecord]]]:
+    """``(record, records inside it)`` for every complete record of an MCAP file, in file order.
+
+    Streaming and tolerant of a truncated / torn tail (SIGKILLed writer): a record is used
+    only if all the bytes its length field declares are in the file and it parses; a chunk
+    only if it also decompresses and its CRC matches.  The first record that fails ends the
+    scan (nothing after it is trusted); ``end`` (if given) tells where and why.  The inner
+    list is the chunk's schemas/channels/messages for a :class:`Chunk`, else ``[record]``.
+    Raises :class:`BagError` if the file cannot be opened or has no MCAP magic.
+    """
+    end = end if end is not None else ScanEnd()
+    with _open_mcap(Path(path)) as fh:
+        end.size = os.fstat(fh.fileno()).st_size
+        pos = end.good_end = len(MCAP_MAGIC)
+        while True:
+            head = fh.read(9)
+            if not head:
+                end.reason = f'file ends at byte {pos} without a footer'
+                return
+            if len(head) < 9:
+                end.reason = f'torn record header at byte {pos}'
+                return
+            opcode, length = struct.unpack('<BQ', head)
+            if opcode == 0:  # reserved opcode: zero-filled or garbage tail
+                end.reason = f'invalid record (opcode 0x00) at byte {pos}'
+                return
+            if length > end.size - pos - 9:
+                end.reason = (f'torn record (opcode 0x{opcode:02x}, {length} bytes declared, '
+                              f'{end.size - pos - 9} present) at byte {pos}')
+                return
+            body = fh.read(length)
+            try:
+                rec = next(StreamReader(io.BytesIO(head + body), skip_magic=True,
+                                        emit_chunks=True).records, None)
+                inner = (breakup_chunk(rec, validate_crc=True) if isinstance(rec, Chunk)
+                         else [rec])
+            except Exception as exc:  # noqa: BLE001 - a torn tail can fail in many ways
+                end.reason = (f'invalid record (opcode 0x{opcode:02x}, {type(exc).__name__}) '
+                              f'at byte {pos}')
+                return
+            pos += 9 + length
+            end.good_end = pos
+            if rec is None:  # unknown opcode: skipped, as the MCAP spec asks
+                continue
+            yield rec, inner
+            if isinstance(rec, Footer):
+                if fh.read(len(MCAP_MAGIC) + 1) == MCAP_MAGIC:
+                    end.good_end = end.size
+                    end.complete = True
+                else:
+                    end.reason = f'no end magic right after the footer at byte {pos}'
+                return
+
+
+@dataclass
 class _Scan:
     header: Header | None = None
     schemas: dict[int, Schema] = field(default_factory=dict)
@@ -203,57 +287,37 @@ class _Scan:
     counts: dict[int, int] = field(default_factory=lambda: defaultdict(int))
     start: int | None = None
     end: int | None = None
-    complete: bool = False  # footer reached
-    stopped_at: str = ''  # why the scan stopped early
+    chunks: int = 0
     rosbag2_metadata: str | None = None
+    tail: ScanEnd = field(default_factory=ScanEnd)
+
+    @property
+    def complete(self) -> bool:  # footer reached
+        return self.tail.complete
 
 
 def _scan_records(path: Path, on_message: Callable[[Message, _Scan], None] | None = None
                   ) -> _Scan:
-    """Read every complete record, tolerating a truncated / torn tail (SIGKILLed writer).
-
-    Chunks are only used when they are complete and decompress (CRC-checked); anything after
-    the first bad record is ignored.
-    """
+    """Read every complete record (see :func:`iter_complete_records`) into a :class:`_Scan`."""
     scan = _Scan()
-    with path.open('rb') as fh:
-        if fh.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
-            raise BagError(f'not an MCAP file (bad magic): {path}')
-        fh.seek(0)
-        records = StreamReader(fh, emit_chunks=True).records
-        while True:
-            try:
-                rec = next(records)
-            except StopIteration:
-                break
-            except Exception as exc:  # noqa: BLE001 - a torn tail can fail in many ways
-                scan.stopped_at = f'{type(exc).__name__} at byte {fh.tell()}'
-                break
-            if isinstance(rec, Chunk):
-                try:
-                    inner = breakup_chunk(rec, validate_crc=True)
-                except Exception as exc:  # noqa: BLE001
-                    scan.stopped_at = f'bad chunk ({type(exc).__name__})'
-                    break
-            else:
-                inner = [rec]
-            for r in inner:
-                if isinstance(r, Header):
-                    scan.header = r
-                elif isinstance(r, Schema):
-                    scan.schemas[r.id] = r
-                elif isinstance(r, Channel):
-                    scan.channels[r.id] = r
-                elif isinstance(r, Message):
-                    scan.counts[r.channel_id] += 1
-                    scan.start = r.log_time if scan.start is None else min(scan.start, r.log_time)
-                    scan.end = r.log_time if scan.end is None else max(scan.end, r.log_time)
-                    if on_message is not None:
-                        on_message(r, scan)
-                elif isinstance(r, Metadata) and r.name == 'rosbag2':
-                    scan.rosbag2_metadata = r.metadata.get('serialized_metadata')
-                elif isinstance(r, Footer):
-                    scan.complete = True
+    for rec, inner in iter_complete_records(path, scan.tail):
+        if isinstance(rec, Chunk):
+            scan.chunks += 1
+        for r in inner:
+            if isinstance(r, Header):
+                scan.header = r
+            elif isinstance(r, Schema):
+                scan.schemas.setdefault(r.id, r)
+            elif isinstance(r, Channel):
+                scan.channels.setdefault(r.id, r)
+            elif isinstance(r, Message):
+                scan.counts[r.channel_id] += 1
+                scan.start = r.log_time if scan.start is None else min(scan.start, r.log_time)
+                scan.end = r.log_time if scan.end is None else max(scan.end, r.log_time)
+                if on_message is not None:
+                    on_message(r, scan)
+            elif isinstance(r, Metadata) and r.name == 'rosbag2':
+                scan.rosbag2_metadata = r.metadata.get('serialized_metadata')
     if scan.header is None:
         raise BagError(f'unreadable MCAP file (no header record): {path}')
     return scan
@@ -314,7 +378,8 @@ def _iter_file(path: Path, topics: set[str] | None) -> Iterator[BagMessage]:
             except Exception as exc:  # noqa: BLE001
                 raise BagError(f'unreadable MCAP file ({type(exc).__name__}): {path}') from None
             return
-    # Truncated file (e.g. recovered after SIGKILL): file-order scan of complete chunks.
+    # No footer/summary (a killed recording not yet repaired by susp_ros.bag.recover):
+    # file-order scan of the complete chunks.
     found: list[BagMessage] = []
 
     def keep(m: Message, scan: _Scan) -> None:
@@ -329,82 +394,20 @@ def _iter_file(path: Path, topics: set[str] | None) -> Iterator[BagMessage]:
 
 
 # ---------------------------------------------------------------------------------------------
-# recovery
+# recovery (see susp_ros.bag.recover)
 # ---------------------------------------------------------------------------------------------
 
-def _qos_from_channel(ch: Channel) -> list[dict[str, Any]]:
-    text = ch.metadata.get('offered_qos_profiles', '')
-    try:
-        data = yaml.safe_load(text) if text else []
-    except yaml.YAMLError:
-        return []
-    return data if isinstance(data, list) else []
-
-
 def recover_metadata(bag_dir: str | os.PathLike[str], *, force: bool = False) -> Path:
-    """Rebuild ``metadata.yaml`` from the bag's MCAP file(s) by scanning their records.
+    """Repair a bag whose recorder died; returns the path of its ``metadata.yaml``.
 
-    For recordings whose writer died (SIGKILL, power loss) before writing the MCAP summary,
-    footer and ``metadata.yaml``: every complete chunk is kept, the torn tail is ignored.
-    An existing *valid* ``metadata.yaml`` is left alone (FileExistsError) unless ``force``;
-    an invalid one is kept as ``metadata.yaml.bad`` and replaced.  Returns the path written.
+    Kept for callers of the old name: it is :func:`susp_ros.bag.recover.recover_bag`, which
+    rewrites every truncated MCAP file into a complete one (original kept as
+    ``<file>.orig``) and writes ``metadata.yaml`` for the result.
     """
-    d = Path(bag_dir)
-    if not d.is_dir():
-        raise BagError(f'bag directory not found: {d}')
-    meta = d / METADATA_FILE
-    if meta.exists():
-        try:
-            _load_metadata(d)
-        except BagError:
-            shutil.copy2(meta, meta.with_name(METADATA_FILE + '.bad'))
-        else:
-            if not force:
-                raise FileExistsError(f'valid {METADATA_FILE} already present (use force=True '
-                                      f'to rebuild it): {meta}')
-    files = sorted(d.glob('*.mcap'), key=_file_index)
-    if not files:
-        raise BagError(f'no .mcap file to recover in bag directory: {d}')
+    from .recover import recover_bag
 
-    topics: dict[str, dict[str, Any]] = {}
-    file_entries: list[dict[str, Any]] = []
-    start: int | None = None
-    end: int | None = None
-    total = 0
-    for f in files:
-        scan = _scan_records(f)
-        n = sum(scan.counts.values())
-        total += n
-        for cid, ch in scan.channels.items():
-            schema = scan.schemas.get(ch.schema_id)
-            t = topics.setdefault(ch.topic, {
-                'name': ch.topic, 'type': schema.name if schema else '',
-                'qos': _qos_from_channel(ch),
-                'type_hash': ch.metadata.get('topic_type_hash', ''), 'count': 0})
-            t['count'] += scan.counts.get(cid, 0)
-        if scan.start is not None:
-            start = scan.start if start is None else min(start, scan.start)
-            end = scan.end if end is None else max(end, scan.end)
-        file_entries.append({
-            'path': f.name,
-            'starting_time': {'nanoseconds_since_epoch': scan.start if n else 2**63 - 1},
-            'duration': {'nanoseconds': (scan.end - scan.start) if n else 0},
-            'message_count': n,
-        })
-    info = build_metadata(topics=list(topics.values()), file_name=files[0].name,
-                          starting_ns=start if start is not None else 2**63 - 1,
-                          duration_ns=(end - start) if start is not None else 0,
-                          message_count=total)
-    info['relative_file_paths'] = [f.name for f in files]
-    info['files'] = file_entries
-    write_metadata_yaml(meta, info)
-    return meta
+    return recover_bag(bag_dir, force=force).metadata_path
 
 
-def _file_index(p: Path) -> tuple[int, str]:
-    stem = p.stem
-    tail = stem.rsplit('_', 1)[-1]
-    return (int(tail) if tail.isdigit() else 1 << 30, p.name)
-
-
-__all__ = ['Bag', 'BagError', 'BagMessage', 'read_bag', 'recover_metadata']
+__all__ = ['Bag', 'BagError', 'BagMessage', 'ScanEnd', 'iter_complete_records', 'read_bag',
+           'recover_metadata']

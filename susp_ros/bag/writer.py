@@ -17,6 +17,8 @@ Layout (rosbag2 Jazzy, see ``ros2/rosbag2``):
 * Message log_time = receive time, publish_time = send time, sequence = per-topic counter.
 * On close an MCAP metadata record ``rosbag2`` with key ``serialized_metadata`` holding the
   bag metadata YAML (``MCAPStorage::update_metadata``), then the MCAP summary/footer.
+* Every finished chunk is flushed to the OS at once, so a killed writer leaves a file whose
+  complete chunks :mod:`susp_ros.bag.recover` rewrites into a complete one.
 """
 
 from __future__ import annotations
@@ -419,7 +421,8 @@ class BagWriter:
 
     def _maybe_flush(self) -> None:
         # The mcap writer hands each finished chunk to the file object; push it to the OS at
-        # once so a SIGKILLed recorder leaves every finished chunk on disk (recover_metadata).
+        # once so a SIGKILLed recorder leaves every finished chunk on disk, for
+        # susp_ros.bag.recover.recover_bag (``python -m susp_ros.report --recover``).
         pos = self._fh.tell()
         if pos != self._flushed_at:
             self._fh.flush()
