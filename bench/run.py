@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Benchmark of the simulation engine (and, later, of the ROS graph).
+"""Benchmark of the simulation engine and of the ROS graph.
 
 Usage::
 
@@ -8,8 +8,13 @@ Usage::
 The benchmark is a list of sections run in order (:data:`SECTIONS`); each gets
 the shared :class:`Context`, returns a dict of detail figures stored under its
 name in the JSON, may set headline keys in ``ctx.summary`` and adds rows to the
-printed table. A later section (the ROS graph) registers itself with
-:func:`section` and extends the same JSON.
+printed table. Sections register themselves with :func:`section`.
+
+The headline figures (:data:`FIGURES`, top-level keys of the JSON) are present only when
+measured: a figure whose section was left out (``--only``) is listed in ``"skipped"``, one its
+section failed to produce (an error, no rtol of the ladder met, a NaN) in ``"unmeasured"``
+with the reason, and detail figures left out on purpose (the cold compile in ``--quick``) are
+listed in ``"skipped"`` as ``section.key``.  So no key of the JSON is ever a placeholder.
 
 Engine sections
 ---------------
@@ -31,6 +36,21 @@ python_control
 scaling
     Engine time for long ISO 8608 runs (time per simulated second, road synthesis
     reported apart) and a batch of seeded random roads, serial vs a process pool.
+
+ROS sections
+------------
+Each graph run leases a ROS_DOMAIN_ID of its own from :mod:`susp_ros.ros.domains` (released
+after the run), so the benchmark never shares a domain with a test or another benchmark.
+
+ros_lockstep
+    Real-time factor of a lock-step graph run (recorder, road, controller, plant as separate
+    processes), state -> command latency, messages missing from the bag.
+ros_realtime
+    A realtime run at 1 kHz: fraction of commands in time, latency p50/p99/max, missed plant
+    ticks, recorder drops.
+recorder
+    ``bench/flood.py`` publishes JointState as fast as the recorder takes it: sustained msg/s
+    and MB/s into MCAP.
 """
 
 from __future__ import annotations
@@ -41,6 +61,7 @@ import json
 import multiprocessing as mp
 import os
 import platform
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -60,11 +81,26 @@ from susp_ros.core.experiment import make_road  # noqa: E402
 from susp_ros.core.params import Params, load_params  # noqa: E402
 from susp_ros.core.plant import Plant  # noqa: E402
 from susp_ros.core.simulate import road_on_grid, simulate  # noqa: E402
+from susp_ros.ros.domains import DomainLease  # noqa: E402
 
 DEFAULT_OUT = ROOT / "bench" / "results" / "latest.json"
 ACCURACY_M = 1e-6  # MODEL.md 10: body displacement error vs solve_ivp at rtol 1e-10
 RTOL_LADDER = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10)
 ATOL_PER_RTOL = 1e-3  # atol = 1e-3 rtol: positions are ~1e-2 m, velocities ~1e-1 m/s
+# Headline figures (top-level JSON keys, read by scripts/update_readme.py) -> the section setting them.
+FIGURES = {
+    "engine_rtf": "engine",
+    "engine_vs_best_scipy": "scipy",
+    "engine_vs_python_control": "python_control",
+    "ros_lockstep_rtf": "ros_lockstep",
+    "realtime_in_time_fraction": "ros_realtime",
+    "realtime_latency_p50_ms": "ros_realtime",
+    "realtime_latency_p99_ms": "ros_realtime",
+    "realtime_latency_max_ms": "ros_realtime",
+    "realtime_missed_steps": "ros_realtime",
+    "recorder_drops_1khz": "ros_realtime",
+    "recorder_max_msgs_per_s": "recorder",
+}
 
 
 # --------------------------------------------------------------------------- framework
@@ -79,9 +115,14 @@ class Context:
     summary: dict = field(default_factory=dict)
     details: dict = field(default_factory=dict)
     rows: list = field(default_factory=list)
+    skipped: list = field(default_factory=list)
 
     def row(self, section: str, name: str, value, unit: str = "") -> None:
         self.rows.append((section, name, value, unit))
+
+    def skip(self, section: str, key: str) -> None:
+        """Record that detail ``key`` of ``section`` is left out on purpose (listed in ``"skipped"``)."""
+        self.skipped.append(f"{section}.{key}")
 
 
 SECTIONS: list[tuple[str, Callable[[Context], dict]]] = []
@@ -257,8 +298,12 @@ def bench_engine(ctx: Context) -> dict:
     t_run, _ = best_of(lambda: run(p, "different_time", "fl_lqr", duration_s=duration), 1 if ctx.quick else 3)
     t_road, _ = best_of(lambda: road_on_grid(road, np.arange(10001) * plant.period_s), repeats)
     cached = _first_call(None)
-    with tempfile.TemporaryDirectory() as cache_dir:
-        cold = _first_call(cache_dir) if not ctx.quick else {"skipped": "quick"}
+    if ctx.quick:  # a cold numba compile alone takes ~10 s
+        cold = None
+        ctx.skip("engine", "first_call_cold_compile")
+    else:
+        with tempfile.TemporaryDirectory() as cache_dir:
+            cold = _first_call(cache_dir)
     profile = _profile_compiled_loop(plant, ctl, 2000 if ctx.quick else 10000)
     periods = duration / plant.period_s
     per_period_us = 1e6 * warm / periods
@@ -274,11 +319,11 @@ def bench_engine(ctx: Context) -> dict:
     ctx.row("engine", "speed-up vs python loop", t_py_per_s * duration / warm, "x")
     ctx.row("engine", "experiment.run 10 s (incl. metrics)", t_run * 1e3, "ms")
     ctx.row("engine", "first call, numba cache warm", cached.get("first_call_s", float("nan")), "s")
-    if "first_call_s" in cold:
+    if cold is not None and "first_call_s" in cold:
         ctx.row("engine", "first call, cold compile", cold["first_call_s"], "s")
     ctx.row("engine", "per period: loop / rk4 / command", f"{per_period_us:.2f} / {profile['rk4_period_us']:.2f} / "
             f"{profile['fl_lqr_command_us']:.2f}", "us")
-    return {
+    out = {
         "scenario": "different_time",
         "controller": "fl_lqr",
         "duration_s": duration,
@@ -297,6 +342,9 @@ def bench_engine(ctx: Context) -> dict:
         "first_call_cold_compile": cold,
         "profile": profile,
     }
+    if cold is None:
+        del out["first_call_cold_compile"]
+    return out
 
 
 # --------------------------------------------------------------------------- scipy
@@ -663,10 +711,6 @@ def bench_scaling(ctx: Context) -> dict:
 # --------------------------------------------------------------------------- ROS graph
 
 
-def _ros_domain() -> int:
-    return 180 + os.getpid() % 20  # its own domain (test_dds uses 100..200 by pid, tests 201..232)
-
-
 def _final_diag(bag: Path) -> dict:
     from susp_ros.bag.reader import read_bag
 
@@ -677,17 +721,23 @@ def _final_diag(bag: Path) -> dict:
     raise RuntimeError(f"{bag}: no 'run complete' diagnostic")
 
 
-def _graph_run(mode: str, duration: float) -> tuple[Path, dict, dict]:
-    """One recorded graph run; (bag, final plant diagnostic, recorded counts per topic)."""
+def _graph_run(mode: str, duration: float) -> tuple[dict, dict]:
+    """One recorded graph run; (final plant diagnostic, recorded counts per topic).
+
+    The bag is deleted once read (a failed run keeps it, with the node logs, for a look).
+    """
     from susp_ros.bag.reader import read_bag
     from susp_ros.run import run_graph
 
     bag = Path(tempfile.mkdtemp(prefix="bench_ros_")) / f"{mode}"
-    status = run_graph("different_time", "fl_lqr", bag, mode=mode, duration_s=duration,
-                       domain_id=_ros_domain(), quiet=True)  # fmt: skip
+    with DomainLease() as lease:  # a domain of its own for this one graph
+        status = run_graph("different_time", "fl_lqr", bag, mode=mode, duration_s=duration,
+                           domain_id=lease.domain_id, quiet=True)  # fmt: skip
     if status != 0:
-        raise RuntimeError(f"graph run ({mode}) failed")
-    return bag, _final_diag(bag), read_bag(bag).counts
+        raise RuntimeError(f"graph run ({mode}) failed; bag in {bag}")
+    diag, counts = _final_diag(bag), read_bag(bag).counts
+    shutil.rmtree(bag.parent, ignore_errors=True)
+    return diag, counts
 
 
 def _drops(diag: dict, counts: dict) -> int:
@@ -703,7 +753,7 @@ def _drops(diag: dict, counts: dict) -> int:
 @section("ros_lockstep")
 def bench_ros_lockstep(ctx: Context) -> dict:
     duration = 2.0 if ctx.quick else 10.0
-    bag, diag, counts = _graph_run("lockstep", duration)
+    diag, counts = _graph_run("lockstep", duration)
     wall = float(diag["wall_s"])
     rtf = duration / wall
     ctx.summary["ros_lockstep_rtf"] = rtf
@@ -717,7 +767,7 @@ def bench_ros_lockstep(ctx: Context) -> dict:
 @section("ros_realtime")
 def bench_ros_realtime(ctx: Context) -> dict:
     duration = 3.0 if ctx.quick else 60.0
-    bag, diag, counts = _graph_run("realtime", duration)
+    diag, counts = _graph_run("realtime", duration)
     fraction = float(diag["in_time_fraction"])
     p99 = float(diag.get("latency_p99_ms", "nan"))
     missed = int(diag["missed_ticks"])
@@ -748,22 +798,28 @@ def bench_recorder(ctx: Context) -> dict:
     from susp_ros.run import node_command
 
     seconds = 2.0 if ctx.quick else 10.0
-    env = ros_env(_ros_domain())
-    env["PYTHONPATH"] = str(ROOT)
     bag = Path(tempfile.mkdtemp(prefix="bench_rec_")) / "flood"
-    rec = subprocess.Popen(node_command("recorder", default_config_path(), {"bag": str(bag)}), env=env,
-                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
-    try:
-        out = subprocess.run([sys.executable, str(ROOT / "bench" / "flood.py"), str(seconds)], env=env,
-                             capture_output=True, text=True, timeout=120)  # fmt: skip
-        if out.returncode != 0:
-            raise RuntimeError(out.stderr[-500:])
-        sent = json.loads(out.stdout)
-    finally:
-        rec.send_signal(2)
-        rec.wait(timeout=30)
+    with DomainLease() as lease:  # held until both processes are gone
+        env = ros_env(lease.domain_id)
+        env["PYTHONPATH"] = str(ROOT)
+        rec = subprocess.Popen(node_command("recorder", default_config_path(), {"bag": str(bag)}), env=env,
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+        try:
+            out = subprocess.run([sys.executable, str(ROOT / "bench" / "flood.py"), str(seconds)], env=env,
+                                 capture_output=True, text=True, timeout=120)  # fmt: skip
+            if out.returncode != 0:
+                raise RuntimeError(out.stderr[-500:])
+            sent = json.loads(out.stdout)
+        finally:
+            rec.send_signal(2)
+            try:
+                rec.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                rec.kill()
+                rec.wait(timeout=10)
     recorded = read_bag(bag).counts.get("/suspension/joint_states", 0)
     size_mb = sum(f.stat().st_size for f in bag.glob("*.mcap")) / 1e6
+    shutil.rmtree(bag.parent, ignore_errors=True)
     rate = recorded / sent["seconds"]
     ctx.summary["recorder_max_msgs_per_s"] = rate
     ctx.row("recorder", "sustained into MCAP (JointState, keep-all)", rate, "msg/s")
@@ -790,9 +846,33 @@ def write_json(path: Path, data: dict) -> None:
     tmp.replace(path)
 
 
+def check_figures(ctx: Context) -> tuple[dict, dict]:
+    """(headline figures that were measured, {figure: why not} for those of sections that ran).
+
+    A figure is measured when its section set it to a finite number; ``None`` or NaN is not.
+    Figures of sections that did not run are already in ``ctx.skipped``.
+    """
+    figures, unmeasured = {}, {}
+    unknown = set(ctx.summary) - set(FIGURES)
+    if unknown:
+        raise RuntimeError(f"section set headline keys missing from FIGURES: {sorted(unknown)}")
+    for key, sec in FIGURES.items():
+        if key in ctx.skipped:
+            continue
+        value = ctx.summary.get(key)
+        error = ctx.details.get(sec, {}).get("error")
+        if error:  # whatever it set before failing is not trusted
+            unmeasured[key] = f"section {sec} failed: {error}"
+        elif isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
+            unmeasured[key] = f"section {sec} gave {value!r}"
+        else:
+            figures[key] = value
+    return figures, unmeasured
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true", help="CI size: fewer repeats, shorter runs (< 60 s)")
+    parser.add_argument("--quick", action="store_true", help="CI size: fewer repeats, shorter runs (about 50 s)")
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"JSON output (default {DEFAULT_OUT})")
     parser.add_argument("--only", default="", help="comma-separated sections to run (default all)")
     args = parser.parse_args(argv)
@@ -806,18 +886,10 @@ def main(argv: list[str] | None = None) -> int:
         "machine": machine_info(),
         "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "quick": args.quick,
-        "engine_rtf": None,
-        "engine_vs_best_scipy": None,
-        "engine_vs_python_control": None,
-        "ros_lockstep_rtf": None,
-        "realtime_in_time_fraction": None,
-        "realtime_latency_p99_ms": None,
-        "realtime_missed_steps": None,
-        "recorder_drops_1khz": None,
-        "recorder_max_msgs_per_s": None,
     }
     for name, func in SECTIONS:
         if only and name not in only:
+            ctx.skipped += [key for key, sec in FIGURES.items() if sec == name]
             continue
         t0 = time.perf_counter()
         try:
@@ -826,7 +898,10 @@ def main(argv: list[str] | None = None) -> int:
             ctx.details[name] = {"error": f"{type(exc).__name__}: {exc}"}
             ctx.row(name, "ERROR", f"{type(exc).__name__}: {exc}")
         ctx.details[name]["section_wall_s"] = time.perf_counter() - t0
-    data.update(ctx.summary)
+    figures, unmeasured = check_figures(ctx)
+    data.update(figures)
+    data["skipped"] = ctx.skipped
+    data["unmeasured"] = unmeasured
     data.update(ctx.details)
     data["total_wall_s"] = time.perf_counter() - started
     width = max((len(r[1]) for r in ctx.rows), default=10)
@@ -835,8 +910,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{sec:<15} {name:<{width}}  {_fmt(value)} {unit}")
     print(f"total {data['total_wall_s']:.1f} s -> {args.out}")
     write_json(args.out, data)
+    if unmeasured:
+        print("not measured: " + "; ".join(f"{k} ({v})" for k, v in unmeasured.items()))
     errors = [n for n, d in ctx.details.items() if "error" in d]
-    return 1 if errors else 0
+    return 1 if errors or unmeasured else 0
 
 
 if __name__ == "__main__":

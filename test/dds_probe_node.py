@@ -1,7 +1,9 @@
 """Test helper process: one rclpy node that reports the node names it sees, as JSON lines.
 
 Usage: python test/dds_probe_node.py NODE_NAME MAX_LIFETIME_S
-Run it with ``susp_ros.ros.env.ros_env(domain)`` as its environment.  It prints
+Run it with ``susp_ros.ros.env.ros_env(domain)`` as its environment, on a domain the caller
+holds a ``susp_ros.ros.domains.DomainLease`` on: it refuses (exit status 2, one line on stderr,
+before loading rclpy) a ROS_DOMAIN_ID that is missing or not leased.  It prints
 ``{"ready": name, "pid": ..., "domain": ...}`` once, then ``{"names": [...]}`` about every
 0.1 s, and exits when stdin is closed or MAX_LIFETIME_S has passed.
 """
@@ -13,10 +15,20 @@ import os
 import sys
 import threading
 import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script from test/
+
+from susp_ros.ros.domains import domain_is_leased  # noqa: E402
 
 
 def main() -> int:
     name, lifetime = sys.argv[1], float(sys.argv[2])
+    domain = os.environ.get('ROS_DOMAIN_ID', '')
+    if not domain.isdigit() or not domain_is_leased(int(domain)):
+        print(f'dds_probe_node: ROS_DOMAIN_ID={domain!r} is not leased by anyone '
+              f'(claim it with susp_ros.ros.domains.DomainLease first)', file=sys.stderr)
+        return 2
     import rclpy
 
     rclpy.init()

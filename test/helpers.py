@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import collections
 import os
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
+
+from susp_ros.ros.domains import DomainLease
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -51,9 +55,25 @@ def assert_one_line_error(proc: subprocess.CompletedProcess, *needles: str) -> N
         assert needle in lines[0], lines[0]
 
 
-_DOMAINS = iter(range(201 + os.getpid() % 8, 233, 1))
+# The last KEEP_DOMAINS domains next_domain() handed out stay leased; an older one is released
+# when a new one is claimed (its test, and the graph on it, ended long before).  Tests run one
+# after the other and use at most two domains at once, so this bounds what a pytest process
+# holds (susp_ros.ros.domains.MAX_LEASES_PER_PROCESS) however many graphs the suite starts.
+KEEP_DOMAINS = 8
+_recent_leases: collections.deque[DomainLease] = collections.deque()
+_recent_lock = threading.Lock()
 
 
 def next_domain() -> int:
-    """A ROS_DOMAIN_ID of its own for each graph a test starts (201..232; test_dds uses 100..200)."""
-    return next(_DOMAINS)
+    """A ROS_DOMAIN_ID of its own for each graph a test starts.
+
+    Leased from :mod:`susp_ros.ros.domains` (1..232 without 0 and 77, exclusive on this host),
+    so two pytest sessions, a benchmark and a CI clone never share one.
+    """
+    lease = DomainLease()
+    with _recent_lock:
+        _recent_leases.append(lease)
+        old = _recent_leases.popleft() if len(_recent_leases) > KEEP_DOMAINS else None
+    if old is not None:
+        old.release()
+    return lease.domain_id

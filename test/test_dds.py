@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 from helpers import wait_for
 
+from susp_ros.ros.domains import LOCK_DIR_ENV, DomainLease
 from susp_ros.ros.env import (
     apply_ros_env,
     check_loopback_profile,
@@ -25,9 +26,20 @@ REPO = Path(__file__).resolve().parents[1]
 PROBE = Path(__file__).with_name('dds_probe_node.py')
 DISCOVERY_TIMEOUT = 20.0
 PROBE_LIFETIME = 60.0  # hard upper bound on every probe process
-# Distinct test domains in 100..200, derived from the pid: base, base+1, base+2.
-DOMAIN_BASE = 100 + (os.getpid() % 33) * 3
 
+
+@pytest.fixture
+def lease_domain():
+    """``lease_domain()`` -> a ROS_DOMAIN_ID leased for this test (released after it)."""
+    leases: list[DomainLease] = []
+
+    def claim() -> int:
+        leases.append(DomainLease())
+        return leases[-1].domain_id
+
+    yield claim
+    for lease in leases:
+        lease.release()
 
 
 class Probe:
@@ -160,13 +172,23 @@ def test_profile_checker_rejects_non_loopback(tmp_path):
             check_loopback_profile(p)
 
 
+def test_probe_refuses_a_domain_nobody_leased(lease_domain, tmp_path):
+    """The probe starts no ROS node on a domain without a lease (here: an empty lock directory)."""
+    env = ros_env(lease_domain())
+    env[LOCK_DIR_ENV] = str(tmp_path)
+    proc = subprocess.run([sys.executable, str(PROBE), 'unleased', '5'], cwd=REPO, env=env,
+                          capture_output=True, text=True, timeout=30)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert 'is not leased' in proc.stderr and not proc.stdout, proc.stderr
+
+
 # ---------------------------------------------------------------------------------------------
 # real DDS processes
 # ---------------------------------------------------------------------------------------------
 
 @pytest.mark.ros
-def test_six_processes_discover_each_other_on_loopback_only():
-    domain = DOMAIN_BASE
+def test_six_processes_discover_each_other_on_loopback_only(lease_domain):
+    domain = lease_domain()
     names = {f'probe_{i}' for i in range(6)}
     probes: list[Probe] = []
     try:
@@ -186,8 +208,9 @@ def test_six_processes_discover_each_other_on_loopback_only():
 
 
 @pytest.mark.ros
-def test_different_domains_do_not_see_each_other():
-    dom_a, dom_b = DOMAIN_BASE + 1, DOMAIN_BASE + 2
+def test_different_domains_do_not_see_each_other(lease_domain):
+    dom_a, dom_b = lease_domain(), lease_domain()
+    assert dom_a != dom_b
     probes: list[Probe] = []
     try:
         a1, a2 = Probe('iso_a1', dom_a), Probe('iso_a2', dom_a)
