@@ -27,6 +27,12 @@
     locator, and the initial peers replace the default multicast peer: discovery is unicast
     over 127.0.0.1 only.  (The xsd requires >= 1 locator inside a locator list, so the
     multicast list is left out rather than written empty.)
+  * discovery_config: participants announce themselves every 250 ms (Fast DDS default: 3 s) and
+    count a silent peer as gone after 10 s (default: 20 s). A participant that starts while others
+    run is otherwise found only at their next periodic announcement: measured 2.5-2.8 s before a
+    new process saw an existing subscriber, 0.01-0.26 s with 250 ms (a player that starts
+    publishing earlier loses the first messages). The cost: a few small loopback datagrams per
+    participant and second.
   * Why not ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST: with it, rmw_fastrtps_cpp 8.4.x
     (rmw_fastrtps_shared_cpp/src/participant.cpp) appends its own SHM transport and a UDPv4
     transport WITHOUT an interface allowlist to the transports of this profile.  Measured with
@@ -62,6 +68,15 @@
           </locator>
         </defaultUnicastLocatorList>
         <builtin>
+          <discovery_config>
+            <leaseDuration>
+              <sec>10</sec>
+            </leaseDuration>
+            <leaseAnnouncement>
+              <sec>0</sec>
+              <nanosec>250000000</nanosec>
+            </leaseAnnouncement>
+          </discovery_config>
           <avoid_builtin_multicast>true</avoid_builtin_multicast>
           <metatrafficUnicastLocatorList>
             <locator>

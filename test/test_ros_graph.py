@@ -437,8 +437,10 @@ def test_player_without_subscribers_gives_up_with_a_clear_error(tmp_path):
         env=env, capture_output=True, text=True, timeout=120,
     )  # fmt: skip
     assert play.returncode == 2, play.stdout + play.stderr
-    assert "gave up" in play.stderr and tp.CLOCK.name in play.stderr
-    assert "waiting" in play.stdout  # it said what it waited for while it waited
+    errors = [ln for ln in play.stderr.splitlines() if ln.startswith("error:")]
+    assert len(errors) == 1 and "gave up" in errors[0] and tp.CLOCK.name in errors[0], play.stderr
+    assert "Traceback" not in play.stderr
+    assert any("[player]: waiting" in ln for ln in play.stderr.splitlines())  # it said so while it waited
 
 
 def test_plant_without_a_graph_says_what_it_waits_for_and_gives_up():
@@ -449,6 +451,7 @@ def test_plant_without_a_graph_says_what_it_waits_for_and_gives_up():
         env=env, capture_output=True, text=True, timeout=120,
     )  # fmt: skip
     assert proc.returncode == 2, proc.stdout + proc.stderr
-    err = [ln for ln in proc.stderr.splitlines() if ln.strip()]
-    assert len(err) == 1 and "gave up" in err[0] and "controller" in err[0] and "road" in err[0]
-    assert "waiting" in proc.stdout
+    err = [ln for ln in proc.stderr.splitlines() if ln.startswith("error:")]
+    assert len(err) == 1 and "gave up" in err[0] and "controller" in err[0] and "road" in err[0], proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert any("[plant]: waiting" in ln for ln in proc.stderr.splitlines())  # it said so while it waited

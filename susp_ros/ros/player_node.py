@@ -33,7 +33,7 @@ NODE_PARAMS = (
               float_range=(0.0, 1000.0)),
     NodeParam("min_subscribers", 0, "subscriptions every played topic needs before playback starts",
               int_range=(0, 64)),
-    NodeParam("discovery_wait", 1.0, "wall time [s] given to discovery before playback starts, so that "
+    NodeParam("discovery_wait", 1.5, "wall time [s] given to discovery before playback starts, so that "
               "subscribers already running are found", float_range=(0.0, 60.0)),
     NodeParam("startup_timeout", 60.0, "wall time [s] to wait for the subscribers before giving up with an "
               "error; 0 = wait forever", float_range=(0.0, 86400.0)),
