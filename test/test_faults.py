@@ -8,13 +8,14 @@ import sys
 
 import numpy as np
 import pytest
-from helpers import ROOT, assert_one_line_error, cli_env, next_domain, run_cli, wait_for
+from helpers import ROOT, assert_one_line_error, cli_env, next_domain, run_cli
 from test_ros_graph import PROBE, Graph
 
 from susp_ros.bag.reader import read_bag
 from susp_ros.bag.series import bag_columns
 from susp_ros.core.experiment import run
 from susp_ros.core.params import load_params
+from susp_ros.graph import graph_spec
 from susp_ros.ros import topics as tp
 
 pytestmark = pytest.mark.ros
@@ -30,45 +31,47 @@ def _diagnostics(bag) -> list[dict]:
 
 
 def _graph(bag, controller="fl_lqr", scenario="different_time", plant=None, road=None):
-    return {
-        "recorder": {"bag": str(bag), "stop_on_run_complete": True},
-        "road": {"scenario": scenario, "min_subscribers": 2, **(road or {})},
-        "controller": {"controller_type": controller, "min_subscribers": 2},
-        "plant": {"duration": 600.0, "min_subscribers": 1, **(plant or {})},
-    }
+    nodes = {spec.name: spec.parameters for spec in graph_spec(scenario, controller, "lockstep", 600.0, bag)}
+    nodes["plant"].update(plant or {})
+    nodes["road"].update(road or {})
+    return nodes
 
 
-def _progress(g: Graph) -> float:
-    lines = [ln for ln in g.log("plant").splitlines() if "progress t=" in ln]
-    return float(lines[-1].split("progress t=")[1].split()[0]) if lines else 0.0
+# Wall time without a command before the plant declares its controller lost: long enough that a
+# loaded 2-core runner never trips it by accident (the tests wait for the event, not for a time).
+LOST_AFTER_S = 2.0
+PLANT = "susp_ros: plant"
+
+
+def _event(message):
+    return lambda e: e["name"] == PLANT and e["message"] == message
 
 
 def test_controller_killed_falls_back_to_passive_and_resumes(tmp_path):
     bag = tmp_path / "ctl_lost"
     # a random road keeps the struts moving, so semiactive areas differ from nominal whenever it resumes
-    with Graph(_graph(bag, scenario="iso8608:C:1", plant={"lockstep_wait": 0.3}), next_domain()) as g:
-        assert wait_for(lambda: _progress(g) >= 1.0, 60), g.log("plant")
+    with Graph(_graph(bag, scenario="iso8608:C:1", plant={"lockstep_wait": LOST_AFTER_S}), next_domain()) as g:
+        g.wait_sim_time(1.0)
         g.procs["controller"].kill()  # SIGKILL
         g.procs["controller"].wait()
-        assert wait_for(lambda: "controller lost" in g.log("plant"), 10), g.log("plant")
-        lost_at = _progress(g)
-        assert wait_for(lambda: _progress(g) >= lost_at + 1.0, 60)  # the run goes on, passive
+        lost_at = float(g.wait_event(_event("controller lost: fail-safe"), 30)["t"])
+        g.wait_sim_time(lost_at + 1.0)  # the run goes on, passive
         g.start("controller", {"controller_type": "fl_lqr", "min_subscribers": 2})
-        assert wait_for(lambda: "controller is back" in g.log("plant"), 60), g.log("plant")
-        back_at = _progress(g)
-        assert wait_for(lambda: _progress(g) >= back_at + 1.0, 60)
+        back_at = float(g.wait_event(_event("controller is back"), 60)["t"])
+        g.wait_sim_time(back_at + 1.0)
         g.procs["plant"].send_signal(signal.SIGINT)
         g.procs["plant"].wait(timeout=20)
         g.procs["recorder"].send_signal(signal.SIGINT)
         assert g.procs["recorder"].wait(timeout=20) == 0
-    log = g.log("plant")
-    assert log.count("controller lost") == 1  # one warning, not one per period
+        lost_events = [e for e in g.events if _event("controller lost: fail-safe")(e)]
+    assert len(lost_events) == 1  # one report, not one per period
+    assert g.log("plant").count("controller lost") == 1  # one warning in the log too
     cols = bag_columns(bag)
     assert np.all(np.isfinite(cols["z_b"]))
     t, area = cols["t"], cols["area_l"]
     during = (t > lost_at + 0.1) & (t < lost_at + 0.9)
     after = t > back_at + 0.5
-    assert np.all(area[during] == NOMINAL)  # passive while the controller is gone
+    assert np.any(during) and np.all(area[during] == NOMINAL)  # passive while the controller is gone
     assert np.any(area[after] != NOMINAL)  # semiactive again after the restart
     diags = _diagnostics(bag)
     assert any(d["message"] == "controller lost: fail-safe" for d in diags)
@@ -103,12 +106,11 @@ def test_bad_commands_are_clamped_or_ignored_and_counted(tmp_path):
 
 def test_road_killed_holds_last_height_and_reports(tmp_path):
     bag = tmp_path / "road_lost"
-    with Graph(_graph(bag, controller="passive", plant={"lockstep_wait": 0.3}), next_domain()) as g:
-        assert wait_for(lambda: _progress(g) >= 1.0, 60), g.log("plant")
+    with Graph(_graph(bag, controller="passive", plant={"lockstep_wait": LOST_AFTER_S}), next_domain()) as g:
+        g.wait_sim_time(1.0)
         g.procs["road"].kill()
-        assert wait_for(lambda: "road lost" in g.log("plant"), 10), g.log("plant")
-        lost_at = _progress(g)
-        assert wait_for(lambda: _progress(g) >= lost_at + 1.0, 60)
+        lost_at = float(g.wait_event(lambda e: e["name"] == PLANT and e["message"].startswith("road lost"), 30)["t"])
+        g.wait_sim_time(lost_at + 1.0)
         g.procs["plant"].send_signal(signal.SIGINT)
         g.procs["plant"].wait(timeout=20)
         g.procs["recorder"].send_signal(signal.SIGINT)
@@ -116,17 +118,20 @@ def test_road_killed_holds_last_height_and_reports(tmp_path):
     assert any(d["message"].startswith("road lost") for d in _diagnostics(bag))
     cols = bag_columns(bag)
     assert np.all(np.isfinite(cols["z_b"]))
+    assert cols["t"][-1] >= lost_at + 1.0  # the plant went on without the road
+    assert np.all(np.isnan(cols["z_lr"][cols["t"] > lost_at + 0.1]))  # and no road sample came any more
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_recorder_signal_leaves_complete_bag(tmp_path, sig):
     bag = tmp_path / "signalled"
     with Graph(_graph(bag, controller="passive"), next_domain()) as g:
-        assert wait_for(lambda: _progress(g) >= 0.5, 60), g.log("plant")
+        g.wait_sim_time(1.0)
         g.procs["recorder"].send_signal(sig)
         assert g.procs["recorder"].wait(timeout=20) == 0
     meta = read_bag(bag)
     assert (bag / "metadata.yaml").is_file() and meta.message_count > 0
+    assert meta.metadata["custom_data"]["controller"] == "passive"
     from rosbags.highlevel import AnyReader
 
     with AnyReader([bag]) as reader:
@@ -134,33 +139,48 @@ def test_recorder_signal_leaves_complete_bag(tmp_path, sig):
 
 
 def test_recorder_sigkill_is_recoverable_up_to_last_chunk(tmp_path):
+    """SIGKILL the recorder: --recover gives a bag rosbags opens, with a continuous /clock from 0 and
+    every message the plant had sent a sim second before the kill, less at most one chunk."""
     bag = tmp_path / "killed"
     chunk = 64 * 1024
     nodes = _graph(bag, controller="passive")
     nodes["recorder"]["chunk_size"] = chunk
     with Graph(nodes, next_domain()) as g:
-        assert wait_for(lambda: _progress(g) >= 1.0, 60), g.log("plant")
+        sent = int(g.wait_event(lambda e: e["name"] == PLANT and e.get("t") == "1.000" and "published" in e)[
+            "published"])  # fmt: skip
+        g.wait_sim_time(2.0)  # the recorder has had a sim second (about two of wall time) to take them
         g.procs["recorder"].kill()
         g.procs["recorder"].wait()
     mcap = next(bag.glob("*.mcap"))
-    size = mcap.stat().st_size
+    damaged = mcap.read_bytes()
     assert not (bag / "metadata.yaml").exists()
     proc = run_cli("susp_ros.report", "--recover", str(bag))
     assert proc.returncode == 0, proc.stderr
+    assert (bag / (mcap.name + ".orig")).read_bytes() == damaged  # the original is kept as it was
+    from rosbags.highlevel import AnyReader
+
     meta = read_bag(bag)
-    assert meta.message_count > 5000
-    # stamps of the recovered states are contiguous from t = 0: nothing lost but the tail
-    stamps = sorted(int(m.msg.header.stamp.sec * 1e9 + m.msg.header.stamp.nanosec) for m in meta[tp.JOINT_STATES.name])
-    assert stamps[0] == 0 and np.all(np.diff(stamps) == 1_000_000)
-    # at most one chunk (plus its record overhead) of the file is lost: every complete chunk was kept
-    per_message = size / meta.message_count
-    assert meta.message_count * per_message >= size - chunk - 4096
+    sizes: dict[str, list[int]] = {}
+    clock: list[int] = []
+    with AnyReader([bag]) as reader:
+        for conn, _, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            sizes.setdefault(conn.topic, []).append(len(raw))
+            if conn.topic == tp.CLOCK.name:
+                clock.append(msg.clock.sec * 10**9 + msg.clock.nanosec)
+    assert sum(map(len, sizes.values())) == meta.message_count == sum(meta.counts.values())
+    assert clock[0] == 0 and np.all(np.diff(clock) == 1_000_000)  # continuous /clock
+    plant_recorded = sum(len(sizes.get(t.name, [])) for t in tp.PLANT_TOPICS)
+    per_chunk = chunk // min(min(v) for v in sizes.values()) + 1  # messages one chunk can hold at most
+    assert plant_recorded >= sent - per_chunk, (plant_recorded, sent, per_chunk)
+    assert meta.metadata["custom_data"]["scenario"] == "different_time"  # labelled from the nodes' reports
 
 
 def test_unwritable_or_bad_bag_targets_fail_at_start(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a dir")
-    proc = run_cli("susp_ros.run", "--scenario", "same_time", "--bag", str(blocker / "bag"), "--domain-id", "232")
+    domain = str(next_domain())
+    proc = run_cli("susp_ros.run", "--scenario", "same_time", "--bag", str(blocker / "bag"), "--domain-id", domain)
     assert proc.returncode != 0 and str(blocker) in proc.stderr
     assert blocker.read_text() == "not a dir"
 
@@ -222,7 +242,7 @@ def test_extreme_road_on_graph_reports_lift_off_without_nan(tmp_path, scenario):
     cols = bag_columns(bag)
     for name, col in cols.items():
         assert np.all(np.isfinite(col)), name
-    assert "lifted off" in g.log("plant")
+    assert any(d["message"].endswith("wheel lift-off") for d in _diagnostics(bag))  # reported as it happened
 
 
 def test_full_disk_is_refused_at_start(tmp_path, monkeypatch):

@@ -48,6 +48,7 @@ from mcap.reader import SeekingReader
 from mcap.records import Attachment, Channel, Chunk, DataEnd, Header, Message, Metadata, Schema
 from mcap.writer import CompressionType, Writer
 
+from .labels import label_from_reports, reports_in_mcap
 from .reader import (
     MCAP_MAGIC,
     METADATA_FILE,
@@ -450,6 +451,12 @@ def recover_bag(bag_dir: str | os.PathLike[str], *, force: bool = False) -> Reco
     stats = [_stats_of_complete(f) for f in files]
     results = [done.get(f) or FileRecovery(f, None, s.count, 0, 0) for f, s in zip(files, stats, strict=True)]
     custom = old_custom or next((s.custom_data for s in stats if s.custom_data), None)
+    if not custom:  # a killed recorder wrote no label: take it from the nodes' recorded reports
+        reports: dict[str, dict[str, str]] = {}
+        for f in files:
+            for node, values in reports_in_mcap(f).items():
+                reports[node] = values
+        custom = label_from_reports(reports)[0] or None
     if meta_invalid:
         shutil.copy2(meta, meta.with_name(METADATA_FILE + '.bad'))
     write_metadata_yaml(meta, _build_info(stats, custom))

@@ -207,6 +207,7 @@ class PlantNode(Node):
                 self.controller_lost = False
                 self.seen_command = False
                 self.get_logger().info("controller is back")
+                self._diagnose(0, "controller is back")
                 self._set_lost_timer()
             return
         lo, hi = self.params.valve.orifice_area_min, self.params.valve.orifice_area_max
@@ -217,6 +218,7 @@ class PlantNode(Node):
         if self.controller_lost:
             self.controller_lost = False
             self.get_logger().info("controller is back")
+            self._diagnose(0, "controller is back")
             self._set_lost_timer()
         self.commands[stamp] = Command(clamped, (0.0, 0.0))  # u is computed when the areas are applied
         if self.mode == "lockstep":
@@ -234,6 +236,7 @@ class PlantNode(Node):
             if self.road_lost:
                 self.road_lost = False
                 self.get_logger().info("road is back")
+                self._diagnose(0, "road is back")
                 self._set_lost_timer()
             if self.mode == "lockstep":
                 self._advance()

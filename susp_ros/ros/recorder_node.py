@@ -19,6 +19,7 @@ from pathlib import Path
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
+from ..bag.labels import FACTS, label_from_reports, reports_from_statuses
 from ..bag.writer import BagWriter, qos_profile, qos_profiles_yaml
 from ..errors import InputError
 from . import topics as tp
@@ -26,15 +27,6 @@ from .node_main import RunFinished, run_node
 from .parameters import NodeParam, declare_node_parameters
 
 RUN_COMPLETE = "run complete"
-# custom_data key <- (reporting node, its configuration key)
-FACTS = {
-    "scenario": ("road", "scenario"),
-    "controller": ("controller", "controller_type"),
-    "mode": ("plant", "mode"),
-    "duration": ("plant", "duration"),
-    "control_rate": ("plant", "control_rate"),
-    "topology": ("plant", "topology"),
-}
 
 
 def _custom_pairs(text: str) -> dict[str, str]:
@@ -118,10 +110,7 @@ class RecorderNode(Node):
         return callback
 
     def _on_config(self, data: bytes) -> None:
-        msg = deserialize_message(data, self.diag_class)
-        for status in msg.status:
-            name = status.name.removeprefix("susp_ros: ").removesuffix(" configuration")
-            self.reports[name] = {kv.key: kv.value for kv in status.values}
+        reports_from_statuses(deserialize_message(data, self.diag_class).status, self.reports)
 
     def _on_diagnostics(self, data: bytes) -> None:
         msg = deserialize_message(data, self.diag_class)
@@ -146,17 +135,9 @@ class RecorderNode(Node):
 
     def custom_data(self) -> dict[str, str]:
         """The label, then the facts the nodes reported (a fact always wins over the label)."""
-        data = dict(self.label)
-        for key, (node, field) in FACTS.items():
-            fact = self.reports.get(node, {}).get(field)
-            if fact is None:
-                if key in data:
-                    self.get_logger().warning(f"custom_data {key}={data[key]!r}: no node reported it; dropped")
-                    del data[key]
-                continue
-            if key in data and data[key] != fact:
-                self.get_logger().warning(f"custom_data {key}={data[key]!r} disagrees with what ran ({fact!r})")
-            data[key] = fact
+        data, notes = label_from_reports(self.reports, self.label)
+        for note in notes:
+            self.get_logger().warning(note)
         return data
 
     def close(self) -> None:
