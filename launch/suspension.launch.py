@@ -4,8 +4,9 @@
         mode:=lockstep duration:=5.0 bag:=bags/different_time_fl_lqr
 
 The nodes and their parameters come from ``susp_ros.graph.graph_spec``, the same function
-``python -m susp_ros.run`` uses; every node has ``name=`` so its parameters outrank the
-shared params file's ``/**`` section. ``bag:=''`` leaves the recorder out.
+``python -m susp_ros.run`` uses; every node has ``name=`` and ``namespace=`` so launch_ros
+writes its parameters under ``/<name>``, which outranks the shared params file's ``/**``
+section (without both, launch_ros writes them under ``/**`` too). ``bag:=''`` leaves the recorder out.
 Export the loopback DDS profile first (FASTDDS_DEFAULT_PROFILES_FILE=$(ros2 pkg prefix
 susp_ros)/share/susp_ros/config/fastdds_loopback.xml) and pick your own ROS_DOMAIN_ID.
 ``ros2 launch susp_ros suspension.launch.py --show-args`` lists the arguments.
@@ -55,6 +56,7 @@ def _nodes(context, *args, **kwargs):
             package="susp_ros",
             executable=spec.executable,
             name=spec.name,
+            namespace="",  # with name= and a namespace, launch_ros writes the dict under /<name>, not /**
             parameters=[params_file, spec.parameters],
             output="screen",
         )
