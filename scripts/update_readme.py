@@ -4,7 +4,7 @@
 
 Replaces the text between ``<!-- NAME:begin -->`` and ``<!-- NAME:end -->`` for
 ``results`` (from report/metrics.json of ``python -m susp_ros.compare``), ``topics``
-(from susp_ros.ros.topics) and ``bench`` (from the benchmark JSON, when present).
+(from susp_ros.ros.topics), ``params`` (the nodes' NODE_PARAMS) and ``bench`` (from the benchmark JSON, when present).
 """
 
 from __future__ import annotations
@@ -79,6 +79,26 @@ def bench_table(doc: dict) -> str:
     return "\n".join(rows)
 
 
+def node_params_table() -> str:
+    """Every node parameter: node, name, default, whether it may change at runtime, description."""
+    import importlib
+
+    rows = ["| node | parameter | default | at runtime | description |", "|---|---|---|---|---|"]
+    for node in ("plant", "controller", "road", "recorder", "player"):
+        for p in importlib.import_module(f"susp_ros.ros.{node}_node").NODE_PARAMS:
+            default = repr(p.default) if isinstance(p.default, str) else str(p.default).lower() \
+                if isinstance(p.default, bool) else str(p.default)  # fmt: skip
+            rules = []
+            if p.choices:
+                rules.append("one of " + ", ".join(f"`{c}`" for c in p.choices))
+            for rng in (p.int_range, p.float_range):
+                if rng:
+                    rules.append(f"range [{rng[0]:g}, {rng[1]:g}]")
+            text = p.description + (f" ({'; '.join(rules)})" if rules else "")
+            rows.append(f"| {node} | `{p.name}` | `{default}` | {'read-only' if p.read_only else 'yes'} | {text} |")
+    return "\n".join(rows)
+
+
 def replace_block(text: str, name: str, body: str) -> str:
     pattern = re.compile(rf"(<!-- {name}:begin -->\n)(?:.*?\n)?(<!-- {name}:end -->)", re.S)
     if not pattern.search(text):
@@ -95,6 +115,7 @@ def main() -> int:
     text = readme.read_text()
     text = replace_block(text, "results", results_table(json.loads((Path(args.report) / "metrics.json").read_text())))
     text = replace_block(text, "topics", readme_table())
+    text = replace_block(text, "params", node_params_table())
     bench = Path(args.bench)
     if bench.is_file() and "<!-- bench:begin -->" in text:
         text = replace_block(text, "bench", bench_table(json.loads(bench.read_text())))
