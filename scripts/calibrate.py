@@ -16,7 +16,6 @@ the fit did not see) to ``report/calibration.md`` and ``.json``.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
@@ -27,7 +26,14 @@ from scipy.optimize import minimize
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from susp_ros.cli import user_errors, write_atomic  # noqa: E402
+from susp_ros.cli import (  # noqa: E402
+    ArgumentParser,
+    check_output_dir,
+    check_run_size,
+    check_writable,
+    user_errors,
+    write_atomic,
+)
 from susp_ros.config_edit import update_params_file  # noqa: E402
 from susp_ros.core.experiment import run  # noqa: E402
 from susp_ros.core.metrics import PAPER_METRICS, TABLE_METRICS  # noqa: E402
@@ -129,14 +135,18 @@ def residual_report(params, speed: float, area: float, value: float, evals: int)
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = ArgumentParser(prog="scripts/calibrate.py", description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=str(default_config_path()))
     ap.add_argument("--out", default="report", help="folder for calibration.md/.json")
     ap.add_argument("--no-write", action="store_true", help="report only; leave the params file alone")
     args = ap.parse_args(argv)
     with user_errors():
+        # everything that can be refused, before the first of about 190 runs
         params = load_params(args.config)
-        out = Path(args.out)
+        out = check_output_dir(args.out, "--out")
+        if not args.no_write:  # the chosen values are written back into the params file
+            check_writable(args.config, "--config")
+        check_run_size(params.road.duration, params.sim.control_rate, f"road.duration of {args.config}")
         out.mkdir(parents=True, exist_ok=True)
         speed, area, value, evals = calibrate(params)
         text, doc = residual_report(params, speed, area, value, evals)

@@ -36,7 +36,6 @@ with ``--write``.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import os
@@ -50,7 +49,14 @@ from scipy.optimize import minimize
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from susp_ros.cli import user_errors, write_atomic  # noqa: E402
+from susp_ros.cli import (  # noqa: E402
+    ArgumentParser,
+    check_output_dir,
+    check_run_size,
+    check_writable,
+    user_errors,
+    write_atomic,
+)
 from susp_ros.config_edit import update_params_file  # noqa: E402
 from susp_ros.control.fl_lqr import FlLqrController  # noqa: E402
 from susp_ros.control.lqr import WeightError, lqr_gain  # noqa: E402
@@ -58,6 +64,7 @@ from susp_ros.core.experiment import PAPER_SCENARIOS, make_road, run_metrics  # 
 from susp_ros.core.params import default_config_path, load_params  # noqa: E402
 from susp_ros.core.plant import Plant  # noqa: E402
 from susp_ros.core.simulate import simulate  # noqa: E402
+from susp_ros.errors import InputError  # noqa: E402
 from susp_ros.reporting import target_verdicts  # noqa: E402
 
 # log10 bounds of (q1 z_b, q2 theta, q3 mean deflection, q4 = q5 wheel accelerations, r2 roll input).
@@ -266,8 +273,34 @@ def plot_tradeoff(evals: list[dict], passive: dict, best: dict, path: Path, labe
     plt.close(fig)
 
 
+#: Upper bounds of the search counts: a bigger design would not fit in memory or in a day.
+MAX_SAMPLES = 100_000
+MAX_REFINE = 100_000
+
+
+def check_args(args, spaces: dict[str, tuple]) -> None:
+    """Refuse impossible arguments before any work (InputError/UserError naming the option and the rule)."""
+    if args.controller != "fl_lqr" and args.controller not in spaces:
+        raise InputError(f"--controller {args.controller!r}: must be fl_lqr or one of {', '.join(spaces) or '(none)'}")
+    if args.seed < 0:
+        raise InputError(f"--seed: must be an integer >= 0 (got {args.seed})")
+    for option, value, hi in (("--samples", args.samples, MAX_SAMPLES), ("--refine", args.refine, MAX_REFINE)):
+        if not 0 <= value <= hi:
+            raise InputError(f"{option}: must be an integer in 0..{hi} (got {value})")
+    if not args.starts >= 1:
+        raise InputError(f"--starts: must be an integer >= 1 (got {args.starts})")
+    if not (math.isfinite(args.budget_s) and args.budget_s > 0):
+        raise InputError(f"--budget-s: must be a finite number of seconds > 0 (got {args.budget_s})")
+    params = load_params(args.config)
+    check_output_dir(args.out, "--out")
+    writes_config = (not args.no_write) if args.controller == "fl_lqr" else args.write
+    if writes_config:  # the chosen values are written back into the params file
+        check_writable(args.config, "--config")
+    check_run_size(params.road.duration, params.sim.control_rate, f"road.duration of {args.config}")
+
+
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = ArgumentParser(prog="scripts/tune.py", description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=str(default_config_path()))
     ap.add_argument("--out", default="report")
     ap.add_argument("--seed", type=int, default=0)
@@ -280,11 +313,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--starts", type=int, default=2, help="Nelder-Mead starts from the best samples (not fl_lqr)")
     ap.add_argument("--write", action="store_true", help="write the chosen values to the params file (not fl_lqr)")
     args = ap.parse_args(argv)
-    if args.controller != "fl_lqr":
+    with user_errors():
         spaces = tunable_controllers()
-        if args.controller not in spaces:
-            ap.error(f"--controller {args.controller!r}: must be fl_lqr or one of {', '.join(spaces) or '(none)'}")
-        with user_errors():
+        check_args(args, spaces)
+        if args.controller != "fl_lqr":
             return tune_controller(args, args.controller, spaces[args.controller], time.monotonic())
     with user_errors():
         started = time.monotonic()

@@ -1,7 +1,25 @@
-"""Shared command-line plumbing: one-line user errors, progress, atomic output files."""
+"""Shared command-line plumbing: one-line user errors, up-front checks, progress, atomic output files.
+
+Every CLI refuses an impossible request before doing any work: one line on stderr
+(``error: ...`` naming the option, key or file and the rule), exit status 2, nothing
+written. The checks here are shared by all of them (``python -m susp_ros.sim``,
+``compare``, ``run``, the scripts):
+
+* :func:`check_duration` and :func:`check_run_size`: a run length that is finite, > 0 and
+  whose arrays fit in the memory available now;
+* :func:`check_writable` (one output file) and :func:`check_output_dir` (a folder that
+  will be created if needed): checked by creating and removing a probe file, since
+  ``os.access`` says yes to root for read-only places such as ``/proc``;
+* :class:`ArgumentParser`: argparse with one-line errors (no usage block).
+
+Only the project's own errors (:class:`susp_ros.errors.SuspRosError`) become one line;
+anything else is a defect and keeps its traceback.
+"""
 
 from __future__ import annotations
 
+import argparse
+import math
 import os
 import sys
 import tempfile
@@ -9,32 +27,48 @@ from collections.abc import Callable
 from contextlib import contextmanager
 from pathlib import Path
 
-from .errors import SuspRosError
+from .errors import InputError, SuspRosError
 
 
 class UserError(SuspRosError):
     """Bad input from the user: printed as one line, exit status 2, no traceback."""
 
 
+def one_line(message: str) -> str:
+    """``message`` on one line: line breaks (of a path, a multi-line text) shown as ``\\n``."""
+    return "\\n".join(str(message).splitlines()) or "invalid input"
+
+
 def fail(message: str, status: int = 2) -> None:
-    print(f"error: {message}", file=sys.stderr)
+    print(f"error: {one_line(message)}", file=sys.stderr)
     raise SystemExit(status)
+
+
+def warn(message: str) -> None:
+    """One ``warning:`` line on stderr; the run goes on."""
+    print(f"warning: {one_line(message)}", file=sys.stderr, flush=True)
 
 
 @contextmanager
 def user_errors():
-    """Turn the known user-error types into one line on stderr and a non-zero exit."""
-    from .control.lqr import WeightError
-    from .core.params import ConfigError
+    """Turn the project's user errors (:class:`SuspRosError`) into one line on stderr and exit 2.
 
+    Nothing else is caught: a plain ``ValueError`` or ``OSError`` is a defect and keeps its
+    traceback. Ctrl-C ends with ``error: interrupted`` and exit status 130.
+    """
     try:
         yield
-    except (UserError, ConfigError, WeightError, FileExistsError) as exc:
-        fail(str(exc))
-    except ValueError as exc:  # core input checks (and BagError) are ValueErrors with a one-line message
-        fail(str(exc).splitlines()[0] if str(exc) else "invalid value")
+    except SuspRosError as exc:
+        fail(str(exc) or type(exc).__name__)
     except KeyboardInterrupt:
         fail("interrupted", 130)
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse, but a bad command line is one ``error:`` line (exit 2) instead of usage + error."""
+
+    def error(self, message: str):  # noqa: D401 - argparse's signature
+        fail(f"{message} (see {self.prog} --help)")
 
 
 def progress_printer(label: str) -> Callable[[float], None] | None:
@@ -50,16 +84,220 @@ def progress_printer(label: str) -> Callable[[float], None] | None:
     return show
 
 
-def check_writable(path: str | Path) -> Path:
-    """The output path, after checking its directory exists and is writable."""
-    path = Path(path)
+# -- run length ---------------------------------------------------------------------------------
+
+#: Columns a run records, one float64 each per control period
+#: (``len(simulate.CSV_COLUMNS + simulate.EXTRA_COLUMNS)``).
+RUN_COLUMNS = 30
+#: Float64 columns of scratch a run holds at its peak besides the recorded ones (time grid,
+#: road heights and their temporaries): measured with tracemalloc, 284 B per row in all.
+SCRATCH_COLUMNS = 6
+#: Extra bytes per row of ``python -m susp_ros.sim --csv``: the CSV text is built in memory
+#: before it is written (measured 880-1060 B per row with 17 significant digits).
+CSV_BYTES_PER_ROW = 1200
+
+
+def check_duration(duration_s, what: str = "--duration") -> float:
+    """``duration_s`` as a float, after checking it is a finite number > 0 (InputError naming ``what``)."""
+    try:
+        value = float(duration_s)
+    except (TypeError, ValueError, OverflowError):
+        raise InputError(f"{what}: must be a finite number of seconds > 0 (got {duration_s!r})") from None
+    if not (math.isfinite(value) and value > 0.0):
+        raise InputError(f"{what}: must be a finite number of seconds > 0 (got {duration_s!r})")
+    return value
+
+
+def _read_int(path: str) -> int | None:
+    try:
+        text = Path(path).read_text().strip()
+        return int(text) if text.isdigit() else None
+    except (OSError, ValueError):
+        return None
+
+
+def available_memory_bytes() -> int | None:
+    """Memory this process can still get [B]: MemAvailable (or free pages), capped by a cgroup limit.
+
+    None when the system says nothing (then :func:`check_run_size` does not refuse).
+    """
+    avail = None
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                avail = int(line.split()[1]) * 1024
+                break
+    except (OSError, ValueError, IndexError):
+        pass
+    if avail is None:
+        try:
+            avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+        except (AttributeError, OSError, ValueError):
+            avail = None
+    # a container's limit: cgroup v2, then v1 (an unlimited v1 limit is a huge number, harmless)
+    for limit_file, usage_file in (
+        ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory.current"),
+        ("/sys/fs/cgroup/memory/memory.limit_in_bytes", "/sys/fs/cgroup/memory/memory.usage_in_bytes"),
+    ):
+        limit, usage = _read_int(limit_file), _read_int(usage_file)
+        if limit is not None and usage is not None:
+            room = max(limit - usage, 0)
+            avail = room if avail is None else min(avail, room)
+            break
+    return avail
+
+
+def format_bytes(n: float) -> str:
+    """``n`` bytes in binary units, 3 significant digits: ``7.11 PiB``."""
+    if not math.isfinite(n):
+        return "an unbounded amount"
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB"):
+        if abs(n) < 1024.0 or unit == "EiB":
+            return f"{n:.3g} {unit}"
+        n /= 1024.0
+    raise AssertionError("unreachable")
+
+
+def check_run_size(
+    duration_s,
+    control_rate_hz: float,
+    what: str = "--duration",
+    *,
+    runs: int = 1,
+    columns: int = RUN_COLUMNS + SCRATCH_COLUMNS,
+    extra_bytes_per_row: float = 0.0,
+    available_bytes: int | None = None,
+) -> float:
+    """Refuse a run whose arrays cannot fit in memory; returns the estimated bytes.
+
+    A run holds one row per control period, ``duration_s × control_rate_hz + 1`` rows of
+    ``columns`` float64 values (the recorded columns plus scratch, see :data:`RUN_COLUMNS`,
+    :data:`SCRATCH_COLUMNS`), plus ``extra_bytes_per_row`` (e.g. :data:`CSV_BYTES_PER_ROW`),
+    times ``runs`` when several runs are kept at once (``python -m susp_ros.compare``). RK4
+    substeps are not recorded, so they do not change the size. The estimate is compared
+    with :func:`available_memory_bytes` (or ``available_bytes``).
+
+    Raises
+    ------
+    InputError
+        One line naming ``what`` (the option or config key the duration came from), the
+        memory needed and available, and the longest duration that fits; also for a
+        duration that is not a finite number > 0 (:func:`check_duration`).
+    """
+    duration = check_duration(duration_s, what)
+    rate = float(control_rate_hz)
+    if not (math.isfinite(rate) and rate > 0.0):
+        raise InputError(f"control rate must be a finite number > 0 (got {control_rate_hz!r})")
+    per_row = 8.0 * columns + float(extra_bytes_per_row)
+    rows = duration * rate + 1.0  # a float: 1e300 s must not overflow an int
+    need = rows * per_row * max(int(runs), 1)
+    avail = available_memory_bytes() if available_bytes is None else available_bytes
+    if avail is not None and need > avail:
+        longest = max(avail / (per_row * max(int(runs), 1)) - 1.0, 0.0) / rate
+        several = f" for {int(runs)} runs kept at once" if runs > 1 else ""
+        raise InputError(
+            f"{what} {duration:g} s: {rows:.3g} rows at {rate:g} Hz need about {format_bytes(need)} of memory"
+            f"{several}, only {format_bytes(avail)} available (at most about {longest:.3g} s fits)"
+        )
+    return need
+
+
+# -- output paths -------------------------------------------------------------------------------
+
+
+def _label(path: Path, what: str | None) -> str:
+    return f"{what} {path}" if what else str(path)
+
+
+def _check_name(path: str | os.PathLike, what: str | None) -> Path:
+    text = os.fspath(path)
+    if not isinstance(text, str) or not text:
+        raise InputError(f"{what or 'output path'}: must be a non-empty path (got {path!r})")
+    if "\0" in text:
+        raise InputError(f"{what or 'output path'} {text!r}: a path cannot contain a NUL character")
+    try:
+        os.fsencode(text)
+    except (UnicodeError, ValueError):
+        raise InputError(f"{what or 'output path'} {text!r}: not a valid file name on this system") from None
+    return Path(text)
+
+
+def _probe_dir(directory: Path, label: str) -> None:
+    """Create and remove a file in ``directory``, as :func:`write_atomic` will: InputError if that fails."""
+    try:
+        fd, probe = tempfile.mkstemp(dir=directory, prefix=".susp_ros_probe.", suffix=".tmp")
+    except OSError as exc:
+        raise InputError(f"{label}: cannot create a file in directory {directory} ({exc.strerror or exc})") from None
+    os.close(fd)
+    try:
+        os.unlink(probe)
+    except OSError:
+        pass
+
+
+def check_writable(path: str | os.PathLike, what: str | None = None) -> Path:
+    """The output file ``path``, after checking it can be written as :func:`write_atomic` writes it.
+
+    Its directory must exist and take a new file (tried with a probe file that is removed
+    at once: permission bits alone are not enough, root may "write" to ``/proc``); the path
+    itself must not be a directory or another non-regular file (a device, a pipe), which an
+    atomic replace would destroy. ``what`` (e.g. ``"--csv"``) prefixes the message.
+
+    Raises
+    ------
+    UserError
+        One line naming ``what``, the path and the rule (an :class:`InputError` for a path
+        that is not a valid name at all).
+    """
+    path = _check_name(path, what)
+    label = _label(path, what)
     parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise UserError(f"{path}: directory {parent} does not exist")
-    if not os.access(parent, os.W_OK):
-        raise UserError(f"{path}: directory {parent} is not writable")
-    if path.is_dir():
-        raise UserError(f"{path}: is a directory")
+    try:
+        if path.is_dir():
+            raise UserError(f"{label}: is a directory")
+        if path.exists() and not path.is_file():
+            raise UserError(f"{label}: exists and is not a regular file")
+        if not parent.exists():
+            raise UserError(f"{label}: directory {parent} does not exist")
+        if not parent.is_dir():
+            raise UserError(f"{label}: {parent} is not a directory")
+    except OSError as exc:  # e.g. a name too long to stat
+        raise UserError(f"{label}: cannot use this path ({exc.strerror or exc})") from None
+    _probe_dir(parent, label)
+    return path
+
+
+def check_output_dir(path: str | os.PathLike, what: str | None = None) -> Path:
+    """The output folder ``path``, after checking it is, or can be created as, a writable directory.
+
+    An existing ``path`` must be a directory that takes a new file; otherwise the nearest
+    existing parent must be a directory that takes a new file (tried with a probe file,
+    removed at once), so that ``mkdir(parents=True)`` and the writes after it will succeed.
+    Nothing is created here. ``what`` (e.g. ``"--out"``) prefixes the message.
+
+    Raises
+    ------
+    UserError
+        One line naming ``what``, the path and the rule.
+    """
+    path = _check_name(path, what)
+    label = _label(path, what)
+    try:
+        probe = path
+        while not probe.exists():
+            if probe.is_symlink():
+                raise UserError(f"{label}: {probe} is a dangling symbolic link")
+            if probe.parent == probe:
+                break
+            probe = probe.parent if str(probe.parent) else Path(".")
+        if not probe.exists():
+            raise UserError(f"{label}: no existing parent directory")
+        if not probe.is_dir():
+            where = "exists and is not a directory" if probe == path else f"{probe} is not a directory"
+            raise UserError(f"{label}: {where}")
+    except OSError as exc:
+        raise UserError(f"{label}: cannot use this path ({exc.strerror or exc})") from None
+    _probe_dir(probe, label)
     return path
 
 

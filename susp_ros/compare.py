@@ -3,37 +3,52 @@
 Runs every controller on both paper scenarios with the offline engine and writes
 the tables (paper Tables 2 and 3 layout, with the paper's numbers beside ours),
 the extra metrics, the target verdicts for ``fl_lqr`` and the plots.
+
+Refused before the first run (one ``error:`` line, exit 2, nothing written): a bad
+config, scenario or controller, an ``--out`` folder that cannot be created or written,
+runs whose arrays (all kept for the report) do not fit in the memory available.
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 
-from .cli import user_errors
+from .cli import ArgumentParser, check_output_dir, check_run_size, user_errors, warn
 from .control import CONTROLLERS
-from .core.experiment import PAPER_SCENARIOS, run
+from .core.experiment import PAPER_SCENARIOS, make_road, road_warnings, run
 from .core.params import load_params
 from .core.plant import Plant
 from .reporting import write_report
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m susp_ros.compare", description=__doc__.splitlines()[0])
+    ap = ArgumentParser(prog="python -m susp_ros.compare", description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="report", help="output folder (default: report)")
     ap.add_argument("--config", help="params file (default: config/params.yaml)")
     ap.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=list(CONTROLLERS))
     ap.add_argument("--scenarios", nargs="+", default=list(PAPER_SCENARIOS))
     args = ap.parse_args(argv)
     with user_errors():
+        # everything that can be refused, before the first run
         params = load_params(args.config)
+        roads = {s: make_road(params, s) for s in dict.fromkeys(args.scenarios)}
+        check_output_dir(args.out, "--out")
+        controllers = ["passive", *[c for c in dict.fromkeys(args.controllers) if c != "passive"]]
+        total = len(controllers) * len(roads)
+        check_run_size(
+            params.road.duration,
+            params.sim.control_rate,
+            f"road.duration of {args.config or 'config/params.yaml'}",
+            runs=total,
+        )
+        for scenario, road in roads.items():
+            for message in road_warnings(params, road):
+                warn(f"{scenario}: {message}")
         plant = Plant(params)
-        controllers = ["passive", *[c for c in args.controllers if c != "passive"]]
         runs = {}
-        total = len(controllers) * len(args.scenarios)
         started = time.monotonic()
-        for i, (scenario, name) in enumerate((s, c) for s in args.scenarios for c in controllers):
+        for i, (scenario, name) in enumerate((s, c) for s in roads for c in controllers):
             print(f"[compare] {i + 1}/{total} {scenario} {name}", file=sys.stderr, flush=True)
             result, metrics = run(params, scenario, name, plant=plant)
             runs[(scenario, name)] = (result.columns, metrics)

@@ -2,20 +2,38 @@
 
 Writes the time series as CSV (one row per control period; columns in
 :data:`susp_ros.core.simulate.CSV_COLUMNS`) and the MODEL.md 9 metrics as JSON.
+
+An impossible request is refused before any work (one ``error:`` line, exit 2, nothing
+written): a bad config or scenario, a road beyond the limits of
+:mod:`susp_ros.core.road`, a duration that is not a finite number > 0 or whose arrays
+do not fit in the memory available, an output file whose directory is missing or
+cannot be written. A road the model can run but that exceeds the suspension travel
+gets one ``warning:`` line (:func:`susp_ros.core.experiment.road_warnings`).
 """
 
 from __future__ import annotations
 
-import argparse
 import io
 import json
+import os
 import sys
 
 import numpy as np
 
-from .cli import check_writable, progress_printer, user_errors, write_atomic
+from .cli import (
+    CSV_BYTES_PER_ROW,
+    ArgumentParser,
+    UserError,
+    check_duration,
+    check_run_size,
+    check_writable,
+    progress_printer,
+    user_errors,
+    warn,
+    write_atomic,
+)
 from .control import CONTROLLERS
-from .core.experiment import make_road, run
+from .core.experiment import make_road, road_warnings, run
 from .core.params import load_params
 from .core.simulate import CSV_COLUMNS, RunResult
 
@@ -42,8 +60,8 @@ def metrics_document(metrics: dict, result: RunResult) -> dict:
     return doc
 
 
-def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="python -m susp_ros.sim", description=__doc__.splitlines()[0])
+def build_parser() -> ArgumentParser:
+    ap = ArgumentParser(prog="python -m susp_ros.sim", description=__doc__.splitlines()[0])
     ap.add_argument(
         "--scenario", required=True, help="same_time | different_time | iso8608:<A-H>:<seed>[:tracks] | step:<h>"
     )
@@ -55,27 +73,49 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def check_request(args) -> tuple:
+    """Everything that can be refused, before any work: (params, duration_s, {option: output path}).
+
+    Config, scenario (and its physical limits), duration (finite, > 0, arrays that fit in
+    memory) and output files (directory exists and takes a new file; not both the same file).
+    Road warnings are printed here, once.
+    """
+    params = load_params(args.config)
+    what = "--duration" if args.duration is not None else f"road.duration of {args.config or 'config/params.yaml'}"
+    duration = check_duration(args.duration if args.duration is not None else params.road.duration, what)
+    road = make_road(params, args.scenario)  # a bad scenario or an absurd road: InputError
+    outputs = {opt: check_writable(p, opt) for opt, p in (("--csv", args.csv), ("--metrics-json", args.metrics_json))
+               if p is not None}  # fmt: skip
+    if len(outputs) == 2 and os.path.realpath(outputs["--csv"]) == os.path.realpath(outputs["--metrics-json"]):
+        raise UserError(f"--metrics-json {outputs['--metrics-json']}: same file as --csv")
+    check_run_size(
+        duration,
+        params.sim.control_rate,
+        what,
+        extra_bytes_per_row=CSV_BYTES_PER_ROW if "--csv" in outputs else 0.0,
+    )
+    for message in road_warnings(params, road):
+        warn(message)
+    return params, duration, outputs
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     with user_errors():
-        params = load_params(args.config)
-        if args.duration is not None and not args.duration > 0:
-            raise ValueError(f"--duration: must be > 0 (got {args.duration})")
-        make_road(params, args.scenario)  # reject a bad scenario before any work
-        outputs = [check_writable(p) for p in (args.csv, args.metrics_json) if p]
+        params, duration, outputs = check_request(args)
         result, metrics = run(
             params,
             args.scenario,
             args.controller,
-            duration_s=args.duration,
+            duration_s=duration,
             progress=progress_printer(f"{args.scenario}/{args.controller}"),
         )
         doc = metrics_document(metrics, result)
-        if args.csv:
-            write_atomic(outputs[0], csv_text(result))
-        if args.metrics_json:
-            write_atomic(outputs[-1], json.dumps(doc, indent=2) + "\n")
-        if not (args.csv or args.metrics_json):
+        if "--csv" in outputs:
+            write_atomic(outputs["--csv"], csv_text(result))
+        if "--metrics-json" in outputs:
+            write_atomic(outputs["--metrics-json"], json.dumps(doc, indent=2) + "\n")
+        if not outputs:
             json.dump(doc, sys.stdout, indent=2)
             sys.stdout.write("\n")
     return 0

@@ -148,6 +148,22 @@ def test_unsolvable_riccati_is_refused(params):
     assert "weights" in str(err.value)
 
 
+def test_unsolvable_clipped_lqr_riccati_is_refused(params):
+    """A body 4 million times lighter in roll: scipy's CARE fails; a WeightError (one line), not a ValueError."""
+    from susp_ros.core.params import with_overrides
+
+    with pytest.raises(WeightError, match="clipped_lqr: .*Riccati equation not solvable"):
+        make_controller("clipped_lqr", with_overrides(params, {"vehicle.roll_inertia": 1e-3}))
+
+
+def test_unknown_controller_name_is_an_input_error(params):
+    from susp_ros.errors import InputError
+
+    for name in ("lqr", "", None, ["fl_lqr"]):
+        with pytest.raises(InputError, match="must be one of"):
+            make_controller(name, params)
+
+
 def test_set_weights_keeps_old_gain_on_error(params, plant):
     ctl = FlLqrController(params, plant)
     before = ctl.gain.copy()

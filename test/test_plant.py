@@ -162,3 +162,20 @@ def test_unloaded_start_drops_about_20_mm(params):
     eq = static_equilibrium(p)
     assert result["z_b"][0] == pytest.approx(-eq.body_z_m)
     assert -eq.body_z_m == pytest.approx(0.0213, abs=0.001)
+
+
+def test_parameters_without_a_finite_equilibrium_are_a_config_error(params):
+    from susp_ros.core.params import ConfigError
+
+    # a rod so thin next to the bore that the net piston area rounds to 0
+    with pytest.raises(ConfigError, match="static equilibrium"):
+        Plant(with_overrides(params, {"strut.rod": 2.5e-10}))
+
+
+def test_a_diverging_run_is_a_one_line_user_error(params):
+    from susp_ros.core.experiment import DivergedError
+
+    # 18 000 times the body mass: the state leaves the finite numbers in the first period
+    absurd = with_overrides(params, {"vehicle.body_mass": 2.2e8, "road.duration": 0.05})
+    with pytest.raises(DivergedError, match=r"same_time/passive diverged: state \w+ is not finite from t = "):
+        run(absurd, "same_time", "passive")

@@ -7,7 +7,18 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from susp_ros.core.road import BumpRoad, Iso8608Road, Road, StepRoad, parse_scenario, sine_bump
+from susp_ros.core.road import (
+    MAX_OBSTACLE_HEIGHT_M,
+    MAX_SEED,
+    MAX_SPEED_MPS,
+    BumpRoad,
+    Iso8608Road,
+    Road,
+    StepRoad,
+    parse_scenario,
+    sine_bump,
+)
+from susp_ros.errors import InputError
 
 H, L, V = 0.04, 0.4, 10.0
 BUMP = {"speed_mps": V, "bump_height_m": H, "bump_length_m": L}
@@ -239,10 +250,17 @@ def test_parse_custom_start_times():
         "step:high",
         "step:nan",
         "step:0.1:right",
+        "step:5",  # higher than a crane tire's radius (MAX_OBSTACLE_HEIGHT_M)
+        "step:-0.51:left",
+        "step:1e400",
+        "iso8608:C:²",  # a Unicode digit is not a seed
+        "iso8608:C:9223372036854775808",  # 2^63: more than a ROS integer parameter holds
+        "iso8608:C:1:nan",
+        "iso8608:C:1:-0.1",
     ],
 )
 def test_parse_rejects_bad_specs_in_one_line(spec):
-    with pytest.raises(ValueError) as err:
+    with pytest.raises(InputError) as err:  # an InputError is a ValueError
         parse_scenario(spec, **BUMP)
     message = str(err.value)
     assert "\n" not in message
@@ -272,3 +290,28 @@ def test_iso8608_fast_uniform_grid_equals_direct_sum():
     direct = np.array([road.heights(float(x)) for x in uneven])
     np.testing.assert_allclose(ul, direct[:, 0], rtol=0, atol=1e-12)
     assert np.std(zl) > 1e-3
+
+
+def test_limits_of_user_input():
+    # the limits themselves are accepted
+    assert parse_scenario(f"step:{MAX_OBSTACLE_HEIGHT_M}", **BUMP).height_m == MAX_OBSTACLE_HEIGHT_M
+    assert parse_scenario(f"step:-{MAX_OBSTACLE_HEIGHT_M}:left", **BUMP).left_only
+    assert parse_scenario(f"iso8608:A:{MAX_SEED}", **BUMP).seed == MAX_SEED
+    assert parse_scenario("iso8608:A:" + "0" * 5000 + "7", **BUMP).seed == 7  # leading zeros: no int() limit
+    long_spec = "step:" + "x" * 1000
+    with pytest.raises(InputError) as err:
+        parse_scenario(long_spec, **BUMP)
+    assert len(str(err.value)) < 400  # a long spec is shown cut short
+    # the road classes check them too, for callers that build roads directly
+    for build, match in (
+        (lambda: StepRoad(0.6, 0.5, V), "height_m"),
+        (lambda: BumpRoad(-0.6, L, V, 0.5, 0.5), "height_m"),
+        (lambda: BumpRoad(H, L, MAX_SPEED_MPS * 1.01, 0.5, 0.5), "speed_mps"),
+        (lambda: Iso8608Road("C", MAX_SEED + 1, V), "seed"),
+        (lambda: Iso8608Road("C", 1, 0.0), "speed_mps"),
+        (lambda: StepRoad(0.1, 0.5, V, ramp_m=-1.0), "ramp_m"),
+        (lambda: BumpRoad(H, L, V, 0.5, float("nan")), "right_start_s"),
+        (lambda: BumpRoad(H, 10**400, V, 0.5, 0.5), "length_m"),
+    ):
+        with pytest.raises(InputError, match=match):
+            build()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from ..core.params import Params
 from ..core.plant import Plant
+from ..errors import InputError
 from .base import Command, Controller, PassiveController
 from .baselines import ClippedLqrController, GroundhookController, HybridController, SkyhookController
 from .bounded_hybrid import BoundedHybridController
@@ -21,11 +22,11 @@ CONTROLLERS: dict[str, type[Controller]] = {
 
 
 def make_controller(name: str, params: Params, plant: Plant | None = None) -> Controller:
-    """Controller ``name`` (one of :data:`CONTROLLERS`) for ``params``."""
+    """Controller ``name`` (one of :data:`CONTROLLERS`) for ``params``; InputError for another name."""
     try:
         cls = CONTROLLERS[name]
-    except KeyError:
-        raise ValueError(f"controller {name!r}: must be one of {', '.join(CONTROLLERS)}") from None
+    except (KeyError, TypeError):  # TypeError: an unhashable "name"
+        raise InputError(f"controller {name!r}: must be one of {', '.join(CONTROLLERS)}") from None
     return cls(params, plant)
 
 

@@ -20,6 +20,7 @@ from ..core.params import Params
 from ..core.plant import N_STATE, Plant, static_forces
 from . import kernels
 from .base import Controller
+from .lqr import WeightError
 
 
 class SkyhookController(Controller):
@@ -121,8 +122,17 @@ class ClippedLqrController(Controller):
         Q = C.T @ q @ C + params.control.epsilon * np.eye(N_STATE)
         R = r + D.T @ q @ D
         N = C.T @ q @ D
-        P = scipy.linalg.solve_continuous_are(A, B, 0.5 * (Q + Q.T), 0.5 * (R + R.T), s=N)
-        self.gain = np.ascontiguousarray(np.linalg.solve(0.5 * (R + R.T), B.T @ P + N.T))
+        try:
+            P = scipy.linalg.solve_continuous_are(A, B, 0.5 * (Q + Q.T), 0.5 * (R + R.T), s=N)
+            gain = np.linalg.solve(0.5 * (R + R.T), B.T @ P + N.T)
+        except (ValueError, np.linalg.LinAlgError) as exc:  # scipy's words for "no solution"
+            raise WeightError(
+                f"clipped_lqr: weights control.q={list(params.control.q)}, control.r={list(params.control.r)}: "
+                f"Riccati equation not solvable for these parameters ({str(exc).splitlines()[0] or type(exc).__name__})"
+            ) from None
+        if not np.all(np.isfinite(gain)):
+            raise WeightError("clipped_lqr: the Riccati gain is not finite for these parameters")
+        self.gain = np.ascontiguousarray(gain)
 
     def desired_forces(self, x: np.ndarray) -> tuple[float, float]:
         """Desired damping forces (Fd_l, Fd_r) = -K x [N]."""

@@ -11,11 +11,16 @@ checks that.
 Only controllers whose ``kernel`` attribute is not None run here (the
 built-in laws, unless a subclass overrides one of their methods).
 
-numba's on-disk cache of :func:`run_periods` is keyed on this file only, not on
-the kernels it inlines: a change to :mod:`susp_ros.control.kernels` (e.g. a new
-``KIND_*`` law) must come with an edit here, or a stale cache keeps running the
-old dispatch. Laws: passive, fl_lqr, skyhook, groundhook, hybrid, clipped_lqr,
-bounded_hybrid (``kernels.KIND_NAMES``).
+numba's own cache check of :func:`run_periods` looks at this file only, not at the
+kernels it inlines, so ``susp_ros/__init__.py`` points ``NUMBA_CACHE_DIR`` at
+``~/.cache/susp_ros/numba/<hash>`` (``$XDG_CACHE_HOME`` if set), the hash taken over
+every compiled source (core/hydraulics.py, core/plant.py, core/fastloop.py,
+control/kernels.py): an edit of any of them, e.g. a new ``KIND_*`` law in
+:mod:`susp_ros.control.kernels`, starts a fresh cache with no edit here. A new
+compiled source file must be added to ``_COMPILED_SOURCES`` there; a
+``NUMBA_CACHE_DIR`` set by the user is used as is, without that protection.
+Laws: passive, fl_lqr, skyhook, groundhook, hybrid, clipped_lqr, bounded_hybrid
+(``kernels.KIND_NAMES``).
 """
 
 from __future__ import annotations
@@ -27,7 +32,7 @@ from numba import njit
 
 from ..control import kernels as ck
 from .plant import STATE_NAMES, Plant, dynamics_into, rk4_period, strut_forces, strut_kinematics
-from .simulate import CSV_COLUMNS, EXTRA_COLUMNS, RunResult, road_on_grid
+from .simulate import CSV_COLUMNS, EXTRA_COLUMNS, RunResult, check_duration_s, road_on_grid
 
 __all__ = ["KERNEL_COLUMNS", "run_periods", "simulate_fast", "supports"]
 
@@ -144,11 +149,12 @@ def simulate_fast(
 
     Raises
     ------
+    InputError
+        ``duration_s`` not a finite number > 0 (a ``ValueError``).
     ValueError
-        ``duration_s`` not > 0, or a controller without a kernel.
+        A controller without a kernel.
     """
-    if not duration_s > 0:
-        raise ValueError(f"duration_s must be > 0 (got {duration_s})")
+    check_duration_s(duration_s)
     spec = getattr(controller, "kernel", None)
     if spec is None:
         raise ValueError(f"controller {getattr(controller, 'name', controller)!r} has no compiled kernel")

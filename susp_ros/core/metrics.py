@@ -201,21 +201,14 @@ def _prewarp(f_hz: float, fs_hz: float) -> float:
     return 2.0 * fs_hz * math.tan(math.pi * f_hz / fs_hz)
 
 
-def _wk_analog_sections(fs_hz: float | None) -> list[tuple[list[float], list[float]]]:
+def _wk_analog_sections(fs_hz: float) -> list[tuple[list[float], list[float]]]:
     """Wk as four analog biquads (b, a), s-polynomials highest power first.
 
-    With ``fs_hz`` each section's characteristic frequencies are prewarped
-    for the bilinear map; with None they are the standard's.
+    Each section's characteristic frequencies are prewarped for the bilinear map at ``fs_hz``.
     """
-    if fs_hz is None:
 
-        def w(f: float) -> float:
-            return 2.0 * math.pi * f
-
-    else:
-
-        def w(f: float) -> float:
-            return _prewarp(f, fs_hz)
+    def w(f: float) -> float:
+        return _prewarp(f, fs_hz)
 
     w1, w2, w3, w4 = w(_WK_F1), w(_WK_F2), w(_WK_F3), w(_WK_F4)
     w5, w6 = w(_WK_F5), w(_WK_F6)
@@ -228,15 +221,6 @@ def _wk_analog_sections(fs_hz: float | None) -> list[tuple[list[float], list[flo
     # (f5/f6)² ≈ 0.5 at low frequency rising to 1 above f6.
     upward_step = ([1.0, w5 / _WK_Q5, w5**2], [1.0, w6 / _WK_Q6, w6**2])
     return [high_pass, low_pass, transition, upward_step]
-
-
-def _wk_analog_response(f_hz: ArrayLike) -> NDArray[np.complex128]:
-    """Analog Wk transfer function H(j2πf) of ISO 2631-1 Annex A."""
-    s = 2j * np.pi * np.asarray(f_hz, dtype=float)
-    h = np.full(s.shape, _WK_K, dtype=complex)
-    for b, a in _wk_analog_sections(None):
-        h *= np.polyval(b, s) / np.polyval(a, s)
-    return h
 
 
 def wk_filter(fs_hz: float) -> NDArray[np.float64]:

@@ -4,6 +4,12 @@ One frozen dataclass per group, validated on construction; :func:`load_params`
 reads ``config/params.yaml`` (ROS 2 params-file layout) and refuses unknown,
 missing, non-numeric and out-of-range values with a :class:`ConfigError` whose
 message names the key and the rule.
+
+Physical limits beyond the type rules: ``road.speed`` at most 50 m/s and
+``road.bump_height`` at most 0.5 m (:data:`susp_ros.core.road.MAX_SPEED_MPS`,
+:data:`~susp_ros.core.road.MAX_OBSTACLE_HEIGHT_M`); ``sim.control_rate`` at least
+400 Hz (the ISO 2631 Wk filter of the metrics needs it, ``metrics.WK_MIN_FS_HZ``);
+``sim.substeps`` at most :data:`MAX_SUBSTEPS`.
 """
 
 from __future__ import annotations
@@ -19,6 +25,7 @@ from typing import Any
 import yaml
 
 from ..errors import InputError
+from .road import MAX_OBSTACLE_HEIGHT_M, MAX_SPEED_MPS
 
 __all__ = [
     "ConfigError",
@@ -40,6 +47,20 @@ __all__ = [
 
 class ConfigError(InputError):
     """A configuration value breaks a rule; the message names the key."""
+
+
+#: Largest ``sim.substeps`` (RK4 steps per control period): 10 MHz integration at 1 kHz control.
+MAX_SUBSTEPS = 10000
+
+
+def _short_repr(value: Any, limit: int = 80) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _key_text(key: Any) -> str:
+    """A key as the message shows it: plain if it is a simple name, else quoted (so one line)."""
+    return key if isinstance(key, str) and key.isidentifier() else _short_repr(key, 40)
 
 
 # Rules, attached to each field as metadata: ("pos",) > 0, ("nonneg",) >= 0,
@@ -67,7 +88,12 @@ def _rule_text(rule: tuple) -> str:
 
 
 def _is_number(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an int too large for a float
+        return False
 
 
 def _check_scalar(value: Any, rule: tuple) -> bool:
@@ -98,7 +124,7 @@ def _validate(obj: Any, group: str) -> None:
         else:
             ok = _check_scalar(value, rule)
         if not ok:
-            raise ConfigError(f"{key}: {_rule_text(rule)} (got {value!r})")
+            raise ConfigError(f"{key}: {_rule_text(rule)} (got {_short_repr(value)})")
 
 
 class _Group:
@@ -195,15 +221,34 @@ class RoadParams(_Group):
     second_bump_time: float = _f(("nonneg",), "time the right wheel reaches the bump in different_time", "s")
     duration: float = _f(("pos",), "run length", "s")
 
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.speed > MAX_SPEED_MPS:
+            raise ConfigError(
+                f"road.speed: must be at most {MAX_SPEED_MPS:g} m/s (180 km/h, twice a mobile crane's top "
+                f"road speed) (got {self.speed})"
+            )
+        if self.bump_height > MAX_OBSTACLE_HEIGHT_M:
+            raise ConfigError(
+                f"road.bump_height: must be at most {MAX_OBSTACLE_HEIGHT_M:g} m (about a crane tire's radius) "
+                f"(got {self.bump_height})"
+            )
+
 
 @dataclass(frozen=True)
 class SimParams(_Group):
     """Integration (MODEL.md section 10)."""
 
     GROUP = "sim"
-    control_rate: float = _f(("range", 10.0, 100000.0), "control rate; the command is held per period", "Hz")
+    # >= 400 Hz: the ISO 2631 Wk filter of the metrics needs it (metrics.WK_MIN_FS_HZ).
+    control_rate: float = _f(("range", 400.0, 100000.0), "control rate; the command is held per period", "Hz")
     substeps: int = _f(("int_pos",), "RK4 steps per control period", "")
     initial_condition: str = _f(("choice", "equilibrium", "unloaded_tires"), "initial state", "")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.substeps > MAX_SUBSTEPS:
+            raise ConfigError(f"sim.substeps: must be an integer in 1..{MAX_SUBSTEPS} (got {self.substeps})")
 
 
 @dataclass(frozen=True)
@@ -307,7 +352,7 @@ def params_from_dict(data: Mapping[str, Any], source: str = "config") -> Params:
         raise ConfigError(f"{source}: must map parameter groups to keys")
     for group in data:
         if group not in _GROUPS:
-            raise ConfigError(f"{group}: unknown parameter group (known: {', '.join(_GROUPS)})")
+            raise ConfigError(f"{_key_text(group)}: unknown parameter group (known: {', '.join(_GROUPS)})")
     built = {}
     for group, cls in _GROUPS.items():
         values = data.get(group)
@@ -316,7 +361,7 @@ def params_from_dict(data: Mapping[str, Any], source: str = "config") -> Params:
         names = [f.name for f in fields(cls)]
         for key in values:
             if key not in names:
-                raise ConfigError(f"{group}.{key}: unknown key (known: {', '.join(names)})")
+                raise ConfigError(f"{group}.{_key_text(key)}: unknown key (known: {', '.join(names)})")
         for key in names:
             if key not in values:
                 raise ConfigError(f"{group}.{key}: missing key")
@@ -354,15 +399,21 @@ def load_params(path: str | Path | None = None) -> Params:
     """
     path = Path(path) if path is not None else default_config_path()
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a UTF-8 text file") from None
+    except ValueError as exc:  # a NUL character in the name
+        raise ConfigError(f"{path!r}: cannot read ({exc})") from None
     try:
         data = yaml.load(text, Loader=_Yaml12FloatLoader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
         raise ConfigError(f"{path}: malformed YAML{where}") from None
+    except (ValueError, OverflowError, RecursionError) as exc:  # e.g. a 5000-digit int, a 13th month
+        raise ConfigError(f"{path}: malformed YAML ({type(exc).__name__}: {_short_repr(str(exc))})") from None
     if isinstance(data, Mapping) and any(isinstance(v, Mapping) and "ros__parameters" in v for v in data.values()):
         # ROS params-file layout: the model is the wildcard section; per-node sections
         # (plant:, controller:, ...) hold node parameters the core does not use.
@@ -384,7 +435,8 @@ def with_overrides(params: Params, overrides: Mapping[str, Any]) -> Params:
     for dotted, value in overrides.items():
         group, _, key = dotted.partition(".")
         if group not in _GROUPS or key not in {f.name for f in fields(_GROUPS[group])}:
-            raise ConfigError(f"{dotted}: unknown parameter")
+            shown = dotted if isinstance(dotted, str) and all(p.isidentifier() for p in dotted.split(".")) else None
+            raise ConfigError(f"{shown or _short_repr(dotted, 40)}: unknown parameter")
         groups.setdefault(group, {})[key] = value
     return dataclasses.replace(
         params, **{g: dataclasses.replace(getattr(params, g), **kv) for g, kv in groups.items()}

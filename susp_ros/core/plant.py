@@ -42,7 +42,7 @@ from .hydraulics import (
     end_stop_force,
     spring_forces,
 )
-from .params import Params
+from .params import ConfigError, Params
 
 STATE_NAMES = ("z_lw", "dz_lw", "z_rw", "dz_rw", "z_b", "dz_b", "theta", "dtheta")
 N_STATE = 8
@@ -163,11 +163,19 @@ def static_equilibrium(params: Params) -> Equilibrium:
     """
     v = params.vehicle
     net_area = params.bore_area - params.annulus_area
-    p_eq = v.body_mass * v.gravity / (2.0 * net_area)
     gas = params.gas
-    vol_eq = gas.gas_volume * (gas.precharge_pressure / p_eq) ** (1.0 / gas.polytropic_exponent)
-    s_eq = (gas.gas_volume - vol_eq) / net_area
-    z_w = -(v.wheel_mass + 0.5 * v.body_mass) * v.gravity / v.tire_stiffness
+    try:
+        p_eq = v.body_mass * v.gravity / (2.0 * net_area)
+        vol_eq = gas.gas_volume * (gas.precharge_pressure / p_eq) ** (1.0 / gas.polytropic_exponent)
+        s_eq = (gas.gas_volume - vol_eq) / net_area
+        z_w = -(v.wheel_mass + 0.5 * v.body_mass) * v.gravity / v.tire_stiffness
+    except (ZeroDivisionError, OverflowError):
+        p_eq = s_eq = z_w = math.nan
+    if not all(math.isfinite(x) for x in (p_eq, s_eq, z_w)):
+        raise ConfigError(
+            "vehicle, strut, gas: the parameters give no finite static equilibrium "
+            "(values many orders of magnitude away from the shipped config?)"
+        )
     return Equilibrium(wheel_z_m=z_w, body_z_m=z_w - s_eq, compression_m=s_eq, pressure_pa=p_eq)
 
 
@@ -307,16 +315,10 @@ def roll_stiffness(params: Params, angle_rad: float = 1e-4) -> float:
     return -(moments[0] - moments[1]) / (2.0 * angle_rad)
 
 
-def check_finite(x: np.ndarray) -> bool:
-    """True when every state entry is finite."""
-    return all(math.isfinite(v) for v in x)
-
-
 __all__ = [
     "STATE_NAMES",
     "Equilibrium",
     "Plant",
-    "check_finite",
     "derivative_into",
     "dynamics_into",
     "rk4_period",

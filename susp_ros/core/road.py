@@ -15,6 +15,24 @@ StepRoad
 
 ``parse_scenario`` turns a scenario string (``same_time``,
 ``different_time``, ``iso8608:C:7``, ``step:0.05``) into one of these.
+
+Limits on user input
+--------------------
+Values a user gives (a scenario string, the road group of the params file) that
+break a rule raise :class:`~susp_ros.errors.InputError` (a ``ValueError``) with one
+line naming the value and the rule. Beyond the type rules (finite numbers, lengths
+> 0, ISO class A-H, seed a non-negative integer, coherence in [0, 1]):
+
+* a step or bump height of magnitude above :data:`MAX_OBSTACLE_HEIGHT_M` (0.5 m,
+  about the radius of a crane tire; the point-contact tire model cannot climb
+  anything higher) is refused;
+* a speed above :data:`MAX_SPEED_MPS` (50 m/s = 180 km/h, twice a mobile crane's
+  top road speed) is refused;
+* a seed above :data:`MAX_SEED` (2^63 - 1, what a ROS integer parameter holds) is refused.
+
+Heights above the strut stroke (plus the static tire deflection) are allowed here:
+they drive the struts into their end stops, which the extreme-road tests do on
+purpose. :func:`susp_ros.core.experiment.road_warnings` words the warning the CLIs print.
 """
 
 from __future__ import annotations
@@ -26,7 +44,12 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import InputError
+
 __all__ = [
+    "MAX_OBSTACLE_HEIGHT_M",
+    "MAX_SEED",
+    "MAX_SPEED_MPS",
     "BumpRoad",
     "Heights",
     "Iso8608Road",
@@ -42,6 +65,13 @@ ISO8608_N0_CYCLES_PER_M = 0.1
 ISO8608_GD_N0_CLASS_A_M3 = 16e-6
 #: Road classes in order of roughness.
 ISO8608_CLASSES = "ABCDEFGH"
+#: Largest |height| of a step or bump, m: about a crane tire's radius; the point-contact
+#: tire model cannot represent climbing anything higher.
+MAX_OBSTACLE_HEIGHT_M = 0.5
+#: Largest vehicle speed, m/s (180 km/h, twice a mobile crane's top road speed).
+MAX_SPEED_MPS = 50.0
+#: Largest ISO 8608 phase seed: what a ROS 2 integer parameter (int64) holds.
+MAX_SEED = 2**63 - 1
 
 #: Road heights (z_lr, z_rr), m: floats for a scalar time, arrays otherwise.
 Heights = tuple[float, float] | tuple[NDArray[np.float64], NDArray[np.float64]]
@@ -56,17 +86,33 @@ _BLOCK = 64
 def _check_finite(name: str, value: float) -> float:
     try:
         value = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number, got {value!r}") from None
+    except (TypeError, ValueError, OverflowError):
+        raise InputError(f"{name} must be a real number, got {value!r}") from None
     if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {value!r}")
+        raise InputError(f"{name} must be finite, got {value!r}")
     return value
 
 
 def _check_positive(name: str, value: float) -> float:
     value = _check_finite(name, value)
     if value <= 0.0:
-        raise ValueError(f"{name} must be > 0, got {value!r}")
+        raise InputError(f"{name} must be > 0, got {value!r}")
+    return value
+
+
+def _check_speed(name: str, value: float) -> float:
+    value = _check_positive(name, value)
+    if value > MAX_SPEED_MPS:
+        raise InputError(f"{name} must be <= {MAX_SPEED_MPS:g} m/s, got {value!r}")
+    return value
+
+
+def _check_height(name: str, value: float) -> float:
+    value = _check_finite(name, value)
+    if abs(value) > MAX_OBSTACLE_HEIGHT_M:
+        raise InputError(
+            f"{name} must be within +-{MAX_OBSTACLE_HEIGHT_M:g} m (about a crane tire's radius), got {value!r}"
+        )
     return value
 
 
@@ -127,11 +173,11 @@ class BumpRoad:
     Parameters
     ----------
     height_m : float
-        Bump height, m.
+        Bump height, m (|h| <= :data:`MAX_OBSTACLE_HEIGHT_M`).
     length_m : float
         Bump length along the road, m (> 0).
     speed_mps : float
-        Vehicle speed, m/s (> 0).
+        Vehicle speed, m/s (> 0, <= :data:`MAX_SPEED_MPS`).
     left_start_s, right_start_s : float
         Time at which the left / right tire reaches the bump start, s (≥ 0).
     """
@@ -143,12 +189,12 @@ class BumpRoad:
     right_start_s: float
 
     def __post_init__(self) -> None:
-        _check_finite("height_m", self.height_m)
+        _check_height("height_m", self.height_m)
         _check_positive("length_m", self.length_m)
-        _check_positive("speed_mps", self.speed_mps)
+        _check_speed("speed_mps", self.speed_mps)
         for name in ("left_start_s", "right_start_s"):
             if _check_finite(name, getattr(self, name)) < 0.0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+                raise InputError(f"{name} must be >= 0, got {getattr(self, name)!r}")
 
     def heights(self, t: ArrayLike) -> Heights:
         """Road heights (z_lr, z_rr), m, at time(s) ``t`` (s); floats for scalar ``t``."""
@@ -170,11 +216,11 @@ class StepRoad:
     Parameters
     ----------
     height_m : float
-        Step height, m (negative for a drop).
+        Step height, m (negative for a drop; |h| <= :data:`MAX_OBSTACLE_HEIGHT_M`).
     start_s : float
         Time at which the tire(s) reach the step, s (≥ 0).
     speed_mps : float
-        Vehicle speed, m/s (> 0); converts ``ramp_m`` to time.
+        Vehicle speed, m/s (> 0, <= :data:`MAX_SPEED_MPS`); converts ``ramp_m`` to time.
     ramp_m : float, optional
         Length of a linear ramp up to the step height, m (≥ 0). 0 (default)
         is an ideal step: the height is ``height_m`` from ``t = start_s`` on.
@@ -189,12 +235,12 @@ class StepRoad:
     left_only: bool = False
 
     def __post_init__(self) -> None:
-        _check_finite("height_m", self.height_m)
-        _check_positive("speed_mps", self.speed_mps)
+        _check_height("height_m", self.height_m)
+        _check_speed("speed_mps", self.speed_mps)
         if _check_finite("start_s", self.start_s) < 0.0:
-            raise ValueError(f"start_s must be >= 0, got {self.start_s!r}")
+            raise InputError(f"start_s must be >= 0, got {self.start_s!r}")
         if _check_finite("ramp_m", self.ramp_m) < 0.0:
-            raise ValueError(f"ramp_m must be >= 0, got {self.ramp_m!r}")
+            raise InputError(f"ramp_m must be >= 0, got {self.ramp_m!r}")
 
     def heights(self, t: ArrayLike) -> Heights:
         """Road heights (z_lr, z_rr), m, at time(s) ``t`` (s); floats for scalar ``t``."""
@@ -251,9 +297,9 @@ class Iso8608Road:
     road_class : str
         'A' … 'H' (case-insensitive; stored upper-case).
     seed : int
-        Non-negative seed of the phases.
+        Seed of the phases, 0 … :data:`MAX_SEED`.
     speed_mps : float
-        Vehicle speed, m/s (> 0).
+        Vehicle speed, m/s (> 0, <= :data:`MAX_SPEED_MPS`).
     tracks : {'identical', 'independent'} or float, optional
         Left/right relation, or the coherence c in [0, 1]. Default 'independent'.
     n_components : int, optional
@@ -283,28 +329,32 @@ class Iso8608Road:
 
     def __post_init__(self) -> None:
         if not isinstance(self.road_class, str) or self.road_class.upper() not in ISO8608_CLASSES:
-            raise ValueError(f"road_class must be one of 'A'..'H', got {self.road_class!r}")
+            raise InputError(f"road_class must be one of 'A'..'H', got {self.road_class!r}")
         object.__setattr__(self, "road_class", self.road_class.upper())
-        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
-            raise ValueError(f"seed must be a non-negative int, got {self.seed!r}")
-        _check_positive("speed_mps", self.speed_mps)
+        if (
+            isinstance(self.seed, bool)
+            or not isinstance(self.seed, (int, np.integer))
+            or not 0 <= self.seed <= MAX_SEED
+        ):
+            raise InputError(f"seed must be an int in 0..{MAX_SEED} (2^63 - 1), got {self.seed!r}")
+        _check_speed("speed_mps", self.speed_mps)
         coherence = self.coherence  # validates tracks
         if (
             isinstance(self.n_components, bool)
             or not isinstance(self.n_components, (int, np.integer))
             or self.n_components < 1
         ):
-            raise ValueError(f"n_components must be an int >= 1, got {self.n_components!r}")
+            raise InputError(f"n_components must be an int >= 1, got {self.n_components!r}")
         n_min = _check_positive("n_min_cycles_per_m", self.n_min_cycles_per_m)
         n_max = _check_positive("n_max_cycles_per_m", self.n_max_cycles_per_m)
         if n_max <= n_min:
-            raise ValueError(f"n_max_cycles_per_m must be > n_min_cycles_per_m, got {n_max!r} <= {n_min!r}")
+            raise InputError(f"n_max_cycles_per_m must be > n_min_cycles_per_m, got {n_max!r} <= {n_min!r}")
         if self.spacing not in ("log", "linear"):
-            raise ValueError(f"spacing must be 'log' or 'linear', got {self.spacing!r}")
+            raise InputError(f"spacing must be 'log' or 'linear', got {self.spacing!r}")
         if _check_finite("fade_in_m", self.fade_in_m) < 0.0:
-            raise ValueError(f"fade_in_m must be >= 0, got {self.fade_in_m!r}")
+            raise InputError(f"fade_in_m must be >= 0, got {self.fade_in_m!r}")
         if _check_finite("start_s", self.start_s) < 0.0:
-            raise ValueError(f"start_s must be >= 0, got {self.start_s!r}")
+            raise InputError(f"start_s must be >= 0, got {self.start_s!r}")
 
         n_comp = int(self.n_components)
         if self.spacing == "log":
@@ -339,12 +389,12 @@ class Iso8608Road:
                 return 1.0
             if tracks == "independent":
                 return 0.0
-            raise ValueError(f"tracks must be 'identical', 'independent' or a number in [0, 1], got {tracks!r}")
+            raise InputError(f"tracks must be 'identical', 'independent' or a number in [0, 1], got {tracks!r}")
         if isinstance(tracks, bool):
-            raise ValueError(f"tracks must be 'identical', 'independent' or a number in [0, 1], got {tracks!r}")
+            raise InputError(f"tracks must be 'identical', 'independent' or a number in [0, 1], got {tracks!r}")
         c = _check_finite("tracks", tracks)
         if not 0.0 <= c <= 1.0:
-            raise ValueError(f"tracks coherence must be in [0, 1], got {tracks!r}")
+            raise InputError(f"tracks coherence must be in [0, 1], got {tracks!r}")
         return c
 
     @property
@@ -449,8 +499,9 @@ _SCENARIO_FORMS = (
 )
 
 
-def _bad_scenario(spec: str, why: str) -> ValueError:
-    return ValueError(f"scenario {spec!r} not accepted ({why}); accepted forms: {_SCENARIO_FORMS}")
+def _bad_scenario(spec: str, why: str) -> InputError:
+    shown = repr(spec) if len(spec) <= 100 else repr(spec[:97]) + "..."
+    return InputError(f"scenario {shown} not accepted ({why}); accepted forms: {_SCENARIO_FORMS}")
 
 
 def parse_scenario(
@@ -471,12 +522,13 @@ def parse_scenario(
         ``same_time`` (both tires reach the bump at ``same_start_s``),
         ``different_time`` (left at ``left_start_s``, right at
         ``right_start_s_different``), ``iso8608:<class>:<seed>[:<tracks>]``
-        (class letter case-insensitive, seed a non-negative int, tracks
-        ``identical``, ``independent`` (default) or a coherence in [0, 1]),
-        or ``step:<height_m>[:left]`` (step at ``same_start_s``, both tracks
-        unless ``:left``).
+        (class letter A-H, case-insensitive; seed an integer 0 … :data:`MAX_SEED`
+        in ASCII digits; tracks ``identical``, ``independent`` (default) or a
+        coherence in [0, 1]), or ``step:<height_m>[:left]`` (step at
+        ``same_start_s``, both tracks unless ``:left``; |height| at most
+        :data:`MAX_OBSTACLE_HEIGHT_M`).
     speed_mps : float
-        Vehicle speed, m/s.
+        Vehicle speed, m/s (> 0, at most :data:`MAX_SPEED_MPS`).
     bump_height_m, bump_length_m : float
         Sine bump height and length, m (used by the bump scenarios).
     left_start_s, right_start_s_different, same_start_s : float, optional
@@ -488,8 +540,8 @@ def parse_scenario(
 
     Raises
     ------
-    ValueError
-        One line naming the spec and the accepted forms.
+    InputError
+        A ``ValueError``; for a bad spec, one line naming the spec and the accepted forms.
     """
     if not isinstance(spec, str):
         raise _bad_scenario(str(spec), "not a string")
@@ -503,8 +555,11 @@ def parse_scenario(
         road_class, seed_text = parts[1].upper(), parts[2]
         if len(road_class) != 1 or road_class not in ISO8608_CLASSES:
             raise _bad_scenario(spec, "road class must be a letter A-H")
-        if not seed_text.isdigit():
+        if not (seed_text.isascii() and seed_text.isdigit()):
             raise _bad_scenario(spec, "seed must be a non-negative integer")
+        seed_text = seed_text.lstrip("0") or "0"  # int() refuses > 4300 digits, leading zeros too
+        if len(seed_text) > len(str(MAX_SEED)) or int(seed_text) > MAX_SEED:
+            raise _bad_scenario(spec, f"seed must be at most {MAX_SEED} (2^63 - 1)")
         tracks: str | float = "independent"
         if len(parts) == 4:
             tracks_text = parts[3].lower()
@@ -525,6 +580,12 @@ def parse_scenario(
             raise _bad_scenario(spec, "step height must be a number in m") from None
         if not math.isfinite(height):
             raise _bad_scenario(spec, "step height must be finite")
+        if abs(height) > MAX_OBSTACLE_HEIGHT_M:
+            raise _bad_scenario(
+                spec,
+                f"step height must be within +-{MAX_OBSTACLE_HEIGHT_M:g} m, about a crane tire's radius: "
+                "the tire model cannot climb anything higher",
+            )
         if len(parts) == 3 and parts[2].lower() != "left":
             raise _bad_scenario(spec, "the only step option is ':left'")
         return StepRoad(height, same_start_s, speed_mps, left_only=len(parts) == 3)

@@ -13,11 +13,13 @@ below, which every other controller uses.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import InputError
 from .plant import STATE_NAMES, Plant
 
 CSV_COLUMNS = (
@@ -82,6 +84,17 @@ def road_on_grid(road, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 ENGINES = ("auto", "python", "compiled")
 
 
+def check_duration_s(duration_s) -> float:
+    """``duration_s`` as a float; InputError (a ValueError) unless it is a finite number > 0."""
+    try:
+        value = float(duration_s)
+    except (TypeError, ValueError, OverflowError):
+        value = math.nan
+    if not (math.isfinite(value) and value > 0.0):
+        raise InputError(f"duration_s must be a finite number > 0 (got {duration_s!r})")
+    return value
+
+
 def simulate(
     plant: Plant,
     controller,
@@ -109,8 +122,7 @@ def simulate(
     """
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {', '.join(ENGINES)} (got {engine!r})")
-    if not duration_s > 0:
-        raise ValueError(f"duration_s must be > 0 (got {duration_s})")
+    check_duration_s(duration_s)
     if engine == "compiled" or (engine == "auto" and getattr(controller, "kernel", None) is not None):
         from .fastloop import simulate_fast  # compiled twin; imports the controller kernels
 
