@@ -8,6 +8,7 @@ whether it came from the offline engine or from a bag. Output: ``report.md``,
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -56,9 +57,16 @@ def entry_value(metrics: Mapping, scenario: str, name: str, kind: str) -> float:
 
 
 def relative_change(metrics: Mapping, passive: Mapping, scenario: str, name: str, kind: str) -> float:
-    """Percent change of one table entry versus passive (negative = reduction)."""
+    """Percent change of one table entry versus passive (negative = reduction).
+
+    A passive entry of exactly 0 (roll on a symmetric road) gives 0 % when the entry is 0 too,
+    and +inf % otherwise (any amount is an unbounded increase over none).
+    """
     base = entry_value(passive, scenario, name, kind)
-    return 100.0 * (entry_value(metrics, scenario, name, kind) / base - 1.0)
+    value = entry_value(metrics, scenario, name, kind)
+    if base == 0.0:
+        return 0.0 if value == 0.0 else math.copysign(math.inf, value)
+    return 100.0 * (value / base - 1.0)
 
 
 def target_verdicts(metrics: Mapping, passive: Mapping, scenario: str) -> list[dict]:

@@ -52,9 +52,15 @@ def node_command(node: str, config: Path, parameters: dict[str, object]) -> list
     ]  # fmt: skip
 
 
-def check_bag_target(bag: Path) -> None:
+# Bag bytes per control period (11 messages of the graph with their MCAP records, measured
+# 2.4-2.6 kB): what a run of a given length needs on disk.
+BAG_BYTES_PER_PERIOD = 2600
+
+
+def check_bag_target(bag: Path, periods: int = 0) -> None:
     """Refuse a bag path that exists and is not an empty directory, whose nearest existing parent
-    is not a writable directory, or with less than 50 MB free. Creates nothing."""
+    is not a writable directory, or without room for ``periods`` recorded control periods plus
+    50 MB. Creates nothing."""
     if bag.exists() and (not bag.is_dir() or any(bag.iterdir())):
         raise UserError(f"{bag}: bag directory exists and is not empty (choose another --bag)")
     parent = bag.parent if str(bag.parent) else Path(".")
@@ -65,8 +71,15 @@ def check_bag_target(bag: Path) -> None:
     if not os.access(parent, os.W_OK | os.X_OK):
         raise UserError(f"{bag}: directory {parent} is not writable")
     st = os.statvfs(parent)
-    if st.f_bavail * st.f_frsize < 50 * 1024 * 1024:
+    free = st.f_bavail * st.f_frsize
+    if free < 50 * 1024 * 1024:
         raise UserError(f"{bag}: less than 50 MB free on {parent}")
+    need = periods * BAG_BYTES_PER_PERIOD + 50 * 1024 * 1024
+    if need > free:
+        raise UserError(
+            f"{bag}: a bag of {periods} control periods needs about {need / 2**30:.3g} GiB, "
+            f"only {free / 2**30:.3g} GiB free on {parent} (shorten --duration)"
+        )
 
 
 def _follow(proc: subprocess.Popen, log: Path, on_line) -> threading.Thread:
@@ -102,9 +115,9 @@ def run_graph(
         raise UserError(f"--controller {controller!r}: must be one of {', '.join(CONTROLLERS)}")
     if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0):
         raise UserError(f"--duration: must be a finite number > 0 (got {duration_s})")
-    bag = Path(bag)
-    check_bag_target(bag)
     duration = duration_s or params.road.duration
+    bag = Path(bag)
+    check_bag_target(bag, int(duration * params.sim.control_rate) + 1)
     if domain_id is None:
         domain_id = int(os.environ.get("ROS_DOMAIN_ID", DEFAULT_DOMAIN_ID))
     env = ros_env(domain_id)

@@ -337,11 +337,6 @@ def test_compare_random_arguments_clean_or_one_line(work, short_config, capsys, 
         assert _files(d) == before, "a refused compare wrote a file"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="reporting.relative_change divides by a passive entry of exactly 0 (roll on a symmetric road): "
-    "ZeroDivisionError; reporting.py is not part of the input checks",
-)
 def test_compare_symmetric_step_report(work, short_config, capsys):
     d = _example_dir(work)
     argv = ["--config", short_config, "--out", str(d / "r"), "--scenarios", "step:0.05", "--controllers", "fl_lqr"]

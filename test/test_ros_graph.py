@@ -230,6 +230,9 @@ def test_runtime_gain_change_is_used_from_the_next_state(tmp_path):
         assert ok["successful"], ok
         g.wait_event(lambda e: e["name"] == "susp_ros: controller configuration" and "skyhook_gain" in e
                      and float(e["skyhook_gain"]) == 3e5)  # fmt: skip
+        # the weights stay a valid LQR design whichever law runs
+        zero = g.probe("set-param", "/controller", "control.q", json.dumps([0.0] * 5))
+        assert not zero["successful"] and "q" in zero["reason"]
         g.wait_sim_time(g.sim_time() + 0.5)
         g.procs["plant"].send_signal(signal.SIGINT)
         assert g.procs["plant"].wait(timeout=20) == 0
@@ -360,6 +363,10 @@ def test_run_refuses_existing_bag_and_bad_scenario(tmp_path):
     proc = run_cli("susp_ros.run", "--scenario", "nowhere", "--bag", str(tmp_path / "a" / "b"), "--domain-id", domain)
     assert proc.returncode != 0 and "nowhere" in proc.stderr
     assert not (tmp_path / "a").exists()  # nothing created before every check passed
+    proc = run_cli("susp_ros.run", "--scenario", "same_time", "--bag", str(tmp_path / "a" / "b"), "--duration", "1e9",
+                   "--domain-id", domain)  # fmt: skip
+    assert proc.returncode == 2 and "GiB" in proc.stderr and "--duration" in proc.stderr, proc.stderr
+    assert not (tmp_path / "a").exists()
 
 
 def _messages_by_topic(bag) -> dict[str, list[bytes]]:

@@ -14,6 +14,7 @@ from __future__ import annotations
 from rclpy.node import Node
 
 from ..control import CONTROLLERS, make_controller
+from ..control.lqr import lqr_gain
 from ..core.params import params_to_dict
 from ..core.plant import strut_kinematics
 from ..errors import SuspRosError
@@ -65,6 +66,10 @@ class ControllerNode(Node):
     def _on_model_change(self, new) -> str | None:
         """Rebuild the law for the new values; refuse (keeping the running one) if it cannot be built."""
         try:
+            old, now = self.params.control, new.control
+            if (old.q, old.r, old.epsilon) != (now.q, now.r, now.epsilon):
+                # the weights must be a valid LQR design whichever law runs (clipped_lqr and fl_lqr use them)
+                lqr_gain(new, now.q, now.r, now.epsilon)
             controller = make_controller(self.kind, new)
         except SuspRosError as exc:
             return str(exc)

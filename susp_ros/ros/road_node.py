@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from rclpy.node import Node
 
-from ..core.experiment import make_road
+from ..core.experiment import make_road, road_warnings
 from . import convert as cv
 from . import topics as tp
 from .node_main import ConfigReporter, GraphWait, ReadyGate, run_node, subscribers_missing
@@ -37,6 +37,8 @@ class RoadNode(Node):
         self.min_subscribers = values["min_subscribers"]
         self.lookahead = values["lookahead"]
         self.road = make_road(self.params, self.scenario)  # the error names the scenario
+        for warning in road_warnings(self.params, self.road):
+            self.get_logger().warning(f"scenario {self.scenario}: {warning}")
         install_validation(self, node_specs=NODE_PARAMS, on_node_change=self._apply)
         self.period_ns = int(round(1e9 / self.params.sim.control_rate))
         self.pub = tp.publisher(self, tp.ROAD)
