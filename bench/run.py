@@ -77,10 +77,11 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from susp_ros.control import make_controller  # noqa: E402
-from susp_ros.core.experiment import make_road  # noqa: E402
 from susp_ros.core.params import Params, load_params  # noqa: E402
 from susp_ros.core.plant import Plant  # noqa: E402
-from susp_ros.core.simulate import road_on_grid, simulate  # noqa: E402
+from susp_ros.core.scenarios import make_road  # noqa: E402
+from susp_ros.engine.period import road_on_grid  # noqa: E402
+from susp_ros.engine.simulate import simulate  # noqa: E402
 from susp_ros.ros.domains import DomainLease  # noqa: E402
 
 DEFAULT_OUT = ROOT / "bench" / "results" / "latest.json"
@@ -200,8 +201,8 @@ import time, json
 t0 = time.perf_counter()
 from susp_ros.core.params import load_params
 from susp_ros.core.plant import Plant
-from susp_ros.core.experiment import make_road
-from susp_ros.core.simulate import simulate
+from susp_ros.core.scenarios import make_road
+from susp_ros.engine.simulate import simulate
 from susp_ros.control import make_controller
 p = load_params(); plant = Plant(p); ctl = make_controller('fl_lqr', p, plant)
 road = make_road(p, 'different_time')
@@ -293,7 +294,7 @@ def bench_engine(ctx: Context) -> dict:
     py_duration = 2.0 if ctx.quick else duration
     t_py, _ = best_of(lambda: simulate(plant, ctl, road, py_duration, engine="python"), 1)
     t_py_per_s = t_py / py_duration
-    from susp_ros.core.experiment import run
+    from susp_ros.engine.experiment import run
 
     t_run, _ = best_of(lambda: run(p, "different_time", "fl_lqr", duration_s=duration), 1 if ctx.quick else 3)
     t_road, _ = best_of(lambda: road_on_grid(road, np.arange(10001) * plant.period_s), repeats)

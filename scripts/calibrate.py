@@ -35,9 +35,9 @@ from susp_ros.cli import (  # noqa: E402
     write_atomic,
 )
 from susp_ros.config_edit import update_params_file  # noqa: E402
-from susp_ros.core.experiment import run  # noqa: E402
 from susp_ros.core.metrics import PAPER_METRICS, TABLE_METRICS  # noqa: E402
 from susp_ros.core.params import default_config_path, load_params, with_overrides  # noqa: E402
+from susp_ros.engine.experiment import run  # noqa: E402
 
 FIT_SCENARIO = "same_time"
 SPEED_RANGE = (1.0, 30.0)  # m/s

@@ -60,10 +60,11 @@ from susp_ros.cli import (  # noqa: E402
 from susp_ros.config_edit import update_params_file  # noqa: E402
 from susp_ros.control.fl_lqr import FlLqrController  # noqa: E402
 from susp_ros.control.lqr import WeightError, lqr_gain  # noqa: E402
-from susp_ros.core.experiment import PAPER_SCENARIOS, make_road, run_metrics  # noqa: E402
 from susp_ros.core.params import default_config_path, load_params  # noqa: E402
 from susp_ros.core.plant import Plant  # noqa: E402
-from susp_ros.core.simulate import simulate  # noqa: E402
+from susp_ros.core.scenarios import PAPER_SCENARIOS, make_road  # noqa: E402
+from susp_ros.engine.experiment import run_metrics  # noqa: E402
+from susp_ros.engine.simulate import simulate  # noqa: E402
 from susp_ros.errors import InputError  # noqa: E402
 from susp_ros.reporting import target_verdicts  # noqa: E402
 

@@ -13,7 +13,13 @@ import hashlib
 import os
 from pathlib import Path
 
-_COMPILED_SOURCES = ("core/hydraulics.py", "core/plant.py", "core/fastloop.py", "control/kernels.py")
+_COMPILED_SOURCES = (
+    "core/hydraulics.py",
+    "core/plant.py",
+    "engine/period.py",
+    "engine/fastloop.py",
+    "control/kernels.py",
+)
 
 
 def _numba_cache_dir() -> str:

@@ -16,9 +16,10 @@ import time
 
 from .cli import ArgumentParser, check_output_dir, check_run_size, user_errors, warn
 from .control import CONTROLLERS
-from .core.experiment import PAPER_SCENARIOS, make_road, road_warnings, run
 from .core.params import load_params
 from .core.plant import Plant
+from .core.scenarios import PAPER_SCENARIOS, make_road, road_warnings
+from .engine.experiment import run
 from .reporting import write_report
 
 

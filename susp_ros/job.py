@@ -19,8 +19,9 @@ import numpy as np
 
 from .cli import UserError, user_errors
 from .compare import main as compare_main
-from .core.experiment import PAPER_SCENARIOS, run
 from .core.params import load_params
+from .core.scenarios import PAPER_SCENARIOS
+from .engine.experiment import run
 from .report import bag_run
 from .reporting import write_report
 from .run import run_graph

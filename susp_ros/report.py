@@ -22,9 +22,10 @@ from .bag.reader import BagError, read_bag
 from .bag.recover import recover_bag
 from .bag.series import bag_columns, run_info
 from .cli import user_errors
-from .core.experiment import make_road, run_metrics
 from .core.params import load_params
-from .core.simulate import RunResult
+from .core.scenarios import make_road
+from .engine.experiment import run_metrics
+from .engine.period import RunResult
 from .reporting import write_report
 
 

@@ -26,8 +26,8 @@ from pathlib import Path
 
 from .cli import UserError, user_errors
 from .control import CONTROLLERS
-from .core.experiment import make_road
 from .core.params import default_config_path, load_params
+from .core.scenarios import make_road
 from .graph import NODE_ORDER, graph_spec, ros_args
 from .ros.env import ros_env
 

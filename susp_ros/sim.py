@@ -1,14 +1,14 @@
 """Offline simulation: ``python -m susp_ros.sim --scenario S --controller C [...]``.
 
 Writes the time series as CSV (one row per control period; columns in
-:data:`susp_ros.core.simulate.CSV_COLUMNS`) and the MODEL.md 9 metrics as JSON.
+:data:`susp_ros.engine.period.CSV_COLUMNS`) and the MODEL.md 9 metrics as JSON.
 
 An impossible request is refused before any work (one ``error:`` line, exit 2, nothing
 written): a bad config or scenario, a road beyond the limits of
 :mod:`susp_ros.core.road`, a duration that is not a finite number > 0 or whose arrays
 do not fit in the memory available, an output file whose directory is missing or
 cannot be written. A road the model can run but that exceeds the suspension travel
-gets one ``warning:`` line (:func:`susp_ros.core.experiment.road_warnings`).
+gets one ``warning:`` line (:func:`susp_ros.core.scenarios.road_warnings`).
 """
 
 from __future__ import annotations
@@ -33,9 +33,10 @@ from .cli import (
     write_atomic,
 )
 from .control import CONTROLLERS
-from .core.experiment import make_road, road_warnings, run
 from .core.params import load_params
-from .core.simulate import CSV_COLUMNS, RunResult
+from .core.scenarios import make_road, road_warnings
+from .engine.experiment import run
+from .engine.period import CSV_COLUMNS, RunResult
 
 
 def csv_text(result: RunResult) -> str:

@@ -20,9 +20,10 @@ import pytest
 from susp_ros.control import CONTROLLERS, make_controller
 from susp_ros.control.bounded_hybrid import TUNING_SPACE, BoundedHybridController
 from susp_ros.core import hydraulics as hy
-from susp_ros.core.experiment import PAPER_SCENARIOS, run
 from susp_ros.core.params import ConfigError, with_overrides
 from susp_ros.core.plant import static_forces, strut_kinematics
+from susp_ros.core.scenarios import PAPER_SCENARIOS
+from susp_ros.engine.experiment import run
 from susp_ros.reporting import target_verdicts
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -30,9 +30,9 @@ from hypothesis import strategies as st
 
 from susp_ros import cli, compare, sim
 from susp_ros.control import CONTROLLERS
-from susp_ros.core.experiment import make_road, road_warnings
 from susp_ros.core.params import ConfigError, Params, default_config_path, load_params, params_from_dict
-from susp_ros.core.simulate import CSV_COLUMNS, EXTRA_COLUMNS
+from susp_ros.core.scenarios import make_road, road_warnings
+from susp_ros.engine.period import CSV_COLUMNS, EXTRA_COLUMNS
 from susp_ros.errors import InputError
 
 #: Multiplies every example count: ``SUSP_ROS_FUZZ_FACTOR=20 pytest test/test_cli_input.py`` for a long hunt.

@@ -1,4 +1,4 @@
-"""Compiled closed loop (core/fastloop.py) against the Python loop of core/simulate.py.
+"""Compiled closed loop (engine/fastloop.py) against the Python loop of engine/simulate.py.
 
 Both loops call the same compiled plant and controller kernels, so every column must
 agree to the last bit (the requirement is <= 1e-12 relative; bit equality is what the
@@ -12,9 +12,10 @@ import pytest
 
 from susp_ros.control import CONTROLLERS, make_controller
 from susp_ros.control.baselines import SkyhookController
-from susp_ros.core.experiment import make_road
-from susp_ros.core.fastloop import simulate_fast, supports
-from susp_ros.core.simulate import CSV_COLUMNS, EXTRA_COLUMNS, simulate
+from susp_ros.core.scenarios import make_road
+from susp_ros.engine.fastloop import simulate_fast, supports
+from susp_ros.engine.period import CSV_COLUMNS, EXTRA_COLUMNS, ROW_COLUMNS
+from susp_ros.engine.simulate import simulate
 
 DURATIONS_S = {"same_time": 1.5, "different_time": 2.0, "iso8608:C:5": 1.0, "step:0.4": 1.0}
 
@@ -47,7 +48,7 @@ def test_compiled_loop_equals_python_loop(params, plant, name, scenario):
 def test_row_layout(params, plant):
     road = make_road(params, "different_time")
     result = simulate_fast(plant, make_controller("fl_lqr", params, plant), road, 0.25)
-    assert tuple(result.columns) == CSV_COLUMNS + EXTRA_COLUMNS
+    assert tuple(result.columns) == ROW_COLUMNS and set(ROW_COLUMNS) == set(CSV_COLUMNS + EXTRA_COLUMNS)
     n = int(round(0.25 / plant.period_s)) + 1
     assert all(col.shape == (n,) for col in result.columns.values())
     np.testing.assert_array_equal(result["t"], np.arange(n) * plant.period_s)

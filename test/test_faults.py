@@ -13,8 +13,8 @@ from test_ros_graph import PROBE, Graph
 
 from susp_ros.bag.reader import read_bag
 from susp_ros.bag.series import bag_columns
-from susp_ros.core.experiment import run
 from susp_ros.core.params import load_params
+from susp_ros.engine.experiment import run
 from susp_ros.graph import graph_spec
 from susp_ros.ros import topics as tp
 

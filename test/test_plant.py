@@ -10,10 +10,11 @@ from scipy.integrate import solve_ivp
 
 from susp_ros.control import make_controller
 from susp_ros.core import hydraulics as hy
-from susp_ros.core.experiment import make_road, run
 from susp_ros.core.params import with_overrides
 from susp_ros.core.plant import Plant, roll_stiffness, static_equilibrium
-from susp_ros.core.simulate import simulate
+from susp_ros.core.scenarios import make_road
+from susp_ros.engine.experiment import run
+from susp_ros.engine.simulate import simulate
 
 
 @pytest.mark.parametrize("topology", ["connected", "independent"])
@@ -173,7 +174,7 @@ def test_parameters_without_a_finite_equilibrium_are_a_config_error(params):
 
 
 def test_a_diverging_run_is_a_one_line_user_error(params):
-    from susp_ros.core.experiment import DivergedError
+    from susp_ros.engine.experiment import DivergedError
 
     # 18 000 times the body mass: the state leaves the finite numbers in the first period
     absurd = with_overrides(params, {"vehicle.body_mass": 2.2e8, "road.duration": 0.05})

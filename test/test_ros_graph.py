@@ -17,9 +17,9 @@ from helpers import ROOT, cli_env, next_domain, run_cli, wait_for
 from susp_ros.bag.reader import read_bag
 from susp_ros.bag.series import bag_columns
 from susp_ros.control import make_controller
-from susp_ros.core.experiment import run
 from susp_ros.core.params import default_config_path, load_params, with_overrides
-from susp_ros.core.simulate import CSV_COLUMNS
+from susp_ros.engine.experiment import run
+from susp_ros.engine.period import CSV_COLUMNS
 from susp_ros.graph import graph_spec
 from susp_ros.ros import convert as cv
 from susp_ros.ros import topics as tp

@@ -68,7 +68,7 @@ class Controller:
 
     A subclass whose law has a compiled kernel sets ``_kernel_kind`` (a
     ``kernels.KIND_*`` code); :attr:`kernel` then lets
-    :func:`susp_ros.core.simulate.simulate` run it in the compiled loop.
+    :func:`susp_ros.engine.simulate.simulate` run it in the compiled loop.
     """
 
     name = "base"

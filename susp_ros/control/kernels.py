@@ -2,7 +2,7 @@
 
 The Python classes (:mod:`.base`, :mod:`.fl_lqr`, :mod:`.baselines`) call these
 kernels for their numbers, and the compiled closed loop
-(:mod:`susp_ros.core.fastloop`) calls them per control period, so the two paths
+(:mod:`susp_ros.engine.fastloop`) calls them per control period, so the two paths
 give the same numbers by construction.
 
 Arguments shared by the kernels:

@@ -32,7 +32,7 @@ line naming the value and the rule. Beyond the type rules (finite numbers, lengt
 
 Heights above the strut stroke (plus the static tire deflection) are allowed here:
 they drive the struts into their end stops, which the extreme-road tests do on
-purpose. :func:`susp_ros.core.experiment.road_warnings` words the warning the CLIs print.
+purpose. :func:`susp_ros.core.scenarios.road_warnings` words the warning the CLIs print.
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ Lock-step mode (default, sim time): for each period t_k the plant publishes /clo
 and the state group (joint_states, body odom, accumulator pressures), waits for the
 orifice command stamped t_k and the road sample for t_k+1, publishes the applied
 group (body accel, struts, applied orifice) for t_k, steps, and repeats. The order
-and the arithmetic are those of :func:`susp_ros.core.simulate.simulate`, so a
+and the arithmetic are those of :func:`susp_ros.engine.simulate.simulate`, so a
 lock-step run equals the offline one.
 
 Realtime mode: a wall-clock timer at the control rate; each tick applies the newest

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from rclpy.node import Node
 
-from ..core.experiment import make_road, road_warnings
+from ..core.scenarios import make_road, road_warnings
 from . import convert as cv
 from . import topics as tp
 from .node_main import ConfigReporter, GraphWait, ReadyGate, run_node, subscribers_missing

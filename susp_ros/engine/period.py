@@ -1,0 +1,195 @@
+"""One control period, compiled, and the columns of a run: the single definition of both.
+
+Every closed loop of the project — the offline Python loop (:mod:`.simulate`), the compiled
+loop (:mod:`.fastloop`) and the ROS plant node — advances the model with
+:func:`period_step`, so they compute the same numbers in the same order:
+
+    at t_k the command (areas held over [t_k, t_k+1), u, fallback flag) answers x_k;
+    the row of t_k holds x_k, the accelerations and strut quantities that command produces
+    at t_k, and the road at t_k; then RK4 (``substeps`` steps, MODEL.md 10) takes x_k to
+    x_k+1 with the road interpolated linearly from t_k to t_k+1.
+
+:data:`ROW_COLUMNS` is the layout of that row; :data:`CSV_COLUMNS` is the subset (and order)
+of the CSV file of ``python -m susp_ros.sim``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from ..core.plant import STATE_NAMES, dynamics_into, rk4_period, strut_forces, strut_kinematics
+from ..errors import InputError
+
+#: One row of a run, in the order :func:`period_outputs` writes it.
+ROW_COLUMNS = (
+    "t",
+    *STATE_NAMES,
+    "ddz_b",
+    "ddtheta",
+    "ddz_lw",
+    "ddz_rw",
+    "s_l",
+    "s_r",
+    "ds_l",
+    "ds_r",
+    "p_l",
+    "p_r",
+    "f_l",
+    "f_r",
+    "fd_l",
+    "fd_r",
+    "z_lr",
+    "z_rr",
+    "area_l",
+    "area_r",
+    "u1",
+    "u2",
+    "fallback",
+)
+N_COLUMNS = len(ROW_COLUMNS)
+COLUMN = {name: i for i, name in enumerate(ROW_COLUMNS)}
+#: The CSV file's columns (positions from equilibrium, road heights absolute, pressures
+#: absolute, strut forces total).
+CSV_COLUMNS = (
+    "t",
+    *STATE_NAMES,
+    "ddz_b",
+    "ddtheta",
+    "s_l",
+    "s_r",
+    "z_lr",
+    "z_rr",
+    "area_l",
+    "area_r",
+    "p_l",
+    "p_r",
+    "f_l",
+    "f_r",
+)
+EXTRA_COLUMNS = tuple(n for n in ROW_COLUMNS if n not in CSV_COLUMNS)
+
+
+@njit(cache=True, error_model="numpy")
+def period_outputs(
+    x: np.ndarray,
+    area_l: float,
+    area_r: float,
+    u1: float,
+    u2: float,
+    fallback: bool,
+    road_l: float,
+    road_r: float,
+    t: float,
+    c: np.ndarray,
+    row: np.ndarray,
+) -> None:
+    """Fill ``row`` (:data:`ROW_COLUMNS`) for state ``x`` at time ``t`` [s] under the given command."""
+    out = np.empty(8)
+    e_l, e_r, sd_l, sd_r = strut_kinematics(x, c)
+    p_l, p_r, fs_l, fs_r, fd_l, fd_r = strut_forces(x, area_l, area_r, c)
+    dynamics_into(x, fs_l + fd_l, fs_r + fd_r, road_l, road_r, c, out)
+    row[0] = t
+    for j in range(8):
+        row[1 + j] = x[j]
+    row[9] = out[5]
+    row[10] = out[7]
+    row[11] = out[1]
+    row[12] = out[3]
+    row[13] = e_l
+    row[14] = e_r
+    row[15] = sd_l
+    row[16] = sd_r
+    row[17] = p_l
+    row[18] = p_r
+    row[19] = fs_l + fd_l
+    row[20] = fs_r + fd_r
+    row[21] = fd_l
+    row[22] = fd_r
+    row[23] = road_l
+    row[24] = road_r
+    row[25] = area_l
+    row[26] = area_r
+    row[27] = u1
+    row[28] = u2
+    row[29] = 1.0 if fallback else 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def period_step(
+    x: np.ndarray,
+    area_l: float,
+    area_r: float,
+    u1: float,
+    u2: float,
+    fallback: bool,
+    road0_l: float,
+    road0_r: float,
+    road1_l: float,
+    road1_r: float,
+    t: float,
+    period: float,
+    substeps: int,
+    c: np.ndarray,
+    row: np.ndarray,
+) -> np.ndarray:
+    """One control period: the row of t_k into ``row``; returns x_k+1.
+
+    Parameters
+    ----------
+    x : state x_k (MODEL.md 2, equilibrium coordinates).
+    area_l, area_r : orifice areas [m^2] held over [t_k, t_k+1).
+    u1, u2, fallback : the rest of the command, recorded as given (u = k sign(ds/dt) [N s^2/m^2]).
+    road0_l, road0_r, road1_l, road1_r : road heights [m] at t_k and t_k+1.
+    t : t_k [s]; period : the control period [s]; substeps : RK4 steps per period.
+    c : the plant's packed constants (:attr:`susp_ros.core.plant.Plant.c`).
+    row : array of :data:`N_COLUMNS` floats, written.
+    """
+    period_outputs(x, area_l, area_r, u1, u2, fallback, road0_l, road0_r, t, c, row)
+    return rk4_period(x, area_l, area_r, road0_l, road0_r, road1_l, road1_r, period, substeps, c)
+
+
+@dataclass
+class RunResult:
+    """Time series of one run, one row per control period, plus run facts."""
+
+    columns: dict[str, np.ndarray]
+    scenario: str
+    controller: str
+    period_s: float
+    impact_starts_s: tuple[float, ...]
+    nonfinite_states: int = 0
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self.columns[key]
+
+
+def result_from_rows(data: np.ndarray, **facts) -> RunResult:
+    """A :class:`RunResult` whose columns are views of ``data`` (rows x :data:`ROW_COLUMNS`)."""
+    return RunResult(columns={name: data[:, i] for i, name in enumerate(ROW_COLUMNS)}, **facts)
+
+
+def road_on_grid(road, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Road heights (z_lr, z_rr) [m] at every time of ``times`` [s], as float arrays of its shape.
+
+    Uses the road's vectorized ``heights_on_grid`` when it has one, else ``heights(times)``.
+    """
+    grid = getattr(road, "heights_on_grid", None)
+    zl, zr = grid(times) if grid is not None else road.heights(times)
+    zl = np.ascontiguousarray(np.broadcast_to(np.asarray(zl, float), times.shape))
+    zr = np.ascontiguousarray(np.broadcast_to(np.asarray(zr, float), times.shape))
+    return zl, zr
+
+
+def check_duration_s(duration_s) -> float:
+    """``duration_s`` as a float; InputError (a ValueError) unless it is a finite number > 0."""
+    try:
+        value = float(duration_s)
+    except (TypeError, ValueError, OverflowError):
+        value = math.nan
+    if not (math.isfinite(value) and value > 0.0):
+        raise InputError(f"duration_s must be a finite number > 0 (got {duration_s!r})")
+    return value
