@@ -51,28 +51,37 @@ def results_table(metrics: dict) -> str:
     return "\n".join(lines)
 
 
-BENCH_TARGETS = {  # key: (target text, test on the value)
+BENCH_TARGETS = {  # key: (target text, test on the value); targets of issue 10 for the ROS figures
     "engine_rtf": (">= 200x", lambda v: v >= 200),
     "engine_vs_best_scipy": (">= 5x", lambda v: v >= 5),
     "engine_vs_python_control": ("", None),
-    "ros_lockstep_rtf": (">= 3x", lambda v: v >= 3),
-    "realtime_in_time_fraction": (">= 0.999", lambda v: v >= 0.999),
-    "realtime_latency_p99_ms": ("< 1 ms", lambda v: v < 1.0),
-    "realtime_missed_steps": ("0", lambda v: v == 0),
+    "ros_lockstep_rtf": (">= 1.5x", lambda v: v >= 1.5),
+    "realtime_in_time_fraction": (">= 0.95", lambda v: v >= 0.95),
+    "realtime_latency_p99_ms": ("<= 3 ms", lambda v: v <= 3.0),
+    "realtime_missed_steps": ("<= 600", lambda v: v <= 600),
     "recorder_drops_1khz": ("0", lambda v: v == 0),
     "recorder_max_msgs_per_s": ("", None),
+    "realtime_max_rate_hz_998": ("", None),
+    "node_discovery_max_s": ("<= 2 s", lambda v: v <= 2.0),
+    "node_rss_max_mb_road_recorder_player": ("< 100 MB", lambda v: v < 100.0),
 }
 
 
 def bench_table(doc: dict) -> str:
+    """The README's benchmark table: every figure of BENCH_TARGETS the JSON holds, its target and
+    whether it is met; a figure the run failed to measure is shown as such, one it skipped is left out."""
     m = doc.get("machine", {})
     machine = f"{m.get('cpu_model', '?')}, {m.get('cores', '?')} cores, {m.get('ram_gb', 0):.0f} GB, " \
         f"Python {m.get('python', '?')}, numba {m.get('numba', '?')}"  # fmt: skip
-    rows = [f"Measured {doc.get('date', '?')} on {machine} (`python bench/run.py`):", ""]
+    command = "python bench/run.py" + (" --quick" if doc.get("quick") else "")
+    rows = [f"Measured {doc.get('date', '?')} on {machine} (`{command}`):", ""]
     rows += ["| figure | value | target | met |", "|---|---|---|---|"]
+    unmeasured = doc.get("unmeasured", {})
     for key, (target, ok) in BENCH_TARGETS.items():
         v = doc.get(key)
         if v is None:
+            if key in unmeasured:
+                rows.append(f"| `{key}` | not measured | {target} | {'' if ok is None else '**no**'} |")
             continue
         text = f"{v:.4g}" if isinstance(v, float) else str(v)
         rows.append(f"| `{key}` | {text} | {target} | {'' if ok is None else ('yes' if ok(v) else '**no**')} |")

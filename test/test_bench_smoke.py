@@ -3,7 +3,9 @@
 The bounds below come from the setup, not from earlier runs: a compiled 1 kHz loop must beat
 real time and Python-level solvers; a lock-step ROS graph does the engine's work plus message
 round trips, so it cannot beat the engine; fractions lie in [0, 1]; counts are integers that
-cannot exceed the number of plant ticks; the recorder keeps every message (reliable keep-all).
+cannot exceed the number of plant ticks; the recorder keeps every message (reliable keep-all);
+a node is a Python interpreter with rclpy loaded (tens of MB, not 50 ms to start) that some
+observer must see within the discovery timeout.
 """
 
 from __future__ import annotations
@@ -22,19 +24,25 @@ import numpy as np
 import pytest
 from helpers import ROOT, cli_env
 
-from susp_ros.core.params import load_params
+from susp_ros.core.params import load_params, with_overrides
+from susp_ros.errors import SuspRosError
 
 # Headline figures --quick must produce (top-level keys of the JSON).
 FIGURES = (
     "engine_rtf", "engine_vs_best_scipy", "engine_vs_python_control", "ros_lockstep_rtf",
     "realtime_in_time_fraction", "realtime_latency_p50_ms", "realtime_latency_p99_ms",
     "realtime_latency_max_ms", "realtime_missed_steps", "recorder_drops_1khz", "recorder_max_msgs_per_s",
+    "realtime_max_rate_hz_998", "node_discovery_max_s", "node_rss_max_mb_road_recorder_player",
 )  # fmt: skip
-SECTIONS = ("engine", "scipy", "python_control", "scaling", "ros_lockstep", "ros_realtime", "recorder")
+SECTIONS = ("engine", "scipy", "python_control", "scaling", "ros_lockstep", "ros_realtime", "recorder",
+            "rate_sweep", "node_startup")  # fmt: skip
 META = ("machine", "date", "quick", "skipped", "unmeasured", "total_wall_s")
-# What --quick leaves out on purpose (a cold numba compile alone takes ~10 s), and nothing else.
+# What --quick leaves out on purpose (a cold numba compile alone takes ~10 s), and nothing else
+# but the sweep rates the parameter rules refuse (checked below to be refused for real).
 QUICK_SKIPPED = ["engine.first_call_cold_compile"]
-QUICK_BUDGET_S = 180.0  # ~50 s measured on 2 shared cores; guards against full-size runs (~7 min) in CI
+SWEEP_RATES_HZ = [250.0, 500.0, 1000.0]
+NODES = ("plant", "controller", "road", "recorder", "player")
+QUICK_BUDGET_S = 180.0  # ~75 s measured on 2 loaded cores; guards against full-size runs (~9 min) in CI
 
 
 @pytest.fixture(scope="module")
@@ -73,7 +81,8 @@ def check_report(data: dict, started: dt.datetime, wall: float) -> None:
     expected = set(FIGURES) | set(SECTIONS) | set(META)
     assert set(data) == expected, sorted(set(data) ^ expected)
     assert data["quick"] is True
-    assert data["skipped"] == QUICK_SKIPPED
+    refused = [r["rate_hz"] for r in data["rate_sweep"]["runs"] if "refused" in r]
+    assert data["skipped"] == QUICK_SKIPPED + [f"rate_sweep.rate_{r:g}hz" for r in refused]
     assert "first_call_cold_compile" not in data["engine"]
     assert data["unmeasured"] == {}
     for sec in SECTIONS:
@@ -143,6 +152,48 @@ def check_report(data: dict, started: dt.datetime, wall: float) -> None:
     assert rate == pytest.approx(rec["recorded"] / rec["seconds"])
     assert rec["mb"] > 0
 
+    # realtime rate sweep: per rate the realtime checks above, and the headline figure from them
+    sweep = data["rate_sweep"]
+    assert [r["rate_hz"] for r in sweep["runs"]] == SWEEP_RATES_HZ
+    assert 0 < sweep["duration_s"] <= 10
+    passing = []
+    for r in sweep["runs"]:
+        rate = r["rate_hz"]
+        if "refused" in r:  # only a rate the parameter rules really refuse may be left out
+            assert "sim.control_rate" in r["refused"], r
+            with pytest.raises(SuspRosError):
+                with_overrides(load_params(), {"sim.control_rate": rate})
+            assert set(r) == {"rate_hz", "refused"}, r
+            continue
+        assert r["steps"] == round(sweep["duration_s"] * rate) + 1, r  # ran to the end
+        assert 0.0 <= _number(r, "in_time_fraction") <= 1.0, r
+        assert 0 <= _number(r, "latency_p50_ms") <= _number(r, "latency_p99_ms") <= _number(r, "latency_max_ms") \
+            <= 1e3 * r["wall_s"], r  # fmt: skip
+        assert _count(r["missed_ticks"], "missed_ticks") <= r["wall_s"] * rate + 1, r
+        assert _count(r["drops"], "sweep drops") == 0, r
+        if r["in_time_fraction"] >= 0.998:
+            passing.append(rate)
+    assert len(refused) < len(SWEEP_RATES_HZ)
+    assert _number(data, "realtime_max_rate_hz_998") == max(passing, default=0.0)
+    assert sweep["max_rate_hz_998"] == data["realtime_max_rate_hz_998"]
+
+    # node start-up: each node alone, seen by an observer started before it; RSS once idle
+    nodes = data["node_startup"]
+    for key in ("node_discovery_s", "node_rss_mb", "node_hwm_mb", "samples"):
+        assert set(nodes[key]) == set(NODES), (key, nodes[key])
+    assert 0 < _number(nodes, "observer_ready_s") < 60
+    for n in NODES:
+        assert 0.05 < _number(nodes["node_discovery_s"], n) < 30, (n, nodes["node_discovery_s"])
+        assert 10 < _number(nodes["node_rss_mb"], n) <= _number(nodes["node_hwm_mb"], n) < 4000, n
+        assert len(nodes["samples"][n]) == nodes["repeats"] == 1, n
+        for sample in nodes["samples"][n]:
+            assert sample["children"] == 0 and sample["exit_code"] in (0, -2), (n, sample)
+            assert sample["discovery_s"] <= nodes["node_discovery_s"][n], (n, sample)
+            assert sample["rss_mb"] <= nodes["node_rss_mb"][n], (n, sample)
+    assert _number(data, "node_discovery_max_s") == max(nodes["node_discovery_s"].values())
+    assert _number(data, "node_rss_max_mb_road_recorder_player") == max(
+        nodes["node_rss_mb"][n] for n in ("road", "recorder", "player"))
+
 
 def test_quick_bench_reports_plausible_values(quick_run):
     check_report(*quick_run)
@@ -164,9 +215,20 @@ def test_quick_bench_reports_plausible_values(quick_run):
         lambda d: d["recorder"].update(error="RuntimeError: boom"),
         lambda d: d["machine"].update(cpu_model=""),
         lambda d: d.update(date="2020-01-01T00:00:00+00:00"),
+        lambda d: d.update(realtime_max_rate_hz_998=300.0),
+        lambda d: d.pop("realtime_max_rate_hz_998"),
+        lambda d: d["rate_sweep"]["runs"][-1].update(in_time_fraction=1.5),
+        lambda d: d["rate_sweep"]["runs"].pop(),
+        lambda d: d["rate_sweep"]["runs"][-1].update(refused="sim.control_rate: no"),
+        lambda d: d.update(node_discovery_max_s=-1.0),
+        lambda d: d.update(node_rss_max_mb_road_recorder_player=1e6),
+        lambda d: d["node_startup"]["node_rss_mb"].pop("player"),
+        lambda d: d["node_startup"]["node_discovery_s"].update(road=0.0),
     ],
     ids=["none", "slow-engine", "nan", "missing", "fraction", "negative-count", "float-count", "drops",
-         "extra-skip", "unmeasured", "section-error", "no-cpu", "old-date"],
+         "extra-skip", "unmeasured", "section-error", "no-cpu", "old-date", "sweep-max-not-a-rate",
+         "sweep-max-missing", "sweep-fraction", "sweep-rate-missing", "sweep-refused-for-nothing",
+         "discovery-negative", "rss-max-wrong", "rss-node-missing", "discovery-zero"],
 )
 def test_checks_catch_a_broken_value(quick_run, break_it):
     """The assertions are not vacuous: each doctored copy of the real report fails them."""

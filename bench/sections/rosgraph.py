@@ -1,0 +1,77 @@
+"""ROS helpers of the graph sections: one recorded graph run on a leased domain, its plant's final
+diagnostic, messages missing from its bag, and the environment of a lone ROS process.
+
+Every graph (and every ROS process a section starts) runs on a ROS_DOMAIN_ID leased from
+:mod:`susp_ros.ros.domains` for that graph alone, with the loopback-only DDS environment of
+:func:`susp_ros.ros.env.ros_env`; the benchmark process itself never initializes rclpy.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+from susp_ros.ros.domains import DomainLease
+from susp_ros.ros.env import ros_env
+
+from .common import ROOT
+
+
+def node_env(domain_id: int) -> dict[str, str]:
+    """Environment of a ROS process of this checkout on ``domain_id`` (loopback-only)."""
+    env = ros_env(domain_id)
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    return env
+
+
+def final_diag(bag: Path) -> dict:
+    """Key/values of the plant's ``run complete`` diagnostic in ``bag`` (strings, as published)."""
+    from susp_ros.bag.reader import read_bag
+
+    for m in reversed(read_bag(bag)["/diagnostics"]):
+        for st in m.msg.status:
+            if st.name == "susp_ros: plant" and st.message == "run complete":
+                return {kv.key: kv.value for kv in st.values}
+    raise RuntimeError(f"{bag}: no 'run complete' diagnostic")
+
+
+def graph_run(
+    mode: str,
+    duration: float,
+    *,
+    config: Path | None = None,
+    timeout_s: float | None = None,
+    keep_bag: Path | None = None,
+) -> tuple[dict, dict]:
+    """One recorded ``different_time`` / ``fl_lqr`` graph run; (final plant diagnostic, counts per topic).
+
+    ``config`` is the params file (default: the package's), ``timeout_s`` the bound of
+    :func:`susp_ros.run.run_graph` (default: its own). The bag is deleted once read, unless
+    ``keep_bag`` names where it goes (it must not exist yet); a failed run keeps it, with the
+    node logs, for a look.
+    """
+    from susp_ros.bag.reader import read_bag
+    from susp_ros.run import run_graph
+
+    bag = keep_bag or Path(tempfile.mkdtemp(prefix="bench_ros_")) / f"{mode}"
+    with DomainLease() as lease:  # a domain of its own for this one graph
+        status = run_graph("different_time", "fl_lqr", bag, mode=mode, duration_s=duration, config=config,
+                           domain_id=lease.domain_id, timeout_s=timeout_s, quiet=True)  # fmt: skip
+    if status != 0:
+        raise RuntimeError(f"graph run ({mode}) failed; bag in {bag}")
+    diag, counts = final_diag(bag), read_bag(bag).counts
+    if keep_bag is None:
+        shutil.rmtree(bag.parent, ignore_errors=True)
+    return diag, counts
+
+
+def drops(diag: dict, counts: dict) -> int:
+    """Messages the plant published or took in that the bag does not hold."""
+    lost = 0
+    for key, value in diag.items():
+        if key.startswith(("published ", "received ")):
+            topic = key.split(" ", 1)[1]
+            lost += max(0, int(value) - counts.get(topic, 0))
+    return lost
