@@ -33,6 +33,13 @@
     new process saw an existing subscriber, 0.01-0.26 s with 250 ms (a player that starts
     publishing earlier loses the first messages). The cost: a few small loopback datagrams per
     participant and second.
+  * Reliability that keeps up with 1 kHz: a subscriber that falls behind (the recorder takes
+    about eleven messages per control period) overflows a shared-memory port queue, and what was
+    dropped there is resent only after the writer's next heartbeat, every 3 s by default: a
+    plant that ends its run within those 3 s took the last messages with it (measured: the
+    tail 0.56 s of one topic of a 3 s run missing). So: writers send heartbeats every 50 ms
+    (default profile "susp_writer"), and each SHM segment holds 4 MB with a port queue of 8192
+    messages (defaults 512 kB and 512), so a lagging recorder rarely drops at all.
   * Why not ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST: with it, rmw_fastrtps_cpp 8.4.x
     (rmw_fastrtps_shared_cpp/src/participant.cpp) appends its own SHM transport and a UDPv4
     transport WITHOUT an interface allowlist to the transports of this profile.  Measured with
@@ -55,9 +62,19 @@
       <transport_descriptor>
         <transport_id>shm_local</transport_id>
         <type>SHM</type>
+        <segment_size>4194304</segment_size>
+        <port_queue_capacity>8192</port_queue_capacity>
       </transport_descriptor>
     </transport_descriptors>
 
+    <data_writer profile_name="susp_writer" is_default_profile="true">
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>50000000</nanosec>
+        </heartbeatPeriod>
+      </times>
+    </data_writer>
     <participant profile_name="susp_loopback" is_default_profile="true">
       <rtps>
         <defaultUnicastLocatorList>

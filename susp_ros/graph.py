@@ -22,6 +22,9 @@ from .errors import InputError
 MODES = ("lockstep", "realtime")
 # Start order: the recorder first (it must hear everything), the plant last (it starts t_0).
 NODE_ORDER = ("recorder", "road", "controller", "plant")
+# Road periods sent ahead of each /clock: lock-step needs only t_k+1, but a sample that is already
+# there never makes the plant wait; realtime must cover the graph's latency.
+LOOKAHEAD = {"lockstep": 20, "realtime": 50}
 
 
 @dataclass(frozen=True)
@@ -95,7 +98,8 @@ def graph_spec(
     nodes.append(
         NodeSpec(
             "road",
-            {"scenario": scenario, "min_subscribers": 1 + extra, "lookahead": 1 if mode == "lockstep" else 50},
+            # the road runs ahead of the plant's clock, off the critical path of each period
+            {"scenario": scenario, "min_subscribers": 1 + extra, "lookahead": LOOKAHEAD[mode]},
         )
     )
     nodes.append(NodeSpec("controller", {"controller_type": controller, "min_subscribers": 1 + extra}))

@@ -10,7 +10,7 @@ import yaml
 from helpers import ROOT
 
 from susp_ros.errors import InputError
-from susp_ros.graph import NODE_ORDER, graph_spec, ros_args
+from susp_ros.graph import LOOKAHEAD, NODE_ORDER, graph_spec, ros_args
 
 
 def test_graph_spec_wires_the_request_into_the_nodes_that_use_it():
@@ -31,7 +31,7 @@ def test_graph_spec_without_bag_has_no_recorder_and_no_extra_subscribers():
     nodes = {n.name: n.parameters for n in graph_spec("same_time", "fl_lqr", "lockstep", "0", None)}
     assert list(nodes) == ["road", "controller", "plant"]
     assert nodes["plant"]["min_subscribers"] == 0 and nodes["controller"]["min_subscribers"] == 1
-    assert nodes["road"]["lookahead"] == 1 and nodes["plant"]["duration"] == 0.0
+    assert nodes["road"]["lookahead"] == LOOKAHEAD["lockstep"] and nodes["plant"]["duration"] == 0.0
 
 
 @pytest.mark.parametrize(

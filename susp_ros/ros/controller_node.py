@@ -14,10 +14,12 @@ from __future__ import annotations
 from rclpy.node import Node
 
 from ..control import CONTROLLERS, make_controller
+from ..control import kernels as ck
 from ..control.lqr import lqr_gain
 from ..core.params import params_to_dict
 from ..core.plant import strut_kinematics
 from ..errors import SuspRosError
+from . import cdr
 from . import convert as cv
 from . import topics as tp
 from .node_main import ConfigReporter, GraphWait, ReadyGate, run_node, subscribers_missing
@@ -41,6 +43,7 @@ class ControllerNode(Node):
         self.kind = values["controller_type"]
         self.min_subscribers = values["min_subscribers"]
         self.controller = make_controller(self.kind, self.params)
+        self.kernel = self.controller.kernel
         install_validation(self, on_model_change=self._on_model_change, node_specs=NODE_PARAMS)
         self.pub = tp.publisher(self, tp.ORIFICE_COMMAND)
         self.diag_pub = tp.publisher(self, tp.DIAGNOSTICS)
@@ -74,7 +77,7 @@ class ControllerNode(Node):
         except SuspRosError as exc:
             return str(exc)
         controller.nonfinite_states = self.controller.nonfinite_states
-        self.controller = controller  # the next state is answered by the new law
+        self.controller, self.kernel = controller, controller.kernel  # the next state gets the new law
         self.params = new
         self.get_logger().info(f"{self.kind}: parameters changed; law rebuilt")
         self._report()
@@ -88,12 +91,19 @@ class ControllerNode(Node):
             self.bad_states += 1
             self.get_logger().warning(f"ignoring state: {exc}", throttle_duration_sec=1.0)
             return
-        controller = self.controller
-        cmd = controller.command(x)
+        controller, kernel = self.controller, self.kernel
+        if kernel is not None:  # the built-in laws: their compiled kernel, the same numbers (test_fastloop)
+            a_l, a_r, u1, u2, fallback = ck.command(kernel.kind, x, controller.c, kernel.kp, kernel.gain)
+            if fallback:
+                controller.nonfinite_states += 1
+            areas, u = (a_l, a_r), (u1, u2)
+        else:
+            cmd = controller.command(x)
+            areas, u, fallback = cmd.areas_m2, cmd.u, cmd.fallback
         _, _, sd_l, sd_r = strut_kinematics(x, controller.c)
-        self.pub.publish(cv.orifice_msg(ns, cmd.areas_m2, (sd_l, sd_r), cmd.u))
+        self.pub.publish(cdr.orifice(ns, areas, (sd_l, sd_r), u))
         self.answered += 1
-        if cmd.fallback:
+        if fallback:
             self.diag_pub.publish(
                 cv.diagnostic_msg(
                     ns,

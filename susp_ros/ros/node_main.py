@@ -3,6 +3,7 @@ waiting for the graph out loud, and the configuration report on ``/suspension/co
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import threading
@@ -11,6 +12,7 @@ from collections.abc import Callable, Mapping
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from ..errors import SuspRosError
@@ -18,8 +20,26 @@ from . import convert as cv
 from . import topics as tp
 
 
-class RunFinished(Exception):
-    """Raised inside a callback when a node has done its job (the plant at the end of a run)."""
+class _Outcome:
+    """How the spin loop should end, set from inside a callback (an exception raised there would
+    cross the executor: the EventsExecutor logs it as FATAL before passing it on)."""
+
+    done = False
+    error: SuspRosError | None = None
+
+
+_OUTCOME = _Outcome()
+
+
+def finish_run() -> None:
+    """The node has done its job (the plant at the end of its run): the loop ends, exit status 0."""
+    _OUTCOME.done = True
+
+
+def fail_run(error: SuspRosError) -> None:
+    """The node cannot go on (a graph that never came up): the loop ends, one line, exit status 2."""
+    _OUTCOME.error = error
+    _OUTCOME.done = True
 
 
 class StartupTimeout(SuspRosError):
@@ -63,10 +83,11 @@ class GraphWait:
         now = time.monotonic()
         waited = now - self.started
         if self.timeout_s > 0 and waited >= self.timeout_s:
-            raise StartupTimeout(
+            fail_run(StartupTimeout(
                 f"{self.node.get_name()}: gave up after startup_timeout = {self.timeout_s:g} s waiting for "
                 + "; ".join(missing)
-            )
+            ))  # fmt: skip
+            return False
         if now - self.last_log >= self.log_every_s:
             self.last_log = now
             self.node.get_logger().info(f"waiting ({waited:.0f} s) for " + "; ".join(missing))
@@ -121,16 +142,21 @@ class ConfigReporter:
         self.pub.publish(cv.diagnostic_msg(stamp_ns, name, 0, "configuration", dict(values)))
 
 
-def wait_acked(publishers, timeout_s: float) -> None:
-    """Give reliable subscribers up to ``timeout_s`` per publisher to acknowledge what was sent
-    (best effort: called while a node shuts down)."""
+def wait_acked(publishers, timeout_s: float) -> bool:
+    """Give reliable subscribers up to ``timeout_s`` in all to acknowledge what was sent (called
+    while a node shuts down; returns at once when everything is acknowledged). False when
+    something was still unacknowledged at the deadline (a subscriber that died, or one too slow)."""
     from rclpy.duration import Duration
 
+    deadline = time.monotonic() + timeout_s
+    acked = True
     for pub in publishers:
+        left = max(0.0, deadline - time.monotonic())
         try:
-            pub.wait_for_all_acked(Duration(seconds=timeout_s))
+            acked = bool(pub.wait_for_all_acked(Duration(seconds=left))) and acked
         except Exception:  # noqa: BLE001 - best effort during shutdown
-            pass
+            acked = False
+    return acked
 
 
 def drain(node, limit: int = 10000) -> int:
@@ -172,15 +198,17 @@ def run_node(factory: Callable[[], object], args: list[str] | None = None) -> in
     status = 0
     try:
         node = factory()
-        executor = SingleThreadedExecutor()
+        events = os.environ.get("SUSP_ROS_EXECUTOR", "events") == "events"
+        executor = EventsExecutor() if events else SingleThreadedExecutor()
         executor.add_node(node)
-        while rclpy.ok() and not _STOP.is_set():
+        while rclpy.ok() and not _STOP.is_set() and not _OUTCOME.done:
             executor.spin_once(timeout_sec=0.1)
-            drain(node)
-        if _STOP.is_set():
+            if not events and not _OUTCOME.done:
+                drain(node)
+        if _STOP.is_set() and not _OUTCOME.done:
             drain(node)  # keep what had already arrived (the recorder writes it to the bag)
-    except RunFinished:
-        status = 0
+        if _OUTCOME.error is not None:
+            raise _OUTCOME.error
     except (KeyboardInterrupt, ExternalShutdownException):
         status = 0
     except SuspRosError as exc:

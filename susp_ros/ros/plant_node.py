@@ -29,9 +29,10 @@ from ..control.kernels import u_pair
 from ..core.plant import Plant, rk4_period, static_forces, strut_forces
 from ..core.supervisor import Event, Supervisor, SupervisorLimits
 from ..engine.period import COLUMN, N_COLUMNS, period_outputs, period_step
+from . import cdr
 from . import convert as cv
 from . import topics as tp
-from .node_main import ConfigReporter, GraphWait, RunFinished, run_node, subscribers_missing, wait_acked
+from .node_main import ConfigReporter, GraphWait, finish_run, run_node, subscribers_missing, wait_acked
 from .parameters import NodeParam, declare_model_parameters, declare_node_parameters, install_validation
 
 MODES = ("lockstep", "realtime")
@@ -80,7 +81,7 @@ class PlantNode(Node):
         self.row = np.zeros(N_COLUMNS)
         self.published = dict.fromkeys((t.name for t in tp.PLANT_TOPICS), 0)
         self.received = dict.fromkeys((tp.ORIFICE_COMMAND.name, tp.ROAD.name), 0)
-        self.started = False
+        self.started = self.done = False
         self.run_started: float | None = None
         self.lost_timer = self.tick_timer = None
         self.pubs = {t.name: tp.publisher(self, t) for t in tp.PLANT_TOPICS}
@@ -174,7 +175,7 @@ class PlantNode(Node):
     def _advance(self) -> None:
         """A step taken for a lost source ends the loop, so that the executor keeps taking messages
         (a restarted controller, a late road sample); the lost-mode timer calls back at once."""
-        while self.started and self.k <= self.n_steps and self.sup.can_step(self.k):
+        while self.started and not self.done and self.k <= self.n_steps and self.sup.can_step(self.k):
             complete = all(self.sup.inputs_ready(self.k))
             self._step()
             if not complete:
@@ -195,6 +196,8 @@ class PlantNode(Node):
     # -- realtime: a wall-clock timer, never waits ----------------------------------------------
 
     def _tick(self) -> None:
+        if self.done:
+            return
         self.sup.tick(self.k, time.monotonic())
         self._step()
 
@@ -210,6 +213,7 @@ class PlantNode(Node):
             period_outputs(x, a_l, a_r, u1, u2, False, r0l, r0r, t, c, self.row)
             self._publish_applied(k)
             self._finish()
+            return
         p = self.plant
         x_next = period_step(x, a_l, a_r, u1, u2, False, r0l, r0r, r1l, r1r, t, p.period_s, p.substeps, c, self.row)
         finite = bool(np.all(np.isfinite(x_next)))
@@ -237,27 +241,27 @@ class PlantNode(Node):
         self.published[topic.name] += 1
 
     def _publish_state(self) -> None:
-        """The state group of t_k: what the controller acts on, and its views."""
+        """The state group of t_k: what the controller acts on, and its views (pre-serialized)."""
         ns, x, c = self.k * self.period_ns, self.x, self.plant.c
         self.sup.state_published(self.k, time.monotonic())
         fs_l, fs_r = static_forces(x, c)
         a = self.params.vehicle.half_track
-        self._publish(tp.JOINT_STATES, cv.state_to_joint_state(ns, x, (-fs_l, -fs_r, fs_l + fs_r, a * (fs_l - fs_r))))
-        self._publish(tp.CLOCK, cv.clock_msg(ns))
-        self._publish(tp.BODY_ODOM, cv.odometry_msg(ns, x))
+        self._publish(tp.JOINT_STATES, cdr.joint_states(ns, x, (-fs_l, -fs_r, fs_l + fs_r, a * (fs_l - fs_r))))
+        self._publish(tp.CLOCK, cdr.clock(ns))
+        self._publish(tp.BODY_ODOM, cdr.odometry(ns, x))
         nominal = self.params.valve.nominal_orifice_area
         p_l, p_r = strut_forces(x, nominal, nominal, c)[:2]  # gas pressures depend on the state only
-        self._publish(tp.ACCUMULATOR_LEFT, cv.pressure_msg(ns, p_l, "left_accumulator"))
-        self._publish(tp.ACCUMULATOR_RIGHT, cv.pressure_msg(ns, p_r, "right_accumulator"))
+        self._publish(tp.ACCUMULATOR_LEFT, cdr.pressure(ns, p_l, "left"))
+        self._publish(tp.ACCUMULATOR_RIGHT, cdr.pressure(ns, p_r, "right"))
 
     def _publish_applied(self, k: int) -> None:
         """The applied group of t_k from the period row: accelerations, struts, orifice."""
         ns, r = k * self.period_ns, self.row
         ds = (r[_C["ds_l"]], r[_C["ds_r"]])
-        self._publish(tp.BODY_ACCEL, cv.accel_msg(ns, r[_C["ddz_b"]], r[_C["ddtheta"]]))
-        self._publish(tp.STRUTS, cv.struts_msg(ns, (r[_C["s_l"]], r[_C["s_r"]]), ds, (r[_C["f_l"]], r[_C["f_r"]])))
-        self._publish(tp.ORIFICE_APPLIED, cv.orifice_msg(ns, (r[_C["area_l"]], r[_C["area_r"]]), ds,
-                                                         (r[_C["u1"]], r[_C["u2"]])))  # fmt: skip
+        self._publish(tp.BODY_ACCEL, cdr.accel(ns, r[_C["ddz_b"]], r[_C["ddtheta"]]))
+        self._publish(tp.STRUTS, cdr.struts(ns, (r[_C["s_l"]], r[_C["s_r"]]), ds, (r[_C["f_l"]], r[_C["f_r"]])))
+        self._publish(tp.ORIFICE_APPLIED, cdr.orifice(ns, (r[_C["area_l"]], r[_C["area_r"]]), ds,
+                                                      (r[_C["u1"]], r[_C["u2"]])))  # fmt: skip
 
     def _diagnose(self, level: int, message: str, extra: dict | None = None) -> None:
         values = {"t": f"{self.k * self.period_ns / 1e9:.3f}", "mode": self.mode, **self.sup.counts}
@@ -266,7 +270,8 @@ class PlantNode(Node):
 
     def close(self) -> None:
         """Let reliable subscribers acknowledge what was published before the process exits."""
-        wait_acked((*self.pubs.values(), self.diag_pub), 2.0)
+        if not wait_acked((*self.pubs.values(), self.diag_pub, self.config.pub), 15.0):
+            self.get_logger().warning("some subscribers did not acknowledge every message within 15 s")
 
     def _finish(self) -> None:
         # what a recorder must have before it closes the bag: everything the plant sent and took in
@@ -279,7 +284,8 @@ class PlantNode(Node):
         level = 1 if self.sup.counts["fallback_periods"] or self.sup.counts["road_held_periods"] else 0
         self._diagnose(level, "run complete", counts)
         self.get_logger().info(f"run complete: {self.n_steps} steps; events {self.sup.counts}")
-        raise RunFinished
+        self.done = True
+        finish_run()
 
 
 def main(args: list[str] | None = None) -> int:

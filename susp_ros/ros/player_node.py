@@ -24,7 +24,7 @@ from rclpy.node import Node
 from ..bag.reader import read_bag
 from ..errors import InputError
 from . import topics as tp
-from .node_main import GraphWait, RunFinished, run_node, stop_requested, wait_acked
+from .node_main import GraphWait, finish_run, run_node, stop_requested, wait_acked
 from .parameters import NodeParam, declare_node_parameters
 
 NODE_PARAMS = (
@@ -104,7 +104,7 @@ class PlayerNode(Node):
                         for p in self.pubs.values():
                             p.wait_for_all_acked(Duration(seconds=10.0))
         self.get_logger().info(f"played {self.sent} messages")
-        raise RunFinished
+        finish_run()
 
     def close(self) -> None:
         wait_acked(self.pubs.values(), 10.0)

@@ -21,12 +21,16 @@ from rclpy.serialization import deserialize_message
 
 from ..bag.labels import FACTS, label_from_reports, reports_from_statuses
 from ..bag.writer import BagWriter, qos_profile, qos_profiles_yaml
-from ..errors import InputError
+from ..errors import InputError, SuspRosError
 from . import topics as tp
-from .node_main import RunFinished, run_node
+from .node_main import fail_run, finish_run, run_node
 from .parameters import NodeParam, declare_node_parameters
 
 RUN_COMPLETE = "run complete"
+
+
+class IncompleteRecording(SuspRosError):
+    """The plant reported messages the recorder never received (the bag says so too)."""
 
 
 def _custom_pairs(text: str) -> dict[str, str]:
@@ -60,6 +64,9 @@ NODE_PARAMS = (
     NodeParam("stop_on_run_complete", True, "close the bag and exit when the plant reports its run complete"),
     NodeParam("grace", 0.2, "wall time [s] to keep recording after the plant's counts are reached",
               float_range=(0.0, 60.0)),
+    NodeParam("complete_timeout", 60.0, "wall time [s] to wait, once the plant reported its run complete, for "
+              "the messages it counted; then the bag is closed marked incomplete and the recorder exits with an "
+              "error", float_range=(0.0, 3600.0)),
     NodeParam("custom_data", "", "extra key=value pairs separated by ';' for metadata.yaml custom_data "
               f"(the keys {', '.join(FACTS)} always come from the nodes' reports)"),
 )  # fmt: skip
@@ -80,6 +87,10 @@ class RecorderNode(Node):
         self.counts: dict[str, int] = {}
         self.expected: dict[str, int] | None = None
         self.complete_at: float | None = None
+        self.last_wait_log = time.monotonic()
+        self.reported_at: float | None = None
+        self.incomplete = ""
+        self.complete_timeout_s = values["complete_timeout"]
         self.reports: dict[str, dict[str, str]] = {}  # node -> its latest configuration
         for topic in tp.ALL_TOPICS:
             qos_yaml = qos_profiles_yaml(
@@ -125,13 +136,28 @@ class RecorderNode(Node):
     def _check_done(self) -> None:
         if self.expected is None:
             return
-        if any(self.counts.get(name, 0) < n for name, n in self.expected.items()):
+        have = self.counts
+        short = {name: (have.get(name, 0), n) for name, n in self.expected.items() if have.get(name, 0) < n}
+        if short:
+            now = time.monotonic()
+            self.reported_at = self.reported_at or now
+            if now - self.reported_at > self.complete_timeout_s:  # they will not come: say so, in the bag too
+                self.incomplete = "; ".join(f"{name} {have} of {n}" for name, (have, n) in short.items())
+                fail_run(IncompleteRecording(f"recorder: closed the bag without every message the plant sent "
+                                             f"({self.incomplete}) after waiting {self.complete_timeout_s:g} s"))
+                self.expected = None
+                return
+            if now - self.last_wait_log >= 2.0:  # never a silent wait: say what is still missing
+                self.last_wait_log = now
+                self.get_logger().info("run complete reported; waiting for " + ", ".join(
+                    f"{name} ({have} of {n})" for name, (have, n) in short.items()))  # fmt: skip
             return
         if self.complete_at is None:
             self.complete_at = time.monotonic()
         if time.monotonic() - self.complete_at >= self.grace_s:
             self.get_logger().info(f"run complete: {self.writer.message_count} messages recorded")
-            raise RunFinished
+            self.expected = None
+            finish_run()
 
     def custom_data(self) -> dict[str, str]:
         """The label, then the facts the nodes reported (a fact always wins over the label)."""
@@ -142,6 +168,8 @@ class RecorderNode(Node):
 
     def close(self) -> None:
         self.writer.custom_data = self.custom_data()
+        if self.incomplete:
+            self.writer.custom_data["incomplete"] = self.incomplete
         self.writer.close()
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 from rclpy.node import Node
 
 from ..core.scenarios import make_road, road_warnings
+from . import cdr
 from . import convert as cv
 from . import topics as tp
 from .node_main import ConfigReporter, GraphWait, ReadyGate, run_node, subscribers_missing
@@ -72,7 +73,7 @@ class RoadNode(Node):
         t = ns / 1e9
         zl, zr = self.road.heights(t)
         dist = self.params.road.speed * t
-        self.pub.publish(cv.road_msg(ns, (float(zl), float(zr)), (dist, dist), self.params.vehicle.half_track))
+        self.pub.publish(cdr.road(ns, (float(zl), float(zr)), (dist, dist), self.params.vehicle.half_track))
         self.sent.add(ns)
         if len(self.sent) > 4096:  # only the last few stamps can be asked for again
             self.sent = {s for s in self.sent if s >= ns - 100 * self.period_ns}
