@@ -25,6 +25,9 @@ NODE_ORDER = ("recorder", "road", "controller", "plant")
 # Road periods sent ahead of each /clock: lock-step needs only t_k+1, but a sample that is already
 # there never makes the plant wait; realtime must cover the graph's latency.
 LOOKAHEAD = {"lockstep": 20, "realtime": 50}
+# Realtime: the per-quantity views at 100 Hz (joint_states and /clock every period): two
+# publishes per tick instead of eight is what lets the plant keep its 1 kHz clock.
+TELEMETRY_RATE_HZ = 100.0
 
 
 @dataclass(frozen=True)
@@ -103,7 +106,10 @@ def graph_spec(
         )
     )
     nodes.append(NodeSpec("controller", {"controller_type": controller, "min_subscribers": 1 + extra}))
-    nodes.append(NodeSpec("plant", {"mode": mode, "duration": duration, "min_subscribers": extra}))
+    plant = {"mode": mode, "duration": duration, "min_subscribers": extra}
+    if mode == "realtime":
+        plant["telemetry_rate"] = TELEMETRY_RATE_HZ
+    nodes.append(NodeSpec("plant", plant))
     return nodes
 
 

@@ -44,6 +44,7 @@ class ControllerNode(Node):
         self.min_subscribers = values["min_subscribers"]
         self.controller = make_controller(self.kind, self.params)
         self.kernel = self.controller.kernel
+        self._warm_up()
         install_validation(self, on_model_change=self._on_model_change, node_specs=NODE_PARAMS)
         self.pub = tp.publisher(self, tp.ORIFICE_COMMAND)
         self.diag_pub = tp.publisher(self, tp.DIAGNOSTICS)
@@ -55,6 +56,15 @@ class ControllerNode(Node):
         self.bad_states = 0
         self.last_stamp_ns = 0
         self.get_logger().info(f"controller {self.kind} ready; waiting for the plant")
+
+    def _warm_up(self) -> None:
+        """Answer the initial state once before the run: the first call of a compiled law loads
+        numba's cached machine code (about 0.1-0.3 s), which would delay the first command."""
+        x = self.controller.plant.initial_state()
+        k = self.kernel
+        if k is not None:
+            ck.command(k.kind, x, self.controller.c, k.kp, k.gain)
+        strut_kinematics(x, self.controller.c)
 
     def _graph_missing(self) -> list[str]:
         missing = subscribers_missing(self.pub, self.min_subscribers, tp.ORIFICE_COMMAND.name)

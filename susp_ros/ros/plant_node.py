@@ -47,6 +47,10 @@ NODE_PARAMS = (
               "for before t_0 (1 with a recorder)", int_range=(0, 64)),
     NodeParam("startup_timeout", 60.0, "wall time [s] to wait for the graph (controller, road, subscribers) "
               "before giving up with an error; 0 = wait forever", float_range=(0.0, 86400.0)),
+    NodeParam("telemetry_rate", 0.0, "realtime: rate [Hz] of /clock and the per-quantity views (body odom, "
+              "accumulator pressures, body accel, struts, applied orifice); joint_states goes out every period. "
+              "0 = every period. Lock-step always sends everything every period (its bag equals the offline run)",
+              float_range=(0.0, 1e6)),
     NodeParam("lockstep_wait", 5.0, "lock-step: wall time [s] without a command or road sample before its "
               "source counts as lost (fail-safe)", float_range=(0.001, 3600.0), read_only=False),
     NodeParam("command_timeout", 0.02, "sim time [s] the last valid command is held before the passive "
@@ -65,6 +69,8 @@ class PlantNode(Node):
         values = declare_node_parameters(self, NODE_PARAMS)
         self.mode, self.min_subscribers = values["mode"], values["min_subscribers"]
         self.startup_timeout_s = values["startup_timeout"]
+        rate = values["telemetry_rate"] if self.mode == "realtime" else 0.0
+        self.telemetry_every = max(1, int(round(p.sim.control_rate / rate))) if rate > 0 else 1
         self.plant = Plant(p)
         self.period_ns = int(round(1e9 / p.sim.control_rate))
         duration = values["duration"] or p.road.duration
@@ -79,6 +85,7 @@ class PlantNode(Node):
         self.k = 0
         self.x = self.plant.initial_state()
         self.row = np.zeros(N_COLUMNS)
+        self._warm_up()
         self.published = dict.fromkeys((t.name for t in tp.PLANT_TOPICS), 0)
         self.received = dict.fromkeys((tp.ORIFICE_COMMAND.name, tp.ROAD.name), 0)
         self.started = self.done = False
@@ -99,6 +106,18 @@ class PlantNode(Node):
             f"plant ready: {self.mode}, {duration:g} s ({self.n_steps} steps of {self.period_ns / 1e6:g} ms); "
             "waiting for controller, road and subscribers"
         )
+
+    def _warm_up(self) -> None:
+        """Call every compiled function once before t_0: the first call loads numba's cached
+        machine code (about 0.1-0.3 s), which would otherwise stall the first periods."""
+        x, c, a = self.x, self.plant.c, self.params.valve.nominal_orifice_area
+        u1, u2 = u_pair(x, a, a, c)
+        static_forces(x, c)
+        strut_forces(x, a, a, c)
+        period_outputs(x, a, a, u1, u2, False, 0.0, 0.0, 0.0, c, self.row)
+        period_step(x, a, a, u1, u2, False, 0.0, 0.0, 0.0, 0.0, 0.0, self.plant.period_s, self.plant.substeps, c,
+                    self.row)  # fmt: skip
+        rk4_period(x, a, a, 0.0, 0.0, 0.0, 0.0, self.plant.period_s, self.plant.substeps, c)
 
     def _apply_node_params(self, values: dict) -> None:
         """The parameters that may change while the plant runs; used from the next period on."""
@@ -247,6 +266,8 @@ class PlantNode(Node):
         fs_l, fs_r = static_forces(x, c)
         a = self.params.vehicle.half_track
         self._publish(tp.JOINT_STATES, cdr.joint_states(ns, x, (-fs_l, -fs_r, fs_l + fs_r, a * (fs_l - fs_r))))
+        if self.k % self.telemetry_every and self.k != self.n_steps:
+            return  # realtime telemetry_rate: /clock and the views of this period are left out
         self._publish(tp.CLOCK, cdr.clock(ns))
         self._publish(tp.BODY_ODOM, cdr.odometry(ns, x))
         nominal = self.params.valve.nominal_orifice_area
@@ -256,6 +277,8 @@ class PlantNode(Node):
 
     def _publish_applied(self, k: int) -> None:
         """The applied group of t_k from the period row: accelerations, struts, orifice."""
+        if k % self.telemetry_every and k != self.n_steps:
+            return
         ns, r = k * self.period_ns, self.row
         ds = (r[_C["ds_l"]], r[_C["ds_r"]])
         self._publish(tp.BODY_ACCEL, cdr.accel(ns, r[_C["ddz_b"]], r[_C["ddtheta"]]))
