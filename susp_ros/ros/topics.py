@@ -20,7 +20,13 @@ class Topic:
     latched: bool = False  # transient-local durability: a late subscriber gets the last sample
 
 
-CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", "plant", "sim time t_k of the step [s, ns]", "every period, first")
+CLOCK = Topic(
+    "/clock",
+    "rosgraph_msgs/msg/Clock",
+    "plant",
+    "sim time t_k of the step [s, ns]",
+    "every period, after joint_states (realtime: at the plant's telemetry_rate)",
+)
 JOINT_STATES = Topic(
     f"{NS}/joint_states",
     "sensor_msgs/msg/JointState",
@@ -36,20 +42,28 @@ BODY_ODOM = Topic(
     "plant",
     "frame body_equilibrium -> body: pose.position.z = z_b [m], orientation = roll theta about x; "
     "twist.linear.z = dz_b [m/s], twist.angular.x = dtheta [rad/s]",
-    "every period, at t_k",
+    "every period, at t_k (realtime: at the plant's telemetry_rate)",
 )
 ACCUMULATOR_LEFT = Topic(
-    f"{NS}/accumulator/left", "sensor_msgs/msg/FluidPressure", "plant", "fluid_pressure = P_l [Pa]", "every period"
+    f"{NS}/accumulator/left",
+    "sensor_msgs/msg/FluidPressure",
+    "plant",
+    "fluid_pressure = P_l [Pa]",
+    "every period (realtime: at the plant's telemetry_rate)",
 )
 ACCUMULATOR_RIGHT = Topic(
-    f"{NS}/accumulator/right", "sensor_msgs/msg/FluidPressure", "plant", "fluid_pressure = P_r [Pa]", "every period"
+    f"{NS}/accumulator/right",
+    "sensor_msgs/msg/FluidPressure",
+    "plant",
+    "fluid_pressure = P_r [Pa]",
+    "every period (realtime: at the plant's telemetry_rate)",
 )
 BODY_ACCEL = Topic(
     f"{NS}/body/accel",
     "geometry_msgs/msg/AccelStamped",
     "plant",
     "accel.linear.z = ddz_b [m/s^2], accel.angular.x = ddtheta [rad/s^2] at t_k under the applied areas",
-    "every period, once the command for t_k is applied",
+    "every period, once the command for t_k is applied (realtime: at the plant's telemetry_rate)",
 )
 STRUTS = Topic(
     f"{NS}/struts",
@@ -57,7 +71,7 @@ STRUTS = Topic(
     "plant",
     "name = [left_strut, right_strut]; position = compression s from equilibrium [m]; velocity = ds/dt [m/s]; "
     "effort = total strut force F (spring + end stop + damping, static load included) [N]",
-    "every period, once the command for t_k is applied",
+    "every period, once the command for t_k is applied (realtime: at the plant's telemetry_rate)",
 )
 ORIFICE_APPLIED = Topic(
     f"{NS}/orifice/applied",
@@ -65,7 +79,7 @@ ORIFICE_APPLIED = Topic(
     "plant",
     "name = [left_orifice, right_orifice]; position = area held over [t_k, t_k+1) [m^2]; "
     "velocity = strut rate ds/dt at t_k [m/s]; effort = u = k sign(ds/dt) [N s^2/m^2]",
-    "every period, once the command for t_k is applied",
+    "every period, once the command for t_k is applied (realtime: at the plant's telemetry_rate)",
 )
 ORIFICE_COMMAND = Topic(
     f"{NS}/orifice/command",
