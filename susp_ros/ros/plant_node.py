@@ -259,32 +259,44 @@ class PlantNode(Node):
             return
         self.published[topic.name] += 1
 
+    def _due(self, k: int, view: int) -> bool:
+        """Whether view number ``view`` (0..6) goes out in period k. Every period in lock-step; in
+        realtime once per telemetry period, each view in its own period (one extra publish per
+        tick instead of a burst of seven every tenth), and all of them for the last row."""
+        n = self.telemetry_every
+        return n == 1 or k == self.n_steps or k % n == view % n
+
     def _publish_state(self) -> None:
         """The state group of t_k: what the controller acts on, and its views (pre-serialized)."""
-        ns, x, c = self.k * self.period_ns, self.x, self.plant.c
-        self.sup.state_published(self.k, time.monotonic())
+        k, x, c = self.k, self.x, self.plant.c
+        ns = k * self.period_ns
+        self.sup.state_published(k, time.monotonic())
         fs_l, fs_r = static_forces(x, c)
         a = self.params.vehicle.half_track
         self._publish(tp.JOINT_STATES, cdr.joint_states(ns, x, (-fs_l, -fs_r, fs_l + fs_r, a * (fs_l - fs_r))))
-        if self.k % self.telemetry_every and self.k != self.n_steps:
-            return  # realtime telemetry_rate: /clock and the views of this period are left out
-        self._publish(tp.CLOCK, cdr.clock(ns))
-        self._publish(tp.BODY_ODOM, cdr.odometry(ns, x))
+        if self._due(k, 0):
+            self._publish(tp.CLOCK, cdr.clock(ns))
+        if self._due(k, 1):
+            self._publish(tp.BODY_ODOM, cdr.odometry(ns, x))
         nominal = self.params.valve.nominal_orifice_area
-        p_l, p_r = strut_forces(x, nominal, nominal, c)[:2]  # gas pressures depend on the state only
-        self._publish(tp.ACCUMULATOR_LEFT, cdr.pressure(ns, p_l, "left"))
-        self._publish(tp.ACCUMULATOR_RIGHT, cdr.pressure(ns, p_r, "right"))
+        if self._due(k, 2):
+            p_l = strut_forces(x, nominal, nominal, c)[0]  # gas pressures depend on the state only
+            self._publish(tp.ACCUMULATOR_LEFT, cdr.pressure(ns, p_l, "left"))
+        if self._due(k, 3):
+            p_r = strut_forces(x, nominal, nominal, c)[1]
+            self._publish(tp.ACCUMULATOR_RIGHT, cdr.pressure(ns, p_r, "right"))
 
     def _publish_applied(self, k: int) -> None:
         """The applied group of t_k from the period row: accelerations, struts, orifice."""
-        if k % self.telemetry_every and k != self.n_steps:
-            return
         ns, r = k * self.period_ns, self.row
         ds = (r[_C["ds_l"]], r[_C["ds_r"]])
-        self._publish(tp.BODY_ACCEL, cdr.accel(ns, r[_C["ddz_b"]], r[_C["ddtheta"]]))
-        self._publish(tp.STRUTS, cdr.struts(ns, (r[_C["s_l"]], r[_C["s_r"]]), ds, (r[_C["f_l"]], r[_C["f_r"]])))
-        self._publish(tp.ORIFICE_APPLIED, cdr.orifice(ns, (r[_C["area_l"]], r[_C["area_r"]]), ds,
-                                                      (r[_C["u1"]], r[_C["u2"]])))  # fmt: skip
+        if self._due(k, 4):
+            self._publish(tp.BODY_ACCEL, cdr.accel(ns, r[_C["ddz_b"]], r[_C["ddtheta"]]))
+        if self._due(k, 5):
+            self._publish(tp.STRUTS, cdr.struts(ns, (r[_C["s_l"]], r[_C["s_r"]]), ds, (r[_C["f_l"]], r[_C["f_r"]])))
+        if self._due(k, 6):
+            self._publish(tp.ORIFICE_APPLIED, cdr.orifice(ns, (r[_C["area_l"]], r[_C["area_r"]]), ds,
+                                                          (r[_C["u1"]], r[_C["u2"]])))  # fmt: skip
 
     def _diagnose(self, level: int, message: str, extra: dict | None = None) -> None:
         values = {"t": f"{self.k * self.period_ns / 1e9:.3f}", "mode": self.mode, **self.sup.counts}
