@@ -301,6 +301,21 @@ def check_output_dir(path: str | os.PathLike, what: str | None = None) -> Path:
     return path
 
 
+def check_new_dir(path: str | os.PathLike, what: str | None = None) -> Path:
+    """A directory to create and fill (a bag): ``path`` must not exist or be an empty directory,
+    and :func:`check_output_dir` must accept it. Nothing is created here.
+
+    Raises
+    ------
+    UserError
+        One line naming ``what``, the path and the rule.
+    """
+    path = check_output_dir(path, what)
+    if path.exists() and any(path.iterdir()):
+        raise UserError(f"{_label(path, what)}: directory exists and is not empty")
+    return path
+
+
 def write_atomic(path: str | Path, text: str) -> None:
     """Write ``text`` to ``path`` through a temporary file, so a failure leaves the old file whole."""
     path = Path(path)

@@ -24,7 +24,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .cli import UserError, user_errors
+from .cli import UserError, check_new_dir, user_errors
 from .control import CONTROLLERS
 from .core.params import default_config_path, load_params
 from .core.scenarios import make_road
@@ -61,15 +61,8 @@ def check_bag_target(bag: Path, periods: int = 0) -> None:
     """Refuse a bag path that exists and is not an empty directory, whose nearest existing parent
     is not a writable directory, or without room for ``periods`` recorded control periods plus
     50 MB. Creates nothing."""
-    if bag.exists() and (not bag.is_dir() or any(bag.iterdir())):
-        raise UserError(f"{bag}: bag directory exists and is not empty (choose another --bag)")
-    parent = bag.parent if str(bag.parent) else Path(".")
-    while not parent.exists() and parent != parent.parent:
-        parent = parent.parent
-    if not parent.is_dir():
-        raise UserError(f"{bag}: {parent} is not a directory")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise UserError(f"{bag}: directory {parent} is not writable")
+    check_new_dir(bag, "--bag")
+    parent = next(p for p in (bag, *bag.parents) if p.exists())  # where the bag's bytes will go
     st = os.statvfs(parent)
     free = st.f_bavail * st.f_frsize
     if free < 50 * 1024 * 1024:

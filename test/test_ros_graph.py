@@ -380,31 +380,38 @@ def _messages_by_topic(bag) -> dict[str, list[bytes]]:
     return out
 
 
+def _record_replay(source, replay, player: dict, before_play=None) -> None:
+    """Play ``source`` with ``player`` parameters to a recorder writing ``replay``, on a domain of
+    their own. The replayed /diagnostics carry the plant's "run complete" with its counts: the
+    recorder closes the bag by itself once it holds all of them. ``before_play(env)`` runs once
+    the recorder is started."""
+    env = cli_env(ros_env(next_domain()))
+    rec = subprocess.Popen(
+        node_command("recorder", default_config_path(), {"bag": str(replay)}),
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True,
+    )  # fmt: skip
+    try:
+        if before_play is not None:
+            before_play(env)
+        play = subprocess.run(
+            node_command("player", default_config_path(), {"bag": str(source), **player}),
+            env=env, capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+        assert play.returncode == 0, play.stdout + play.stderr
+        assert rec.wait(timeout=60) == 0
+    finally:
+        if rec.poll() is None:
+            rec.send_signal(signal.SIGINT)
+            rec.wait(timeout=20)
+
+
 def test_three_recorded_replays_each_hold_every_message(tmp_path):
     source = _run_graph_cli(tmp_path, "same_time", "passive", 0.3)
     original = _messages_by_topic(source)
     assert set(original) >= {t.name for t in tp.ALL_TOPICS}
     for i in range(3):
-        domain = next_domain()
-        env = cli_env(ros_env(domain))
         replay = tmp_path / f"replayed_{i}"
-        # The replayed /diagnostics carry the plant's "run complete" with its counts: the recorder
-        # closes the bag by itself once it holds all of them.
-        rec = subprocess.Popen(
-            node_command("recorder", default_config_path(), {"bag": str(replay)}),
-            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True,
-        )  # fmt: skip
-        try:
-            play = subprocess.run(
-                node_command("player", default_config_path(), {"bag": str(source), "rate": 0.0, "min_subscribers": 1}),
-                env=env, capture_output=True, text=True, timeout=120,
-            )  # fmt: skip
-            assert play.returncode == 0, play.stdout + play.stderr
-            assert rec.wait(timeout=60) == 0
-        finally:
-            if rec.poll() is None:
-                rec.send_signal(signal.SIGINT)
-                rec.wait(timeout=20)
+        _record_replay(source, replay, {"rate": 0.0, "min_subscribers": 1})
         again = _messages_by_topic(replay)
         for topic, messages in original.items():
             assert again.get(topic) == messages, (i, topic, len(again.get(topic, [])), len(messages))
@@ -414,24 +421,12 @@ def test_three_recorded_replays_each_hold_every_message(tmp_path):
 def test_player_waits_for_a_subscriber_that_was_there_first(tmp_path):
     """min_subscribers 0 and an `echo` started first: it still gets the first message."""
     source = _run_graph_cli(tmp_path, "same_time", "passive", 0.2)
-    env = cli_env(ros_env(next_domain()))
     replay = tmp_path / "replayed"
-    rec = subprocess.Popen(
-        node_command("recorder", default_config_path(), {"bag": str(replay)}),
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True,
-    )  # fmt: skip
-    try:
+
+    def recorder_is_up(env) -> None:
         assert wait_for(lambda: _probe(env, "nodes", "1") == ["recorder"], 60)
-        play = subprocess.run(
-            node_command("player", default_config_path(), {"bag": str(source), "rate": 0.0}),
-            env=env, capture_output=True, text=True, timeout=120,
-        )  # fmt: skip
-        assert play.returncode == 0, play.stdout + play.stderr
-        assert rec.wait(timeout=60) == 0
-    finally:
-        if rec.poll() is None:
-            rec.send_signal(signal.SIGINT)
-            rec.wait(timeout=20)
+
+    _record_replay(source, replay, {"rate": 0.0}, before_play=recorder_is_up)
     assert _messages_by_topic(replay)[tp.CLOCK.name] == _messages_by_topic(source)[tp.CLOCK.name]
 
 

@@ -22,7 +22,7 @@ from numba import njit
 
 from ..control import kernels as ck
 from ..core.plant import Plant
-from .period import N_COLUMNS, RunResult, check_duration_s, period_outputs, period_step, result_from_rows, road_on_grid
+from .period import RunResult, check_duration_s, period_outputs, period_step, run_result, start_run
 
 __all__ = ["run_periods", "simulate_fast", "supports"]
 
@@ -92,15 +92,9 @@ def simulate_fast(
     if spec is None:
         raise ValueError(f"controller {getattr(controller, 'name', controller)!r} has no compiled kernel")
     period = plant.period_s
-    n_steps = int(round(duration_s / period))
-    times = np.arange(n_steps + 1) * period
-    zl, zr = road_on_grid(road, times)
-    x = plant.initial_state() if x0 is None else np.asarray(x0, float).copy()
-    x = np.ascontiguousarray(x, dtype=np.float64)
-    if x.shape != (8,):
-        raise ValueError(f"x0 must have 8 entries (got shape {x.shape})")
-    data = np.empty((n_steps + 1, N_COLUMNS))
-    n_rows = n_steps + 1
+    times, zl, zr, x, data = start_run(plant, road, duration_s, x0)
+    n_rows = len(times)
+    n_steps = n_rows - 1
     # With a progress callback, run in about 100 chunks (the state carries over exactly).
     chunk = n_rows if progress is None else max(1, n_steps // 100)
     nonfinite = 0
@@ -113,11 +107,4 @@ def simulate_fast(
             progress(min(k1, n_steps) / n_steps if n_steps else 1.0)
     if hasattr(controller, "nonfinite_states"):
         controller.nonfinite_states += nonfinite
-    return result_from_rows(
-        data,
-        scenario=scenario,
-        controller=getattr(controller, "name", type(controller).__name__),
-        period_s=period,
-        impact_starts_s=tuple(getattr(road, "impact_starts_s", ())),
-        nonfinite_states=getattr(controller, "nonfinite_states", nonfinite),
-    )
+    return run_result(data, plant, controller, road, scenario, nonfinite)

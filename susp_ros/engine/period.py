@@ -167,9 +167,34 @@ class RunResult:
         return self.columns[key]
 
 
-def result_from_rows(data: np.ndarray, **facts) -> RunResult:
-    """A :class:`RunResult` whose columns are views of ``data`` (rows x :data:`ROW_COLUMNS`)."""
-    return RunResult(columns={name: data[:, i] for i, name in enumerate(ROW_COLUMNS)}, **facts)
+def start_run(plant, road, duration_s: float, x0: np.ndarray | None) -> tuple:
+    """What every closed loop starts from: (times [s], z_lr, z_rr [m] on that grid, x_0, rows).
+
+    ``rows`` is an empty (n_steps + 1) x :data:`N_COLUMNS` array for the loop to fill; ``x_0``
+    is ``x0`` (8 entries, ValueError otherwise) or the plant's initial condition, as a fresh
+    contiguous float64 array. ``duration_s`` is checked by the caller (:func:`check_duration_s`).
+    """
+    n_steps = int(round(duration_s / plant.period_s))
+    times = np.arange(n_steps + 1) * plant.period_s
+    zl, zr = road_on_grid(road, times)
+    x = plant.initial_state() if x0 is None else np.asarray(x0, float).copy()
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    if x.shape != (8,):
+        raise ValueError(f"x0 must have 8 entries (got shape {x.shape})")
+    return times, zl, zr, x, np.empty((n_steps + 1, N_COLUMNS))
+
+
+def run_result(data: np.ndarray, plant, controller, road, scenario: str, nonfinite: int = 0) -> RunResult:
+    """The :class:`RunResult` of a finished loop; its columns are views of ``data`` (rows x
+    :data:`ROW_COLUMNS`). ``nonfinite`` is used when the controller keeps no count of its own."""
+    return RunResult(
+        columns={name: data[:, i] for i, name in enumerate(ROW_COLUMNS)},
+        scenario=scenario,
+        controller=getattr(controller, "name", type(controller).__name__),
+        period_s=plant.period_s,
+        impact_starts_s=tuple(getattr(road, "impact_starts_s", ())),
+        nonfinite_states=getattr(controller, "nonfinite_states", nonfinite),
+    )
 
 
 def road_on_grid(road, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

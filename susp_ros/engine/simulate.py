@@ -17,15 +17,7 @@ import numpy as np
 
 from ..core.plant import Plant
 from .fastloop import simulate_fast
-from .period import (
-    N_COLUMNS,
-    RunResult,
-    check_duration_s,
-    period_outputs,
-    period_step,
-    result_from_rows,
-    road_on_grid,
-)
+from .period import RunResult, check_duration_s, period_outputs, period_step, run_result, start_run
 
 ENGINES = ("auto", "python", "compiled")
 
@@ -61,12 +53,8 @@ def simulate(
     if engine == "compiled" or (engine == "auto" and getattr(controller, "kernel", None) is not None):
         return simulate_fast(plant, controller, road, duration_s, x0, scenario=scenario, progress=progress)
     period = plant.period_s
-    n_steps = int(round(duration_s / period))
-    times = np.arange(n_steps + 1) * period
-    zl, zr = road_on_grid(road, times)
-    x = plant.initial_state() if x0 is None else np.asarray(x0, float).copy()
-    x = np.ascontiguousarray(x, dtype=np.float64)
-    data = np.empty((n_steps + 1, N_COLUMNS))
+    times, zl, zr, x, data = start_run(plant, road, duration_s, x0)
+    n_steps = len(times) - 1
     every = max(1, n_steps // 100)
     for k in range(n_steps + 1):
         cmd = controller.command(x)
@@ -82,11 +70,4 @@ def simulate(
             progress(k / n_steps)
     if progress is not None:
         progress(1.0)
-    return result_from_rows(
-        data,
-        scenario=scenario,
-        controller=getattr(controller, "name", type(controller).__name__),
-        period_s=period,
-        impact_starts_s=tuple(getattr(road, "impact_starts_s", ())),
-        nonfinite_states=getattr(controller, "nonfinite_states", 0),
-    )
+    return run_result(data, plant, controller, road, scenario)

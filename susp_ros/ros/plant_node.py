@@ -121,7 +121,8 @@ class PlantNode(Node):
 
     def _apply_node_params(self, values: dict) -> None:
         """The parameters that may change while the plant runs; used from the next period on."""
-        self.wait_bound_s = values.get("lockstep_wait", getattr(self, "wait_bound_s", 5.0))
+        if "lockstep_wait" in values:
+            self.wait_bound_s = values["lockstep_wait"]
         if "command_timeout" in values:
             self.sup.limits.command_timeout_s = values["command_timeout"]
         if "max_command_age" in values:
@@ -278,13 +279,14 @@ class PlantNode(Node):
             self._publish(tp.CLOCK, cdr.clock(ns))
         if self._due(k, 1):
             self._publish(tp.BODY_ODOM, cdr.odometry(ns, x))
-        nominal = self.params.valve.nominal_orifice_area
-        if self._due(k, 2):
-            p_l = strut_forces(x, nominal, nominal, c)[0]  # gas pressures depend on the state only
-            self._publish(tp.ACCUMULATOR_LEFT, cdr.pressure(ns, p_l, "left"))
-        if self._due(k, 3):
-            p_r = strut_forces(x, nominal, nominal, c)[1]
-            self._publish(tp.ACCUMULATOR_RIGHT, cdr.pressure(ns, p_r, "right"))
+        left, right = self._due(k, 2), self._due(k, 3)
+        if left or right:
+            nominal = self.params.valve.nominal_orifice_area
+            p_l, p_r = strut_forces(x, nominal, nominal, c)[:2]  # gas pressures depend on the state only
+            if left:
+                self._publish(tp.ACCUMULATOR_LEFT, cdr.pressure(ns, p_l, "left"))
+            if right:
+                self._publish(tp.ACCUMULATOR_RIGHT, cdr.pressure(ns, p_r, "right"))
 
     def _publish_applied(self, k: int) -> None:
         """The applied group of t_k from the period row: accelerations, struts, orifice."""

@@ -12,7 +12,6 @@ controller, mode and duration from the plant): a label handed to the recorder
 
 from __future__ import annotations
 
-import os
 import time
 from pathlib import Path
 
@@ -21,6 +20,7 @@ from rclpy.serialization import deserialize_message
 
 from ..bag.labels import FACTS, label_from_reports, reports_from_statuses
 from ..bag.writer import BagWriter, qos_profile, qos_profiles_yaml
+from ..cli import check_new_dir
 from ..errors import InputError, SuspRosError
 from . import topics as tp
 from .node_main import fail_run, finish_run, run_node
@@ -41,19 +41,6 @@ def _custom_pairs(text: str) -> dict[str, str]:
             raise InputError(f"custom_data: {item!r} is not key=value (pairs separated by ';')")
         pairs[key.strip()] = value.strip()
     return pairs
-
-
-def _check_bag_dir(bag: Path) -> None:
-    """Refuse a bag path that exists and is not an empty directory, or cannot be created."""
-    if bag.exists() and (not bag.is_dir() or any(bag.iterdir())):
-        raise InputError(f"bag: {bag} exists and is not an empty directory")
-    parent = bag
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir():
-        raise InputError(f"bag: {bag} cannot be created ({parent} is not a directory)")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise InputError(f"bag: {bag} cannot be created ({parent} is not writable)")
 
 
 NODE_PARAMS = (
@@ -80,7 +67,7 @@ class RecorderNode(Node):
             raise InputError("bag: parameter required (e.g. -p bag:=bags/run1)")
         self.label = _custom_pairs(values["custom_data"])
         bag = Path(values["bag"])
-        _check_bag_dir(bag)
+        check_new_dir(bag, "bag")  # exists empty or can be created, writable
         self.stop_on_complete = values["stop_on_run_complete"]
         self.grace_s = values["grace"]
         self.writer = BagWriter(bag, chunk_size=values["chunk_size"], compression=values["compression"])
