@@ -194,7 +194,7 @@ def run_node(factory: Callable[[], object], args: list[str] | None = None) -> in
     rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _request_stop)
     signal.signal(signal.SIGTERM, _request_stop)
-    node = None
+    node = executor = None
     status = 0
     try:
         node = factory()
@@ -219,6 +219,9 @@ def run_node(factory: Callable[[], object], args: list[str] | None = None) -> in
             close = getattr(node, "close", None)
             if close is not None:
                 close()
+            if executor is not None:  # the executor lets go of the node's entities before they are destroyed
+                executor.remove_node(node)
+                executor.shutdown()
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
