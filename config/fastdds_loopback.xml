@@ -20,8 +20,13 @@
     (processes) per domain on this host discover each other without multicast.
   * "shm_local": the shared-memory transport (same-host only, no sockets) for user data.
   * Participant profile "susp_loopback" (is_default_profile="true", so rmw_fastrtps uses it for
-    every participant it creates): metatrafficUnicastLocatorList and defaultUnicastLocatorList are
-    127.0.0.1 (port left to the RTPS port formula), and initialPeersList is 127.0.0.1.
+    every participant it creates): metatrafficUnicastLocatorList is 127.0.0.1 (port left to the
+    RTPS port formula), and initialPeersList is 127.0.0.1.
+  * No defaultUnicastLocatorList: user data then goes to each transport's own default locators,
+    the SHM segment for a peer on this host and UDP on the whitelisted 127.0.0.1 otherwise.
+    (With a defaultUnicastLocatorList of 127.0.0.1 every message went through a UDP loopback
+    socket and the SHM transport was never used: py-spy showed UDPTransportInterface::send ->
+    sendto under every publish.) All sockets stay bound to 127.0.0.1 (test/test_dds.py).
     Because a metatraffic unicast locator is given and no metatrafficMulticastLocatorList is
     given, Fast DDS does not create its default 239.255.0.1:7400+250*domain multicast discovery
     locator, and the initial peers replace the default multicast peer: discovery is unicast
@@ -77,13 +82,6 @@
     </data_writer>
     <participant profile_name="susp_loopback" is_default_profile="true">
       <rtps>
-        <defaultUnicastLocatorList>
-          <locator>
-            <udpv4>
-              <address>127.0.0.1</address>
-            </udpv4>
-          </locator>
-        </defaultUnicastLocatorList>
         <builtin>
           <discovery_config>
             <leaseDuration>

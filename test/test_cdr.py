@@ -30,15 +30,21 @@ def test_every_per_period_message_matches_rclpy(ns):
         (cdr.accel(ns, x[0], x[1]), cv.accel_msg(ns, x[0], x[1])),
         (cdr.pressure(ns, 9.25e6 + x[2], "left"), cv.pressure_msg(ns, 9.25e6 + x[2], "left_accumulator")),
         (cdr.pressure(ns, 9.1e6, "right"), cv.pressure_msg(ns, 9.1e6, "right_accumulator")),
-        (cdr.road(ns, two[0], two[1], 1.0), cv.road_msg(ns, two[0], two[1], 1.0)),
     ]
+    for n in (1, 2, 20):  # road previews of n periods (the last one ending at the largest stamp)
+        first = min(ns, STAMPS[-1] - (n - 1) * 1_000_000)
+        stamps = [first + i * 1_000_000 for i in range(n)]
+        heights = [tuple(v) for v in rng.normal(size=(n, 2)) * 0.01]
+        dist = list(rng.uniform(0.0, 100.0, size=n))
+        cases.append((cdr.road(stamps, heights, dist, 1.0), cv.road_msg(stamps, heights, dist, 1.0)))
     for fast, msg in cases:
         name = type(msg).__name__
         ref = serialize(msg)
         assert len(fast) == len(ref), name
         # rclpy (Fast CDR) leaves alignment padding uninitialized; ours is zero: every other byte is equal
         differ = [i for i, (a, b) in enumerate(zip(fast, ref, strict=True)) if a != b]
-        assert all(fast[i] == 0 for i in differ) and len(differ) <= 16, (name, differ)
+        padding = 16 + 8 * len(getattr(msg, "poses", ()))  # at most, the PoseStampeds of a Path having some
+        assert all(fast[i] == 0 for i in differ) and len(differ) <= padding, (name, differ)
         assert deserialize_message(fast, type(msg)) == msg, name
         assert serialize(deserialize_message(fast, type(msg)))[:4] == fast[:4]  # same encapsulation
 
@@ -52,8 +58,11 @@ def test_rosbags_decodes_them_like_rclpy_messages():
     js = store.deserialize_cdr(cdr.joint_states(7_000_000, x, (1.0, 2.0, 3.0, 4.0)), "sensor_msgs/msg/JointState")
     assert list(js.name) == list(cv.JOINT_NAMES) and js.header.stamp.nanosec == 7_000_000
     np.testing.assert_array_equal(js.position, x[0::2])
-    road = store.deserialize_cdr(cdr.road(0, (0.01, 0.02), (3.0, 3.0), 1.0), "geometry_msgs/msg/PoseArray")
-    assert [p.position.z for p in road.poses] == [0.01, 0.02] and road.header.frame_id == "road"
+    road = store.deserialize_cdr(cdr.road([0, 10**6], [(0.01, 0.02), (0.03, 0.04)], [3.0, 3.01], 1.0),
+                                 "nav_msgs/msg/Path")  # fmt: skip
+    assert [p.pose.position.z for p in road.poses] == [0.01, 0.02, 0.03, 0.04] and road.header.frame_id == "road"
+    assert [p.header.stamp.nanosec for p in road.poses] == [0, 0, 10**6, 10**6]
+    assert cv.road_from_msg(road) == [(0, (0.01, 0.02)), (10**6, (0.03, 0.04))]
 
 
 def test_serialized_messages_decode_back_to_the_values():
@@ -63,3 +72,51 @@ def test_serialized_messages_decode_back_to_the_values():
     msg = deserialize_message(cdr.joint_states(42_000_000, x, (1.0, 2.0, 3.0, 4.0)), JointState)
     assert cv.stamp_ns(msg) == 42_000_000
     np.testing.assert_array_equal(cv.joint_state_to_state(msg), x)
+
+
+# -- readers: rclpy's serialization of messages built every other way, read back -------------
+
+
+@pytest.mark.parametrize("ns", STAMPS)
+def test_readers_agree_with_rclpy(ns):
+    from sensor_msgs.msg import JointState
+
+    rng = np.random.default_rng(ns % 997)
+    assert cdr.read_clock(serialize(cv.clock_msg(ns))) == ns
+    # any names and lengths, including empty arrays and non-ASCII names
+    for names, n_eff in ((["a"], 0), (["left_orifice", "right_orifice"], 2), (["ä", "bb", "ccc", "dddd", "e"], 5)):
+        msg = JointState(name=names, position=list(rng.normal(size=len(names))),
+                         velocity=list(rng.normal(size=len(names))), effort=list(rng.normal(size=n_eff)))  # fmt: skip
+        msg.header.stamp = cv.time_msg(ns)
+        msg.header.frame_id = "some_frame"
+        got = cdr.read_joint_state(serialize(msg))
+        assert got.stamp_ns == ns and got.name == names
+        assert got.position == tuple(msg.position) and got.velocity == tuple(msg.velocity)
+        assert got.effort == tuple(msg.effort)
+    stamps = [min(ns, STAMPS[-1] - 12_000_000) + i * 2_000_000 for i in range(7)]
+    heights = [tuple(v) for v in rng.normal(size=(7, 2))]
+    ref = cv.road_msg(stamps, heights, list(range(7)), 0.9)
+    assert cdr.read_road(serialize(ref)) == cv.road_from_msg(ref) == list(zip(stamps, heights, strict=True))
+
+
+def test_readers_refuse_what_is_not_their_message():
+    good = cdr.joint_states(5, np.zeros(8), (0.0, 0.0, 0.0, 0.0))
+    huge_length = good[:12] + b"\xff\xff\xff\x7f" + good[16:]
+    for bad in (b"", b"\x00\x01\x00\x00", good[:30], b"\x07\x07" + good[2:], huge_length):
+        with pytest.raises(ValueError):
+            cdr.read_joint_state(bad)
+    with pytest.raises(ValueError):
+        cdr.read_clock(b"\x00\x01\x00\x00\x01")
+    road = cv.road_msg([0, 1000], [(0.0, 0.0), (0.0, 0.0)], [0.0, 0.0], 1.0)
+    with pytest.raises(ValueError):
+        cdr.read_road(serialize(road)[:-9])
+    road.poses[3].header.stamp.nanosec = 1001  # a pair of two times
+    with pytest.raises(ValueError, match="two stamps"):
+        cdr.read_road(serialize(road))
+    with pytest.raises(ValueError, match="two stamps"):
+        cv.road_from_msg(road)
+    road.poses.pop()  # three poses
+    with pytest.raises(ValueError, match="pairs"):
+        cdr.read_road(serialize(road))
+    with pytest.raises(ValueError, match="pairs"):
+        cv.road_from_msg(road)

@@ -16,8 +16,8 @@ import numpy as np
 from susp_ros.control import make_controller
 from susp_ros.core.params import load_params
 from susp_ros.core.plant import Plant
+from susp_ros.core.road import road_on_grid
 from susp_ros.core.scenarios import make_road
-from susp_ros.engine.period import road_on_grid
 from susp_ros.engine.simulate import simulate
 
 from .common import Output, best_of

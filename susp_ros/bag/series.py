@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ..ros import topics as tp
-from ..ros.convert import stamp_ns
+from ..ros.convert import road_from_msg, stamp_ns
 from .reader import Bag, BagError, read_bag
 
 
@@ -37,7 +37,6 @@ _EXTRACT = {
     tp.BODY_ACCEL.name: lambda m: [m.accel.linear.z, m.accel.angular.x],
     tp.STRUTS.name: lambda m: [m.position[0], m.position[1], m.effort[0], m.effort[1]],
     tp.ORIFICE_APPLIED.name: lambda m: [m.position[0], m.position[1], m.effort[0], m.effort[1]],
-    tp.ROAD.name: lambda m: [m.poses[0].position.z, m.poses[1].position.z],
     tp.ACCUMULATOR_LEFT.name: lambda m: [m.fluid_pressure],
     tp.ACCUMULATOR_RIGHT.name: lambda m: [m.fluid_pressure],
 }
@@ -61,15 +60,23 @@ def bag_columns(bag: Bag | str | Path) -> dict[str, np.ndarray]:
     """
     if not isinstance(bag, Bag):
         bag = read_bag(bag)
-    for topic in _EXTRACT:
+    for topic in (*_EXTRACT, tp.ROAD.name):
         if topic not in bag.topics:
             raise BagError(f"{bag.path}: topic {topic} not recorded")
-    values: dict[str, dict[int, list[float]]] = {topic: {} for topic in _EXTRACT}
-    for m in bag.messages(_EXTRACT):
-        values[m.topic][stamp_ns(m.msg)] = _EXTRACT[m.topic](m.msg)
+    values: dict[str, dict[int, list[float]]] = {topic: {} for topic in (*_EXTRACT, tp.ROAD.name)}
+    road = values[tp.ROAD.name]
+    for m in bag.messages((*_EXTRACT, tp.ROAD.name)):
+        if m.topic == tp.ROAD.name:  # a preview: the samples of several periods
+            try:
+                samples = road_from_msg(m.msg)
+            except ValueError as exc:
+                raise BagError(f"{bag.path}: {exc}") from None
+            road.update((ns, list(heights)) for ns, heights in samples)
+        else:
+            values[m.topic][stamp_ns(m.msg)] = _EXTRACT[m.topic](m.msg)
     states, accel = values[tp.JOINT_STATES.name], values[tp.BODY_ACCEL.name]
     struts, applied = values[tp.STRUTS.name], values[tp.ORIFICE_APPLIED.name]
-    road, p_left, p_right = values[tp.ROAD.name], values[tp.ACCUMULATOR_LEFT.name], values[tp.ACCUMULATOR_RIGHT.name]
+    p_left, p_right = values[tp.ACCUMULATOR_LEFT.name], values[tp.ACCUMULATOR_RIGHT.name]
     stamps = sorted(s for s in states if s in applied and s in accel and s in struts)
     if not stamps:
         raise BagError(f"{bag.path}: no complete control period recorded")

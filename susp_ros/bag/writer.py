@@ -315,6 +315,38 @@ class _Topic:
     sequence: int = 0
 
 
+class _PushingFile:
+    """The bag file as the mcap writer sees it: whatever it writes goes to the OS at once.
+
+    The writer hands over data only when a chunk is finished (and at start and finish), so a
+    SIGKILLed recorder leaves every finished chunk on disk for
+    :func:`susp_ros.bag.recover.recover_bag`, at no cost per message (checking the file
+    position after every message cost a fifth of the recorder's time at 1 kHz).
+    """
+
+    def __init__(self, fh) -> None:
+        self._fh = fh
+
+    def write(self, data) -> int:
+        if not data:  # mcap writes its (empty) record buffer after every message
+            return 0
+        n = self._fh.write(data)
+        self._fh.flush()
+        return n
+
+    def tell(self) -> int:
+        return self._fh.tell()
+
+    def flush(self) -> None:
+        self._fh.flush()
+
+    def fileno(self) -> int:
+        return self._fh.fileno()
+
+    def close(self) -> None:
+        self._fh.close()
+
+
 class BagWriter:
     """Single-file rosbag2 (MCAP) writer; see the module docstring for the layout."""
 
@@ -329,15 +361,13 @@ class BagWriter:
         self.mcap_path = self.bag_dir / f'{self.bag_dir.name}_0.mcap'
         self.metadata_path = self.bag_dir / 'metadata.yaml'
         try:
-            self._fh = open(self.mcap_path, 'xb')  # noqa: SIM115 - closed in close()
+            self._fh = _PushingFile(open(self.mcap_path, 'xb'))  # noqa: SIM115 - closed in close()
         except OSError as exc:
             raise OSError(f'cannot create {self.mcap_path}: {exc.strerror or exc}') from None
         self._writer = Writer(
             self._fh, chunk_size=int(chunk_size),
             compression=CompressionType.ZSTD if compression == 'zstd' else CompressionType.NONE)
         self._writer.start(profile=MCAP_PROFILE, library=LIBRARY)
-        self._fh.flush()
-        self._flushed_at = self._fh.tell()
         self._topics: dict[str, _Topic] = {}
         self._schemas: dict[str, int] = {}
         self._start_ns = NS_MAX
@@ -395,7 +425,6 @@ class BagWriter:
             topic=name, message_encoding=MESSAGE_ENCODING, schema_id=schema_id,
             metadata={'offered_qos_profiles': qos_text, 'topic_type_hash': type_hash})
         self._topics[name] = _Topic(name, full_type, channel_id, qos, qos_text, type_hash)
-        self._maybe_flush()
 
     # -- writing -----------------------------------------------------------------------------
 
@@ -417,23 +446,12 @@ class BagWriter:
         self._count += 1
         self._start_ns = min(self._start_ns, log_time_ns)
         self._end_ns = log_time_ns if self._end_ns is None else max(self._end_ns, log_time_ns)
-        self._maybe_flush()
-
-    def _maybe_flush(self) -> None:
-        # The mcap writer hands each finished chunk to the file object; push it to the OS at
-        # once so a SIGKILLed recorder leaves every finished chunk on disk, for
-        # susp_ros.bag.recover.recover_bag (``python -m susp_ros.report --recover``).
-        pos = self._fh.tell()
-        if pos != self._flushed_at:
-            self._fh.flush()
-            self._flushed_at = pos
 
     def flush(self) -> None:
         """Finish the current chunk and push everything written so far to the OS."""
         self._check_open()
         self._writer.flush()
         self._fh.flush()
-        self._flushed_at = self._fh.tell()
 
     # -- metadata ----------------------------------------------------------------------------
 

@@ -590,3 +590,15 @@ def parse_scenario(
             raise _bad_scenario(spec, "the only step option is ':left'")
         return StepRoad(height, same_start_s, speed_mps, left_only=len(parts) == 3)
     raise _bad_scenario(spec, "unknown form")
+
+
+def road_on_grid(road, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Road heights (z_lr, z_rr) [m] at every time of ``times`` [s], as float arrays of its shape.
+
+    Uses the road's vectorized ``heights_on_grid`` when it has one, else ``heights(times)``.
+    """
+    grid = getattr(road, "heights_on_grid", None)
+    zl, zr = grid(times) if grid is not None else road.heights(times)
+    zl = np.ascontiguousarray(np.broadcast_to(np.asarray(zl, float), times.shape))
+    zr = np.ascontiguousarray(np.broadcast_to(np.asarray(zr, float), times.shape))
+    return zl, zr

@@ -22,6 +22,7 @@ import numpy as np
 from numba import njit
 
 from ..core.plant import STATE_NAMES, dynamics_into, rk4_period, strut_forces, strut_kinematics
+from ..core.road import road_on_grid
 from ..errors import InputError
 
 #: One row of a run, in the order :func:`period_outputs` writes it.
@@ -195,18 +196,6 @@ def run_result(data: np.ndarray, plant, controller, road, scenario: str, nonfini
         impact_starts_s=tuple(getattr(road, "impact_starts_s", ())),
         nonfinite_states=getattr(controller, "nonfinite_states", nonfinite),
     )
-
-
-def road_on_grid(road, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Road heights (z_lr, z_rr) [m] at every time of ``times`` [s], as float arrays of its shape.
-
-    Uses the road's vectorized ``heights_on_grid`` when it has one, else ``heights(times)``.
-    """
-    grid = getattr(road, "heights_on_grid", None)
-    zl, zr = grid(times) if grid is not None else road.heights(times)
-    zl = np.ascontiguousarray(np.broadcast_to(np.asarray(zl, float), times.shape))
-    zr = np.ascontiguousarray(np.broadcast_to(np.asarray(zr, float), times.shape))
-    return zl, zr
 
 
 def check_duration_s(duration_s) -> float:

@@ -9,6 +9,10 @@ Measured on this machine: about 2 µs instead of about 25 µs for building a mes
 having rclpy serialize it (plus a cheaper publish). ``test_cdr.py`` checks every
 serializer against ``rclpy.serialization.serialize_message`` byte for byte.
 
+The readers at the end do the reverse for the messages a node takes in every period
+(``/clock``, a JointState), so that those subscriptions can be raw: about 2 µs instead of
+the 14 µs rclpy spends building a JointState object.
+
 No rclpy here: the templates are written by the small CDR writer below.
 """
 
@@ -17,8 +21,9 @@ from __future__ import annotations
 import math
 import struct
 from collections.abc import Sequence
+from typing import NamedTuple
 
-from .convert import FRAME_BODY, FRAME_EQUILIBRIUM, JOINT_NAMES, ORIFICE_NAMES, STRUT_NAMES
+from .convert import FRAME_BODY, FRAME_EQUILIBRIUM, FRAME_ROAD, JOINT_NAMES, ORIFICE_NAMES, STRUT_NAMES
 
 _ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR, little endian
 _STAMP = struct.Struct("<iI")
@@ -104,11 +109,19 @@ def _clock_layout() -> _Layout:
     return _Layout(w, w.stamp(), [])
 
 
-def _pose_array_layout(frame: str, n_poses: int) -> _Layout:
-    w = _Writer()
-    stamp = w.header(frame)
-    w.u32(n_poses)
-    return _Layout(w, stamp, [(w.doubles(7 * n_poses, sequence=False), 7 * n_poses)])
+class _PathLayout:
+    """nav_msgs/Path of ``n`` PoseStamped in one frame: each pose has its own stamp."""
+
+    def __init__(self, frame: str, n: int) -> None:
+        w = _Writer()
+        self.stamp_at = w.header(frame)
+        w.u32(n)
+        self.poses = [(w.header(frame), w.doubles(7, sequence=False)) for _ in range(n)]
+        self.template = bytes(w.buf)
+
+
+_POSE = struct.Struct("<7d")
+_PATHS: dict[int, _PathLayout] = {}
 
 
 _JOINTS = _joint_state_layout(JOINT_NAMES)
@@ -119,7 +132,6 @@ _CLOCK = _clock_layout()
 _ODOM = _stamped_doubles_layout(FRAME_EQUILIBRIUM, 85, child=FRAME_BODY)
 _ACCEL = _stamped_doubles_layout(FRAME_BODY, 6)
 _PRESSURE = {side: _stamped_doubles_layout(f"{side}_accumulator", 2) for side in ("left", "right")}
-_ROAD = _pose_array_layout("road", 2)
 _ZEROS_36 = (0.0,) * 36
 
 
@@ -161,7 +173,141 @@ def pressure(ns: int, pressure_pa: float, side: str) -> bytes:
     return _PRESSURE[side].pack(ns, (float(pressure_pa), 0.0))
 
 
-def road(ns: int, heights_m: Sequence[float], distance_m: Sequence[float], half_track_m: float) -> bytes:
-    """The CDR of :func:`susp_ros.ros.convert.road_msg`."""
-    (zl, zr), (dl, dr) = heights_m, distance_m
-    return _ROAD.pack(ns, (dl, half_track_m, zl, 0.0, 0.0, 0.0, 1.0, dr, -half_track_m, zr, 0.0, 0.0, 0.0, 1.0))
+def road(
+    stamps_ns: Sequence[int], heights_m: Sequence[Sequence[float]], distance_m: Sequence[float], half_track_m: float
+) -> bytes:
+    """The CDR of :func:`susp_ros.ros.convert.road_msg` (a preview of len(stamps_ns) times)."""
+    n = len(stamps_ns)
+    layout = _PATHS.get(n)
+    if layout is None:
+        layout = _PATHS[n] = _PathLayout(FRAME_ROAD, 2 * n)
+    buf = bytearray(layout.template)
+    first = stamps_ns[0] if n else 0
+    _STAMP.pack_into(buf, layout.stamp_at, first // 1_000_000_000, first % 1_000_000_000)
+    poses = iter(layout.poses)
+    for ns, (z_l, z_r), dist in zip(stamps_ns, heights_m, distance_m, strict=True):
+        sec, nsec = ns // 1_000_000_000, ns % 1_000_000_000
+        for height, y in ((z_l, half_track_m), (z_r, -half_track_m)):
+            stamp_at, pose_at = next(poses)
+            _STAMP.pack_into(buf, stamp_at, sec, nsec)
+            _POSE.pack_into(buf, pose_at, dist, y, height, 0.0, 0.0, 0.0, 1.0)
+    return bytes(buf)
+
+
+# -- readers -----------------------------------------------------------------------------------
+
+
+class JointStateFields(NamedTuple):
+    """What a node reads of a JointState: its stamp and its arrays (names as str)."""
+
+    stamp_ns: int
+    name: list[str]
+    position: tuple[float, ...]
+    velocity: tuple[float, ...]
+    effort: tuple[float, ...]
+
+
+def _order(data: bytes) -> str:
+    if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
+        raise ValueError("not a plain CDR message (encapsulation header)")
+    return "<" if data[1] == 1 else ">"
+
+
+def read_clock(data: bytes) -> int:
+    """The time of a serialized rosgraph_msgs/Clock [ns]."""
+    order = _order(data)
+    try:
+        sec, nsec = struct.unpack_from(order + "iI", data, 4)
+    except struct.error:
+        raise ValueError(f"Clock: {len(data)} bytes is too short") from None
+    return sec * 1_000_000_000 + nsec
+
+
+class _Reader:
+    """Just enough of a CDR reader for the messages taken in every period."""
+
+    def __init__(self, data: bytes, what: str) -> None:
+        self.data, self.what, self.at = data, what, 4
+        order = _order(data)
+        self.u32, self.stamp_fmt, self.f64 = struct.Struct(order + "I"), struct.Struct(order + "iI"), order + "{}d"
+
+    def align(self, n: int) -> None:
+        self.at += (-(self.at - 4)) % n
+
+    def stamp(self) -> int:
+        self.align(4)
+        sec, nsec = self.stamp_fmt.unpack_from(self.data, self.at)
+        self.at += 8
+        return sec * 1_000_000_000 + nsec
+
+    def count(self) -> int:
+        self.align(4)
+        (n,) = self.u32.unpack_from(self.data, self.at)
+        self.at += 4
+        if n > len(self.data):
+            raise ValueError(f"{self.what}: a length of {n} in a message of {len(self.data)} bytes")
+        return n
+
+    def text(self) -> str:
+        n = self.count()
+        raw = self.data[self.at : self.at + n]
+        if len(raw) != n:
+            raise ValueError(f"{self.what}: a string runs past the end")
+        self.at += n
+        return raw[:-1].decode() if n else ""
+
+    def doubles(self, n: int | None = None) -> tuple[float, ...]:
+        if n is None:
+            n = self.count()
+        if n:
+            self.align(8)
+        values = struct.unpack_from(self.f64.format(n), self.data, self.at)
+        self.at += 8 * n
+        return values
+
+
+def read_joint_state(data: bytes) -> JointStateFields:
+    """A serialized sensor_msgs/JointState (any names and lengths, either byte order)."""
+    r = _Reader(data, "JointState")
+    try:
+        ns = r.stamp()
+        r.text()  # frame_id
+        names = [r.text() for _ in range(r.count())]
+        position, velocity, effort = r.doubles(), r.doubles(), r.doubles()
+    except struct.error:
+        raise ValueError(f"JointState: {len(data)} bytes is too short") from None
+    except UnicodeDecodeError:
+        raise ValueError("JointState: a name is not UTF-8") from None
+    return JointStateFields(ns, names, position, velocity, effort)
+
+
+def read_path(data: bytes) -> list[tuple[int, tuple[float, ...]]]:
+    """A serialized nav_msgs/Path: [(stamp [ns], (x, y, z, qx, qy, qz, qw)), ...] per pose."""
+    r = _Reader(data, "Path")
+    try:
+        r.stamp()
+        r.text()
+        poses = []
+        for _ in range(r.count()):
+            ns = r.stamp()
+            r.text()
+            poses.append((ns, r.doubles(7)))
+    except struct.error:
+        raise ValueError(f"Path: {len(data)} bytes is too short") from None
+    except UnicodeDecodeError:
+        raise ValueError("Path: a frame id is not UTF-8") from None
+    return poses
+
+
+def read_road(data: bytes) -> list[tuple[int, tuple[float, float]]]:
+    """The samples of a serialized road preview, as :func:`susp_ros.ros.convert.road_from_msg`."""
+    poses = read_path(data)
+    if len(poses) % 2:
+        raise ValueError(f"road: poses must come in [left, right] pairs (got {len(poses)})")
+    out = []
+    for i in range(0, len(poses), 2):
+        (ns, left), (ns_r, right) = poses[i], poses[i + 1]
+        if ns_r != ns:
+            raise ValueError(f"road: pair {i // 2} has two stamps ({ns} and {ns_r} ns)")
+        out.append((ns, (left[2], right[2])))
+    return out

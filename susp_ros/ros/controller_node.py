@@ -51,7 +51,7 @@ class ControllerNode(Node):
         self.config = ConfigReporter(self)
         self._report()
         wait = GraphWait(self, self._graph_missing, values["startup_timeout"])
-        tp.subscription(self, tp.JOINT_STATES, ReadyGate(self, wait, self._answer), latest=10)
+        tp.subscription(self, tp.JOINT_STATES, ReadyGate(self, wait, self._answer), latest=10, raw=True)
         self.answered = 0
         self.bad_states = 0
         self.last_stamp_ns = 0
@@ -93,9 +93,10 @@ class ControllerNode(Node):
         self._report()
         return None
 
-    def _answer(self, msg) -> None:
-        ns = cv.stamp_ns(msg)
+    def _answer(self, data: bytes) -> None:
         try:
+            msg = cdr.read_joint_state(data)  # (a raw subscription: a third of the cost of a message object)
+            ns = msg.stamp_ns
             x = cv.joint_state_to_state(msg)
         except ValueError as exc:
             self.bad_states += 1

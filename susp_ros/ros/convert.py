@@ -133,25 +133,38 @@ def orifice_from_msg(msg) -> tuple[tuple[float, float], tuple[float, float]]:
     return (float(msg.position[0]), float(msg.position[1])), (float(u[0]), float(u[1]))
 
 
-def road_msg(ns: int, heights_m: tuple[float, float], distance_m: tuple[float, float], half_track_m: float):
-    """Tire contact points on the road: PoseArray in frame ``road``, poses [left, right] with
-    position.x = distance travelled past the road start [m], y = +-a [m], z = road height [m]."""
-    from geometry_msgs.msg import Pose, PoseArray
+def road_msg(stamps_ns, heights_m, distance_m, half_track_m: float):
+    """A preview of the road: nav_msgs/Path in frame ``road`` holding, for each time of
+    ``stamps_ns``, the two tire contact points [left, right] as PoseStamped stamped with that
+    time: position.x = distance travelled past the road start [m], y = +-a [m], z = road
+    height [m]. ``heights_m`` and ``distance_m`` are per time: (z_left, z_right) and x."""
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Path
 
     poses = []
-    for height, dist, y in zip(heights_m, distance_m, (half_track_m, -half_track_m), strict=True):
-        p = Pose()
-        p.position.x, p.position.y, p.position.z = float(dist), float(y), float(height)
-        p.orientation.w = 1.0
-        poses.append(p)
-    return PoseArray(header=_header(ns, FRAME_ROAD), poses=poses)
+    for ns, (z_l, z_r), dist in zip(stamps_ns, heights_m, distance_m, strict=True):
+        for height, y in ((z_l, half_track_m), (z_r, -half_track_m)):
+            p = PoseStamped(header=_header(ns, FRAME_ROAD))
+            p.pose.position.x, p.pose.position.y, p.pose.position.z = float(dist), float(y), float(height)
+            p.pose.orientation.w = 1.0
+            poses.append(p)
+    return Path(header=_header(stamps_ns[0] if len(stamps_ns) else 0, FRAME_ROAD), poses=poses)
 
 
-def road_from_msg(msg) -> tuple[float, float]:
-    """Road heights (left, right) [m] of a road PoseArray."""
-    if len(msg.poses) != 2:
-        raise ValueError(f"road: 2 poses expected (got {len(msg.poses)})")
-    return float(msg.poses[0].position.z), float(msg.poses[1].position.z)
+def road_from_msg(msg) -> list[tuple[int, tuple[float, float]]]:
+    """The samples of a road preview: [(t [ns], (z_left, z_right) [m]), ...]; ValueError when
+    the poses do not come in [left, right] pairs of one stamp."""
+    poses = msg.poses
+    if len(poses) % 2:
+        raise ValueError(f"road: poses must come in [left, right] pairs (got {len(poses)})")
+    out = []
+    for i in range(0, len(poses), 2):
+        left, right = poses[i], poses[i + 1]
+        ns = stamp_ns(left)
+        if stamp_ns(right) != ns:
+            raise ValueError(f"road: pair {i // 2} has two stamps ({ns} and {stamp_ns(right)} ns)")
+        out.append((ns, (float(left.pose.position.z), float(right.pose.position.z))))
+    return out
 
 
 def diagnostic_msg(ns: int, name: str, level: int, message: str, values: dict):

@@ -6,7 +6,6 @@ from __future__ import annotations
 import os
 import signal
 import sys
-import threading
 import time
 from collections.abc import Callable, Mapping
 
@@ -25,6 +24,7 @@ class _Outcome:
     cross the executor: the EventsExecutor logs it as FATAL before passing it on)."""
 
     done = False
+    stop = False  # SIGINT or SIGTERM arrived (a plain flag: the spin loop reads it per callback)
     error: SuspRosError | None = None
 
 
@@ -46,18 +46,15 @@ class StartupTimeout(SuspRosError):
     """A node gave up waiting for its graph; the message says what was missing."""
 
 
-_STOP = threading.Event()
-
-
 def stop_requested() -> bool:
     """True once SIGINT or SIGTERM arrived: for a callback that loops for long (the player)."""
-    return _STOP.is_set()
+    return _OUTCOME.stop
 
 
 def _request_stop(signum, frame) -> None:
     # SIGINT/SIGTERM only set a flag: an exception raised from a signal handler can land inside
     # a C extension call (message deserialization) and come out as a different error.
-    _STOP.set()
+    _OUTCOME.stop = True
 
 
 class GraphWait:
@@ -201,11 +198,15 @@ def run_node(factory: Callable[[], object], args: list[str] | None = None) -> in
         events = os.environ.get("SUSP_ROS_EXECUTOR", "events") == "events"
         executor = EventsExecutor() if events else SingleThreadedExecutor()
         executor.add_node(node)
-        while rclpy.ok() and not _STOP.is_set() and not _OUTCOME.done:
+        outcome, spins = _OUTCOME, 0
+        while not outcome.stop and not outcome.done:  # once per callback: keep it cheap
             executor.spin_once(timeout_sec=0.1)
-            if not events and not _OUTCOME.done:
+            if not events and not outcome.done:
                 drain(node)
-        if _STOP.is_set() and not _OUTCOME.done:
+            spins += 1
+            if spins % 256 == 0 and not rclpy.ok():  # (a lock and a call into rcl: not every time)
+                break
+        if outcome.stop and not outcome.done:
             drain(node)  # keep what had already arrived (the recorder writes it to the bag)
         if _OUTCOME.error is not None:
             raise _OUTCOME.error

@@ -20,6 +20,7 @@ without road samples it holds the last road height. All of it is reported on
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -93,8 +94,8 @@ class PlantNode(Node):
         self.lost_timer = self.tick_timer = None
         self.pubs = {t.name: tp.publisher(self, t) for t in tp.PLANT_TOPICS}
         self.diag_pub = tp.publisher(self, tp.DIAGNOSTICS)
-        tp.subscription(self, tp.ORIFICE_COMMAND, self._on_command, latest=100)
-        tp.subscription(self, tp.ROAD, self._on_road, latest=200)
+        tp.subscription(self, tp.ORIFICE_COMMAND, self._on_command, latest=100, raw=True)
+        tp.subscription(self, tp.ROAD, self._on_road, latest=200, raw=True)
         self.config = ConfigReporter(self)
         self.config.report({
             "mode": self.mode, "duration": f"{duration:g}", "steps": self.n_steps,
@@ -160,23 +161,27 @@ class PlantNode(Node):
 
     # -- inputs --------------------------------------------------------------------------------
 
-    def _on_command(self, msg) -> None:
+    def _on_command(self, data: bytes) -> None:
         self.received[tp.ORIFICE_COMMAND.name] += 1
         try:
-            areas = cv.orifice_from_msg(msg)[0]
-        except ValueError:
-            areas = None
-        self._report(self.sup.offer_command(cv.stamp_ns(msg), areas, self.k, time.monotonic()))
+            msg = cdr.read_joint_state(data)  # (raw: a third of the cost of a message object)
+            stamp, areas = msg.stamp_ns, cv.orifice_from_msg(msg)[0]
+        except ValueError:  # not a JointState, or not an orifice command: counted as malformed
+            stamp, areas = -1, None
+        self._report(self.sup.offer_command(stamp, areas, self.k, time.monotonic()))
         if self.mode == "lockstep":
             self._advance()
 
-    def _on_road(self, msg) -> None:
+    def _on_road(self, data: bytes) -> None:
         self.received[tp.ROAD.name] += 1
         try:
-            heights = cv.road_from_msg(msg)
+            samples = cdr.read_road(data)
         except ValueError:
-            heights = None
-        self._report(self.sup.offer_road(cv.stamp_ns(msg), heights))
+            samples = []
+        events = []
+        for ns, heights in samples:
+            events += self.sup.offer_road(ns, heights)
+        self._report(events)
         if self.mode == "lockstep":
             self._advance()
 
@@ -236,7 +241,7 @@ class PlantNode(Node):
             return
         p = self.plant
         x_next = period_step(x, a_l, a_r, u1, u2, False, r0l, r0r, r1l, r1r, t, p.period_s, p.substeps, c, self.row)
-        finite = bool(np.all(np.isfinite(x_next)))
+        finite = math.isfinite(x_next.sum())  # (inf or nan anywhere; a fifth of np.all(np.isfinite))
         if not finite:  # never integrate NaN: redo the period passive on the held road
             nominal = self.params.valve.nominal_orifice_area
             x_next = rk4_period(x, nominal, nominal, r0l, r0r, r0l, r0r, p.period_s, p.substeps, c)

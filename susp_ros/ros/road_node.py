@@ -1,18 +1,22 @@
 """Road node: the road height under each tire for the scenario, driven by the plant's /clock.
 
-On /clock t_k it publishes the samples for t_k .. t_k+lookahead not sent yet, so the
-plant always has the end of the period it integrates next (lookahead 1 in lock-step;
-more in realtime, where the plant does not wait). ``lookahead`` may change at runtime;
+The road is sent as a preview: one message carries the samples of ``preview`` consecutive
+periods. On /clock t_k the node makes sure every sample up to t_k + lookahead periods has
+been sent, sending the next ``preview`` (or more) when it has not, so the plant always has
+the end of the period it integrates next, and the graph carries one road message per
+``preview`` periods instead of one per period. A /clock that goes back (a restarted plant)
+starts the preview again from there. ``lookahead`` and ``preview`` may change at runtime;
 the scenario and the model are fixed while the node runs.
 """
 
 from __future__ import annotations
 
+import numpy as np
 from rclpy.node import Node
 
+from ..core.road import road_on_grid
 from ..core.scenarios import make_road, road_warnings
 from . import cdr
-from . import convert as cv
 from . import topics as tp
 from .node_main import ConfigReporter, GraphWait, ReadyGate, run_node, subscribers_missing
 from .parameters import NodeParam, declare_model_parameters, declare_node_parameters, install_validation
@@ -24,6 +28,8 @@ NODE_PARAMS = (
               "(the plant, + 1 with a recorder)", int_range=(0, 64)),
     NodeParam("lookahead", 1, "periods of road sent ahead of each /clock (realtime: enough to cover the "
               "graph's latency)", int_range=(1, 10000), read_only=False),
+    NodeParam("preview", 20, "road samples (periods) per message: one message per preview periods",
+              int_range=(1, 1000), read_only=False),
     NodeParam("startup_timeout", 60.0, "wall time [s] to wait for the plant and the road subscribers before "
               "giving up with an error; 0 = wait forever", float_range=(0.0, 86400.0)),
 )  # fmt: skip
@@ -36,7 +42,7 @@ class RoadNode(Node):
         values = declare_node_parameters(self, NODE_PARAMS)
         self.scenario = values["scenario"]
         self.min_subscribers = values["min_subscribers"]
-        self.lookahead = values["lookahead"]
+        self.lookahead, self.preview = values["lookahead"], values["preview"]
         self.road = make_road(self.params, self.scenario)  # the error names the scenario
         for warning in road_warnings(self.params, self.road):
             self.get_logger().warning(f"scenario {self.scenario}: {warning}")
@@ -53,13 +59,16 @@ class RoadNode(Node):
             }
         )
         gate = ReadyGate(self, GraphWait(self, self._graph_missing, values["startup_timeout"]), self._answer)
-        tp.subscription(self, tp.CLOCK, lambda msg: gate(cv.stamp_ns(msg)), latest=10)
-        self.sent: set[int] = set()
+        tp.subscription(self, tp.CLOCK, lambda data: gate(cdr.read_clock(data)), latest=10, raw=True)
+        self.horizon_ns: int | None = None  # the last stamp sent
+        self.last_clock_ns = -1
         self.get_logger().info(f"road {self.scenario} ready; waiting for the plant")
 
     def _apply(self, values: dict) -> None:
         if "lookahead" in values:
             self.lookahead = values["lookahead"]
+        if "preview" in values:
+            self.preview = values["preview"]
 
     def _graph_missing(self) -> list[str]:
         missing = subscribers_missing(self.pub, self.min_subscribers, tp.ROAD.name)
@@ -67,20 +76,30 @@ class RoadNode(Node):
             missing.append(f"a plant publishing {tp.CLOCK.name}")
         return missing
 
-    def _send(self, ns: int) -> None:
-        if ns in self.sent:
-            return
-        t = ns / 1e9
-        zl, zr = self.road.heights(t)
-        dist = self.params.road.speed * t
-        self.pub.publish(cdr.road(ns, (float(zl), float(zr)), (dist, dist), self.params.vehicle.half_track))
-        self.sent.add(ns)
-        if len(self.sent) > 4096:  # only the last few stamps can be asked for again
-            self.sent = {s for s in self.sent if s >= ns - 100 * self.period_ns}
+    def _send(self, first_ns: int, n: int) -> None:
+        """One message: the samples of the n periods from ``first_ns`` on."""
+        stamps = [first_ns + i * self.period_ns for i in range(n)]
+        times = np.array(stamps, dtype=float) / 1e9
+        zl, zr = road_on_grid(self.road, times)
+        dist = (self.params.road.speed * times).tolist()
+        self.pub.publish(
+            cdr.road(stamps, list(zip(zl.tolist(), zr.tolist(), strict=True)), dist, self.params.vehicle.half_track)
+        )
 
     def _answer(self, ns: int) -> None:
-        for i in range(self.lookahead + 1):
-            self._send(ns + i * self.period_ns)
+        if ns < self.last_clock_ns:  # the clock went back: a restarted plant wants its road again
+            self.horizon_ns = None
+        self.last_clock_ns = ns
+        need = ns + self.lookahead * self.period_ns
+        start = ns if self.horizon_ns is None else self.horizon_ns + self.period_ns
+        if start > need:
+            return
+        end = max(need, start + (self.preview - 1) * self.period_ns)
+        while start <= end:
+            n = min(self.preview, (end - start) // self.period_ns + 1)
+            self._send(start, n)
+            start += n * self.period_ns
+        self.horizon_ns = end
 
 
 def main(args: list[str] | None = None) -> int:

@@ -90,11 +90,12 @@ ORIFICE_COMMAND = Topic(
 )
 ROAD = Topic(
     f"{NS}/road",
-    "geometry_msgs/msg/PoseArray",
+    "nav_msgs/msg/Path",
     "road",
-    "frame road; poses = [left, right] tire contact points: position.x = distance travelled [m], "
-    "y = +-a [m], z = road height under the tire [m, absolute]; header.stamp = the time it applies to",
-    "on /clock t_k: the samples for t_k (first time) and t_k+1",
+    "a preview of the road, frame road: poses = the tire contact points [left, right] for each of the next "
+    "times t_k, t_k+1, ..., each PoseStamped stamped with its time: position.x = distance travelled [m], "
+    "y = +-a [m], z = road height under the tire [m, absolute]; header.stamp = the first time",
+    "on /clock: the samples up to t_k + lookahead not sent yet, preview of them per message",
 )
 DIAGNOSTICS = Topic(
     "/diagnostics",
