@@ -127,6 +127,8 @@ def check_report(data: dict, started: dt.datetime, wall: float) -> None:
     ros_rtf = _number(data, "ros_lockstep_rtf")
     assert 0 < ros_rtf < rtf, (ros_rtf, rtf)
     assert ros_rtf == pytest.approx(lockstep["duration_s"] / lockstep["wall_s"])
+    each = sorted(float(r["diagnostic"]["wall_s"]) for r in lockstep["runs"])
+    assert len(each) == lockstep["repeats"] and lockstep["wall_s"] == each[len(each) // 2]  # the median run
     assert _count(lockstep["drops"], "lockstep drops") == 0
 
     # ROS realtime at the configured control rate

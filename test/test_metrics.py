@@ -97,6 +97,19 @@ def test_wk_weighted_rms_of_sinusoid():
     assert wk_weighted_rms(acc, fs) == pytest.approx(2.0 / np.sqrt(2) * 1.039, rel=0.01)
 
 
+@pytest.mark.parametrize("fs_hz", [200.0, 250.0, 300.0])
+def test_wk_weighted_rms_below_the_filter_rate(fs_hz):
+    """Records at a control rate under 400 Hz: the same Wk RMS as a 1 kHz record of the same
+    signal, to 1 % up to fs/20 and 3 % up to fs/10 (interpolated up to the filter's rate)."""
+    for f_hz, rel in ((1.0, 0.01), (4.0, 0.01), (fs_hz / 20, 0.01), (fs_hz / 10, 0.03)):
+        ref = wk_weighted_rms(np.sin(2 * np.pi * f_hz * np.arange(0, 30.0, 1e-3)), 1000.0)
+        low = wk_weighted_rms(np.sin(2 * np.pi * f_hz * np.arange(0, 30.0, 1 / fs_hz)), fs_hz)
+        assert low == pytest.approx(ref, rel=rel)
+        assert ref == pytest.approx(_weighting_by_sine(f_hz) / np.sqrt(2), rel=0.02)  # the filter itself
+    with pytest.raises(ValueError, match="fs_hz"):
+        wk_weighted_rms(np.zeros(10), 150.0)
+
+
 def test_wk_filter_rejects_low_rate():
     with pytest.raises(ValueError, match="fs_hz"):
         wk_filter(100.0)

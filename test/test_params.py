@@ -89,7 +89,7 @@ BAD_CASES = [
     ("huge int", lambda d: d["vehicle"].__setitem__("body_mass", 10**400), "vehicle.body_mass", "number"),
     ("too fast", lambda d: d["road"].__setitem__("speed", 60.0), "road.speed", "at most 50 m/s"),
     ("bump too high", lambda d: d["road"].__setitem__("bump_height", 0.6), "road.bump_height", "at most 0.5 m"),
-    ("rate below Wk", lambda d: d["sim"].__setitem__("control_rate", 100.0), "sim.control_rate", "[400.0"),
+    ("rate below Wk", lambda d: d["sim"].__setitem__("control_rate", 150.0), "sim.control_rate", "[200.0"),
     ("substeps", lambda d: d["sim"].__setitem__("substeps", 10**6), "sim.substeps", "1..10000"),
     ("key with newline", lambda d: d["vehicle"].__setitem__("a\nb", 1.0), "vehicle.'a\\nb'", "unknown key"),
 ]

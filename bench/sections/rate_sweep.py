@@ -7,8 +7,7 @@ from the plant's ``run complete`` diagnostic and the bag. Headline figure:
 ``realtime_max_rate_hz_998`` = the highest rate with >= 99.8 % of the commands in time (0 if none).
 A failed rate is recorded with its error; the section then fails (the figure is unmeasured, the
 other rates stay in the details). A rate the parameter rules refuse (``sim.control_rate`` must
-be >= 400 Hz today, for the ISO 2631 Wk filter of the offline metrics, so 250 Hz is refused)
-is recorded as ``refused`` with the reason, listed in ``skipped`` as ``rate_sweep.rate_<r>hz``,
+be >= 200 Hz) is recorded as ``refused`` with the reason, listed in ``skipped`` as ``rate_sweep.rate_<r>hz``,
 and not run; the headline figure is then the highest of the rates that ran.
 """
 

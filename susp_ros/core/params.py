@@ -8,7 +8,7 @@ message names the key and the rule.
 Physical limits beyond the type rules: ``road.speed`` at most 50 m/s and
 ``road.bump_height`` at most 0.5 m (:data:`susp_ros.core.road.MAX_SPEED_MPS`,
 :data:`~susp_ros.core.road.MAX_OBSTACLE_HEIGHT_M`); ``sim.control_rate`` at least
-400 Hz (the ISO 2631 Wk filter of the metrics needs it, ``metrics.WK_MIN_FS_HZ``);
+200 Hz (the Wk-weighted RMS of the metrics interpolates from there, ``metrics.MIN_SIGNAL_FS_HZ``);
 ``sim.substeps`` at most :data:`MAX_SUBSTEPS`.
 """
 
@@ -240,8 +240,9 @@ class SimParams(_Group):
     """Integration (MODEL.md section 10)."""
 
     GROUP = "sim"
-    # >= 400 Hz: the ISO 2631 Wk filter of the metrics needs it (metrics.WK_MIN_FS_HZ).
-    control_rate: float = _f(("range", 400.0, 100000.0), "control rate; the command is held per period", "Hz")
+    # >= 200 Hz: the Wk-weighted RMS of the metrics interpolates up to its filter's 400 Hz from
+    # there (metrics.MIN_SIGNAL_FS_HZ); the RK4 periods stay well inside their stability limit.
+    control_rate: float = _f(("range", 200.0, 100000.0), "control rate; the command is held per period", "Hz")
     substeps: int = _f(("int_pos",), "RK4 steps per control period", "")
     initial_condition: str = _f(("choice", "equilibrium", "unloaded_tires"), "initial state", "")
 
