@@ -1,17 +1,23 @@
-"""Calibrate the two unknowns of MODEL.md 7 against the paper's passive Table 2.
+"""Calibrate the passive model against the paper's passive columns of Tables 2 and 3.
 
-The paper gives neither the check-valve area A_d nor the speed over the bump.
-This script chooses both so that the passive model reproduces the passive column
-of Table 2 (situation 1, ``same_time``) as closely as possible:
+The paper gives neither the check-valve area A_d nor the speed over the bump, and the
+roll inertia it prints (J = 4000 "Nm^2") is exactly m_b (2a)^2 / 12: a slender bar 2 m
+wide, not a crane body. This script fits them to the 16 passive entries of both tables:
 
-    objective = sum over the 6 Table 2 entries of ln(model / paper)^2
+    objective = sum over the 16 entries of ln(model / paper)^2
 
-found by a coarse grid (deterministic) refined with Nelder-Mead on
-(ln speed, A_d). The chosen values are written to the params file, and the
-residual per metric (Table 2, plus Table 3's passive column as a check on data
-the fit did not see) to ``report/calibration.md`` and ``.json``.
+(Table 3's maxima are the mean of the two impacts' maxima, as the paper's situation 2 has
+two), by a deterministic grid refined with Nelder-Mead. Two variants:
 
-    python scripts/calibrate.py [--config config/params.yaml] [--out report]
+* ``fitted``: speed, A_d and J, with J inside the physical range of :func:`roll_inertia_range`;
+  written to the params file (``--config``), the config's comments saying what is fitted.
+* ``paper_j``: J held at the paper's printed 4000 kg m^2, speed and A_d fitted; written as
+  ``config/params_paper_j.yaml`` beside it (``--paper-config``), the paper's J one switch away
+  (``--config config/params_paper_j.yaml`` for sim, compare, run).
+
+Both fits, entry by entry, go to ``report/calibration.md`` and ``.json``.
+
+    python scripts/calibrate.py [--config config/params.yaml] [--out report] [--no-write]
 """
 
 from __future__ import annotations
@@ -39,13 +45,22 @@ from susp_ros.core.metrics import PAPER_METRICS, TABLE_METRICS  # noqa: E402
 from susp_ros.core.params import default_config_path, load_params, with_overrides  # noqa: E402
 from susp_ros.engine.experiment import run  # noqa: E402
 
-FIT_SCENARIO = "same_time"
+SCENARIOS = (("same_time", "Table 2"), ("different_time", "Table 3"))
 SPEED_RANGE = (1.0, 30.0)  # m/s
 AREA_RANGE = (0.0, 5.0e-5)  # m^2
+PAPER_ROLL_INERTIA = 4000.0  # kg m^2, paper Table 1
+# The envelope of an all-terrain crane's carrier body for the J range: 2.5 m wide (road
+# vehicle limit 2.55 m), 2 m high.
+BODY_WIDTH_M, BODY_HEIGHT_M = 2.5, 2.0
+KEYS = ("road.speed", "valve.check_valve_area", "vehicle.roll_inertia")
 
 
-def passive_metrics(params, scenario: str) -> dict:
-    return run(params, scenario, "passive")[1]
+def roll_inertia_range(params) -> tuple[float, float]:
+    """[J_min, J_max] in kg m^2 for the body mass m_b: from the paper's slender bar across the
+    struts, m_b (2a)^2 / 12, to all of m_b at the corners of a 2.5 m x 2 m body section,
+    m_b ((w/2)^2 + (h/2)^2). A uniform box of that section, m_b (w^2 + h^2) / 12, sits inside."""
+    m, a = params.vehicle.body_mass, params.vehicle.half_track
+    return m * (2.0 * a) ** 2 / 12.0, m * ((BODY_WIDTH_M / 2) ** 2 + (BODY_HEIGHT_M / 2) ** 2)
 
 
 def table_entries(metrics: dict, scenario: str) -> list[tuple[str, str, float, float]]:
@@ -59,107 +74,180 @@ def table_entries(metrics: dict, scenario: str) -> list[tuple[str, str, float, f
     return out
 
 
-def objective(params, speed: float, area: float) -> float:
-    p = with_overrides(params, {"road.speed": speed, "valve.check_valve_area": area})
-    entries = table_entries(passive_metrics(p, FIT_SCENARIO), FIT_SCENARIO)
-    return float(sum(math.log(model / paper) ** 2 for _, _, model, paper in entries))
+def all_entries(params, values: dict) -> list[tuple[str, str, str, float, float]]:
+    """(table, metric, kind, model, paper) over both tables for the model with ``values`` set."""
+    p = with_overrides(params, values)
+    return [
+        (table, *entry)
+        for scenario, table in SCENARIOS
+        for entry in table_entries(run(p, scenario, "passive")[1], scenario)
+    ]
 
 
-def calibrate(params) -> tuple[float, float, float, int]:
-    """(speed, area, objective, evaluations)."""
-    evals = 0
-    best = (math.inf, None, None)
-    for speed in np.geomspace(*SPEED_RANGE, 12):
-        for area in np.linspace(*AREA_RANGE, 6):
-            val = objective(params, float(speed), float(area))
-            evals += 1
-            if val < best[0]:
-                best = (val, float(speed), float(area))
+def objective(params, values: dict) -> float:
+    return float(sum(math.log(model / paper) ** 2 for *_, model, paper in all_entries(params, values)))
 
-    def f(z: np.ndarray) -> float:
-        nonlocal evals
-        speed = math.exp(z[0])
-        area = z[1] * 1e-6
-        if not (SPEED_RANGE[0] <= speed <= SPEED_RANGE[1] and AREA_RANGE[0] <= area <= AREA_RANGE[1]):
+
+class _Fit:
+    """The free parameters in the optimizer's coordinates: ln speed, A_d in mm^2, J in 10^4 kg m^2."""
+
+    def __init__(self, params, fixed: dict) -> None:
+        self.params, self.fixed = params, fixed
+        self.free = [k for k in KEYS if k not in fixed]
+        j_lo, j_hi = roll_inertia_range(params)
+        self.bounds = {"road.speed": SPEED_RANGE, "valve.check_valve_area": AREA_RANGE,
+                       "vehicle.roll_inertia": (j_lo, j_hi)}  # fmt: skip
+        self.scale = {"road.speed": None, "valve.check_valve_area": 1e-6, "vehicle.roll_inertia": 1e4}
+        self.evals = 0
+
+    def to_z(self, values: dict) -> np.ndarray:
+        return np.array([math.log(values[k]) if self.scale[k] is None else values[k] / self.scale[k]
+                         for k in self.free])  # fmt: skip
+
+    def from_z(self, z) -> dict:
+        return {k: math.exp(v) if self.scale[k] is None else float(v) * self.scale[k]
+                for k, v in zip(self.free, z, strict=True)}  # fmt: skip
+
+    def value(self, values: dict) -> float:
+        if any(not (self.bounds[k][0] <= v <= self.bounds[k][1]) for k, v in values.items()):
             return 1e3
-        evals += 1
-        return objective(params, speed, area)
-
-    res = minimize(
-        f,
-        np.array([math.log(best[1]), best[2] * 1e6]),
-        method="Nelder-Mead",
-        options={"xatol": 1e-3, "fatol": 1e-6, "maxfev": 120, "initial_simplex": None},
-    )
-    if res.fun < best[0]:
-        best = (float(res.fun), math.exp(res.x[0]), float(res.x[1]) * 1e-6)
-    return best[1], best[2], best[0], evals
+        self.evals += 1
+        return objective(self.params, {**self.fixed, **values})
 
 
-def residual_report(params, speed: float, area: float, value: float, evals: int) -> tuple[str, dict]:
-    rows = []
-    doc = {
-        "speed_mps": speed,
-        "speed_kmh": speed * 3.6,
-        "check_valve_area_m2": area,
-        "objective": value,
-        "evaluations": evals,
-        "residuals": [],
-    }
-    p = with_overrides(params, {"road.speed": speed, "valve.check_valve_area": area})
-    for scenario, table in (("same_time", "Table 2 (fitted)"), ("different_time", "Table 3 (not fitted)")):
-        for name, kind, model, paper in table_entries(passive_metrics(p, scenario), scenario):
-            rel = 100.0 * (model / paper - 1.0)
-            rows.append(f"| {table} | {name} | {kind} | {model:.4g} | {paper:.4g} | {rel:+.1f} % |")
-            doc["residuals"].append(
-                {"table": table, "metric": name, "kind": kind, "model": model, "paper": paper, "relative_pct": rel}
-            )
-    text = "\n".join(
-        [
-            "# Calibration of the passive model",
+def calibrate(params, fixed: dict | None = None, grid: int = 6, maxfev: int = 250) -> tuple[dict, float, int]:
+    """Fit the parameters of KEYS not in ``fixed`` ({key: value}); (values incl. fixed, objective,
+    model evaluations). Deterministic: a grid of ``grid`` points per free parameter (speed
+    geometric, A_d and J linear inside their ranges), then Nelder-Mead from its best point."""
+    fixed = dict(fixed or {})
+    fit = _Fit(params, fixed)
+    axes = []
+    for k in fit.free:
+        lo, hi = fit.bounds[k]
+        axes.append(np.geomspace(lo, hi, grid) if k == "road.speed" else np.linspace(lo, hi, grid))
+    best_val, best = math.inf, None
+    for point in np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(axes), -1).T:
+        values = dict(zip(fit.free, (float(v) for v in point), strict=True))
+        val = fit.value(values)
+        if val < best_val:
+            best_val, best = val, values
+    res = minimize(lambda z: fit.value(fit.from_z(z)), fit.to_z(best), method="Nelder-Mead",
+                   options={"xatol": 1e-4, "fatol": 1e-7, "maxfev": maxfev})  # fmt: skip
+    if res.fun < best_val:
+        best_val, best = float(res.fun), fit.from_z(res.x)
+    return {**fixed, **best}, best_val, fit.evals
+
+
+def _table(entries) -> list[str]:
+    rows = ["| table | metric | kind | model | paper | model vs paper |", "|---|---|---|---|---|---|"]
+    for table, name, kind, model, paper in entries:
+        rel = 100.0 * (model / paper - 1.0)
+        rows.append(f"| {table} | {name} | {kind} | {model:.4g} | {paper:.4g} | {rel:+.1f} % |")
+    return rows
+
+
+def report(params, fits: dict) -> tuple[str, dict]:
+    """calibration.md and .json for the fits {variant: (values, objective, evals)}."""
+    j_lo, j_hi = roll_inertia_range(params)
+    m, a = params.vehicle.body_mass, params.vehicle.half_track
+    doc: dict = {"objective": "sum of ln(model/paper)^2 over the 16 passive entries of Tables 2 and 3",
+                 "roll_inertia_range_kg_m2": [j_lo, j_hi], "variants": {}}  # fmt: skip
+    lines = [
+        "# Calibration of the passive model",
+        "",
+        "Generated by `python scripts/calibrate.py`. Objective: the sum of ln(model/paper)^2 over the 16 passive "
+        "entries of the paper's Tables 2 (situation 1, `same_time`) and 3 (situation 2, `different_time`; its "
+        "maxima are the mean of the two impacts' maxima). Fitted: the speed over the bump and the check-valve area "
+        "A_d, which the paper does not give, and in the `fitted` variant the roll inertia J. Deterministic (a grid, "
+        "then Nelder-Mead from its best point): the same inputs give the same values.",
+        "",
+        "## Why J is fitted",
+        "",
+        f"The paper prints J = {PAPER_ROLL_INERTIA:g} \"Nm^2\" (Table 1). That is exactly m_b (2a)^2 / 12 = "
+        f"{m:g} x {2 * a:g}^2 / 12: the inertia of a slender bar {2 * a:g} m long, as wide as the struts are apart. "
+        f"A crane carrier body is {BODY_WIDTH_M:g} m wide and about {BODY_HEIGHT_M:g} m high: as a uniform box "
+        f"m_b (w^2 + h^2) / 12 = {m * (BODY_WIDTH_M**2 + BODY_HEIGHT_M**2) / 12:.0f} kg m^2. The fit keeps J inside "
+        f"[{j_lo:.0f}, {j_hi:.0f}] kg m^2, from the paper's bar to all of m_b at the corners of that section. With "
+        "the paper's J the roll entries of Table 3 come out two to three times the paper's (variant `paper_j` "
+        "below): the model rolls as if the body were far lighter in roll than a crane is. No other parameter, "
+        "reading of the paper or unit slip was found that does this (issue 11); a half-track a = 0.5 m fits "
+        "worse.",
+        "",
+    ]
+    for variant, title, where in (
+        ("fitted", "Fitted J (the shipped `config/params.yaml`)", "config/params.yaml"),
+        ("paper_j", "The paper's J (`config/params_paper_j.yaml`)", "config/params_paper_j.yaml"),
+    ):
+        if variant not in fits:
+            continue
+        values, value, evals = fits[variant]
+        entries = all_entries(params, values)
+        worst = max(entries, key=lambda e: abs(math.log(e[3] / e[4])))
+        within = sum(abs(e[3] / e[4] - 1.0) <= 0.5 for e in entries)
+        lines += [
+            f"## {title}",
             "",
-            "Generated by `python scripts/calibrate.py`. Objective: sum of ln(model/paper)^2 over the six "
-            "passive entries of the paper's Table 2 (situation 1, `same_time`); Table 3 is shown as a check "
-            "on data the fit did not see (its maxima are the mean of the two impacts' maxima).",
+            f"speed = {values['road.speed']:.4g} m/s ({values['road.speed'] * 3.6:.1f} km/h), "
+            f"A_d = {values['valve.check_valve_area']:.4g} m^2, J = {values['vehicle.roll_inertia']:.5g} kg m^2"
+            f"{' (the paper, held)' if variant == 'paper_j' else ' (fitted)'}; objective {value:.4g} after {evals} "
+            f"runs of both scenarios; {within} of 16 entries within +-50 %; worst {worst[0]} {worst[1]} {worst[2]} "
+            f"{100 * (worst[3] / worst[4] - 1):+.0f} %. Written to `{where}`.",
             "",
-            f"Chosen: speed = {speed:.4g} m/s ({speed * 3.6:.1f} km/h), check valve area A_d = {area:.4g} m^2; "
-            f"objective {value:.4g} after {evals} runs.",
-            "",
-            "| table | metric | kind | model | paper | model vs paper |",
-            "|---|---|---|---|---|---|",
-            *rows,
+            *_table(entries),
             "",
         ]
-    )
-    return text, doc
+        doc["variants"][variant] = {
+            "values": values, "objective": value, "evaluations": evals, "within_50pct": within, "config": where,
+            "residuals": [{"table": t, "metric": n, "kind": k, "model": mo, "paper": pa,
+                           "relative_pct": 100.0 * (mo / pa - 1.0)} for t, n, k, mo, pa in entries],
+        }  # fmt: skip
+    return "\n".join(lines), doc
+
+
+def write_paper_variant(config: Path, target: Path, values: dict) -> None:
+    """``target``: a copy of the params file ``config`` with the paper_j values."""
+    target.write_text(config.read_text())
+    update_params_file(target, values, {
+        "vehicle.roll_inertia": "J [kg m^2]; the paper's printed value (Table 1, \"Nm^2\"), held by "
+                                "scripts/calibrate.py (variant paper_j)",
+        "road.speed": f"[m/s] ({values['road.speed'] * 3.6:.1f} km/h); fitted with the paper's J by "
+                      "scripts/calibrate.py",
+        "valve.check_valve_area": "A_d [m^2]; assumption, fitted with the paper's J by scripts/calibrate.py",
+    })  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = ArgumentParser(prog="scripts/calibrate.py", description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=str(default_config_path()))
+    ap.add_argument("--paper-config", default=None,
+                    help="where the paper-J variant goes (default: params_paper_j.yaml beside --config)")  # fmt: skip
     ap.add_argument("--out", default="report", help="folder for calibration.md/.json")
-    ap.add_argument("--no-write", action="store_true", help="report only; leave the params file alone")
+    ap.add_argument("--no-write", action="store_true", help="report only; leave the params files alone")
     args = ap.parse_args(argv)
     with user_errors():
-        # everything that can be refused, before the first of about 190 runs
+        # everything that can be refused, before the first of about 600 runs
         params = load_params(args.config)
+        config = Path(args.config)
+        paper_config = Path(args.paper_config) if args.paper_config else config.with_name("params_paper_j.yaml")
         out = check_output_dir(args.out, "--out")
-        if not args.no_write:  # the chosen values are written back into the params file
-            check_writable(args.config, "--config")
+        if not args.no_write:  # the chosen values are written back into the params files
+            check_writable(config, "--config")
+            check_writable(paper_config, "--paper-config")
         check_run_size(params.road.duration, params.sim.control_rate, f"road.duration of {args.config}")
         out.mkdir(parents=True, exist_ok=True)
-        speed, area, value, evals = calibrate(params)
-        text, doc = residual_report(params, speed, area, value, evals)
+        fits = {"fitted": calibrate(params), "paper_j": calibrate(params, {"vehicle.roll_inertia": PAPER_ROLL_INERTIA})}
+        text, doc = report(params, fits)
         if not args.no_write:
-            update_params_file(
-                args.config,
-                {"road.speed": speed, "valve.check_valve_area": area},
-                {
-                    "road.speed": f"[m/s] ({speed * 3.6:.1f} km/h) over the bump; calibrated by scripts/calibrate.py",
-                    "valve.check_valve_area": "A_d [m^2]; assumption, calibrated by scripts/calibrate.py (MODEL.md 7)",
-                },
-            )
-        write_atomic(out / "calibration.md", text)
+            values = fits["fitted"][0]
+            update_params_file(config, values, {
+                "road.speed": f"[m/s] ({values['road.speed'] * 3.6:.1f} km/h) over the bump; fitted by "
+                              "scripts/calibrate.py (Tables 2 and 3)",
+                "valve.check_valve_area": "A_d [m^2]; assumption, fitted by scripts/calibrate.py (MODEL.md 7)",
+                "vehicle.roll_inertia": "J [kg m^2]; fitted by scripts/calibrate.py inside the physical range of a "
+                                        "crane body; the paper prints 4000: config/params_paper_j.yaml",
+            })  # fmt: skip
+            write_paper_variant(config, paper_config, fits["paper_j"][0])
+        write_atomic(out / "calibration.md", text + "\n")
         write_atomic(out / "calibration.json", json.dumps(doc, indent=2) + "\n")
         print(text)
     return 0
