@@ -1,0 +1,67 @@
+"""scripts/calibrate.py: the J range, and a fit that is reproducible and consistent with its report."""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+from pathlib import Path
+
+import pytest
+
+from susp_ros.core.params import load_params, with_overrides
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def calibrate():
+    spec = importlib.util.spec_from_file_location("_calibrate_under_test", ROOT / "scripts" / "calibrate.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_roll_inertia_range_is_the_bar_to_the_corners(calibrate):
+    p = load_params()
+    lo, hi = calibrate.roll_inertia_range(p)
+    m, a = p.vehicle.body_mass, p.vehicle.half_track
+    assert lo == pytest.approx(m * (2 * a) ** 2 / 12)  # the paper's printed J for its m_b and a
+    assert lo == pytest.approx(calibrate.PAPER_ROLL_INERTIA)  # m_b and a are the paper's
+    assert hi == pytest.approx(m * (1.25**2 + 1.0**2))
+    box = m * (2.5**2 + 2.0**2) / 12  # a uniform box of the body section lies inside
+    assert lo < box < hi
+
+
+def test_fit_is_reproducible_inside_its_bounds_and_reports_its_own_objective(calibrate):
+    params = load_params()
+    first = calibrate.calibrate(params, grid=2, maxfev=8)
+    again = calibrate.calibrate(params, grid=2, maxfev=8)
+    assert first == again  # no randomness: the same inputs give the same values
+    values, value, evals = first
+    assert set(values) == set(calibrate.KEYS) and evals >= 8
+    lo, hi = calibrate.roll_inertia_range(params)
+    assert lo <= values["vehicle.roll_inertia"] <= hi
+    assert calibrate.SPEED_RANGE[0] <= values["road.speed"] <= calibrate.SPEED_RANGE[1]
+    assert value == pytest.approx(calibrate.objective(params, values), rel=1e-12)
+    # the objective is the sum over the 16 entries, recomputed by hand from the runs
+    entries = calibrate.all_entries(params, values)
+    assert len(entries) == 16
+    assert value == pytest.approx(sum(math.log(m / p) ** 2 for *_, m, p in entries), rel=1e-12)
+    # and no worse than the grid's corners it started from
+    corner = {"road.speed": calibrate.SPEED_RANGE[0], "valve.check_valve_area": calibrate.AREA_RANGE[0],
+              "vehicle.roll_inertia": lo}  # fmt: skip
+    assert value <= calibrate.objective(params, corner)
+
+
+def test_paper_variant_holds_the_paper_j(calibrate, tmp_path):
+    params = load_params()
+    values, _, _ = calibrate.calibrate(params, {"vehicle.roll_inertia": 4000.0}, grid=2, maxfev=6)
+    assert values["vehicle.roll_inertia"] == 4000.0
+    config = tmp_path / "params.yaml"
+    config.write_text((ROOT / "config" / "params.yaml").read_text())
+    target = tmp_path / "params_paper_j.yaml"
+    calibrate.write_paper_variant(config, target, values)
+    written = load_params(target)
+    assert written.vehicle.roll_inertia == 4000.0
+    assert written == with_overrides(params, {k: float(f"{v:.6g}") for k, v in values.items()})
+    assert "paper's printed value" in target.read_text()
