@@ -21,7 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ..core.plant import STATE_NAMES, dynamics_into, rk4_period, strut_forces, strut_kinematics
+from ..control.kernels import u_pair
+from ..core.plant import STATE_NAMES, dynamics_into, rk4_period, static_forces, strut_forces, strut_kinematics
 from ..core.road import road_on_grid
 from ..errors import InputError
 
@@ -207,3 +208,15 @@ def check_duration_s(duration_s) -> float:
     if not (math.isfinite(value) and value > 0.0):
         raise InputError(f"duration_s must be a finite number > 0 (got {duration_s!r})")
     return value
+
+
+def warm_up(c: np.ndarray, area_m2: float, x: np.ndarray, period_s: float, substeps: int) -> None:
+    """Call every compiled function of a period once: the first call loads numba's cached
+    machine code (0.1-0.3 s), which would otherwise stall the first periods of a graph run."""
+    row = np.zeros(N_COLUMNS)
+    u1, u2 = u_pair(x, area_m2, area_m2, c)
+    static_forces(x, c)
+    strut_forces(x, area_m2, area_m2, c)
+    period_outputs(x, area_m2, area_m2, u1, u2, False, 0.0, 0.0, 0.0, c, row)
+    period_step(x, area_m2, area_m2, u1, u2, False, 0.0, 0.0, 0.0, 0.0, 0.0, period_s, substeps, c, row)
+    rk4_period(x, area_m2, area_m2, 0.0, 0.0, 0.0, 0.0, period_s, substeps, c)

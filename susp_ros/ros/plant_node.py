@@ -27,17 +27,17 @@ import numpy as np
 from rclpy.node import Node
 
 from ..control.kernels import u_pair
-from ..core.plant import Plant, rk4_period, static_forces, strut_forces
+from ..core.plant import Plant, rk4_period
 from ..core.supervisor import Event, Supervisor, SupervisorLimits
-from ..engine.period import COLUMN, N_COLUMNS, period_outputs, period_step
+from ..engine.period import N_COLUMNS, period_outputs, period_step, warm_up
 from . import cdr
 from . import convert as cv
 from . import topics as tp
 from .node_main import ConfigReporter, GraphWait, finish_run, run_node, subscribers_missing, wait_acked
 from .parameters import NodeParam, declare_model_parameters, declare_node_parameters, install_validation
+from .views import PlantViews
 
 MODES = ("lockstep", "realtime")
-_C = COLUMN  # row indices of the period row
 
 
 NODE_PARAMS = (
@@ -71,7 +71,6 @@ class PlantNode(Node):
         self.mode, self.min_subscribers = values["mode"], values["min_subscribers"]
         self.startup_timeout_s = values["startup_timeout"]
         rate = values["telemetry_rate"] if self.mode == "realtime" else 0.0
-        self.telemetry_every = max(1, int(round(p.sim.control_rate / rate))) if rate > 0 else 1
         self.plant = Plant(p)
         self.period_ns = int(round(1e9 / p.sim.control_rate))
         duration = values["duration"] or p.road.duration
@@ -83,10 +82,13 @@ class PlantNode(Node):
             realtime=self.mode == "realtime"))  # fmt: skip
         self._apply_node_params(values)
         install_validation(self, node_specs=NODE_PARAMS, on_node_change=self._apply_node_params)
+        self.views = PlantViews(self.plant.c, self.period_ns, self.n_steps, p.vehicle.half_track,
+                                p.valve.nominal_orifice_area,
+                                max(1, int(round(p.sim.control_rate / rate))) if rate > 0 else 1)  # fmt: skip
         self.k = 0
         self.x = self.plant.initial_state()
         self.row = np.zeros(N_COLUMNS)
-        self._warm_up()
+        warm_up(self.plant.c, p.valve.nominal_orifice_area, self.x, self.plant.period_s, self.plant.substeps)
         self.published = dict.fromkeys((t.name for t in tp.PLANT_TOPICS), 0)
         self.received = dict.fromkeys((tp.ORIFICE_COMMAND.name, tp.ROAD.name), 0)
         self.started = self.done = False
@@ -107,18 +109,6 @@ class PlantNode(Node):
             f"plant ready: {self.mode}, {duration:g} s ({self.n_steps} steps of {self.period_ns / 1e6:g} ms); "
             "waiting for controller, road and subscribers"
         )
-
-    def _warm_up(self) -> None:
-        """Call every compiled function once before t_0: the first call loads numba's cached
-        machine code (about 0.1-0.3 s), which would otherwise stall the first periods."""
-        x, c, a = self.x, self.plant.c, self.params.valve.nominal_orifice_area
-        u1, u2 = u_pair(x, a, a, c)
-        static_forces(x, c)
-        strut_forces(x, a, a, c)
-        period_outputs(x, a, a, u1, u2, False, 0.0, 0.0, 0.0, c, self.row)
-        period_step(x, a, a, u1, u2, False, 0.0, 0.0, 0.0, 0.0, 0.0, self.plant.period_s, self.plant.substeps, c,
-                    self.row)  # fmt: skip
-        rk4_period(x, a, a, 0.0, 0.0, 0.0, 0.0, self.plant.period_s, self.plant.substeps, c)
 
     def _apply_node_params(self, values: dict) -> None:
         """The parameters that may change while the plant runs; used from the next period on."""
@@ -265,45 +255,16 @@ class PlantNode(Node):
             return
         self.published[topic.name] += 1
 
-    def _due(self, k: int, view: int) -> bool:
-        """Whether view number ``view`` (0..6) goes out in period k. Every period in lock-step; in
-        realtime once per telemetry period, each view in its own period (one extra publish per
-        tick instead of a burst of seven every tenth), and all of them for the last row."""
-        n = self.telemetry_every
-        return n == 1 or k == self.n_steps or k % n == view % n
-
     def _publish_state(self) -> None:
         """The state group of t_k: what the controller acts on, and its views (pre-serialized)."""
-        k, x, c = self.k, self.x, self.plant.c
-        ns = k * self.period_ns
-        self.sup.state_published(k, time.monotonic())
-        fs_l, fs_r = static_forces(x, c)
-        a = self.params.vehicle.half_track
-        self._publish(tp.JOINT_STATES, cdr.joint_states(ns, x, (-fs_l, -fs_r, fs_l + fs_r, a * (fs_l - fs_r))))
-        if self._due(k, 0):
-            self._publish(tp.CLOCK, cdr.clock(ns))
-        if self._due(k, 1):
-            self._publish(tp.BODY_ODOM, cdr.odometry(ns, x))
-        left, right = self._due(k, 2), self._due(k, 3)
-        if left or right:
-            nominal = self.params.valve.nominal_orifice_area
-            p_l, p_r = strut_forces(x, nominal, nominal, c)[:2]  # gas pressures depend on the state only
-            if left:
-                self._publish(tp.ACCUMULATOR_LEFT, cdr.pressure(ns, p_l, "left"))
-            if right:
-                self._publish(tp.ACCUMULATOR_RIGHT, cdr.pressure(ns, p_r, "right"))
+        self.sup.state_published(self.k, time.monotonic())
+        for topic, data in self.views.state_group(self.k, self.x):
+            self._publish(topic, data)
 
     def _publish_applied(self, k: int) -> None:
         """The applied group of t_k from the period row: accelerations, struts, orifice."""
-        ns, r = k * self.period_ns, self.row
-        ds = (r[_C["ds_l"]], r[_C["ds_r"]])
-        if self._due(k, 4):
-            self._publish(tp.BODY_ACCEL, cdr.accel(ns, r[_C["ddz_b"]], r[_C["ddtheta"]]))
-        if self._due(k, 5):
-            self._publish(tp.STRUTS, cdr.struts(ns, (r[_C["s_l"]], r[_C["s_r"]]), ds, (r[_C["f_l"]], r[_C["f_r"]])))
-        if self._due(k, 6):
-            self._publish(tp.ORIFICE_APPLIED, cdr.orifice(ns, (r[_C["area_l"]], r[_C["area_r"]]), ds,
-                                                          (r[_C["u1"]], r[_C["u2"]])))  # fmt: skip
+        for topic, data in self.views.applied_group(k, self.row):
+            self._publish(topic, data)
 
     def _diagnose(self, level: int, message: str, extra: dict | None = None) -> None:
         values = {"t": f"{self.k * self.period_ns / 1e9:.3f}", "mode": self.mode, **self.sup.counts}
