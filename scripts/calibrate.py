@@ -205,8 +205,13 @@ def report(params, fits: dict) -> tuple[str, dict]:
 
 
 def write_paper_variant(config: Path, target: Path, values: dict) -> None:
-    """``target``: a copy of the params file ``config`` with the paper_j values."""
-    target.write_text(config.read_text())
+    """``target``: a copy of the params file ``config`` with the paper_j values (the controller
+    settings stay those of ``config``, tuned for the fitted model)."""
+    target.write_text(
+        f"# Variant of {config.name} written by scripts/calibrate.py: the paper's printed roll inertia\n"
+        "# (J = 4000) with the speed and check-valve area refitted for it; everything else, the controller\n"
+        f"# settings included (tuned for the fitted J), as in {config.name}.\n" + config.read_text()
+    )
     update_params_file(target, values, {
         "vehicle.roll_inertia": "J [kg m^2]; the paper's printed value (Table 1, \"Nm^2\"), held by "
                                 "scripts/calibrate.py (variant paper_j)",

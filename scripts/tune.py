@@ -22,6 +22,10 @@ as ``report/tradeoff.png``.
 
     python scripts/tune.py [--seed 0] [--samples 160] [--refine 120] [--budget-s 900]
 
+``--objective pattern`` searches the weights that reproduce the paper's pattern of changes
+instead: the RMS over the 16 entries of (our change vs passive - the paper's change), in
+percentage points (issue 11). Either way tuning.json holds both figures of the best weights.
+
 Other controllers (``--controller NAME``, any controller class with a
 ``tuning_space`` of (config key, low, high) entries, e.g. ``bounded_hybrid``):
 the same objective over those parameters, searched in coordinates normalized to
@@ -60,6 +64,7 @@ from susp_ros.cli import (  # noqa: E402
 from susp_ros.config_edit import update_params_file  # noqa: E402
 from susp_ros.control.fl_lqr import FlLqrController  # noqa: E402
 from susp_ros.control.lqr import WeightError, lqr_gain  # noqa: E402
+from susp_ros.core.metrics import PAPER_METRICS  # noqa: E402
 from susp_ros.core.params import default_config_path, load_params  # noqa: E402
 from susp_ros.core.plant import Plant  # noqa: E402
 from susp_ros.core.scenarios import PAPER_SCENARIOS, make_road  # noqa: E402
@@ -74,11 +79,16 @@ from susp_ros.reporting import target_verdicts  # noqa: E402
 LOWER = np.array([0.0, 0.0, 0.0, -4.0, -2.0])
 UPPER = np.array([10.0, 10.0, 10.0, 4.0, 2.0])
 DIM = LOWER.size
+OBJECTIVES = {
+    "targets": "max over Table 2/3 entries of (change vs passive % + required reduction %)",
+    "pattern": "RMS over Table 2/3 entries of (change vs passive % - the paper's change %), percentage points",
+}
 
 _STATE: dict = {}
 
 
-def _init(config: str) -> None:
+def _init(config: str, objective: str = "targets") -> None:
+    _STATE["objective"] = objective
     params = load_params(config)
     plant = Plant(params)
     passive = {}
@@ -113,8 +123,21 @@ def evaluate(z: np.ndarray) -> dict:
         for v in target_verdicts(m, passive[s], s):
             entries.append({"scenario": s, **v})
         extra[s] = {"acc_rms": m["body_acceleration"]["rms"], "defl_max": m["suspension_deflection"]["max"]}
-    objective = max(e["change_pct"] - e["required_pct"] for e in entries)
-    return {"z": list(map(float, z)), "q": q, "r": r, "objective": float(objective), "entries": entries, "extra": extra}
+    margin = max(e["change_pct"] - e["required_pct"] for e in entries)
+    pattern = pattern_error(entries)
+    objective = pattern if _STATE.get("objective") == "pattern" else margin
+    return {"z": list(map(float, z)), "q": q, "r": r, "objective": float(objective), "margin": float(margin),
+            "pattern_error_pp": pattern, "entries": entries, "extra": extra}  # fmt: skip
+
+
+def pattern_error(entries: list[dict]) -> float:
+    """RMS over the table entries of (our change vs passive - the paper's change) [percentage points]."""
+    offs = []
+    for e in entries:
+        paper = PAPER_METRICS[e["scenario"]][e["metric"]]
+        change = 100.0 * (paper["semiactive"][e["kind"]] / paper["passive"][e["kind"]] - 1.0)
+        offs.append(e["change_pct"] - change)
+    return float(math.sqrt(sum(o * o for o in offs) / len(offs)))
 
 
 def tunable_controllers() -> dict[str, tuple]:
@@ -274,6 +297,30 @@ def plot_tradeoff(evals: list[dict], passive: dict, best: dict, path: Path, labe
     plt.close(fig)
 
 
+def plot_pattern(evals: list[dict], best: dict, path: Path) -> None:
+    """The measured trade-off of issue 11: pattern error vs the targets' margin of every weight vector
+    evaluated, with the law that changes nothing (pattern error = RMS of the paper's own changes)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pts = np.array([(e["margin"], e["pattern_error_pp"]) for e in evals if math.isfinite(e["objective"])])
+    none = pattern_error([{**e, "change_pct": 0.0} for e in best["entries"]])
+    fig, ax = plt.subplots(figsize=(6, 4))
+    if pts.size:
+        ax.scatter(pts[:, 0], pts[:, 1], s=6, alpha=0.5, label="fl_lqr, evaluated weights")
+    ax.axhline(none, color="k", lw=0.8, ls="--", label=f"no change at all ({none:.1f} pp)")
+    ax.scatter([best["margin"]], [best["pattern_error_pp"]], color="r", marker="*", s=80, label="chosen")
+    ax.set_xlabel("targets margin: worst entry of (change + required reduction) [%]")
+    ax.set_ylabel("pattern error vs the paper [pp]")
+    ax.grid(True, lw=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
 #: Upper bounds of the search counts: a bigger design would not fit in memory or in a day.
 MAX_SAMPLES = 100_000
 MAX_REFINE = 100_000
@@ -313,6 +360,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="fl_lqr (default: LQR weights) or a controller with a tuning_space, e.g. bounded_hybrid")
     ap.add_argument("--starts", type=int, default=2, help="Nelder-Mead starts from the best samples (not fl_lqr)")
     ap.add_argument("--write", action="store_true", help="write the chosen values to the params file (not fl_lqr)")
+    ap.add_argument("--objective", choices=OBJECTIVES, default="targets",
+                    help="fl_lqr: targets = the worst entry's margin to the paper's reductions; pattern = "
+                         "RMS of (our change - the paper's change) over the entries: reproduce the paper")  # fmt: skip
     args = ap.parse_args(argv)
     with user_errors():
         spaces = tunable_controllers()
@@ -323,7 +373,7 @@ def main(argv: list[str] | None = None) -> int:
         started = time.monotonic()
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
-        _init(args.config)
+        _init(args.config, args.objective)
         rng = np.random.default_rng(args.seed)
         current = load_params(args.config).control
         q = np.maximum(current.q, 1e-4)
@@ -333,7 +383,7 @@ def main(argv: list[str] | None = None) -> int:
         ]
         evals: list[dict] = []
         ctx = get_context("fork")
-        with ctx.Pool(os.cpu_count() or 1, initializer=_init, initargs=(args.config,)) as pool:
+        with ctx.Pool(os.cpu_count() or 1, initializer=_init, initargs=(args.config, args.objective)) as pool:
             for i, e in enumerate(pool.imap(evaluate, design, chunksize=2)):
                 evals.append(e)
                 if i % 20 == 0:
@@ -360,9 +410,11 @@ def main(argv: list[str] | None = None) -> int:
             stopped_early = time.monotonic() - started > args.budget_s
         elapsed = time.monotonic() - started
         doc = {
-            "objective_definition": "max over Table 2/3 entries of (change vs passive % + required reduction %)",
+            "objective_definition": OBJECTIVES[args.objective],
             "objective": best["objective"],
-            "all_targets_met": best["objective"] < 0 and all(e["met"] for e in best["entries"]),
+            "margin": best["margin"],
+            "pattern_error_pp": best["pattern_error_pp"],
+            "all_targets_met": best["margin"] < 0 and all(e["met"] for e in best["entries"]),
             "q": best["q"],
             "r": best["r"],
             "entries": best["entries"],
@@ -375,14 +427,16 @@ def main(argv: list[str] | None = None) -> int:
         }
         write_atomic(out / "tuning.json", json.dumps(doc, indent=2) + "\n")
         plot_tradeoff(evals, _STATE["passive"], best, out / "tradeoff.png")
+        plot_pattern(evals, best, out / "pattern_tradeoff.png")
         if not args.no_write and math.isfinite(best["objective"]):
             update_params_file(
                 args.config,
                 {"control.q": best["q"], "control.r": best["r"]},
-                {"control.r": f"scripts/tune.py --seed {args.seed}: objective {best['objective']:+.2f} % "
-                 "(worst Table 2/3 entry, < 0 = all targets met)"},
+                {"control.r": f"scripts/tune.py --seed {args.seed} --objective {args.objective}: pattern error "
+                 f"{best['pattern_error_pp']:.1f} pp, margin {best['margin']:+.2f} % (< 0 = all targets met)"},
             )  # fmt: skip
-        print(json.dumps({k: doc[k] for k in ("objective", "all_targets_met", "q", "r", "evaluations", "elapsed_s")}))
+        print(json.dumps({k: doc[k] for k in ("objective", "margin", "pattern_error_pp", "all_targets_met", "q", "r",
+                                              "evaluations", "elapsed_s")}))  # fmt: skip
         for e in best["entries"]:
             print(f"  {e['scenario']:14s} {e['metric']:22s} {e['kind']}  {e['change_pct']:+7.1f} %  "
                   f"(required {e['required_pct']:+.1f} %) {'ok' if e['met'] else 'NOT MET'}")  # fmt: skip

@@ -192,6 +192,66 @@ def target_summary(runs: Runs, scenarios: list[str], controllers: list[str]) -> 
     return lines + [""]
 
 
+def paper_fidelity(runs: Runs, scenarios: list[str], controller: str) -> dict | None:
+    """How close ``controller`` comes to the paper over its table entries (issue 11).
+
+    passive: ``sum_ln2`` = sum of ln(model / paper)^2 over the entries, ``worst_pct`` the
+    entry farthest from the paper [%], ``within_50`` how many lie within +-50 %.
+    A semiactive law: ``pattern_error_pp`` = the RMS over the entries of (our change vs passive
+    - the paper's change vs its passive) [percentage points]. None without table entries.
+    """
+    rows = []
+    for s in scenarios:
+        paper = PAPER_METRICS.get(s)
+        if not paper or (s, controller) not in runs or (s, "passive") not in runs:
+            continue
+        m, base = runs[(s, controller)][1], runs[(s, "passive")][1]
+        for name, kind in table_entries(s):
+            pp, ps = paper[name]["passive"][kind], paper[name]["semiactive"][kind]
+            if controller == "passive":
+                rows.append(100.0 * (entry_value(m, s, name, kind) / pp - 1.0))
+            else:
+                rows.append(relative_change(m, base, s, name, kind) - 100.0 * (ps / pp - 1.0))
+    if not rows:
+        return None
+    if controller == "passive":
+        logs = [math.log1p(r / 100.0) for r in rows]
+        return {"entries": len(rows), "sum_ln2": sum(v * v for v in logs), "within_50": sum(abs(r) <= 50 for r in rows),
+                "worst_pct": max(rows, key=abs)}  # fmt: skip
+    return {"entries": len(rows), "pattern_error_pp": math.sqrt(sum(r * r for r in rows) / len(rows))}
+
+
+def fidelity_lines(runs: Runs, scenarios: list[str], controllers: list[str]) -> list[str]:
+    """The section comparing the model and each law with the paper's tables."""
+    base = paper_fidelity(runs, scenarios, "passive")
+    if base is None:
+        return []
+    lines = [
+        "## Fidelity to the paper",
+        "",
+        f"Passive model vs the paper's passive columns, {base['entries']} entries: sum of ln(model/paper)^2 = "
+        f"{base['sum_ln2']:.3g}, {base['within_50']} within +-50 %, the farthest {_pct(base['worst_pct'])} "
+        "(`report/calibration.md` has each entry).",
+        "",
+        "Pattern error: the RMS over the entries of (our change vs passive - the paper's change), in percentage "
+        "points. Saturated: the fraction of control periods in which the law's force demand lay outside what the "
+        "dampers can produce at that strut rate (then the inverter can only come close).",
+        "",
+        "| controller | pattern error | saturated (situation 1 / 2) |",
+        "|---|---|---|",
+    ]
+    for ctl in controllers:
+        fid = paper_fidelity(runs, scenarios, ctl)
+        if fid is None:
+            continue
+        sat = []
+        for s in scenarios:
+            value = runs[(s, ctl)][1].get("saturated_fraction") if (s, ctl) in runs else None
+            sat.append("-" if value is None else f"{100.0 * value:.0f} %")
+        lines.append(f"| {ctl} | {fid['pattern_error_pp']:.1f} pp | {' / '.join(sat)} |")
+    return lines + [""]
+
+
 def plot_scenario(scenario: str, runs: Runs, controller: str, path: Path) -> None:
     """Figure 5/6 style: the five signals vs time, passive against ``controller``."""
     import matplotlib
@@ -245,6 +305,7 @@ def write_report(
             lines += ["Maxima are the mean of the two impacts' maxima, as in the paper's Table 3.", ""]
         lines += scenario_table(s, runs, [c for c in controllers if (s, c) in runs]) + [""]
     lines += ["## Beyond the paper's tables", ""] + extras_table(runs, scenarios, controllers) + [""]
+    lines += fidelity_lines(runs, scenarios, controllers[1:])
     lines += target_summary(runs, scenarios, controllers[1:])
     for ctl in ("fl_lqr", "bounded_hybrid"):
         if ctl not in controllers:

@@ -149,11 +149,14 @@ def test_unsolvable_riccati_is_refused(params):
 
 
 def test_unsolvable_clipped_lqr_riccati_is_refused(params):
-    """A body 4 million times lighter in roll: scipy's CARE fails; a WeightError (one line), not a ValueError."""
+    """A body millions of times lighter in roll with stiff weights: scipy's CARE fails; a WeightError
+    (one line), not a ValueError."""
     from susp_ros.core.params import with_overrides
 
+    stiff = {"vehicle.roll_inertia": 1e-3, "control.q": [5.67603e9, 2.42269e7, 6.61164e9, 4.13225, 4.13225],
+             "control.r": [1.0, 63.0485]}  # fmt: skip
     with pytest.raises(WeightError, match="clipped_lqr: .*Riccati equation not solvable"):
-        make_controller("clipped_lqr", with_overrides(params, {"vehicle.roll_inertia": 1e-3}))
+        make_controller("clipped_lqr", with_overrides(params, stiff))
 
 
 def test_unknown_controller_name_is_an_input_error(params):

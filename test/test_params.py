@@ -10,7 +10,7 @@ import yaml
 from helpers import assert_one_line_error, run_cli
 
 from susp_ros.config_edit import update_params_file
-from susp_ros.core.params import ConfigError, default_config_path, load_params, params_to_dict
+from susp_ros.core.params import ConfigError, default_config_path, load_params, params_to_dict, with_overrides
 
 MODEL_MD_KEYS = [  # MODEL.md section 7, first column, as grouped in config/params.yaml
     "vehicle.half_track",
@@ -68,7 +68,14 @@ def test_shipped_file_holds_every_model_md_parameter_with_a_comment():
 
 def test_table1_values():
     p = load_params()
-    assert (p.vehicle.half_track, p.vehicle.roll_inertia, p.vehicle.wheel_mass) == (1.0, 4000.0, 500.0)
+    assert (p.vehicle.half_track, p.vehicle.wheel_mass) == (1.0, 500.0)
+    # J: fitted in the shipped config (issue 11) inside the physical range of a crane body; the
+    # paper's printed value is the paper_j variant, which differs in nothing but the fitted values
+    assert 4000.0 < p.vehicle.roll_inertia < 12000.0 * (1.25**2 + 1.0**2)
+    paper = load_params(default_config_path().with_name("params_paper_j.yaml"))
+    assert paper.vehicle.roll_inertia == 4000.0
+    fitted = {"vehicle.roll_inertia", "road.speed", "valve.check_valve_area"}
+    assert paper == with_overrides(p, {k: getattr(getattr(paper, k.split(".")[0]), k.split(".")[1]) for k in fitted})
     assert (p.vehicle.tire_stiffness, p.strut.bore, p.strut.rod, p.gas.gas_volume) == (3.0e6, 0.11, 0.09, 1.3e-3)
     assert p.valve.orifice_area_min == pytest.approx(0.2 * p.valve.nominal_orifice_area)
     assert p.valve.orifice_area_max == pytest.approx(3.0 * p.valve.nominal_orifice_area)

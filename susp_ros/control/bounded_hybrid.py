@@ -15,10 +15,12 @@ Per strut i (sigma = +1 left, -1 right), from the measured state only (no road, 
           + k_e e                                        deflection-dependent stiffening
     Fd*   = clip(dFs + F_lin, -F_reb, F_comp) - dFs     bound on the total dynamic strut force
 
-The demand ``Fd*`` goes through the common inverter (MODEL.md 6,
-:func:`kernels.area_for_force`): clipped to what the orifice range gives at
-``s_dot`` and dissipative by construction (a demand against ``s_dot`` gets the
-softest setting).
+The demand ``Fd*`` goes through the inverter. ``control.inverter: least_squares``
+(default): the pair of forces both orifices can produce at their strut rates that misses
+the demand's heave force and roll moment least (weighted by ``control.heave_priority``,
+:func:`kernels.feasible_forces`; on the calibrated model of issue 11 this is what lets
+the law meet every target), then the areas. ``per_strut``: each demand clipped on its own
+(MODEL.md 6, :func:`kernels.area_for_force`). Either way dissipative by construction.
 
 Why the bound: a bump impact is a short compression stroke in which the passive
 orifice force is bell-shaped in time (it follows s_dot^2), so its peak sets the
@@ -41,10 +43,10 @@ from .base import Controller
 
 #: Search space of ``scripts/tune.py --controller bounded_hybrid``: (config key, low, high), linear.
 TUNING_SPACE: tuple[tuple[str, float, float], ...] = (
-    ("control.bh_passive_scale", 0.0, 5.0),
-    ("control.bh_relative_damping", -2.0e5, 5.0e5),
+    ("control.bh_passive_scale", 0.0, 8.0),
+    ("control.bh_relative_damping", -6.0e5, 5.0e5),
     ("control.bh_roll_relative_damping", -3.0e5, 3.0e5),
-    ("control.bh_heave_skyhook", 0.0, 4.0e5),
+    ("control.bh_heave_skyhook", 0.0, 1.0e6),
     ("control.bh_roll_skyhook", 0.0, 4.0e5),
     ("control.bh_groundhook", 0.0, 3.0e5),
     ("control.bh_deflection_stiffness", -3.0e6, 5.0e6),
@@ -66,4 +68,6 @@ class BoundedHybridController(Controller):
 
     def _areas(self, x: np.ndarray) -> tuple[float, float]:
         fl, fr = self.desired_forces(x)
+        if self.params.control.inverter == "least_squares":  # the feasible pair closest in heave and roll
+            fl, fr = kernels.feasible_forces(np.asarray(x, dtype=float), fl, fr, self.c, self.kp)
         return kernels.areas_for_forces(x, fl, fr, self.c, self.kp)

@@ -6,8 +6,12 @@ Per control period (MODEL.md 4-6):
 2. Decoupling, per strut, as total force demands (A(x) is singular at s_dot = 0, never inverted):
    F_l* = (m_b (nu1 + g) + J nu2 / a) / 2,  F_r* = (m_b (nu1 + g) - J nu2 / a) / 2,
    Fd* = F* - Fs (spring and end-stop force, which the orifices cannot change).
-3. Inverter: k* = Fd* / (s_dot |s_dot|), clipped to what the orifice range gives at s_dot,
-   then the orifice area that produces it.
+3. Inverter. ``control.inverter: least_squares`` (default): from s_dot and [A_min, A_max]
+   (check valve included), the interval of forces each damper can produce; the pair of forces
+   in that box that misses the demanded body accelerations least (weighted least squares,
+   ``control.heave_priority`` on heave, the rest on roll), then the areas that produce them.
+   ``per_strut`` (the paper's): k* = Fd* / (s_dot |s_dot|) clipped per strut to what the orifice
+   range gives at s_dot, which loses the decoupling whenever one strut saturates.
 
 The numbers come from the compiled kernels of :mod:`.kernels`, shared with the
 compiled closed loop.
@@ -50,8 +54,13 @@ class FlLqrController(Controller):
         nu1, nu2 = self.virtual_inputs(x)
         return kernels.decoupling_demand(x, float(nu1), float(nu2), self.c)
 
+    def feasible_forces(self, x: np.ndarray) -> tuple[float, float]:
+        """The damping forces the inverter asks the orifices for (inside what they can produce
+        with the least-squares inverter; the raw demand with the per-strut one)."""
+        return kernels.fl_lqr_forces(np.asarray(x, dtype=float), self._gain_c(), self.c, self.kp)
+
     def _areas(self, x: np.ndarray) -> tuple[float, float]:
-        fd_l, fd_r = self.force_demand(x)
+        fd_l, fd_r = self.feasible_forces(x)
         return kernels.areas_for_forces(x, fd_l, fd_r, self.c, self.kp)
 
     def _gain_c(self) -> np.ndarray:

@@ -37,7 +37,11 @@ SKYHOOK_GAIN, GROUNDHOOK_GAIN, HYBRID_ALPHA = 4, 5, 6
 # Force-bounded hybrid law (:mod:`.bounded_hybrid`), slots 7 .. 15.
 BH_PASSIVE_SCALE, BH_REL_DAMPING, BH_HEAVE_SKY, BH_ROLL_SKY, BH_GROUND = 7, 8, 9, 10, 11
 BH_STIFFNESS, BH_FORCE_COMP, BH_FORCE_REB, BH_ROLL_REL = 12, 13, 14, 15
-N_KP = 16
+# The inverter of fl_lqr and bounded_hybrid: 1.0 = least squares over the feasible forces, 0.0 =
+# per strut (the paper's); and the weight of the heave error in that fit (1 - it: the roll error's).
+LS_INVERTER, HEAVE_PRIORITY = 16, 17
+N_KP = 18
+INVERTERS = ("least_squares", "per_strut")
 
 # Control laws with a kernel.
 KIND_PASSIVE, KIND_FL_LQR, KIND_SKYHOOK, KIND_GROUNDHOOK, KIND_HYBRID, KIND_CLIPPED_LQR = 0, 1, 2, 3, 4, 5
@@ -56,6 +60,8 @@ def pack_controller_constants(params: Params) -> np.ndarray:
     kp[BH_HEAVE_SKY], kp[BH_ROLL_SKY], kp[BH_GROUND] = ctl.bh_heave_skyhook, ctl.bh_roll_skyhook, ctl.bh_groundhook
     kp[BH_STIFFNESS], kp[BH_ROLL_REL] = ctl.bh_deflection_stiffness, ctl.bh_roll_relative_damping
     kp[BH_FORCE_COMP], kp[BH_FORCE_REB] = ctl.bh_force_compression, ctl.bh_force_rebound
+    kp[LS_INVERTER] = 1.0 if ctl.inverter == "least_squares" else 0.0
+    kp[HEAVE_PRIORITY] = ctl.heave_priority
     return kp
 
 
@@ -126,6 +132,116 @@ def fl_lqr_force_demand(x: np.ndarray, gain: np.ndarray, c: np.ndarray) -> tuple
     """The paper's law: nu = -K x, then :func:`decoupling_demand`."""
     nu1, nu2 = state_feedback(x, gain)
     return decoupling_demand(x, nu1, nu2, c)
+
+
+@njit(cache=True, error_model="numpy")
+def force_interval(sd: float, c: np.ndarray, kp: np.ndarray) -> tuple:
+    """[lo, hi] of the damping forces [N] one strut's orifice can produce at rate ``sd`` [m/s]:
+    k(A, s_dot) s_dot |s_dot| for A in [A_min, A_max] (the check valve open for s_dot > 0);
+    the nominal area's force alone below the velocity threshold (what :func:`area_for_force` sets)."""
+    v = sd * abs(sd)
+    if abs(sd) < kp[VELOCITY_THRESHOLD]:
+        f = hy.damping_coefficient(kp[AREA_NOMINAL], sd, c) * v
+        return f, f
+    f_soft = hy.damping_coefficient(kp[AREA_MAX], sd, c) * v
+    f_hard = hy.damping_coefficient(kp[AREA_MIN], sd, c) * v
+    return min(f_soft, f_hard), max(f_soft, f_hard)
+
+
+@njit(cache=True, error_model="numpy")
+def _ls_cost(f_l: float, f_r: float, t_l: float, t_r: float, w_h: float, w_r: float) -> float:
+    e_h = (f_l + f_r) - (t_l + t_r)
+    e_r = (f_l - f_r) - (t_l - t_r)
+    return w_h * e_h * e_h + w_r * e_r * e_r
+
+
+@njit(cache=True, error_model="numpy")
+def _clip(v: float, lo: float, hi: float) -> float:
+    return min(max(v, lo), hi)
+
+
+@njit(cache=True, error_model="numpy")
+def least_squares_forces(t_l: float, t_r: float, lo_l: float, hi_l: float, lo_r: float, hi_r: float,
+                         c: np.ndarray, heave_priority: float) -> tuple:  # fmt: skip
+    """The feasible damping forces (F_l, F_r) in [lo_l, hi_l] x [lo_r, hi_r] that best realize the
+    demand (t_l, t_r): least squares of the body accelerations they miss by,
+    p (e_heave / m_b)^2 + (1 - p) (a e_roll / J)^2, with e_heave = (F_l + F_r) - (t_l + t_r) [N] and
+    e_roll = (F_l - F_r) - (t_l - t_r) [N] (a times it is the roll moment missed), p = heave_priority.
+
+    Exact: a demand inside the box is returned as it is; otherwise the minimum of this convex
+    quadratic lies on an edge of the box, and each edge is a 1-D quadratic minimized in closed form.
+    """
+    if lo_l <= t_l <= hi_l and lo_r <= t_r <= hi_r:
+        return t_l, t_r
+    w_h = heave_priority / (c[M_B] * c[M_B])
+    q = c[A_HALF] / c[J_ROLL]
+    w_r = (1.0 - heave_priority) * q * q
+    # On an edge with one force fixed at f, the other's optimum is t_other + (w_h - w_r)/(w_h + w_r) (t_this - f)
+    rho = (w_h - w_r) / (w_h + w_r)
+    best_l, best_r, best = 0.0, 0.0, math.inf
+    for f_l in (lo_l, hi_l):
+        f_r = _clip(t_r + rho * (t_l - f_l), lo_r, hi_r)
+        cost = _ls_cost(f_l, f_r, t_l, t_r, w_h, w_r)
+        if cost < best:
+            best_l, best_r, best = f_l, f_r, cost
+    for f_r in (lo_r, hi_r):
+        f_l = _clip(t_l + rho * (t_r - f_r), lo_l, hi_l)
+        cost = _ls_cost(f_l, f_r, t_l, t_r, w_h, w_r)
+        if cost < best:
+            best_l, best_r, best = f_l, f_r, cost
+    return best_l, best_r
+
+
+@njit(cache=True, error_model="numpy")
+def feasible_forces(x: np.ndarray, t_l: float, t_r: float, c: np.ndarray, kp: np.ndarray) -> tuple:
+    """The demand (t_l, t_r) [N] realized by least squares over what both dampers can produce at
+    ``x`` (:func:`least_squares_forces` with the box of :func:`force_interval`)."""
+    _, _, sd_l, sd_r = strut_kinematics(x, c)
+    lo_l, hi_l = force_interval(sd_l, c, kp)
+    lo_r, hi_r = force_interval(sd_r, c, kp)
+    return least_squares_forces(t_l, t_r, lo_l, hi_l, lo_r, hi_r, c, kp[HEAVE_PRIORITY])
+
+
+@njit(cache=True, error_model="numpy")
+def fl_lqr_forces(x: np.ndarray, gain: np.ndarray, c: np.ndarray, kp: np.ndarray) -> tuple:
+    """fl_lqr's damping forces: the exact-linearization demand, realized by least squares over
+    what both dampers can produce (``kp[LS_INVERTER]`` = 1) or left for the per-strut clip of
+    :func:`area_for_force` (0, the paper's inverter)."""
+    t_l, t_r = fl_lqr_force_demand(x, gain, c)
+    if kp[LS_INVERTER] == 0.0:
+        return t_l, t_r
+    return feasible_forces(x, t_l, t_r, c, kp)
+
+
+@njit(cache=True, error_model="numpy")
+def demand_saturated(kind: int, x: np.ndarray, c: np.ndarray, kp: np.ndarray, gain: np.ndarray) -> bool:
+    """Whether law ``kind``'s raw force demand at ``x`` lies outside what the dampers can produce
+    (either strut; the demand before any inverter). False for passive."""
+    if kind == KIND_PASSIVE:
+        return False
+    if kind == KIND_FL_LQR:
+        t_l, t_r = fl_lqr_force_demand(x, gain, c)
+    elif kind == KIND_BOUNDED_HYBRID:
+        t_l, t_r = bounded_hybrid_forces(x, c, kp)
+    else:
+        t_l, t_r = desired_forces(kind, x, c, kp, gain)
+    _, _, sd_l, sd_r = strut_kinematics(x, c)
+    lo_l, hi_l = force_interval(sd_l, c, kp)
+    lo_r, hi_r = force_interval(sd_r, c, kp)
+    return not (lo_l <= t_l <= hi_l and lo_r <= t_r <= hi_r)
+
+
+@njit(cache=True, error_model="numpy")
+def saturated_fraction(kind: int, states: np.ndarray, c: np.ndarray, kp: np.ndarray, gain: np.ndarray) -> float:
+    """Fraction of the rows of ``states`` (n, 8) at which :func:`demand_saturated` holds."""
+    n = states.shape[0]
+    if n == 0:
+        return 0.0
+    count = 0
+    for i in range(n):
+        if demand_saturated(kind, states[i], c, kp, gain):
+            count += 1
+    return count / n
 
 
 @njit(cache=True, error_model="numpy")
@@ -204,7 +320,7 @@ def desired_forces(kind: int, x: np.ndarray, c: np.ndarray, kp: np.ndarray, gain
     fd_l = 0.0
     fd_r = 0.0
     if kind == KIND_FL_LQR:
-        fd_l, fd_r = fl_lqr_force_demand(x, gain, c)
+        fd_l, fd_r = fl_lqr_forces(x, gain, c, kp)
     elif kind == KIND_SKYHOOK:
         fd_l, fd_r = skyhook_forces(x, c, kp)
     elif kind == KIND_GROUNDHOOK:
@@ -215,6 +331,8 @@ def desired_forces(kind: int, x: np.ndarray, c: np.ndarray, kp: np.ndarray, gain
         fd_l, fd_r = state_feedback(x, gain)
     elif kind == KIND_BOUNDED_HYBRID:
         fd_l, fd_r = bounded_hybrid_forces(x, c, kp)
+        if kp[LS_INVERTER] != 0.0:
+            fd_l, fd_r = feasible_forces(x, fd_l, fd_r, c, kp)
     return fd_l, fd_r
 
 

@@ -261,6 +261,12 @@ class ControlParams(_Group):
     r: tuple = _f(("vec", 2, ("pos",)), "LQR input weights (nu1, nu2)", "")
     epsilon: float = _f(("pos",), "regularization eps of Q = C'qC + eps I", "")
     velocity_threshold: float = _f(("pos",), "|s_dot| below which the inverter uses the nominal k", "m/s")
+    inverter: str = _f(("choice", "least_squares", "per_strut"), "inverter of fl_lqr and bounded_hybrid: "
+                       "least_squares = the feasible strut forces closest to the demand (body accelerations "
+                       "weighted by heave_priority); per_strut = each strut's force clipped on its own (the "
+                       "paper's; the baselines always do this)", "")
+    heave_priority: float = _f(("range", 0.01, 0.99), "least_squares inverter: weight of the heave "
+                               "acceleration error (1 - it: the roll acceleration error's)", "")
     skyhook_gain: float = _f(("nonneg",), "skyhook damping c_sky per strut", "N s/m")
     groundhook_gain: float = _f(("nonneg",), "groundhook damping c_gnd per strut", "N s/m")
     hybrid_alpha: float = _f(("range", 0.0, 1.0), "hybrid blend, 1 = skyhook, 0 = groundhook", "")

@@ -11,7 +11,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..control import make_controller
+from ..control import kernels, make_controller
 from ..core.metrics import compute_metrics
 from ..core.params import Params
 from ..core.plant import STATE_NAMES, Plant
@@ -79,4 +79,17 @@ def run(
         plant, controller, road, duration_s or params.road.duration, scenario=scenario, progress=progress
     )
     check_finite_run(result)
-    return result, run_metrics(result, params)
+    metrics = run_metrics(result, params)
+    metrics["saturated_fraction"] = saturated_fraction(controller, result)
+    return result, metrics
+
+
+def saturated_fraction(controller, result: RunResult) -> float | None:
+    """Fraction of the run's control periods in which the law's raw force demand lay outside what
+    the dampers could produce (issue 11); None for a law without a compiled kernel."""
+    kernel = getattr(controller, "kernel", None)
+    if kernel is None:
+        return None
+    cols = result.columns
+    states = np.ascontiguousarray(np.column_stack([cols[name] for name in STATE_NAMES])[:-1])  # x_0 .. x_n-1
+    return float(kernels.saturated_fraction(kernel.kind, states, controller.c, kernel.kp, kernel.gain))

@@ -1,0 +1,80 @@
+# Variant of params.yaml written by scripts/calibrate.py: the paper's printed roll inertia
+# (J = 4000) with the speed and check-valve area refitted for it; everything else, the controller
+# settings included (tuned for the fitted J), as in params.yaml.
+# susp_ros parameters: every value of MODEL.md section 7, SI units, one source per value.
+# ROS 2 params-file format, so the same file feeds `python -m susp_ros.sim --config` and
+# `ros2 run susp_ros <node> --ros-args --params-file config/params.yaml` (groups become
+# dotted parameter names, e.g. vehicle.body_mass).
+/**:
+  ros__parameters:
+    vehicle:
+      half_track: 1.0            # a [m]; paper Table 1 (cylinder installation distance)
+      body_mass: 12000.0         # m_b [kg]; paper Table 1
+      roll_inertia: 4000.0       # J [kg m^2]; the paper's printed value (Table 1, "Nm^2"), held by scripts/calibrate.py (variant paper_j)
+      wheel_mass: 500.0          # m_w [kg] per wheel; paper Table 1
+      tire_stiffness: 3.0e6      # K_t [N/m]; paper Table 1
+      gravity: 9.81              # g [m/s^2]; standard value
+    strut:
+      bore: 0.11                 # D [m]; paper Table 1
+      rod: 0.09                  # d [m]; paper Table 1
+      stroke_limit: 0.10         # [m] from equilibrium, either way; assumption (MODEL.md 7)
+      end_stop_stiffness: 5.0e7  # [N/m] beyond the stroke limit; assumption (MODEL.md 7)
+    gas:
+      precharge_pressure: 9.25e6 # P0 [Pa]; paper Table 1 (balance pressure of accumulator)
+      gas_volume: 1.3e-3         # V0 [m^3]; paper Table 1 (1.3 L)
+      polytropic_exponent: 1.4   # n [-]; adiabatic, paper section 3.1
+      topology: connected        # connected (paper) | independent (each strut its own accumulator, same V0)
+    valve:
+      oil_density: 870.0         # rho [kg/m^3]; Shock and Vibration 2021, art. 5526106, Table 1
+      orifice_cd: 0.7            # c_z [-]; same source
+      check_valve_cd: 0.6        # c_d [-]; same source
+      nominal_orifice_area: 1.41e-5  # A_nominal [m^2]; same source
+      check_valve_area: 4.39578e-05 # A_d [m^2]; assumption, fitted with the paper's J by scripts/calibrate.py
+      orifice_area_min: 2.82e-6  # A_min [m^2] = 0.2 A_nominal; assumption (valve design)
+      orifice_area_max: 4.23e-5  # A_max [m^2] = 3 A_nominal; assumption (valve design)
+      pipe_diameter: 0.013       # d_g = d_g1 = d_g2 [m]; Shock and Vibration 2021, art. 5526106
+      pipe_length_1: 0.5         # l_g1 [m] (bore-side run); same source
+      pipe_length_2: 2.5         # l_g2 [m] (cross run to the annulus); same source
+      friction_factor: 0.03      # lambda [-]; assumption (turbulent steel pipe)
+      friction_model: constant   # constant | reynolds (laminar 64/Re, turbulent Blasius)
+      oil_viscosity: 3.0e-5      # nu [m^2/s], used only by friction_model reynolds; assumption (ISO VG 32 at 40 C)
+    road:
+      speed: 20.898              # [m/s] (75.2 km/h); fitted with the paper's J by scripts/calibrate.py
+      bump_height: 0.04          # h [m]; paper Fig. 4
+      bump_length: 0.4           # L [m]; paper Fig. 4
+      first_bump_time: 0.5       # [s] left wheel (and right, same_time) reaches the bump; MODEL.md 8
+      second_bump_time: 1.5      # [s] right wheel reaches the bump in different_time; MODEL.md 8
+      duration: 5.0              # [s] run length; MODEL.md 8
+    sim:
+      control_rate: 1000.0       # [Hz]; MODEL.md 7 choice
+      substeps: 4                # RK4 steps per control period (MODEL.md 10); see test_plant.py for accuracy
+      initial_condition: equilibrium  # equilibrium | unloaded_tires (the paper's drop start, MODEL.md 3)
+    control:
+      # LQR weights of MODEL.md 5: q on (z_b, theta, mean deflection, left/right wheel acceleration),
+      # r on (nu1, nu2). Set by scripts/tune.py (see its header for the objective).
+      q: [1.0, 1.0, 123572000.0, 0.213549, 0.213549]
+      r: [1.0, 100.0]   # scripts/tune.py --seed 0 --objective pattern: pattern error 26.2 pp, margin +25.26 % (< 0 = all targets met)
+      epsilon: 1.0e-3            # regularization of Q, MODEL.md 5
+      velocity_threshold: 1.0e-4 # [m/s] below |s_dot| the inverter returns the nominal k, MODEL.md 6
+      inverter: least_squares    # fl_lqr, bounded_hybrid: least_squares over the feasible strut forces | per_strut (the paper's clip)
+      heave_priority: 0.5        # weight of the heave acceleration error in least_squares (1 - it: roll's)
+      skyhook_gain: 1.0e5        # c_sky [N s/m] per strut (skyhook / hybrid)
+      groundhook_gain: 1.0e5     # c_gnd [N s/m] per strut (groundhook / hybrid)
+      hybrid_alpha: 0.5          # [-] blend: 1 = pure skyhook, 0 = pure groundhook
+      # bounded_hybrid (susp_ros/control/bounded_hybrid.py); set by
+      # scripts/tune.py --controller bounded_hybrid (same objective as the LQR weights).
+      bh_passive_scale: 4.98769      # beta [-], multiple of the passive orifice force; tuned
+      bh_relative_damping: -114200.0 # c_rel [N s/m] on the strut rate; tuned
+      bh_roll_relative_damping: 102940.0  # c_rr [N s/m] on (s_dot_l - s_dot_r)/2; tuned
+      bh_heave_skyhook: 820443.0     # c_h [N s/m] on z_b'; tuned
+      bh_roll_skyhook: 0.0           # c_r [N s/m] on a theta'; tuned
+      bh_groundhook: 145689.0        # c_g [N s/m] on the wheel velocity; tuned
+      bh_deflection_stiffness: 2824420.0 # k_e [N/m] on the strut compression; tuned
+      bh_force_compression: 61187.5  # F_comp [N] bound on the total dynamic strut force (up); tuned
+      bh_force_rebound: 27683.1      # F_reb [N] bound on the total dynamic strut force (down); tuned
+
+# Node parameters (plant mode/duration, controller_type, road scenario, ...) are not set here:
+# they keep their declared defaults unless given on the command line or by a launch file, so
+# `ros2 run susp_ros plant --ros-args --params-file config/params.yaml -p mode:=realtime` and
+# `ros2 launch susp_ros suspension.launch.py mode:=realtime` do what they say. Their names,
+# defaults and ranges: `ros2 param describe /<node> <name>` or the README.
