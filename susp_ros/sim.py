@@ -33,10 +33,11 @@ from .cli import (
     write_atomic,
 )
 from .control import CONTROLLERS
-from .core.params import load_params
+from .core.params import load_params, with_overrides
 from .core.scenarios import make_road, road_warnings
 from .engine.experiment import run
 from .engine.period import CSV_COLUMNS, RunResult
+from .engine.study import parse_sets
 
 
 def csv_text(result: RunResult) -> str:
@@ -69,6 +70,8 @@ def build_parser() -> ArgumentParser:
     ap.add_argument("--controller", default="passive", choices=sorted(CONTROLLERS))
     ap.add_argument("--config", help="params file (default: config/params.yaml)")
     ap.add_argument("--duration", type=float, help="run length [s] (default: road.duration)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a params value, checked like the file (repeatable), e.g. road.speed=15")  # fmt: skip
     ap.add_argument("--csv", help="write the time series here")
     ap.add_argument("--metrics-json", help="write the metrics here")
     return ap
@@ -82,6 +85,9 @@ def check_request(args) -> tuple:
     Road warnings are printed here, once.
     """
     params = load_params(args.config)
+    sets = parse_sets(args.set, params, single=True)
+    if sets:
+        params = with_overrides(params, {k: v[0] for k, v in sets.items()})
     what = "--duration" if args.duration is not None else f"road.duration of {args.config or 'config/params.yaml'}"
     duration = check_duration(args.duration if args.duration is not None else params.road.duration, what)
     road = make_road(params, args.scenario)  # a bad scenario or an absurd road: InputError

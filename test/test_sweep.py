@@ -1,0 +1,259 @@
+"""Sweeps (issue 12): the grid and its rows, an in-process cluster, a real scheduler and workers on
+127.0.0.1 through ``--scheduler``, a killed worker's tasks retried, and the CLI's refusals."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+distributed = pytest.importorskip("distributed")
+pq = pytest.importorskip("pyarrow.parquet")
+
+from susp_ros.core.params import load_params  # noqa: E402
+from susp_ros.engine import study  # noqa: E402
+from susp_ros.errors import InputError  # noqa: E402
+from susp_ros.sweep import local_cluster, map_runs, read_sweep  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+DASK = Path(sys.executable).with_name("dask")
+GRID = ["--scenarios", "same_time,different_time", "--controllers", "passive,fl_lqr",
+        "--set", "road.speed=10,15", "--duration", "1.5"]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def params():
+    return load_params()
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    env["DASK_DISTRIBUTED__WORKER__DAEMON"] = "False"
+    return env
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _same(a: list[dict], b: list[dict], rel: float = 1e-12) -> None:
+    assert len(a) == len(b)
+    for ra, rb in zip(a, b, strict=True):
+        keys = set(ra) - {"wall_s"}
+        assert keys == set(rb) - {"wall_s"}
+        for k in keys:
+            va, vb = ra[k], rb[k]
+            if isinstance(va, float) and isinstance(vb, float):
+                assert va == pytest.approx(vb, rel=rel, abs=1e-300), k
+            else:
+                assert va == vb, k
+
+
+# -- the grid, without a cluster ----------------------------------------------------------------
+
+
+def test_parse_sets_checks_every_value_like_the_config(params):
+    sets = study.parse_sets(["road.speed=10,12.5", "gas.topology=connected,independent", "control.r=[1, 2],[1, 3]"],
+                            params)  # fmt: skip
+    assert sets == {"road.speed": [10, 12.5], "gas.topology": ["connected", "independent"],
+                    "control.r": [[1, 2], [1, 3]]}  # fmt: skip
+    for bad, match in (("road.sped=1", "road.sped: unknown parameter"), ("road.speed=99", "road.speed: must be"),
+                       ("road.speed", "KEY=VALUE"), ("road.speed=", "KEY=VALUE"), ("road.speed=1,,2", "empty"),
+                       ("gas.topology=star", "gas.topology")):  # fmt: skip
+        with pytest.raises(InputError, match=match):
+            study.parse_sets([bad], params)
+    with pytest.raises(InputError, match="given twice"):
+        study.parse_sets(["road.speed=1", "road.speed=2"], params)
+    assert study.parse_sets(["control.q=[1,2,3,4,5]"], params, single=True) == {"control.q": [[1, 2, 3, 4, 5]]}
+
+
+def test_grid_is_the_product_in_order_and_rows_flatten_the_metrics(params):
+    specs = study.grid(["same_time", "different_time"], ["passive"], {"road.speed": [10, 15], "vehicle.roll_inertia":
+                       [5000.0, 9000.0, 12000.0]})  # fmt: skip
+    assert len(specs) == 12 and specs[0] == {"scenario": "same_time", "controller": "passive", "road.speed": 10,
+                                             "vehicle.roll_inertia": 5000.0}  # fmt: skip
+    assert specs[-1]["scenario"] == "different_time" and specs[-1]["vehicle.roll_inertia"] == 12000.0
+    assert study.flatten({"a": {"rms": 1.0, "max": 2}, "b": 3, "c": [4, 5]}) == {"a.rms": 1.0, "a.max": 2, "b": 3,
+                                                                                 "c.0": 4, "c.1": 5}  # fmt: skip
+    row = study.run_one(params, {"scenario": "step:0.7", "controller": "passive"}, 0.5)
+    assert row["error"] and "0.5 m" in row["error"] and row["wall_s"] >= 0  # a refused run is a row with its error
+    assert study.batches(list(range(7)), 3) == [[0, 1, 2], [3, 4, 5], [6]]
+
+
+# -- clusters ------------------------------------------------------------------------------------
+
+
+def test_in_process_cluster_gives_the_serial_rows(params):
+    specs = study.grid(["same_time", "different_time"], ["passive", "fl_lqr"], {"road.speed": [10.0, 14.0]})
+    serial = [study.run_one(params, s, 1.0) for s in specs]
+    # in-process: workers are threads of this process and talk over inproc://, no socket at all
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None)
+    with cluster, distributed.Client(cluster) as client:
+        seen = []
+        rows = map_runs(client, params, specs, 1.0, 3, progress=lambda d, t, f: seen.append((d, t, f)))
+    _same(rows, serial, rel=0.0)  # bit for bit, in the grid's order
+    assert seen[-1] == (len(specs), len(specs), 0) and len(seen) == 3
+
+
+def test_local_process_cluster_binds_loopback_only():
+    with local_cluster(1) as cluster:
+        addresses = [cluster.scheduler_address, *(w.address for w in cluster.workers.values())]
+    assert addresses and all(a.startswith("tcp://127.0.0.1:") for a in addresses), addresses
+
+
+@pytest.fixture
+def dask_cluster(tmp_path):
+    """A real ``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1 (killed afterwards)."""
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    log = (tmp_path / "dask.log").open("w")
+    procs = [subprocess.Popen([str(DASK), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                              env=_env(), stdout=log, stderr=log)]  # fmt: skip
+    try:
+        for _ in range(2):
+            procs.append(subprocess.Popen(
+                [str(DASK), "worker", address, "--host", "127.0.0.1", "--nthreads", "1", "--no-dashboard",
+                 "--no-nanny", "--death-timeout", "60"], env=_env(), stdout=log, stderr=log))  # fmt: skip
+        with distributed.Client(address, timeout="60s") as client:
+            client.wait_for_workers(2, timeout=60)
+        yield address, procs
+    finally:
+        for p in reversed(procs):
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        log.close()
+
+
+def test_scheduler_option_gives_the_local_rows_and_sim(dask_cluster, tmp_path, params):
+    address, _ = dask_cluster
+    remote, local = tmp_path / "remote.parquet", tmp_path / "local.parquet"
+    for out, where in ((remote, ["--scheduler", address]), (local, ["--workers", "2"])):
+        done = subprocess.run([sys.executable, "-m", "susp_ros.sweep", *GRID, "--out", str(out), *where],
+                              cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=300)  # fmt: skip
+        assert done.returncode == 0, done.stderr[-2000:]
+    rows, meta = read_sweep(remote)
+    local_rows, _ = read_sweep(local)
+    assert meta["inputs"] == ["scenario", "controller", "road.speed"] and len(rows) == 8
+    assert all(r["error"] is None for r in rows)
+    _same(rows, local_rows, rel=1e-12)
+    # one row against `sim --set`, the same inputs on the command line
+    r = next(r for r in rows if r["scenario"] == "different_time" and r["controller"] == "fl_lqr"
+             and r["road.speed"] == 15)  # fmt: skip
+    metrics = tmp_path / "sim.json"
+    done = subprocess.run([sys.executable, "-m", "susp_ros.sim", "--scenario", "different_time", "--controller",
+                           "fl_lqr", "--duration", "1.5", "--set", "road.speed=15", "--metrics-json", str(metrics)],
+                          cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    flat = study.flatten(json.loads(metrics.read_text()))
+    compared = 0
+    for k, v in flat.items():
+        if k in r and isinstance(v, (int, float)) and not isinstance(v, bool) and r[k] is not None:
+            assert r[k] == pytest.approx(float(v), rel=1e-12, abs=1e-300), k
+            compared += 1
+    assert compared >= 20
+
+
+def test_a_killed_workers_tasks_are_retried(dask_cluster, params):
+    address, procs = dask_cluster
+    specs = study.grid([f"iso8608:C:{seed}" for seed in range(8)], ["passive", "fl_lqr"], {})
+    serial = [study.run_one(params, s, 6.0) for s in specs]
+    with distributed.Client(address, timeout="60s") as client:
+        pids = client.run(os.getpid)  # worker address -> pid
+        killed = {}
+
+        def kill_one(done, total, failed):
+            if killed:
+                return
+            processing = client.processing()
+            for worker, keys in processing.items():
+                if keys and worker in pids:
+                    killed[worker] = list(keys)
+                    os.kill(pids[worker], signal.SIGKILL)
+                    return
+
+        rows = map_runs(client, params, specs, 6.0, 1, progress=kill_one)
+    assert killed, "no worker had a task in flight to kill"
+    assert any(p.poll() is not None for p in procs[1:])  # one worker process is gone
+    _same(rows, serial, rel=0.0)  # every row, computed again where it was lost
+
+
+# -- the command line --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("extra, match", [
+    (["--controllers", "nope"], "--controllers 'nope'"),
+    (["--set", "road.speed=10,99"], "road.speed: must be at most 50"),
+    (["--set", "nope.x=1"], "nope.x: unknown parameter"),
+    (["--scenarios", "moon"], "moon"),
+    (["--workers", "0"], "--workers 0"),
+    (["--scheduler", "localhost:1"], "--scheduler"),
+])  # fmt: skip
+def test_cli_refuses_before_any_work(tmp_path, extra, match):
+    out = tmp_path / "x.parquet"
+    args = ["--scenarios", "same_time", "--controllers", "passive", "--duration", "0.5", "--out", str(out), *extra]
+    done = subprocess.run([sys.executable, "-m", "susp_ros.sweep", *args], cwd=ROOT, env=_env(), capture_output=True,
+                          text=True, timeout=60)  # fmt: skip
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error:") and match in lines[0], done.stderr
+    assert not out.exists()
+
+
+def test_existing_output_is_not_overwritten_and_report_reads_a_sweep(tmp_path):
+    out = tmp_path / "s.parquet"
+    args = ["--scenarios", "same_time", "--controllers", "passive,bounded_hybrid", "--set", "road.speed=9,12",
+            "--duration", "1.0", "--out", str(out), "--workers", "1"]  # fmt: skip
+    done = subprocess.run([sys.executable, "-m", "susp_ros.sweep", *args], cwd=ROOT, env=_env(), capture_output=True,
+                          text=True, timeout=180)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    before = out.read_bytes()
+    again = subprocess.run([sys.executable, "-m", "susp_ros.sweep", "--scenarios", "same_time", "--controllers",
+                            "passive", "--out", str(out)], cwd=ROOT, env=_env(), capture_output=True, text=True,
+                           timeout=60)  # fmt: skip
+    assert again.returncode == 2 and "exists" in again.stderr and out.read_bytes() == before
+    rep = subprocess.run([sys.executable, "-m", "susp_ros.sweep", "report", str(out), "--out", str(tmp_path / "rep")],
+                         cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert rep.returncode == 0, rep.stderr
+    md = (tmp_path / "rep" / "sweep.md").read_text()
+    assert "## Against `road.speed`" in md and "| bounded_hybrid | 12 |" in md
+    assert (tmp_path / "rep" / "sweep_road_speed.png").stat().st_size > 1000
+    bad = subprocess.run([sys.executable, "-m", "susp_ros.sweep", "report", str(tmp_path / "rep" / "sweep.md")],
+                         cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert bad.returncode == 2 and bad.stderr.startswith("error:") and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_ctrl_c_cancels_and_writes_nothing(tmp_path):
+    out = tmp_path / "c.parquet"
+    proc = subprocess.Popen([sys.executable, "-m", "susp_ros.sweep", "--scenarios",
+                             ",".join(f"iso8608:C:{s}" for s in range(40)), "--controllers", "passive,fl_lqr",
+                             "--duration", "20", "--out", str(out), "--workers", "2", "--batch", "1"],
+                            cwd=ROOT, env=_env(), stderr=subprocess.PIPE)  # fmt: skip
+    seen = b""
+    deadline = time.monotonic() + 120
+    while b"runs (" not in seen and time.monotonic() < deadline:  # the first task came back: it is running
+        chunk = os.read(proc.stderr.fileno(), 256)
+        if not chunk:
+            break
+        seen += chunk
+    assert b"runs (" in seen, seen[-1000:]
+    proc.send_signal(signal.SIGINT)
+    _, raw = proc.communicate(timeout=60)
+    err = (seen + raw).decode(errors="replace")
+    assert proc.returncode == 130, err[-1500:]
+    assert "interrupted" in err and not out.exists()
+    assert not list(tmp_path.glob(".c.parquet*"))
