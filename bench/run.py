@@ -49,7 +49,7 @@ from sections.common import Output  # noqa: E402
 DEFAULT_OUT = BENCH / "results" / "latest.json"
 # The registry: section modules of bench/sections, in run order.
 SECTION_MODULES = (
-    "engine", "scipy_cmp", "python_control", "scaling",
+    "engine", "scipy_cmp", "python_control", "scaling", "sweep",
     "ros_lockstep", "ros_realtime", "recorder", "rate_sweep", "node_startup",
 )  # fmt: skip
 

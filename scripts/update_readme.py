@@ -55,6 +55,7 @@ BENCH_TARGETS = {  # key: (target text, test on the value); targets of issue 10 
     "engine_rtf": (">= 200x", lambda v: v >= 200),
     "engine_vs_best_scipy": (">= 5x", lambda v: v >= 5),
     "engine_vs_python_control": ("", None),
+    "sweep_speedup_2_workers": (">= 1.8x", lambda v: v >= 1.8),
     "ros_lockstep_rtf": (">= 1.5x", lambda v: v >= 1.5),
     "realtime_in_time_fraction": (">= 0.95", lambda v: v >= 0.95),
     "realtime_latency_p99_ms": ("<= 3 ms", lambda v: v <= 3.0),

@@ -60,7 +60,7 @@ def build_parser() -> ArgumentParser:
     where = ap.add_mutually_exclusive_group()
     where.add_argument("--scheduler", help="address of an existing Dask scheduler, e.g. tcp://127.0.0.1:8786")
     where.add_argument("--workers", type=int, help="local worker processes (default: the cores)")
-    ap.add_argument("--batch", type=int, help="runs per task (default: about 8 tasks per worker)")
+    ap.add_argument("--batch", type=int, help="runs per task (default: about 20 tasks per worker)")
     return ap
 
 
@@ -107,7 +107,7 @@ def map_runs(client, params, specs: list[dict], duration_s: float | None, batch:
     from distributed import as_completed
 
     groups = study.batches(specs, batch)
-    p = client.scatter(params, broadcast=True)
+    p = client.scatter(params, broadcast=True, hash=False)  # a key of its own: no race with an earlier map's release
     futures = [client.submit(study.run_batch, p, group, duration_s, pure=False, key=f"susp-batch-{i}-{os.getpid()}-"
                              f"{time.monotonic_ns()}") for i, group in enumerate(groups)]  # fmt: skip
     index = {f.key: i for i, f in enumerate(futures)}

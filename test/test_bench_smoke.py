@@ -33,8 +33,9 @@ FIGURES = (
     "realtime_in_time_fraction", "realtime_latency_p50_ms", "realtime_latency_p99_ms",
     "realtime_latency_max_ms", "realtime_missed_steps", "recorder_drops_1khz", "recorder_max_msgs_per_s",
     "realtime_max_rate_hz_998", "node_discovery_max_s", "node_rss_max_mb_road_recorder_player",
+    "sweep_speedup_2_workers",
 )  # fmt: skip
-SECTIONS = ("engine", "scipy", "python_control", "scaling", "ros_lockstep", "ros_realtime", "recorder",
+SECTIONS = ("engine", "scipy", "python_control", "scaling", "sweep", "ros_lockstep", "ros_realtime", "recorder",
             "rate_sweep", "node_startup")  # fmt: skip
 META = ("machine", "date", "quick", "skipped", "unmeasured", "total_wall_s")
 # What --quick leaves out on purpose (a cold numba compile alone takes ~10 s), and nothing else
@@ -121,6 +122,12 @@ def check_report(data: dict, started: dt.datetime, wall: float) -> None:
     assert 1 < _number(data, "engine_vs_best_scipy") < 1e6
     assert data["scipy"]["engine_max_zb_error_m"]["fl_lqr_held"] < data["scipy"]["accuracy_m"]
     assert 1 < _number(data, "engine_vs_python_control") < 1e6
+
+    # sweep: the same rows serially and on 2 Dask workers; the speed-up cannot beat the worker count
+    sw = data["sweep"]
+    speedup = _number(data, "sweep_speedup_2_workers")
+    assert sw["same_results"] is True and sw["runs"] >= 2 and sw["batch"] >= 1
+    assert 0 < speedup <= 2.2 and speedup == pytest.approx(sw["serial_s"] / sw["sweep_s"])
 
     # ROS lock-step: the engine's work plus message round trips on the same machine
     lockstep = data["ros_lockstep"]
@@ -226,11 +233,14 @@ def test_quick_bench_reports_plausible_values(quick_run):
         lambda d: d.update(node_rss_max_mb_road_recorder_player=1e6),
         lambda d: d["node_startup"]["node_rss_mb"].pop("player"),
         lambda d: d["node_startup"]["node_discovery_s"].update(road=0.0),
+        lambda d: d.update(sweep_speedup_2_workers=3.5),
+        lambda d: d["sweep"].update(same_results=False),
     ],
     ids=["none", "slow-engine", "nan", "missing", "fraction", "negative-count", "float-count", "drops",
          "extra-skip", "unmeasured", "section-error", "no-cpu", "old-date", "sweep-max-not-a-rate",
          "sweep-max-missing", "sweep-fraction", "sweep-rate-missing", "sweep-refused-for-nothing",
-         "discovery-negative", "rss-max-wrong", "rss-node-missing", "discovery-zero"],
+         "discovery-negative", "rss-max-wrong", "rss-node-missing", "discovery-zero", "sweep-too-fast",
+         "sweep-rows-differ"],
 )
 def test_checks_catch_a_broken_value(quick_run, break_it):
     """The assertions are not vacuous: each doctored copy of the real report fails them."""

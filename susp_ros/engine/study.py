@@ -142,6 +142,7 @@ def batches(specs: Sequence[dict], size: int) -> list[list[dict]]:
 
 
 def default_batch_size(n_runs: int, n_workers: int) -> int:
-    """About 8 tasks per worker: small enough to balance and to lose little with a worker, large
-    enough that the per-task overhead (a few ms) stays far below the runs' own time."""
-    return max(1, math.ceil(n_runs / max(1, 8 * n_workers)))
+    """About 20 tasks per worker: small enough that the workers finish together and a lost worker
+    costs little, large enough that the per-task overhead (a few ms) stays far below the runs'
+    own time (tens of ms each)."""
+    return max(1, math.ceil(n_runs / max(1, 20 * n_workers)))
