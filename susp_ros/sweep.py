@@ -127,10 +127,21 @@ def map_runs(client, params, specs: list[dict], duration_s: float | None, batch:
     return [row for rows in results for row in rows]
 
 
-def _progress(done: int, total: int, failed: int) -> None:
-    end = "\n" if done >= total else ""
-    sys.stderr.write(f"\r[sweep] {done}/{total} runs ({100 * done / total:5.1f} %), {failed} failed{end}")
-    sys.stderr.flush()
+class _Progress:
+    """A progress bar on a terminal; a line per tenth of the runs otherwise (logs, CI)."""
+
+    def __init__(self) -> None:
+        self.tty, self.shown = sys.stderr.isatty(), -1
+
+    def __call__(self, done: int, total: int, failed: int) -> None:
+        tenth = 10 * done // total
+        if not self.tty and tenth == self.shown:
+            return
+        self.shown = tenth
+        bar = "#" * (20 * done // total)
+        text = f"[sweep] [{bar:<20}] {done}/{total} runs ({100 * done / total:5.1f} %), {failed} failed"
+        sys.stderr.write(f"\r{text}" + ("\n" if done >= total else "") if self.tty else text + "\n")
+        sys.stderr.flush()
 
 
 def write_parquet(rows: list[dict], path: Path, meta: dict) -> None:
@@ -173,7 +184,7 @@ def run_sweep(argv: list[str]) -> int:
             batch = args.batch or study.default_batch_size(len(specs), n_workers)
             sys.stderr.write(f"[sweep] {len(specs)} runs in tasks of {batch} on {n_workers} workers "
                              f"({args.scheduler or 'local cluster'})\n")  # fmt: skip
-            rows = map_runs(client, params, specs, duration, batch, _progress)
+            rows = map_runs(client, params, specs, duration, batch, _Progress())
         finally:
             client.close()
             if cluster is not None:
