@@ -60,15 +60,15 @@
       hybrid_alpha: 0.5          # [-] blend: 1 = pure skyhook, 0 = pure groundhook
       # bounded_hybrid (susp_ros/control/bounded_hybrid.py); set by
       # scripts/tune.py --controller bounded_hybrid (same objective as the LQR weights).
-      bh_passive_scale: 4.98769      # beta [-], multiple of the passive orifice force; tuned
-      bh_relative_damping: -114200.0 # c_rel [N s/m] on the strut rate; tuned
-      bh_roll_relative_damping: 102940.0  # c_rr [N s/m] on (s_dot_l - s_dot_r)/2; tuned
-      bh_heave_skyhook: 820443.0     # c_h [N s/m] on z_b'; tuned
+      bh_passive_scale: 5.2863       # beta [-], multiple of the passive orifice force; tuned
+      bh_relative_damping: -164375.0 # c_rel [N s/m] on the strut rate; tuned
+      bh_roll_relative_damping: 184312.0  # c_rr [N s/m] on (s_dot_l - s_dot_r)/2; tuned
+      bh_heave_skyhook: 892339.0     # c_h [N s/m] on z_b'; tuned
       bh_roll_skyhook: 0.0           # c_r [N s/m] on a theta'; tuned
-      bh_groundhook: 145689.0        # c_g [N s/m] on the wheel velocity; tuned
-      bh_deflection_stiffness: 2824420.0 # k_e [N/m] on the strut compression; tuned
-      bh_force_compression: 61187.5  # F_comp [N] bound on the total dynamic strut force (up); tuned
-      bh_force_rebound: 27683.1      # F_reb [N] bound on the total dynamic strut force (down); tuned
+      bh_groundhook: 207441.0        # c_g [N s/m] on the wheel velocity; tuned
+      bh_deflection_stiffness: 2474070.0 # k_e [N/m] on the strut compression; tuned
+      bh_force_compression: 60056.3  # F_comp [N] bound on the total dynamic strut force (up); tuned
+      bh_force_rebound: 27599.7      # F_reb [N] bound on the total dynamic strut force (down); tuned
 
 # Node parameters (plant mode/duration, controller_type, road scenario, ...) are not set here:
 # they keep their declared defaults unless given on the command line or by a launch file, so

@@ -13,9 +13,11 @@ margin of the worst entry.
 
 Search: ``--samples`` points of a seeded log-uniform random design over
 (q1, q2, q3, q4 = q5, r2) with r1 = 1 (the gain is invariant to a common scale), evaluated
-in parallel on all cores, then ``--refine`` Nelder-Mead evaluations from the
-best point. The same seed and counts give the same weights; ``--budget-s``
-only stops early (and says so). Writes the weights and the objective to the
+on a Dask cluster (see below), then ``--refine`` Nelder-Mead evaluations from the
+best point. The design runs through the sweep's map (:func:`susp_ros.sweep.map_runs`) on a
+local Dask cluster (``--workers``) or an existing one (``--scheduler``), the refinement in
+this process; the same seed and counts give the same weights; ``--budget-s``
+only stops early (and says so; the sampled design always completes). Writes the weights and the objective to the
 params file and ``report/tuning.json``, plus the trade-off data (body
 acceleration RMS vs maximum suspension deflection over all evaluated weights)
 as ``report/tradeoff.png``.
@@ -30,7 +32,7 @@ Other controllers (``--controller NAME``, any controller class with a
 ``tuning_space`` of (config key, low, high) entries, e.g. ``bounded_hybrid``):
 the same objective over those parameters, searched in coordinates normalized to
 [0, 1] per key: the current config values plus ``--samples`` seeded uniform
-points, evaluated in parallel, then ``--refine`` Nelder-Mead evaluations from
+points, evaluated on the Dask cluster, then ``--refine`` Nelder-Mead evaluations from
 each of the ``--starts`` best points. Writes ``report/tuning_<name>.json`` and
 ``report/tradeoff_<name>.png``; the chosen values go into the params file only
 with ``--write``.
@@ -40,12 +42,12 @@ with ``--write``.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
 import sys
 import time
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
@@ -62,16 +64,13 @@ from susp_ros.cli import (  # noqa: E402
     write_atomic,
 )
 from susp_ros.config_edit import update_params_file  # noqa: E402
-from susp_ros.control.fl_lqr import FlLqrController  # noqa: E402
-from susp_ros.control.lqr import WeightError, lqr_gain  # noqa: E402
 from susp_ros.core.metrics import PAPER_METRICS  # noqa: E402
 from susp_ros.core.params import default_config_path, load_params  # noqa: E402
-from susp_ros.core.plant import Plant  # noqa: E402
-from susp_ros.core.scenarios import PAPER_SCENARIOS, make_road  # noqa: E402
-from susp_ros.engine.experiment import run_metrics  # noqa: E402
-from susp_ros.engine.simulate import simulate  # noqa: E402
+from susp_ros.core.scenarios import PAPER_SCENARIOS  # noqa: E402
+from susp_ros.engine import study  # noqa: E402
 from susp_ros.errors import InputError  # noqa: E402
 from susp_ros.reporting import target_verdicts  # noqa: E402
+from susp_ros.sweep import local_cluster, map_runs  # noqa: E402
 
 # log10 bounds of (q1 z_b, q2 theta, q3 mean deflection, q4 = q5 wheel accelerations, r2 roll input).
 # One weight for both wheels: the vehicle is symmetric, and unequal wheel weights make the
@@ -90,16 +89,54 @@ _STATE: dict = {}
 def _init(config: str, objective: str = "targets") -> None:
     _STATE["objective"] = objective
     params = load_params(config)
-    plant = Plant(params)
-    passive = {}
-    from susp_ros.control import make_controller
+    passive = {s: _metrics(study.run_one(params, {"scenario": s, "controller": "passive"})) for s in PAPER_SCENARIOS}
+    _STATE.update(params=params, passive=passive)
 
-    for s in PAPER_SCENARIOS:
-        road = make_road(params, s)
-        passive[s] = run_metrics(
-            simulate(plant, make_controller("passive", params, plant), road, params.road.duration), params
-        )
-    _STATE.update(params=params, plant=plant, passive=passive)
+
+def _metrics(row: dict) -> dict | None:
+    """The nested metrics of a sweep row (None for a failed run or a non-finite one)."""
+    if row.get("error") is not None:
+        return None
+    nested: dict = {}
+    for key, value in row.items():
+        *groups, last = key.split(".")
+        d = nested
+        for g in groups:
+            d = d.setdefault(g, {})
+        if isinstance(d, dict):
+            d[last] = value
+    if not all(math.isfinite(nested[k]["rms"]) for k in ("body_acceleration", "suspension_deflection")):
+        return None
+    return nested
+
+
+def run_rows(specs: list[dict]) -> list[dict]:
+    """Rows of ``specs`` through the sweep's map (:func:`susp_ros.sweep.map_runs`) when a Dask
+    client is up (the design phase), else in this process (the same :func:`study.run_one`)."""
+    client = _STATE.get("client")
+    if client is None:
+        return [study.run_one(_STATE["params"], spec) for spec in specs]
+    batch = study.default_batch_size(len(specs), max(1, len(client.scheduler_info()["workers"])))
+    return map_runs(client, _STATE["params"], specs, None, batch)
+
+
+def _record(base: dict, rows: list[dict]) -> dict:
+    """``base`` with the objective and per-entry details of one candidate's rows (one per paper scenario)."""
+    record = {**base, "objective": math.inf, "margin": math.inf, "pattern_error_pp": math.inf, "entries": []}
+    entries, extra = [], {}
+    for s, row in zip(PAPER_SCENARIOS, rows, strict=True):
+        m = _metrics(row)
+        if m is None:
+            return record
+        for v in target_verdicts(m, _STATE["passive"][s], s):
+            entries.append({"scenario": s, **v})
+        extra[s] = {"acc_rms": m["body_acceleration"]["rms"], "defl_max": m["suspension_deflection"]["max"]}
+    margin = max(e["change_pct"] - e["required_pct"] for e in entries)
+    pattern = pattern_error(entries)
+    objective = pattern if _STATE.get("objective") == "pattern" else margin
+    record.update(objective=float(objective), margin=float(margin), pattern_error_pp=pattern, entries=entries,
+                  extra=extra)  # fmt: skip
+    return record
 
 
 def weights_of(z: np.ndarray) -> tuple[list[float], list[float]]:
@@ -107,27 +144,23 @@ def weights_of(z: np.ndarray) -> tuple[list[float], list[float]]:
     return [float(w[0]), float(w[1]), float(w[2]), float(w[3]), float(w[3])], [1.0, float(w[4])]
 
 
+def _fl_specs(z) -> tuple[dict, list[dict]]:
+    q, r = weights_of(np.asarray(z, float))
+    base = {"z": list(map(float, z)), "q": q, "r": r}
+    return base, [{"scenario": s, "controller": "fl_lqr", "control.q": q, "control.r": r} for s in PAPER_SCENARIOS]
+
+
+def evaluate_many(zs: list) -> list[dict]:
+    """Records of fl_lqr weight vectors ``zs`` (log10 coordinates), their runs mapped together."""
+    pairs = [_fl_specs(z) for z in zs]
+    rows = run_rows([spec for _, specs in pairs for spec in specs])
+    n = len(PAPER_SCENARIOS)
+    return [_record(base, rows[i * n : (i + 1) * n]) for i, (base, _) in enumerate(pairs)]
+
+
 def evaluate(z: np.ndarray) -> dict:
     """Objective and per-entry details of one weight vector (log10 coordinates)."""
-    params, plant, passive = _STATE["params"], _STATE["plant"], _STATE["passive"]
-    q, r = weights_of(np.asarray(z, float))
-    try:
-        gain = lqr_gain(params, q, r, params.control.epsilon)
-    except WeightError:
-        return {"z": list(map(float, z)), "q": q, "r": r, "objective": math.inf, "entries": []}
-    entries = []
-    extra = {}
-    for s in PAPER_SCENARIOS:
-        ctl = FlLqrController(params, plant, gain=gain)
-        m = run_metrics(simulate(plant, ctl, make_road(params, s), params.road.duration), params)
-        for v in target_verdicts(m, passive[s], s):
-            entries.append({"scenario": s, **v})
-        extra[s] = {"acc_rms": m["body_acceleration"]["rms"], "defl_max": m["suspension_deflection"]["max"]}
-    margin = max(e["change_pct"] - e["required_pct"] for e in entries)
-    pattern = pattern_error(entries)
-    objective = pattern if _STATE.get("objective") == "pattern" else margin
-    return {"z": list(map(float, z)), "q": q, "r": r, "objective": float(objective), "margin": float(margin),
-            "pattern_error_pp": pattern, "entries": entries, "extra": extra}  # fmt: skip
+    return evaluate_many([z])[0]
 
 
 def pattern_error(entries: list[dict]) -> float:
@@ -162,35 +195,36 @@ def coords_of(space: tuple, params) -> np.ndarray:
     return np.clip(np.array(out), 0.0, 1.0)
 
 
+def _ctl_specs(name: str, space: tuple, u) -> tuple[dict, list[dict]]:
+    values = values_of(space, u)
+    base = {"u": list(map(float, np.clip(u, 0.0, 1.0))), "values": values}
+    return base, [{"scenario": s, "controller": name, **values} for s in PAPER_SCENARIOS]
+
+
+def evaluate_controllers(name: str, space: tuple, us: list) -> list[dict]:
+    """Records of controller ``name`` at normalized coordinates ``us``, their runs mapped together."""
+    pairs = [_ctl_specs(name, space, u) for u in us]
+    rows = run_rows([spec for _, specs in pairs for spec in specs])
+    n = len(PAPER_SCENARIOS)
+    return [_record(base, rows[i * n : (i + 1) * n]) for i, (base, _) in enumerate(pairs)]
+
+
 def evaluate_controller(name: str, space: tuple, u: np.ndarray) -> dict:
     """Objective and per-entry details of controller ``name`` at normalized coordinates ``u``."""
-    from susp_ros.control import make_controller
-    from susp_ros.core.params import ConfigError, with_overrides
-
-    params, plant, passive = _STATE["params"], _STATE["plant"], _STATE["passive"]
-    values = values_of(space, u)
-    record = {"u": list(map(float, np.clip(u, 0.0, 1.0))), "values": values, "objective": math.inf, "entries": []}
-    try:
-        trial = with_overrides(params, values)
-    except ConfigError:
-        return record
-    entries = []
-    extra = {}
-    for s in PAPER_SCENARIOS:
-        ctl = make_controller(name, trial, plant)
-        m = run_metrics(simulate(plant, ctl, make_road(trial, s), trial.road.duration), trial)
-        if not all(math.isfinite(m[k]["rms"]) for k in ("body_acceleration", "suspension_deflection")):
-            return record
-        for v in target_verdicts(m, passive[s], s):
-            entries.append({"scenario": s, **v})
-        extra[s] = {"acc_rms": m["body_acceleration"]["rms"], "defl_max": m["suspension_deflection"]["max"]}
-    record.update(objective=float(max(e["change_pct"] - e["required_pct"] for e in entries)), entries=entries,
-                  extra=extra)  # fmt: skip
-    return record
+    return evaluate_controllers(name, space, [u])[0]
 
 
-def _evaluate_named(args: tuple) -> dict:
-    return evaluate_controller(*args)
+@contextlib.contextmanager
+def dask_client(args):
+    """The Dask client of the design phase: ``--scheduler`` or a local cluster of ``--workers``."""
+    from distributed import Client
+
+    if args.scheduler:
+        with Client(args.scheduler, timeout="20s") as client:
+            yield client
+        return
+    with local_cluster(args.workers or os.cpu_count() or 1) as cluster, Client(cluster) as client:
+        yield client
 
 
 def tune_controller(args, name: str, space: tuple, started: float) -> int:
@@ -201,21 +235,16 @@ def tune_controller(args, name: str, space: tuple, started: float) -> int:
     rng = np.random.default_rng(args.seed)
     dim = len(space)
     design = [coords_of(space, _STATE["params"])] + [rng.random(dim) for _ in range(args.samples)]
-    evals: list[dict] = []
-    ctx = get_context("fork")
     stopped_early = False
-    with ctx.Pool(os.cpu_count() or 1, initializer=_init, initargs=(args.config,)) as pool:
-        jobs = ((name, space, u) for u in design)
-        for i, e in enumerate(pool.imap(_evaluate_named, jobs, chunksize=4)):
-            evals.append(e)
-            if i % 100 == 0:
-                best = min(evals, key=lambda d: d["objective"])
-                print(f"[tune] {name} sample {i}/{len(design)} best objective {best['objective']:+.2f} %",
-                      file=sys.stderr)  # fmt: skip
-            if time.monotonic() - started > args.budget_s:
-                stopped_early = True
-                pool.terminate()
-                break
+    with dask_client(args) as client:  # the design through the sweep's map; the refinement in this process
+        _STATE["client"] = client
+        try:
+            evals = evaluate_controllers(name, space, design)
+        finally:
+            _STATE.pop("client", None)
+    best = min(evals, key=lambda d: d["objective"])
+    print(f"[tune] {name} {len(design)} samples, best objective {best['objective']:+.2f} %", file=sys.stderr)
+    stopped_early = time.monotonic() - started > args.budget_s
     order = sorted(range(len(evals)), key=lambda i: evals[i]["objective"])
     if not stopped_early and args.refine > 0:
         for rank, i in enumerate(order[: args.starts]):
@@ -339,6 +368,10 @@ def check_args(args, spaces: dict[str, tuple]) -> None:
         raise InputError(f"--starts: must be an integer >= 1 (got {args.starts})")
     if not (math.isfinite(args.budget_s) and args.budget_s > 0):
         raise InputError(f"--budget-s: must be a finite number of seconds > 0 (got {args.budget_s})")
+    if args.workers is not None and not 1 <= args.workers <= 256:
+        raise InputError(f"--workers: must be an integer in 1..256 (got {args.workers})")
+    if args.scheduler is not None and not str(args.scheduler).startswith(("tcp://", "tls://")):
+        raise InputError(f"--scheduler {args.scheduler!r}: must be an address such as tcp://127.0.0.1:8786")
     params = load_params(args.config)
     check_output_dir(args.out, "--out")
     writes_config = (not args.no_write) if args.controller == "fl_lqr" else args.write
@@ -360,6 +393,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="fl_lqr (default: LQR weights) or a controller with a tuning_space, e.g. bounded_hybrid")
     ap.add_argument("--starts", type=int, default=2, help="Nelder-Mead starts from the best samples (not fl_lqr)")
     ap.add_argument("--write", action="store_true", help="write the chosen values to the params file (not fl_lqr)")
+    where = ap.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", help="the design phase on this Dask scheduler (default: a local cluster)")
+    where.add_argument("--workers", type=int, help="local Dask workers of the design phase (default: the cores)")
     ap.add_argument("--objective", choices=OBJECTIVES, default="targets",
                     help="fl_lqr: targets = the worst entry's margin to the paper's reductions; pattern = "
                          "RMS of (our change - the paper's change) over the entries: reproduce the paper")  # fmt: skip
@@ -381,17 +417,12 @@ def main(argv: list[str] | None = None) -> int:
         design = [np.clip(z0, LOWER, UPPER)] + [
             LOWER + (UPPER - LOWER) * rng.random(DIM) for _ in range(args.samples)
         ]
-        evals: list[dict] = []
-        ctx = get_context("fork")
-        with ctx.Pool(os.cpu_count() or 1, initializer=_init, initargs=(args.config, args.objective)) as pool:
-            for i, e in enumerate(pool.imap(evaluate, design, chunksize=2)):
-                evals.append(e)
-                if i % 20 == 0:
-                    best = min(evals, key=lambda d: d["objective"])
-                    print(f"[tune] sample {i}/{len(design)} best objective {best['objective']:+.2f} %", file=sys.stderr)
-                if time.monotonic() - started > args.budget_s:
-                    pool.terminate()
-                    break
+        with dask_client(args) as client:  # the design through the sweep's map; the refinement here
+            _STATE["client"] = client
+            try:
+                evals = evaluate_many(design)
+            finally:
+                _STATE.pop("client", None)
         best = min(evals, key=lambda d: d["objective"])
         stopped_early = time.monotonic() - started > args.budget_s
         if not stopped_early and args.refine > 0:
