@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -146,8 +147,10 @@ def _table(entries) -> list[str]:
     return rows
 
 
-def report(params, fits: dict) -> tuple[str, dict]:
-    """calibration.md and .json for the fits {variant: (values, objective, evals)}."""
+def report(params, fits: dict, configs: tuple[str, str] = ("config/params.yaml", "config/params_paper_j.yaml"),
+           written: bool = True) -> tuple[str, dict]:
+    """calibration.md and .json for the fits {variant: (values, objective, evals)}; ``configs``: where
+    the fitted and the paper-J values go (``written`` False: where they would have gone)."""
     j_lo, j_hi = roll_inertia_range(params)
     m, a = params.vehicle.body_mass, params.vehicle.half_track
     doc: dict = {"objective": "sum of ln(model/paper)^2 over the 16 passive entries of Tables 2 and 3",
@@ -175,8 +178,8 @@ def report(params, fits: dict) -> tuple[str, dict]:
         "",
     ]
     for variant, title, where in (
-        ("fitted", "Fitted J (the shipped `config/params.yaml`)", "config/params.yaml"),
-        ("paper_j", "The paper's J (`config/params_paper_j.yaml`)", "config/params_paper_j.yaml"),
+        ("fitted", f"Fitted J (`{configs[0]}`)", configs[0]),
+        ("paper_j", f"The paper's J (`{configs[1]}`)", configs[1]),
     ):
         if variant not in fits:
             continue
@@ -191,7 +194,8 @@ def report(params, fits: dict) -> tuple[str, dict]:
             f"A_d = {values['valve.check_valve_area']:.4g} m^2, J = {values['vehicle.roll_inertia']:.5g} kg m^2"
             f"{' (the paper, held)' if variant == 'paper_j' else ' (fitted)'}; objective {value:.4g} after {evals} "
             f"runs of both scenarios; {within} of 16 entries within +-50 %; worst {worst[0]} {worst[1]} {worst[2]} "
-            f"{100 * (worst[3] / worst[4] - 1):+.0f} %. Written to `{where}`.",
+            f"{100 * (worst[3] / worst[4] - 1):+.0f} %. "
+            + (f"Written to `{where}`." if written else f"Not written (--no-write; would go to `{where}`)."),
             "",
             *_table(entries),
             "",
@@ -241,7 +245,9 @@ def main(argv: list[str] | None = None) -> int:
         check_run_size(params.road.duration, params.sim.control_rate, f"road.duration of {args.config}")
         out.mkdir(parents=True, exist_ok=True)
         fits = {"fitted": calibrate(params), "paper_j": calibrate(params, {"vehicle.roll_inertia": PAPER_ROLL_INERTIA})}
-        text, doc = report(params, fits)
+        shown = tuple(os.path.relpath(c) if not os.path.relpath(c).startswith("..") else str(c)
+                      for c in (config, paper_config))  # fmt: skip
+        text, doc = report(params, fits, shown, written=not args.no_write)
         if not args.no_write:
             values = fits["fitted"][0]
             update_params_file(config, values, {
