@@ -71,6 +71,32 @@ SECTIONS = load_sections()
 FIGURES = {key: mod.NAME for mod in SECTIONS for key in mod.FIGURES}
 
 
+def _spin(n: int) -> float:
+    t0 = time.perf_counter()
+    x = 0
+    for i in range(n):
+        x += i
+    return time.perf_counter() - t0
+
+
+def cpu_capacity(n: int = 4_000_000) -> float:
+    """How many cores' worth of CPU this VM gives right now: ``cores`` processes spinning the same
+    loop at once vs one alone (cores x t_alone / t_together; ``cores`` when nothing else competes
+    on the host). The ROS and sweep figures depend on it: a run with a clearly lower value was
+    made while the host was busy. About 1 s."""
+    import multiprocessing as mp
+
+    cores = os.cpu_count() or 1
+    ctx = mp.get_context("fork")
+    with ctx.Pool(cores) as pool:
+        pool.map(_spin, [1000] * cores)  # the workers are up
+        alone = min(pool.apply(_spin, (n,)) for _ in range(2))
+        t0 = time.perf_counter()
+        pool.map(_spin, [n] * cores, chunksize=1)
+        together = time.perf_counter() - t0
+    return cores * alone / together
+
+
 def machine_info() -> dict:
     import numba
     import scipy
@@ -111,6 +137,7 @@ def machine_info() -> dict:
         "scipy": scipy.__version__,
         "control": control_version,
         "load_average_at_start": load,
+        "cpu_capacity_at_start": cpu_capacity(),
     }
 
 
@@ -200,11 +227,15 @@ def main(argv: list[str] | None = None) -> int:
     data["skipped"] = skipped
     data["unmeasured"] = unmeasured
     data.update(details)
+    data["machine"]["cpu_capacity_at_end"] = cpu_capacity()
     data["total_wall_s"] = time.perf_counter() - started
     width = max((len(r[1]) for r in rows), default=10)
     print(f"{'section':<15} {'measure':<{width}}  value")
     for sec, name, value, unit in rows:
         print(f"{sec:<15} {name:<{width}}  {_fmt(value)} {unit}")
+    m = data["machine"]
+    print(f"cpu capacity (cores' worth the host gave): {m['cpu_capacity_at_start']:.2f} at start, "
+          f"{m['cpu_capacity_at_end']:.2f} at the end, of {m['cores']}")
     print(f"total {data['total_wall_s']:.1f} s -> {args.out}")
     write_json(args.out, data)
     if unmeasured:

@@ -76,6 +76,11 @@ def bench_table(doc: dict) -> str:
         f"Python {m.get('python', '?')}, numba {m.get('numba', '?')}"  # fmt: skip
     command = "python bench/run.py" + (" --quick" if doc.get("quick") else "")
     rows = [f"Measured {doc.get('date', '?')} on {machine} (`{command}`):", ""]
+    if "cpu_capacity_at_start" in m and "cpu_capacity_at_end" in m:
+        start, end = m["cpu_capacity_at_start"], m["cpu_capacity_at_end"]
+        rows[-1:-1] = [f"The host gave this VM {start:.2f} cores' worth of CPU at the start of the run and "
+                       f"{end:.2f} at its end (`cpu_capacity`: {m.get('cores', '?')} processes spinning at once "
+                       "vs one alone)."]  # fmt: skip
     rows += ["| figure | value | target | met |", "|---|---|---|---|"]
     unmeasured = doc.get("unmeasured", {})
     for key, (target, ok) in BENCH_TARGETS.items():

@@ -104,6 +104,8 @@ def check_report(data: dict, started: dt.datetime, wall: float) -> None:
 
     assert (m["numpy"], m["numba"], m["scipy"], m["control"]) == (
         np.__version__, numba.__version__, scipy.__version__, control.__version__)
+    for when in ("start", "end"):  # cores' worth of CPU the host gave: between none and all of them
+        assert 0 < _number(m, f"cpu_capacity_at_{when}") <= 1.3 * m["cores"]
     load = m["load_average_at_start"]
     assert len(load) == 3 and all(isinstance(x, float) and x >= 0 for x in load), load
     date = dt.datetime.fromisoformat(data["date"])
