@@ -13,12 +13,11 @@ margin of the worst entry.
 
 Search: ``--samples`` points of a seeded log-uniform random design over
 (q1, q2, q3, q4 = q5, r2) with r1 = 1 (the gain is invariant to a common scale), evaluated
-on a Dask cluster (see below), then ``--refine`` Nelder-Mead evaluations from the
-best point. The design runs through the sweep's map (:func:`susp_ros.sweep.map_runs`) on a
-local Dask cluster (``--workers``) or an existing one (``--scheduler``), the refinement in
-this process; the same seed and counts give the same weights; ``--budget-s``
-only stops early (and says so; the sampled design always completes). Writes the weights and the objective to the
-params file and ``report/tuning.json``, plus the trade-off data (body
+through the sweep's map (:func:`susp_ros.sweep.map_runs`) on a local Dask cluster
+(``--workers``) or an existing one (``--scheduler``), then ``--refine`` Nelder-Mead evaluations
+from the best point, in this process. The same seed and counts give the same weights;
+``--budget-s`` only stops early (and says so; the sampled design always completes). Writes the
+weights and the objective to the params file and ``report/tuning.json``, plus the trade-off data (body
 acceleration RMS vs maximum suspension deflection over all evaluated weights)
 as ``report/tradeoff.png``.
 
@@ -64,12 +63,11 @@ from susp_ros.cli import (  # noqa: E402
     write_atomic,
 )
 from susp_ros.config_edit import update_params_file  # noqa: E402
-from susp_ros.core.metrics import PAPER_METRICS  # noqa: E402
 from susp_ros.core.params import default_config_path, load_params  # noqa: E402
 from susp_ros.core.scenarios import PAPER_SCENARIOS  # noqa: E402
 from susp_ros.engine import study  # noqa: E402
 from susp_ros.errors import InputError  # noqa: E402
-from susp_ros.reporting import target_verdicts  # noqa: E402
+from susp_ros.reporting import paper_change, target_verdicts  # noqa: E402
 from susp_ros.sweep import local_cluster, map_runs  # noqa: E402
 
 # log10 bounds of (q1 z_b, q2 theta, q3 mean deflection, q4 = q5 wheel accelerations, r2 roll input).
@@ -97,14 +95,7 @@ def _metrics(row: dict) -> dict | None:
     """The nested metrics of a sweep row (None for a failed run or a non-finite one)."""
     if row.get("error") is not None:
         return None
-    nested: dict = {}
-    for key, value in row.items():
-        *groups, last = key.split(".")
-        d = nested
-        for g in groups:
-            d = d.setdefault(g, {})
-        if isinstance(d, dict):
-            d[last] = value
+    nested = study.unflatten(row)
     if not all(math.isfinite(nested[k]["rms"]) for k in ("body_acceleration", "suspension_deflection")):
         return None
     return nested
@@ -165,11 +156,7 @@ def evaluate(z: np.ndarray) -> dict:
 
 def pattern_error(entries: list[dict]) -> float:
     """RMS over the table entries of (our change vs passive - the paper's change) [percentage points]."""
-    offs = []
-    for e in entries:
-        paper = PAPER_METRICS[e["scenario"]][e["metric"]]
-        change = 100.0 * (paper["semiactive"][e["kind"]] / paper["passive"][e["kind"]] - 1.0)
-        offs.append(e["change_pct"] - change)
+    offs = [e["change_pct"] - paper_change(e["scenario"], e["metric"], e["kind"]) for e in entries]
     return float(math.sqrt(sum(o * o for o in offs) / len(offs)))
 
 
@@ -235,7 +222,6 @@ def tune_controller(args, name: str, space: tuple, started: float) -> int:
     rng = np.random.default_rng(args.seed)
     dim = len(space)
     design = [coords_of(space, _STATE["params"])] + [rng.random(dim) for _ in range(args.samples)]
-    stopped_early = False
     with dask_client(args) as client:  # the design through the sweep's map; the refinement in this process
         _STATE["client"] = client
         try:

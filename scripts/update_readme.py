@@ -19,15 +19,13 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from susp_ros.cli import write_atomic  # noqa: E402
-from susp_ros.reporting import METRIC_LABELS, PAPER_REDUCTIONS, entry_value, table_entries  # noqa: E402
+from susp_ros.reporting import METRIC_LABELS, PAPER_REDUCTIONS, entry_value, paper_change, table_entries  # noqa: E402
 from susp_ros.ros.topics import readme_table  # noqa: E402
 
 CONTROLLERS = ("fl_lqr", "skyhook", "hybrid", "clipped_lqr")
 
 
 def results_table(metrics: dict) -> str:
-    from susp_ros.core.metrics import PAPER_METRICS
-
     shown = [c for c in CONTROLLERS if f"same_time/{c}" in metrics]
     extra = sorted({k.split("/")[1] for k in metrics} - {"passive", *CONTROLLERS})
     shown += extra
@@ -41,8 +39,7 @@ def results_table(metrics: dict) -> str:
             for c in shown:
                 v = entry_value(metrics[f"{scenario}/{c}"], scenario, name, kind)
                 cells.append(f"{100 * (v / base - 1):+.1f} %")
-            pp = PAPER_METRICS[scenario][name]
-            paper = 100 * (pp["semiactive"][kind] / pp["passive"][kind] - 1)
+            paper = paper_change(scenario, name, kind)
             mark = " (target)" if (scenario, name, kind) in PAPER_REDUCTIONS else ""
             label = f"{METRIC_LABELS[name][0]} {kind.upper() if kind == 'rms' else 'max'}"
             lines.append(

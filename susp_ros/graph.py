@@ -25,8 +25,8 @@ NODE_ORDER = ("recorder", "road", "controller", "plant")
 # Road periods sent ahead of each /clock: lock-step needs only t_k+1, but a sample that is already
 # there never makes the plant wait; realtime must cover the graph's latency.
 LOOKAHEAD = {"lockstep": 20, "realtime": 50}
-# Realtime: the per-quantity views at 100 Hz (joint_states and /clock every period): two
-# publishes per tick instead of eight is what lets the plant keep its 1 kHz clock.
+# Realtime: /clock and the per-quantity views at 100 Hz, each in its own period (joint_states
+# every period): one or two publishes per tick instead of eight lets the plant keep its 1 kHz clock.
 TELEMETRY_RATE_HZ = 100.0
 
 

@@ -69,6 +69,12 @@ def relative_change(metrics: Mapping, passive: Mapping, scenario: str, name: str
     return 100.0 * (value / base - 1.0)
 
 
+def paper_change(scenario: str, name: str, kind: str) -> float:
+    """The paper's change of one table entry, semiactive vs its passive [%]."""
+    entry = PAPER_METRICS[scenario][name]
+    return 100.0 * (entry["semiactive"][kind] / entry["passive"][kind] - 1.0)
+
+
 def target_verdicts(metrics: Mapping, passive: Mapping, scenario: str) -> list[dict]:
     """Per table entry: change vs passive, the required reduction and whether it is met.
 
@@ -121,7 +127,7 @@ def scenario_table(scenario: str, runs: Runs, controllers: list[str]) -> list[st
                 ]
             if paper:
                 pp, ps = paper[name]["passive"][kind], paper[name]["semiactive"][kind]
-                row += [_fmt(pp), _fmt(ps), _pct(100.0 * (ps / pp - 1.0))]
+                row += [_fmt(pp), _fmt(ps), _pct(paper_change(scenario, name, kind))]
             lines.append("| " + " | ".join(row) + " |")
     return lines
 
@@ -207,11 +213,10 @@ def paper_fidelity(runs: Runs, scenarios: list[str], controller: str) -> dict | 
             continue
         m, base = runs[(s, controller)][1], runs[(s, "passive")][1]
         for name, kind in table_entries(s):
-            pp, ps = paper[name]["passive"][kind], paper[name]["semiactive"][kind]
             if controller == "passive":
-                rows.append(100.0 * (entry_value(m, s, name, kind) / pp - 1.0))
+                rows.append(100.0 * (entry_value(m, s, name, kind) / paper[name]["passive"][kind] - 1.0))
             else:
-                rows.append(relative_change(m, base, s, name, kind) - 100.0 * (ps / pp - 1.0))
+                rows.append(relative_change(m, base, s, name, kind) - paper_change(s, name, kind))
     if not rows:
         return None
     if controller == "passive":

@@ -60,12 +60,13 @@ def bag_columns(bag: Bag | str | Path) -> dict[str, np.ndarray]:
     """
     if not isinstance(bag, Bag):
         bag = read_bag(bag)
-    for topic in (*_EXTRACT, tp.ROAD.name):
+    topics = (*_EXTRACT, tp.ROAD.name)
+    for topic in topics:
         if topic not in bag.topics:
             raise BagError(f"{bag.path}: topic {topic} not recorded")
-    values: dict[str, dict[int, list[float]]] = {topic: {} for topic in (*_EXTRACT, tp.ROAD.name)}
+    values: dict[str, dict[int, list[float]]] = {topic: {} for topic in topics}
     road = values[tp.ROAD.name]
-    for m in bag.messages((*_EXTRACT, tp.ROAD.name)):
+    for m in bag.messages(topics):
         if m.topic == tp.ROAD.name:  # a preview: the samples of several periods
             try:
                 samples = road_from_msg(m.msg)

@@ -59,6 +59,7 @@ _KERNEL_METHODS = (
     "area_for_force",
     "desired_forces",
     "force_demand",
+    "feasible_forces",
     "virtual_inputs",
 )
 

@@ -68,6 +68,5 @@ class BoundedHybridController(Controller):
 
     def _areas(self, x: np.ndarray) -> tuple[float, float]:
         fl, fr = self.desired_forces(x)
-        if self.params.control.inverter == "least_squares":  # the feasible pair closest in heave and roll
-            fl, fr = kernels.feasible_forces(np.asarray(x, dtype=float), fl, fr, self.c, self.kp)
+        fl, fr = kernels.inverter_forces(self._kernel_kind, np.asarray(x, dtype=float), fl, fr, self.c, self.kp)
         return kernels.areas_for_forces(x, fl, fr, self.c, self.kp)

@@ -57,7 +57,8 @@ class FlLqrController(Controller):
     def feasible_forces(self, x: np.ndarray) -> tuple[float, float]:
         """The damping forces the inverter asks the orifices for (inside what they can produce
         with the least-squares inverter; the raw demand with the per-strut one)."""
-        return kernels.fl_lqr_forces(np.asarray(x, dtype=float), self._gain_c(), self.c, self.kp)
+        fd_l, fd_r = self.force_demand(x)
+        return kernels.inverter_forces(self._kernel_kind, np.asarray(x, dtype=float), fd_l, fd_r, self.c, self.kp)
 
     def _areas(self, x: np.ndarray) -> tuple[float, float]:
         fd_l, fd_r = self.feasible_forces(x)

@@ -41,7 +41,6 @@ BH_STIFFNESS, BH_FORCE_COMP, BH_FORCE_REB, BH_ROLL_REL = 12, 13, 14, 15
 # per strut (the paper's); and the weight of the heave error in that fit (1 - it: the roll error's).
 LS_INVERTER, HEAVE_PRIORITY = 16, 17
 N_KP = 18
-INVERTERS = ("least_squares", "per_strut")
 
 # Control laws with a kernel.
 KIND_PASSIVE, KIND_FL_LQR, KIND_SKYHOOK, KIND_GROUNDHOOK, KIND_HYBRID, KIND_CLIPPED_LQR = 0, 1, 2, 3, 4, 5
@@ -203,14 +202,14 @@ def feasible_forces(x: np.ndarray, t_l: float, t_r: float, c: np.ndarray, kp: np
 
 
 @njit(cache=True, error_model="numpy")
-def fl_lqr_forces(x: np.ndarray, gain: np.ndarray, c: np.ndarray, kp: np.ndarray) -> tuple:
-    """fl_lqr's damping forces: the exact-linearization demand, realized by least squares over
-    what both dampers can produce (``kp[LS_INVERTER]`` = 1) or left for the per-strut clip of
-    :func:`area_for_force` (0, the paper's inverter)."""
-    t_l, t_r = fl_lqr_force_demand(x, gain, c)
-    if kp[LS_INVERTER] == 0.0:
-        return t_l, t_r
-    return feasible_forces(x, t_l, t_r, c, kp)
+def inverter_forces(kind: int, x: np.ndarray, fd_l: float, fd_r: float, c: np.ndarray, kp: np.ndarray) -> tuple:
+    """The forces the inverter asks the orifices for, from law ``kind``'s demand (fd_l, fd_r):
+    for fl_lqr and bounded_hybrid with ``kp[LS_INVERTER]`` = 1, the feasible pair of
+    :func:`feasible_forces`; otherwise the demand, left for the per-strut clip of
+    :func:`area_for_force` (the paper's inverter, and the baselines')."""
+    if kp[LS_INVERTER] != 0.0 and (kind == KIND_FL_LQR or kind == KIND_BOUNDED_HYBRID):
+        return feasible_forces(x, fd_l, fd_r, c, kp)
+    return fd_l, fd_r
 
 
 @njit(cache=True, error_model="numpy")
@@ -219,12 +218,7 @@ def demand_saturated(kind: int, x: np.ndarray, c: np.ndarray, kp: np.ndarray, ga
     (either strut; the demand before any inverter). False for passive."""
     if kind == KIND_PASSIVE:
         return False
-    if kind == KIND_FL_LQR:
-        t_l, t_r = fl_lqr_force_demand(x, gain, c)
-    elif kind == KIND_BOUNDED_HYBRID:
-        t_l, t_r = bounded_hybrid_forces(x, c, kp)
-    else:
-        t_l, t_r = desired_forces(kind, x, c, kp, gain)
+    t_l, t_r = desired_forces(kind, x, c, kp, gain)
     _, _, sd_l, sd_r = strut_kinematics(x, c)
     lo_l, hi_l = force_interval(sd_l, c, kp)
     lo_r, hi_r = force_interval(sd_r, c, kp)
@@ -320,7 +314,7 @@ def desired_forces(kind: int, x: np.ndarray, c: np.ndarray, kp: np.ndarray, gain
     fd_l = 0.0
     fd_r = 0.0
     if kind == KIND_FL_LQR:
-        fd_l, fd_r = fl_lqr_forces(x, gain, c, kp)
+        fd_l, fd_r = fl_lqr_force_demand(x, gain, c)
     elif kind == KIND_SKYHOOK:
         fd_l, fd_r = skyhook_forces(x, c, kp)
     elif kind == KIND_GROUNDHOOK:
@@ -331,8 +325,6 @@ def desired_forces(kind: int, x: np.ndarray, c: np.ndarray, kp: np.ndarray, gain
         fd_l, fd_r = state_feedback(x, gain)
     elif kind == KIND_BOUNDED_HYBRID:
         fd_l, fd_r = bounded_hybrid_forces(x, c, kp)
-        if kp[LS_INVERTER] != 0.0:
-            fd_l, fd_r = feasible_forces(x, fd_l, fd_r, c, kp)
     return fd_l, fd_r
 
 
@@ -349,6 +341,7 @@ def command_areas(kind: int, x: np.ndarray, c: np.ndarray, kp: np.ndarray, gain:
     if kind == KIND_PASSIVE:
         return kp[AREA_NOMINAL], kp[AREA_NOMINAL]
     fd_l, fd_r = desired_forces(kind, x, c, kp, gain)
+    fd_l, fd_r = inverter_forces(kind, x, fd_l, fd_r, c, kp)
     return areas_for_forces(x, fd_l, fd_r, c, kp)
 
 

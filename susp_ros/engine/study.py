@@ -28,7 +28,6 @@ from ..errors import InputError, SuspRosError
 from .experiment import run
 
 INPUT_COLUMNS = ("scenario", "controller")
-RESULT_COLUMNS = ("wall_s", "error")
 
 
 def parse_value(text: str) -> Any:
@@ -110,6 +109,21 @@ def flatten(metrics: Mapping, prefix: str = "") -> dict[str, Any]:
         else:
             out[name] = value
     return out
+
+
+def unflatten(row: Mapping[str, Any]) -> dict:
+    """The inverse of :func:`flatten`: {dotted name: value} -> nested dicts (a row's metrics
+    come back as the metrics JSON has them; input keys such as ``road.speed`` nest too)."""
+    nested: dict = {}
+    for key, value in row.items():
+        *groups, last = key.split(".")
+        d = nested
+        for g in groups:
+            d = d.setdefault(g, {})
+            if not isinstance(d, dict):
+                raise ValueError(f"{key}: {g} is both a value and a group")
+        d[last] = value
+    return nested
 
 
 def run_one(params: Params, spec: Mapping[str, Any], duration_s: float | None = None) -> dict[str, Any]:

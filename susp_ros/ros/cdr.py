@@ -10,8 +10,9 @@ having rclpy serialize it (plus a cheaper publish). ``test_cdr.py`` checks every
 serializer against ``rclpy.serialization.serialize_message`` byte for byte.
 
 The readers at the end do the reverse for the messages a node takes in every period
-(``/clock``, a JointState), so that those subscriptions can be raw: about 2 µs instead of
-the 14 µs rclpy spends building a JointState object.
+(``/clock``, a JointState, the road preview), so that those subscriptions can be raw:
+measured about 7 µs for a JointState instead of the 14 µs rclpy spends building the
+message object (plus the conversion to arrays).
 
 No rclpy here: the templates are written by the small CDR writer below.
 """
@@ -23,7 +24,7 @@ import struct
 from collections.abc import Sequence
 from typing import NamedTuple
 
-from .convert import FRAME_BODY, FRAME_EQUILIBRIUM, FRAME_ROAD, JOINT_NAMES, ORIFICE_NAMES, STRUT_NAMES
+from .convert import FRAME_BODY, FRAME_EQUILIBRIUM, FRAME_ROAD, JOINT_NAMES, ORIFICE_NAMES, STRUT_NAMES, road_pairs
 
 _ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR, little endian
 _STAMP = struct.Struct("<iI")
@@ -301,13 +302,4 @@ def read_path(data: bytes) -> list[tuple[int, tuple[float, ...]]]:
 
 def read_road(data: bytes) -> list[tuple[int, tuple[float, float]]]:
     """The samples of a serialized road preview, as :func:`susp_ros.ros.convert.road_from_msg`."""
-    poses = read_path(data)
-    if len(poses) % 2:
-        raise ValueError(f"road: poses must come in [left, right] pairs (got {len(poses)})")
-    out = []
-    for i in range(0, len(poses), 2):
-        (ns, left), (ns_r, right) = poses[i], poses[i + 1]
-        if ns_r != ns:
-            raise ValueError(f"road: pair {i // 2} has two stamps ({ns} and {ns_r} ns)")
-        out.append((ns, (left[2], right[2])))
-    return out
+    return road_pairs([(ns, pose[2]) for ns, pose in read_path(data)])

@@ -151,20 +151,23 @@ def road_msg(stamps_ns, heights_m, distance_m, half_track_m: float):
     return Path(header=_header(stamps_ns[0] if len(stamps_ns) else 0, FRAME_ROAD), poses=poses)
 
 
-def road_from_msg(msg) -> list[tuple[int, tuple[float, float]]]:
-    """The samples of a road preview: [(t [ns], (z_left, z_right) [m]), ...]; ValueError when
-    the poses do not come in [left, right] pairs of one stamp."""
-    poses = msg.poses
-    if len(poses) % 2:
-        raise ValueError(f"road: poses must come in [left, right] pairs (got {len(poses)})")
+def road_pairs(heights) -> list[tuple[int, tuple[float, float]]]:
+    """Road preview poses, as [(stamp [ns], z [m]), ...] in message order, paired into samples
+    [(t [ns], (z_left, z_right)), ...]; ValueError when they are not [left, right] pairs of one stamp."""
+    if len(heights) % 2:
+        raise ValueError(f"road: poses must come in [left, right] pairs (got {len(heights)})")
     out = []
-    for i in range(0, len(poses), 2):
-        left, right = poses[i], poses[i + 1]
-        ns = stamp_ns(left)
-        if stamp_ns(right) != ns:
-            raise ValueError(f"road: pair {i // 2} has two stamps ({ns} and {stamp_ns(right)} ns)")
-        out.append((ns, (float(left.pose.position.z), float(right.pose.position.z))))
+    for i in range(0, len(heights), 2):
+        (ns, z_l), (ns_r, z_r) = heights[i], heights[i + 1]
+        if ns_r != ns:
+            raise ValueError(f"road: pair {i // 2} has two stamps ({ns} and {ns_r} ns)")
+        out.append((ns, (float(z_l), float(z_r))))
     return out
+
+
+def road_from_msg(msg) -> list[tuple[int, tuple[float, float]]]:
+    """The samples of a road preview message: :func:`road_pairs` of its poses."""
+    return road_pairs([(stamp_ns(p), p.pose.position.z) for p in msg.poses])
 
 
 def diagnostic_msg(ns: int, name: str, level: int, message: str, values: dict):
