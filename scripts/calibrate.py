@@ -6,8 +6,10 @@ wide, not a crane body. This script fits them to the 16 passive entries of both 
 
     objective = sum over the 16 entries of ln(model / paper)^2
 
-(Table 3's maxima are the mean of the two impacts' maxima, as the paper's situation 2 has
-two), by a deterministic grid refined with Nelder-Mead. Two variants:
+where "paper" is the interval the printed digits allow (``0.0030`` is [0.00295, 0.00305], roll
+RMS ``0.001`` is [0.0005, 0.0015]) and an entry inside it counts 0 (Table 3's maxima are the
+mean of the two impacts' maxima, as the paper's situation 2 has two), by a deterministic grid
+refined with Nelder-Mead. Two variants:
 
 * ``fitted``: speed, A_d and J, with J inside the physical range of :func:`roll_inertia_range`;
   written to the params file (``--config``), the config's comments saying what is fitted.
@@ -42,7 +44,7 @@ from susp_ros.cli import (  # noqa: E402
     write_atomic,
 )
 from susp_ros.config_edit import update_params_file  # noqa: E402
-from susp_ros.core.metrics import PAPER_METRICS, TABLE_METRICS  # noqa: E402
+from susp_ros.core.metrics import PAPER_INTERVALS, PAPER_PRINTED, TABLE_METRICS, interval_log_error, printed_interval  # noqa: E402
 from susp_ros.core.params import default_config_path, load_params, with_overrides  # noqa: E402
 from susp_ros.engine.experiment import run  # noqa: E402
 
@@ -64,19 +66,19 @@ def roll_inertia_range(params) -> tuple[float, float]:
     return m * (2.0 * a) ** 2 / 12.0, m * ((BODY_WIDTH_M / 2) ** 2 + (BODY_HEIGHT_M / 2) ** 2)
 
 
-def table_entries(metrics: dict, scenario: str) -> list[tuple[str, str, float, float]]:
-    """(metric, rms|max, model, paper) for each entry of the paper's passive column."""
+def table_entries(metrics: dict, scenario: str) -> list[tuple[str, str, float, str]]:
+    """(metric, rms|max, model, paper as printed) for each entry of the paper's passive column."""
     out = []
     for name in TABLE_METRICS[scenario]:
-        paper = PAPER_METRICS[scenario][name]["passive"]
+        paper = PAPER_PRINTED[scenario][name]["passive"]
         model_max = metrics[name]["max_mean_of_impacts" if scenario == "different_time" else "max"]
         out.append((name, "rms", metrics[name]["rms"], paper["rms"]))
         out.append((name, "max", model_max, paper["max"]))
     return out
 
 
-def all_entries(params, values: dict) -> list[tuple[str, str, str, float, float]]:
-    """(table, metric, kind, model, paper) over both tables for the model with ``values`` set."""
+def all_entries(params, values: dict) -> list[tuple[str, str, str, float, str]]:
+    """(table, metric, kind, model, paper as printed) over both tables for the model with ``values`` set."""
     p = with_overrides(params, values)
     return [
         (table, *entry)
@@ -85,8 +87,16 @@ def all_entries(params, values: dict) -> list[tuple[str, str, str, float, float]
     ]
 
 
+def entry_error(entry: tuple[str, str, str, float, str]) -> float:
+    """ln(model / paper) of one entry of :func:`all_entries`, the paper's value being the interval its
+    printed digits allow (0 inside)."""
+    table, name, kind, model, _ = entry
+    scenario = next(s for s, t in SCENARIOS if t == table)
+    return interval_log_error(model, PAPER_INTERVALS[scenario][name]["passive"][kind])
+
+
 def objective(params, values: dict) -> float:
-    return float(sum(math.log(model / paper) ** 2 for *_, model, paper in all_entries(params, values)))
+    return float(sum(entry_error(e) ** 2 for e in all_entries(params, values)))
 
 
 class _Fit:
@@ -140,10 +150,14 @@ def calibrate(params, fixed: dict | None = None, grid: int = 6, maxfev: int = 25
 
 
 def _table(entries) -> list[str]:
-    rows = ["| table | metric | kind | model | paper | model vs paper |", "|---|---|---|---|---|---|"]
-    for table, name, kind, model, paper in entries:
-        rel = 100.0 * (model / paper - 1.0)
-        rows.append(f"| {table} | {name} | {kind} | {model:.4g} | {paper:.4g} | {rel:+.1f} % |")
+    rows = ["| table | metric | kind | model | paper (printed) | its interval | vs printed | vs interval |",
+            "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for entry in entries:
+        table, name, kind, model, printed = entry
+        lo, hi = printed_interval(printed)
+        rel = 100.0 * (model / float(printed) - 1.0)
+        rows.append(f"| {table} | {name} | {kind} | {model:.4g} | {printed} | [{lo:.6g}, {hi:.6g}] | {rel:+.1f} % "
+                    f"| {100.0 * math.expm1(entry_error(entry)):+.1f} % |")  # fmt: skip
     return rows
 
 
@@ -153,14 +167,18 @@ def report(params, fits: dict, configs: tuple[str, str] = ("config/params.yaml",
     the fitted and the paper-J values go (``written`` False: where they would have gone)."""
     j_lo, j_hi = roll_inertia_range(params)
     m, a = params.vehicle.body_mass, params.vehicle.half_track
-    doc: dict = {"objective": "sum of ln(model/paper)^2 over the 16 passive entries of Tables 2 and 3",
+    doc: dict = {"objective": "sum of ln(model/paper)^2 over the 16 passive entries of Tables 2 and 3, paper = the "
+                              "interval of its printed digits (0 inside)",
                  "roll_inertia_range_kg_m2": [j_lo, j_hi], "variants": {}}  # fmt: skip
     lines = [
         "# Calibration of the passive model",
         "",
         "Generated by `python scripts/calibrate.py`. Objective: the sum of ln(model/paper)^2 over the 16 passive "
         "entries of the paper's Tables 2 (situation 1, `same_time`) and 3 (situation 2, `different_time`; its "
-        "maxima are the mean of the two impacts' maxima). Fitted: the speed over the bump and the check-valve area "
+        "maxima are the mean of the two impacts' maxima). Each printed value stands for the interval its last digit "
+        "allows (`0.0030` is [0.00295, 0.00305]; Table 3's roll RMS, printed `0.001`, is [0.0005, 0.0015]), and an "
+        "entry inside its interval counts 0; the tables below give both the residual against the printed value "
+        "and against its interval. Fitted: the speed over the bump and the check-valve area "
         "A_d, which the paper does not give, and in the `fitted` variant the roll inertia J. Deterministic (a grid, "
         "then Nelder-Mead from its best point): the same inputs give the same values.",
         "",
@@ -185,16 +203,18 @@ def report(params, fits: dict, configs: tuple[str, str] = ("config/params.yaml",
             continue
         values, value, evals = fits[variant]
         entries = all_entries(params, values)
-        worst = max(entries, key=lambda e: abs(math.log(e[3] / e[4])))
-        within = sum(abs(e[3] / e[4] - 1.0) <= 0.5 for e in entries)
+        rel = [100.0 * math.expm1(entry_error(e)) for e in entries]
+        worst_i = max(range(len(entries)), key=lambda i: abs(rel[i]))
+        worst, within = entries[worst_i], sum(abs(r) <= 50.0 for r in rel)
+        within_25 = sum(abs(r) <= 25.0 for r in rel)
         lines += [
             f"## {title}",
             "",
             f"speed = {values['road.speed']:.4g} m/s ({values['road.speed'] * 3.6:.1f} km/h), "
             f"A_d = {values['valve.check_valve_area']:.4g} m^2, J = {values['vehicle.roll_inertia']:.5g} kg m^2"
             f"{' (the paper, held)' if variant == 'paper_j' else ' (fitted)'}; objective {value:.4g} after {evals} "
-            f"runs of both scenarios; {within} of 16 entries within +-50 %; worst {worst[0]} {worst[1]} {worst[2]} "
-            f"{100 * (worst[3] / worst[4] - 1):+.0f} %. "
+            f"runs of both scenarios; {within} of 16 entries within +-50 % of the paper's interval ({within_25} within "
+            f"+-25 %); worst {worst[0]} {worst[1]} {worst[2]} {rel[worst_i]:+.0f} %. "
             + (f"Written to `{where}`." if written else f"Not written (--no-write; would go to `{where}`)."),
             "",
             *_table(entries),
@@ -202,8 +222,11 @@ def report(params, fits: dict, configs: tuple[str, str] = ("config/params.yaml",
         ]
         doc["variants"][variant] = {
             "values": values, "objective": value, "evaluations": evals, "within_50pct": within, "config": where,
-            "residuals": [{"table": t, "metric": n, "kind": k, "model": mo, "paper": pa,
-                           "relative_pct": 100.0 * (mo / pa - 1.0)} for t, n, k, mo, pa in entries],
+            "within_25pct": within_25,
+            "residuals": [{"table": t, "metric": n, "kind": k, "model": mo, "paper_printed": pa,
+                           "paper_interval": list(printed_interval(pa)), "relative_pct": 100.0 * (mo / float(pa) - 1.0),
+                           "interval_relative_pct": r}
+                          for (t, n, k, mo, pa), r in zip(entries, rel, strict=True)],
         }  # fmt: skip
     return "\n".join(lines), doc
 

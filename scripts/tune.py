@@ -67,7 +67,7 @@ from susp_ros.core.params import default_config_path, load_params  # noqa: E402
 from susp_ros.core.scenarios import PAPER_SCENARIOS  # noqa: E402
 from susp_ros.engine import study  # noqa: E402
 from susp_ros.errors import InputError  # noqa: E402
-from susp_ros.reporting import paper_change, target_verdicts  # noqa: E402
+from susp_ros.reporting import pattern_offset, target_verdicts  # noqa: E402
 from susp_ros.sweep import local_cluster, map_runs  # noqa: E402
 
 # log10 bounds of (q1 z_b, q2 theta, q3 mean deflection, q4 = q5 wheel accelerations, r2 roll input).
@@ -155,8 +155,9 @@ def evaluate(z: np.ndarray) -> dict:
 
 
 def pattern_error(entries: list[dict]) -> float:
-    """RMS over the table entries of (our change vs passive - the paper's change) [percentage points]."""
-    offs = [e["change_pct"] - paper_change(e["scenario"], e["metric"], e["kind"]) for e in entries]
+    """RMS over the table entries of how far our change vs passive lies from the changes the paper's
+    printed digits allow (reporting.pattern_offset) [percentage points]."""
+    offs = [pattern_offset(e["change_pct"], e["scenario"], e["metric"], e["kind"]) for e in entries]
     return float(math.sqrt(sum(o * o for o in offs) / len(offs)))
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .cli import write_atomic
-from .core.metrics import PAPER_METRICS, TABLE_METRICS
+from .core.metrics import PAPER_INTERVALS, PAPER_METRICS, TABLE_METRICS, interval_log_error
 
 METRIC_LABELS = {
     "body_displacement": ("Body displacement", "m", "z_b"),
@@ -73,6 +73,29 @@ def paper_change(scenario: str, name: str, kind: str) -> float:
     """The paper's change of one table entry, semiactive vs its passive [%]."""
     entry = PAPER_METRICS[scenario][name]
     return 100.0 * (entry["semiactive"][kind] / entry["passive"][kind] - 1.0)
+
+
+def paper_change_interval(scenario: str, name: str, kind: str) -> tuple[float, float]:
+    """The changes [%] the paper's printed digits allow for one entry: from the lowest semiactive
+    value over the highest passive one to the highest over the lowest (roll RMS of situation 2,
+    printed 0.001 and 0.001: -66.7 % to +200 %)."""
+    (s_lo, s_hi), (p_lo, p_hi) = (PAPER_INTERVALS[scenario][name][c][kind] for c in ("semiactive", "passive"))
+    return 100.0 * (s_lo / p_hi - 1.0), 100.0 * (s_hi / p_lo - 1.0)
+
+
+def pattern_offset(change_pct: float, scenario: str, name: str, kind: str, *, printed: bool = True) -> float:
+    """How far [percentage points] our change of one entry lies from the paper's: outside the
+    interval of :func:`paper_change_interval` (0 inside) or, ``printed`` False, from the point value."""
+    if not printed:
+        return change_pct - paper_change(scenario, name, kind)
+    lo, hi = paper_change_interval(scenario, name, kind)
+    return change_pct - hi if change_pct > hi else change_pct - lo if change_pct < lo else 0.0
+
+
+def passive_fit_error(value: float, scenario: str, name: str, kind: str) -> float:
+    """ln(model / paper) of a passive entry, the paper's value being the interval its printed digits
+    allow (0 inside it)."""
+    return interval_log_error(value, PAPER_INTERVALS[scenario][name]["passive"][kind])
 
 
 def target_verdicts(metrics: Mapping, passive: Mapping, scenario: str) -> list[dict]:
@@ -199,31 +222,35 @@ def target_summary(runs: Runs, scenarios: list[str], controllers: list[str]) -> 
 
 
 def paper_fidelity(runs: Runs, scenarios: list[str], controller: str) -> dict | None:
-    """How close ``controller`` comes to the paper over its table entries (issue 11).
+    """How close ``controller`` comes to the paper over its table entries (issue 11). Each printed
+    value stands for the interval its last digit allows (``core.metrics.PAPER_INTERVALS``).
 
-    passive: ``sum_ln2`` = sum of ln(model / paper)^2 over the entries, ``worst_pct`` the
-    entry farthest from the paper [%], ``within_50`` how many lie within +-50 %.
-    A semiactive law: ``pattern_error_pp`` = the RMS over the entries of (our change vs passive
-    - the paper's change vs its passive) [percentage points]. None without table entries.
+    passive: ``sum_ln2`` = sum over the entries of ln(model / paper)^2, 0 for an entry inside its
+    interval, ``worst_pct`` the entry farthest from it [%], ``within_50`` how many lie within +-50 %
+    of it. A semiactive law: ``pattern_error_pp`` = the RMS over the entries of how far our change
+    vs passive lies from the changes the paper's digits allow, ``pattern_error_point_pp`` the same
+    against the printed values taken as exact [percentage points]. None without table entries.
     """
     rows = []
     for s in scenarios:
-        paper = PAPER_METRICS.get(s)
-        if not paper or (s, controller) not in runs or (s, "passive") not in runs:
+        if s not in PAPER_METRICS or (s, controller) not in runs or (s, "passive") not in runs:
             continue
         m, base = runs[(s, controller)][1], runs[(s, "passive")][1]
         for name, kind in table_entries(s):
             if controller == "passive":
-                rows.append(100.0 * (entry_value(m, s, name, kind) / paper[name]["passive"][kind] - 1.0))
+                rows.append(passive_fit_error(entry_value(m, s, name, kind), s, name, kind))
             else:
-                rows.append(relative_change(m, base, s, name, kind) - paper_change(s, name, kind))
+                change = relative_change(m, base, s, name, kind)
+                point = pattern_offset(change, s, name, kind, printed=False)
+                rows.append((pattern_offset(change, s, name, kind), point))
     if not rows:
         return None
     if controller == "passive":
-        logs = [math.log1p(r / 100.0) for r in rows]
-        return {"entries": len(rows), "sum_ln2": sum(v * v for v in logs), "within_50": sum(abs(r) <= 50 for r in rows),
-                "worst_pct": max(rows, key=abs)}  # fmt: skip
-    return {"entries": len(rows), "pattern_error_pp": math.sqrt(sum(r * r for r in rows) / len(rows))}
+        pct = [100.0 * math.expm1(v) for v in rows]
+        return {"entries": len(rows), "sum_ln2": sum(v * v for v in rows), "within_50": sum(abs(r) <= 50 for r in pct),
+                "worst_pct": max(pct, key=abs)}  # fmt: skip
+    return {"entries": len(rows), "pattern_error_pp": math.sqrt(sum(r * r for r, _ in rows) / len(rows)),
+            "pattern_error_point_pp": math.sqrt(sum(p * p for _, p in rows) / len(rows))}  # fmt: skip
 
 
 def fidelity_lines(runs: Runs, scenarios: list[str], controllers: list[str]) -> list[str]:
@@ -235,15 +262,18 @@ def fidelity_lines(runs: Runs, scenarios: list[str], controllers: list[str]) -> 
         "## Fidelity to the paper",
         "",
         f"Passive model vs the paper's passive columns, {base['entries']} entries: sum of ln(model/paper)^2 = "
-        f"{base['sum_ln2']:.3g}, {base['within_50']} within +-50 %, the farthest {_pct(base['worst_pct'])} "
-        "(`report/calibration.md` has each entry).",
+        f"{base['sum_ln2']:.3g}, {base['within_50']} within +-50 %, the farthest {_pct(base['worst_pct'])}; "
+        "each printed value stands for the interval its last digit allows (`report/calibration.md` has each "
+        "entry).",
         "",
-        "Pattern error: the RMS over the entries of (our change vs passive - the paper's change), in percentage "
-        "points. Saturated: the fraction of control periods in which the law's force demand lay outside what the "
-        "dampers can produce at that strut rate (then the inverter can only come close).",
+        "Pattern error: the RMS over the entries of how far our change vs passive lies from the paper's change, in "
+        "percentage points; first from the changes the printed digits allow (roll RMS, printed 0.001 for both, "
+        "allows -67 % to +200 %), then from the printed values taken as exact. Saturated: the fraction of control "
+        "periods in which the law's force demand lay outside what the dampers can produce at that strut rate (then "
+        "the inverter can only come close).",
         "",
-        "| controller | pattern error | saturated (situation 1 / 2) |",
-        "|---|---|---|",
+        "| controller | pattern error | pattern error, point values | saturated (situation 1 / 2) |",
+        "|---|---|---|---|",
     ]
     for ctl in controllers:
         fid = paper_fidelity(runs, scenarios, ctl)
@@ -253,7 +283,8 @@ def fidelity_lines(runs: Runs, scenarios: list[str], controllers: list[str]) -> 
         for s in scenarios:
             value = runs[(s, ctl)][1].get("saturated_fraction") if (s, ctl) in runs else None
             sat.append("-" if value is None else f"{100.0 * value:.0f} %")
-        lines.append(f"| {ctl} | {fid['pattern_error_pp']:.1f} pp | {' / '.join(sat)} |")
+        lines.append(f"| {ctl} | {fid['pattern_error_pp']:.1f} pp | {fid['pattern_error_point_pp']:.1f} pp "
+                     f"| {' / '.join(sat)} |")
     return lines + [""]
 
 

@@ -43,10 +43,17 @@ def test_fit_is_reproducible_inside_its_bounds_and_reports_its_own_objective(cal
     assert lo <= values["vehicle.roll_inertia"] <= hi
     assert calibrate.SPEED_RANGE[0] <= values["road.speed"] <= calibrate.SPEED_RANGE[1]
     assert value == pytest.approx(calibrate.objective(params, values), rel=1e-12)
-    # the objective is the sum over the 16 entries, recomputed by hand from the runs
+    # the objective is the sum over the 16 entries, recomputed by hand from the runs: each printed
+    # value stands for +- half a unit of its last decimal, and an entry inside that counts 0
     entries = calibrate.all_entries(params, values)
     assert len(entries) == 16
-    assert value == pytest.approx(sum(math.log(m / p) ** 2 for *_, m, p in entries), rel=1e-12)
+
+    def by_hand(model: float, printed: str) -> float:
+        half = 0.5 * 10.0 ** -len(printed.split(".")[1])
+        lo, hi = float(printed) - half, float(printed) + half
+        return math.log(model / hi) ** 2 if model > hi else math.log(model / lo) ** 2 if model < lo else 0.0
+
+    assert value == pytest.approx(sum(by_hand(m, p) for *_, m, p in entries), rel=1e-9)
     # and no worse than the grid's corners it started from
     corner = {"road.speed": calibrate.SPEED_RANGE[0], "valve.check_valve_area": calibrate.AREA_RANGE[0],
               "vehicle.roll_inertia": lo}  # fmt: skip

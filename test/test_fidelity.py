@@ -40,19 +40,45 @@ def test_the_papers_own_numbers_fit_exactly():
                                                           "worst_pct": 0.0}  # fmt: skip
     assert paper_fidelity(runs, SCENARIOS, "law")["pattern_error_pp"] == pytest.approx(0.0, abs=1e-12)
     text = "\n".join(fidelity_lines(runs, SCENARIOS, ["law"]))
-    assert "| law | 0.0 pp | 25 % / 25 % |" in text
+    assert "| law | 0.0 pp | 0.0 pp | 25 % / 25 % |" in text
 
 
 def test_one_entry_off_by_a_known_amount():
-    # passive roll RMS of situation 2 twice the paper's: ln(2)^2, one entry beyond +-50 %
+    # passive roll RMS of situation 2 twice the paper's printed 0.001: that stands for [0.0005, 0.0015],
+    # so the entry is off by 0.002 / 0.0015, ln(4/3)^2, and within +-50 %
     runs = _runs(passive_scale={("roll_angle", "rms"): 2.0})
     fid = paper_fidelity(runs, SCENARIOS, "passive")
-    assert fid["sum_ln2"] == pytest.approx(math.log(2.0) ** 2) and fid["within_50"] == 15
-    assert fid["worst_pct"] == pytest.approx(100.0)
+    assert fid["sum_ln2"] == pytest.approx(math.log(4.0 / 3.0) ** 2) and fid["within_50"] == 16
+    assert fid["worst_pct"] == pytest.approx(100.0 / 3.0)
+    # 1.6 x the printed body displacement RMS, 0.0036 ([0.00355, 0.00365]) and 0.0030 ([0.00295, 0.00305]):
+    # both entries beyond +-50 %
+    runs = _runs(passive_scale={("body_displacement", "rms"): 1.6})
+    fid = paper_fidelity(runs, SCENARIOS, "passive")
+    expected = math.log(1.6 * 0.0036 / 0.00365) ** 2 + math.log(1.6 * 0.0030 / 0.00305) ** 2
+    assert fid["sum_ln2"] == pytest.approx(expected) and fid["within_50"] == 14
     # the law's body-acceleration max 10 % above the paper's semiactive value (both situations), its
-    # passive the paper's: each of those two entries' change is off by 10 (ps / pp) percentage points
+    # passive the paper's: each of those two entries' change is off by about 10 (ps / pp) percentage
+    # points; the point measure exactly that, the printed-digit one that less the interval's half-width
     runs = _runs(semi_scale={("body_acceleration", "max"): 1.1})
-    offs = [10.0 * p["semiactive"]["max"] / p["passive"]["max"]
-            for p in (PAPER_METRICS[s]["body_acceleration"] for s in SCENARIOS)]  # fmt: skip
-    expected = math.sqrt(sum(o * o for o in offs) / 16)
-    assert paper_fidelity(runs, SCENARIOS, "law")["pattern_error_pp"] == pytest.approx(expected)
+    offs, widths = [], []
+    for s in SCENARIOS:
+        p = PAPER_METRICS[s]["body_acceleration"]
+        offs.append(10.0 * p["semiactive"]["max"] / p["passive"]["max"])
+        ps, pp = p["semiactive"]["max"], p["passive"]["max"]
+        half = 0.0005  # both printed with three decimals
+        widths.append(100.0 * ((ps + half) / (pp - half) - ps / pp))
+    fid = paper_fidelity(runs, SCENARIOS, "law")
+    assert fid["pattern_error_point_pp"] == pytest.approx(math.sqrt(sum(o * o for o in offs) / 16))
+    expected = math.sqrt(sum((o - w) ** 2 for o, w in zip(offs, widths, strict=True)) / 16)
+    assert fid["pattern_error_pp"] == pytest.approx(expected)
+
+
+def test_a_change_inside_what_the_digits_allow_counts_zero():
+    # the law's roll RMS of situation 2 is 1.5 x its passive (+50 %): the paper printed 0.001 and 0.001,
+    # which allows -66.7 % to +200 %, so the entry is on the pattern; as exact values it is 50 pp off
+    runs = _runs()
+    passive_rms = PAPER_METRICS["different_time"]["roll_angle"]["passive"]["rms"]
+    runs[("different_time", "law")][1]["roll_angle"]["rms"] = 1.5 * passive_rms
+    fid = paper_fidelity(runs, SCENARIOS, "law")
+    assert fid["pattern_error_pp"] == pytest.approx(0.0, abs=1e-12)
+    assert fid["pattern_error_point_pp"] == pytest.approx(math.sqrt(50.0**2 / 16))
