@@ -1,5 +1,5 @@
 # Variant of params.yaml written by scripts/calibrate.py: the paper's printed roll inertia
-# (J = 4000) with the speed and check-valve area refitted for it; everything else, the controller
+# (J = 4000) with the speed and the valve areas refitted for it; everything else, the controller
 # settings included (tuned for the fitted J), as in params.yaml.
 # susp_ros parameters: every value of MODEL.md section 7, SI units, one source per value.
 # ROS 2 params-file format, so the same file feeds `python -m susp_ros.sim --config` and
@@ -29,7 +29,7 @@
       orifice_cd: 0.7            # c_z [-]; same source
       check_valve_cd: 0.6        # c_d [-]; same source
       nominal_orifice_area: 1.41e-5  # A_nominal [m^2]; same source
-      check_valve_area: 4.39578e-05 # A_d [m^2]; assumption, fitted with the paper's J by scripts/calibrate.py
+      check_valve_area: 3.93315e-05 # A_d [m^2]; assumption, fitted with the paper's J by scripts/calibrate.py
       orifice_area_min: 2.82e-6  # A_min [m^2] = 0.2 A_nominal; assumption (valve design)
       orifice_area_max: 4.23e-5  # A_max [m^2] = 3 A_nominal; assumption (valve design)
       pipe_diameter: 0.013       # d_g = d_g1 = d_g2 [m]; Shock and Vibration 2021, art. 5526106
@@ -39,7 +39,7 @@
       friction_model: constant   # constant | reynolds (laminar 64/Re, turbulent Blasius)
       oil_viscosity: 3.0e-5      # nu [m^2/s], used only by friction_model reynolds; assumption (ISO VG 32 at 40 C)
     road:
-      speed: 20.898              # [m/s] (75.2 km/h); fitted with the paper's J by scripts/calibrate.py
+      speed: 20.2425             # [m/s] (72.9 km/h); fitted with the paper's J by scripts/calibrate.py
       bump_height: 0.04          # h [m]; paper Fig. 4
       bump_length: 0.4           # L [m]; paper Fig. 4
       first_bump_time: 0.5       # [s] left wheel (and right, same_time) reaches the bump; MODEL.md 8
@@ -52,8 +52,8 @@
     control:
       # LQR weights of MODEL.md 5: q on (z_b, theta, mean deflection, left/right wheel acceleration),
       # r on (nu1, nu2). Set by scripts/tune.py (see its header for the objective).
-      q: [1.0, 1.0, 123572000.0, 0.213549, 0.213549]
-      r: [1.0, 100.0]   # scripts/tune.py --seed 0 --objective pattern: pattern error 26.2 pp, margin +25.26 % (< 0 = all targets met)
+      q: [1.0, 1.0, 157179000.0, 0.269189, 0.269189]
+      r: [1.0, 100.0]   # scripts/tune.py --seed 0 --objective pattern: pattern error 23.4 pp, margin +27.26 % (< 0 = all targets met)
       epsilon: 1.0e-3            # regularization of Q, MODEL.md 5
       velocity_threshold: 1.0e-4 # [m/s] below |s_dot| the inverter returns the nominal k, MODEL.md 6
       inverter: least_squares    # fl_lqr, bounded_hybrid: least_squares over the feasible strut forces | per_strut (the paper's clip)
@@ -63,15 +63,15 @@
       hybrid_alpha: 0.5          # [-] blend: 1 = pure skyhook, 0 = pure groundhook
       # bounded_hybrid (susp_ros/control/bounded_hybrid.py); set by
       # scripts/tune.py --controller bounded_hybrid (same objective as the LQR weights).
-      bh_passive_scale: 5.2863       # beta [-], multiple of the passive orifice force; tuned
-      bh_relative_damping: -164375.0 # c_rel [N s/m] on the strut rate; tuned
-      bh_roll_relative_damping: 184312.0  # c_rr [N s/m] on (s_dot_l - s_dot_r)/2; tuned
-      bh_heave_skyhook: 892339.0     # c_h [N s/m] on z_b'; tuned
+      bh_passive_scale: 5.15382      # beta [-], multiple of the passive orifice force; tuned
+      bh_relative_damping: -199045.0 # c_rel [N s/m] on the strut rate; tuned
+      bh_roll_relative_damping: 208824.0  # c_rr [N s/m] on (s_dot_l - s_dot_r)/2; tuned
+      bh_heave_skyhook: 933532.0     # c_h [N s/m] on z_b'; tuned
       bh_roll_skyhook: 0.0           # c_r [N s/m] on a theta'; tuned
-      bh_groundhook: 207441.0        # c_g [N s/m] on the wheel velocity; tuned
-      bh_deflection_stiffness: 2474070.0 # k_e [N/m] on the strut compression; tuned
-      bh_force_compression: 60056.3  # F_comp [N] bound on the total dynamic strut force (up); tuned
-      bh_force_rebound: 27599.7      # F_reb [N] bound on the total dynamic strut force (down); tuned
+      bh_groundhook: 244920.0        # c_g [N s/m] on the wheel velocity; tuned
+      bh_deflection_stiffness: 2674020.0 # k_e [N/m] on the strut compression; tuned
+      bh_force_compression: 60510.7  # F_comp [N] bound on the total dynamic strut force (up); tuned
+      bh_force_rebound: 29126.7      # F_reb [N] bound on the total dynamic strut force (down); tuned
 
 # Node parameters (plant mode/duration, controller_type, road scenario, ...) are not set here:
 # they keep their declared defaults unless given on the command line or by a launch file, so

@@ -9,10 +9,12 @@ wide, not a crane body. This script fits them to the 16 passive entries of both 
 where "paper" is the interval the printed digits allow (``0.0030`` is [0.00295, 0.00305], roll
 RMS ``0.001`` is [0.0005, 0.0015]) and an entry inside it counts 0 (Table 3's maxima are the
 mean of the two impacts' maxima, as the paper's situation 2 has two), by a deterministic grid
-refined with Nelder-Mead. Two variants:
+refined with Nelder-Mead. Three variants:
 
 * ``fitted``: speed, A_d and J, with J inside the physical range of :func:`roll_inertia_range`;
   written to the params file (``--config``), the config's comments saying what is fitted.
+* ``orifice``: the passive orifice area A_nominal fitted too (the control range A_min, A_max at
+  MODEL.md 7's multiples of it); reported, not written.
 * ``paper_j``: J held at the paper's printed 4000 kg m^2, speed and A_d fitted; written as
   ``config/params_paper_j.yaml`` beside it (``--paper-config``), the paper's J one switch away
   (``--config config/params_paper_j.yaml`` for sim, compare, run).
@@ -55,7 +57,27 @@ PAPER_ROLL_INERTIA = 4000.0  # kg m^2, paper Table 1
 # The envelope of an all-terrain crane's carrier body for the J range: 2.5 m wide (road
 # vehicle limit 2.55 m), 2 m high.
 BODY_WIDTH_M, BODY_HEIGHT_M = 2.5, 2.0
+# The passive orifice area: the paper gives none; 1.41e-5 m^2 is the sister study's (MODEL.md 7).
+# Fitted from a quarter to three times that. The control range follows it, as MODEL.md 7 states it:
+# A_min = 0.2 A_nominal, A_max = 3 A_nominal.
+SISTER_NOMINAL_AREA = 1.41e-5  # m^2
+NOMINAL_AREA_RANGE = (0.25 * SISTER_NOMINAL_AREA, 3.0 * SISTER_NOMINAL_AREA)  # m^2
+ORIFICE_RANGE_FACTORS = (0.2, 3.0)
 KEYS = ("road.speed", "valve.check_valve_area", "vehicle.roll_inertia")
+#: The ``orifice`` variant fits A_nominal too (reported, not written: with its smaller valve range the
+#: best controller no longer meets every target, see the report).
+ORIFICE_KEYS = (*KEYS, "valve.nominal_orifice_area")
+#: Searched in ln coordinates (the grid geometric); the others linear.
+LOG_KEYS = ("road.speed", "valve.nominal_orifice_area")
+
+
+def with_orifice_range(values: dict) -> dict:
+    """``values`` plus A_min and A_max at MODEL.md 7's multiples of A_nominal when it is among them."""
+    if "valve.nominal_orifice_area" not in values:
+        return dict(values)
+    area = values["valve.nominal_orifice_area"]
+    lo, hi = ORIFICE_RANGE_FACTORS
+    return {**values, "valve.orifice_area_min": lo * area, "valve.orifice_area_max": hi * area}
 
 
 def roll_inertia_range(params) -> tuple[float, float]:
@@ -79,7 +101,7 @@ def table_entries(metrics: dict, scenario: str) -> list[tuple[str, str, float, s
 
 def all_entries(params, values: dict) -> list[tuple[str, str, str, float, str]]:
     """(table, metric, kind, model, paper as printed) over both tables for the model with ``values`` set."""
-    p = with_overrides(params, values)
+    p = with_overrides(params, with_orifice_range(values))
     return [
         (table, *entry)
         for scenario, table in SCENARIOS
@@ -100,15 +122,18 @@ def objective(params, values: dict) -> float:
 
 
 class _Fit:
-    """The free parameters in the optimizer's coordinates: ln speed, A_d in mm^2, J in 10^4 kg m^2."""
+    """The free parameters in the optimizer's coordinates: ln speed, A_d in mm^2, J in 10^4 kg m^2,
+    ln A_nominal."""
 
-    def __init__(self, params, fixed: dict) -> None:
+    def __init__(self, params, fixed: dict, keys: tuple[str, ...]) -> None:
         self.params, self.fixed = params, fixed
-        self.free = [k for k in KEYS if k not in fixed]
+        self.free = [k for k in keys if k not in fixed]
         j_lo, j_hi = roll_inertia_range(params)
         self.bounds = {"road.speed": SPEED_RANGE, "valve.check_valve_area": AREA_RANGE,
-                       "vehicle.roll_inertia": (j_lo, j_hi)}  # fmt: skip
-        self.scale = {"road.speed": None, "valve.check_valve_area": 1e-6, "vehicle.roll_inertia": 1e4}
+                       "vehicle.roll_inertia": (j_lo, j_hi),
+                       "valve.nominal_orifice_area": NOMINAL_AREA_RANGE}  # fmt: skip
+        self.scale = {"road.speed": None, "valve.check_valve_area": 1e-6, "vehicle.roll_inertia": 1e4,
+                      "valve.nominal_orifice_area": None}  # fmt: skip
         self.evals = 0
 
     def to_z(self, values: dict) -> np.ndarray:
@@ -126,16 +151,19 @@ class _Fit:
         return objective(self.params, {**self.fixed, **values})
 
 
-def calibrate(params, fixed: dict | None = None, grid: int = 6, maxfev: int = 250) -> tuple[dict, float, int]:
-    """Fit the parameters of KEYS not in ``fixed`` ({key: value}); (values incl. fixed, objective,
-    model evaluations). Deterministic: a grid of ``grid`` points per free parameter (speed
-    geometric, A_d and J linear inside their ranges), then Nelder-Mead from its best point."""
+def calibrate(params, fixed: dict | None = None, keys: tuple[str, ...] = KEYS, grid: int | None = None,
+              maxfev: int = 400) -> tuple[dict, float, int]:  # fmt: skip
+    """Fit the parameters of ``keys`` not in ``fixed`` ({key: value}); (values incl. fixed and, with
+    A_nominal fitted, the orifice range of :func:`with_orifice_range`, objective, model evaluations).
+    Deterministic: a grid of ``grid`` points per free parameter (default 6, 5 for four; speed and
+    A_nominal geometric, A_d and J linear inside their ranges), then Nelder-Mead from its best point."""
     fixed = dict(fixed or {})
-    fit = _Fit(params, fixed)
+    fit = _Fit(params, fixed, keys)
+    grid = grid or (6 if len(fit.free) <= 3 else 5)
     axes = []
     for k in fit.free:
         lo, hi = fit.bounds[k]
-        axes.append(np.geomspace(lo, hi, grid) if k == "road.speed" else np.linspace(lo, hi, grid))
+        axes.append(np.geomspace(lo, hi, grid) if k in LOG_KEYS else np.linspace(lo, hi, grid))
     best_val, best = math.inf, None
     for point in np.array(np.meshgrid(*axes, indexing="ij")).reshape(len(axes), -1).T:
         values = dict(zip(fit.free, (float(v) for v in point), strict=True))
@@ -146,7 +174,14 @@ def calibrate(params, fixed: dict | None = None, grid: int = 6, maxfev: int = 25
                    options={"xatol": 1e-4, "fatol": 1e-7, "maxfev": maxfev})  # fmt: skip
     if res.fun < best_val:
         best_val, best = float(res.fun), fit.from_z(res.x)
-    return {**fixed, **best}, best_val, fit.evals
+    return with_orifice_range({**fixed, **best}), best_val, fit.evals
+
+
+_ORIFICE_NOT_WRITTEN = (
+    "Not written: the valve's control range follows A_nominal (MODEL.md 7), and on that smaller range the best "
+    "controller no longer meets every target of the tables (README, Calibration); the shipped model keeps the "
+    "sister study's A_nominal."
+)
 
 
 def _table(entries) -> list[str]:
@@ -178,9 +213,12 @@ def report(params, fits: dict, configs: tuple[str, str] = ("config/params.yaml",
         "maxima are the mean of the two impacts' maxima). Each printed value stands for the interval its last digit "
         "allows (`0.0030` is [0.00295, 0.00305]; Table 3's roll RMS, printed `0.001`, is [0.0005, 0.0015]), and an "
         "entry inside its interval counts 0; the tables below give both the residual against the printed value "
-        "and against its interval. Fitted: the speed over the bump and the check-valve area "
-        "A_d, which the paper does not give, and in the `fitted` variant the roll inertia J. Deterministic (a grid, "
-        "then Nelder-Mead from its best point): the same inputs give the same values.",
+        "and against its interval. Fitted: the speed over the bump and the check-valve area A_d, which the paper "
+        "does not give, and in the `fitted` and `orifice` variants the roll inertia J; the `orifice` variant "
+        f"fits the passive orifice area A_nominal too (inside {NOMINAL_AREA_RANGE[0]:.3g}..{NOMINAL_AREA_RANGE[1]:.3g}"
+        f" m^2, a quarter to three times the sister study's {SISTER_NOMINAL_AREA:g} m^2, with the control range "
+        "A_min = 0.2, A_max = 3 times it, MODEL.md 7). Deterministic (a grid, then Nelder-Mead from its best "
+        "point): the same inputs give the same values.",
         "",
         "## Why J is fitted",
         "",
@@ -197,11 +235,13 @@ def report(params, fits: dict, configs: tuple[str, str] = ("config/params.yaml",
     ]
     for variant, title, where in (
         ("fitted", f"Fitted J (`{configs[0]}`)", configs[0]),
+        ("orifice", "Fitted J and A_nominal (not written)", None),
         ("paper_j", f"The paper's J (`{configs[1]}`)", configs[1]),
     ):
         if variant not in fits:
             continue
         values, value, evals = fits[variant]
+        area = values.get("valve.nominal_orifice_area", params.valve.nominal_orifice_area)
         entries = all_entries(params, values)
         rel = [100.0 * math.expm1(entry_error(e)) for e in entries]
         worst_i = max(range(len(entries)), key=lambda i: abs(rel[i]))
@@ -211,11 +251,15 @@ def report(params, fits: dict, configs: tuple[str, str] = ("config/params.yaml",
             f"## {title}",
             "",
             f"speed = {values['road.speed']:.4g} m/s ({values['road.speed'] * 3.6:.1f} km/h), "
-            f"A_d = {values['valve.check_valve_area']:.4g} m^2, J = {values['vehicle.roll_inertia']:.5g} kg m^2"
+            f"A_d = {values['valve.check_valve_area']:.4g} m^2, A_nominal = {area:.4g} m^2 "
+            f"({area / SISTER_NOMINAL_AREA:.2f} x the sister study's"
+            f"{', fitted' if 'valve.nominal_orifice_area' in values else ', held'}), "
+            f"J = {values['vehicle.roll_inertia']:.5g} kg m^2"
             f"{' (the paper, held)' if variant == 'paper_j' else ' (fitted)'}; objective {value:.4g} after {evals} "
             f"runs of both scenarios; {within} of 16 entries within +-50 % of the paper's interval ({within_25} within "
             f"+-25 %); worst {worst[0]} {worst[1]} {worst[2]} {rel[worst_i]:+.0f} %. "
-            + (f"Written to `{where}`." if written else f"Not written (--no-write; would go to `{where}`)."),
+            + (_ORIFICE_NOT_WRITTEN if where is None else f"Written to `{where}`." if written
+               else f"Not written (--no-write; would go to `{where}`)."),
             "",
             *_table(entries),
             "",
@@ -231,12 +275,22 @@ def report(params, fits: dict, configs: tuple[str, str] = ("config/params.yaml",
     return "\n".join(lines), doc
 
 
+def _orifice_comments(how: str) -> dict[str, str]:
+    lo, hi = ORIFICE_RANGE_FACTORS
+    return {
+        "valve.nominal_orifice_area": f"A_nominal [m^2]; {how}, inside {NOMINAL_AREA_RANGE[0]:.4g}.."
+                                      f"{NOMINAL_AREA_RANGE[1]:.4g} (the sister study has {SISTER_NOMINAL_AREA:g})",
+        "valve.orifice_area_min": f"A_min [m^2] = {lo:g} A_nominal; assumption (valve design), MODEL.md 7",
+        "valve.orifice_area_max": f"A_max [m^2] = {hi:g} A_nominal; assumption (valve design), MODEL.md 7",
+    }  # fmt: skip
+
+
 def write_paper_variant(config: Path, target: Path, values: dict) -> None:
     """``target``: a copy of the params file ``config`` with the paper_j values (the controller
     settings stay those of ``config``, tuned for the fitted model)."""
     target.write_text(
         f"# Variant of {config.name} written by scripts/calibrate.py: the paper's printed roll inertia\n"
-        "# (J = 4000) with the speed and check-valve area refitted for it; everything else, the controller\n"
+        "# (J = 4000) with the speed and the valve areas refitted for it; everything else, the controller\n"
         f"# settings included (tuned for the fitted J), as in {config.name}.\n" + config.read_text()
     )
     update_params_file(target, values, {
@@ -267,7 +321,8 @@ def main(argv: list[str] | None = None) -> int:
             check_writable(paper_config, "--paper-config")
         check_run_size(params.road.duration, params.sim.control_rate, f"road.duration of {args.config}")
         out.mkdir(parents=True, exist_ok=True)
-        fits = {"fitted": calibrate(params), "paper_j": calibrate(params, {"vehicle.roll_inertia": PAPER_ROLL_INERTIA})}
+        fits = {"fitted": calibrate(params), "orifice": calibrate(params, keys=ORIFICE_KEYS),
+                "paper_j": calibrate(params, {"vehicle.roll_inertia": PAPER_ROLL_INERTIA})}  # fmt: skip
         shown = tuple(os.path.relpath(c) if not os.path.relpath(c).startswith("..") else str(c)
                       for c in (config, paper_config))  # fmt: skip
         text, doc = report(params, fits, shown, written=not args.no_write)

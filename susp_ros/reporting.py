@@ -315,6 +315,91 @@ def plot_scenario(scenario: str, runs: Runs, controller: str, path: Path) -> Non
     tmp.replace(path)
 
 
+#: The paper's figures of its two situations (section 5), and the one number its text gives for
+#: their curves: "at the start, because of the gravity, the suspension body will descend about
+#: 20 millimeters, which fits Figures 5(a) and 6(a)" (its runs start with unloaded tires).
+PAPER_FIGURES = {"same_time": "Figure 5", "different_time": "Figure 6"}
+PAPER_DESCENT_M = 0.020
+
+
+def start_descent(columns: Mapping, first_bump_s: float) -> dict[str, float]:
+    """How the body descends from an unloaded-tires start (z_b relative to the static equilibrium):
+    ``settled_m`` from its start to the equilibrium, ``lowest_m`` from its start to its lowest point
+    before ``first_bump_s``, and when that is [s]."""
+    t, z = np.asarray(columns["t"]), np.asarray(columns["z_b"])
+    before = t < first_bump_s
+    i = int(np.argmin(np.where(before, z, np.inf)))
+    return {"settled_m": float(z[0]), "lowest_m": float(z[0] - z[i]), "lowest_at_s": float(t[i])}
+
+
+def plot_paper_figure(scenario: str, runs: Runs, controller: str, path: Path) -> None:
+    """The paper's Figure 5 or 6 as we get it: its panels, passive against ``controller``, both from the
+    paper's unloaded-tires start; the paper's passive and semiactive maxima (Tables 2 and 3, the mean of
+    the impacts' in situation 2) as dashed lines either side of the equilibrium, and the start the
+    text's 20 mm descent implies."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = [n for n in METRIC_LABELS if n in PAPER_METRICS[scenario]]
+    fig, axes = plt.subplots(len(names), 1, figsize=(8, 2.0 * len(names)), sharex=True)
+    colors = {"passive": "0.45", controller: "C0"}
+    for letter, (ax, name) in zip("abcde", zip(axes, names, strict=True), strict=False):
+        label, unit, col = METRIC_LABELS[name]
+        for ctl in ("passive", controller):
+            cols = runs[(scenario, ctl)][0]
+            y = 0.5 * (np.asarray(cols["s_l"]) + np.asarray(cols["s_r"])) if col is None else cols[col]
+            ax.plot(cols["t"], y, color=colors[ctl], lw=1.0, label=ctl)
+        for column, color in (("passive", "0.45"), ("semiactive", "C0")):
+            peak = PAPER_METRICS[scenario][name][column]["max"]
+            for sign in (1.0, -1.0):
+                ax.axhline(sign * peak, color=color, lw=0.7, ls="--",
+                           label=f"paper's {column} max" if sign > 0 else None)  # fmt: skip
+        if name == "body_displacement":
+            ax.axhline(PAPER_DESCENT_M, color="C3", lw=0.7, ls=":", label="start, text's 20 mm descent")
+        ax.set_ylabel(f"({letter}) {label}\n({unit})", fontsize=8)
+        ax.grid(True, lw=0.3)
+        ax.legend(loc="upper right", fontsize=6, ncol=2)
+    axes[0].set_title(f"paper's {PAPER_FIGURES[scenario]} ({scenario}), unloaded-tires start: passive vs {controller}")
+    axes[-1].set_xlabel("time (s)")
+    fig.tight_layout()
+    tmp = path.with_name(path.stem + ".tmp.png")
+    fig.savefig(tmp, dpi=90)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def paper_figure_lines(drop_runs: Runs, out: Path, controller: str, first_bump_s: float) -> list[str]:
+    """The report's section on the paper's Figures 5 and 6: the figures (written to ``out``) and the
+    text's one number for their curves beside ours."""
+    scenarios = [s for s in PAPER_FIGURES if (s, "passive") in drop_runs and (s, controller) in drop_runs]
+    if not scenarios:
+        return []
+    lines = [
+        "## The paper's Figures 5 and 6",
+        "",
+        "The paper's runs start with unloaded tires and let the body drop onto them; so do these (the tables above "
+        "start at the static equilibrium, MODEL.md 3). The dashed lines are the paper's maxima from its tables "
+        "(situation 2: the mean of the impacts' maxima), either side of the equilibrium; the dotted line is where "
+        "a start that \"descends about 20 millimeters\" begins. That descent is the only number the text gives for "
+        "the curves:",
+        "",
+        "| figure | controller | descent to equilibrium | lowest point before the bump | text |",
+        "|---|---|---|---|---|",
+    ]
+    plots = []
+    for s in scenarios:
+        for ctl in ("passive", controller):
+            d = start_descent(drop_runs[(s, ctl)][0], first_bump_s)
+            lines.append(f"| {PAPER_FIGURES[s]} | {ctl} | {1e3 * d['settled_m']:.1f} mm | {1e3 * d['lowest_m']:.1f} mm "
+                         f"at {d['lowest_at_s']:.2f} s | about {1e3 * PAPER_DESCENT_M:.0f} mm |")  # fmt: skip
+        png = out / f"paper_{PAPER_FIGURES[s].lower().replace(' ', '')}_{controller}.png"
+        plot_paper_figure(s, drop_runs, controller, png)
+        plots.append(f"![the paper's {PAPER_FIGURES[s]}: passive vs {controller}]({png.name})")
+    return lines + ["", *plots, ""]
+
+
 def write_report(
     runs: Runs,
     out_dir: str | Path,
@@ -322,8 +407,12 @@ def write_report(
     title: str = "Passive vs semiactive comparison",
     source: str = "",
     notes: list[str] | None = None,
+    drop_runs: Runs | None = None,
+    first_bump_s: float = 0.5,
 ) -> Path:
-    """Write ``report.md``, ``metrics.json`` and the plots; returns the Markdown path."""
+    """Write ``report.md``, ``metrics.json`` and the plots; returns the Markdown path. ``drop_runs``:
+    passive and fl_lqr from the paper's unloaded-tires start (first bump at ``first_bump_s``), for
+    the section on its Figures 5 and 6."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     scenarios = list(dict.fromkeys(s for s, _ in runs))
@@ -356,6 +445,8 @@ def write_report(
             *vlines,
             "",
         ]
+    if drop_runs:
+        lines += paper_figure_lines(drop_runs, out, "fl_lqr", first_bump_s)
     lines += ["## Plots", ""]
     for s in scenarios:
         for c in controllers[1:]:

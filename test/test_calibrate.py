@@ -60,6 +60,24 @@ def test_fit_is_reproducible_inside_its_bounds_and_reports_its_own_objective(cal
     assert value <= calibrate.objective(params, corner)
 
 
+def test_orifice_variant_moves_the_control_range_with_the_nominal_area(calibrate):
+    params = load_params()
+    values, value, _ = calibrate.calibrate(params, keys=calibrate.ORIFICE_KEYS, grid=2, maxfev=6)
+    assert set(values) == {*calibrate.ORIFICE_KEYS, "valve.orifice_area_min", "valve.orifice_area_max"}
+    area = values["valve.nominal_orifice_area"]
+    assert 0.25 * 1.41e-5 <= area <= 3.0 * 1.41e-5  # around the sister study's passive orifice
+    # the control range moves with it, at MODEL.md 7's multiples
+    assert values["valve.orifice_area_min"] == pytest.approx(0.2 * area)
+    assert values["valve.orifice_area_max"] == pytest.approx(3.0 * area)
+    assert value == pytest.approx(calibrate.objective(params, values), rel=1e-12)
+    # A_nominal is the passive damper: a smaller one damps harder, so the struts travel less over the bump
+    # and pass more of its impact to the body
+    soft = calibrate.all_entries(params, {"valve.nominal_orifice_area": 2e-5})
+    hard = calibrate.all_entries(params, {"valve.nominal_orifice_area": 7e-6})
+    assert hard[5][:3] == ("Table 2", "suspension_deflection", "max") and hard[5][3] < soft[5][3]
+    assert hard[3][:3] == ("Table 2", "body_acceleration", "max") and hard[3][3] > soft[3][3]
+
+
 def test_paper_variant_holds_the_paper_j(calibrate, tmp_path):
     params = load_params()
     values, _, _ = calibrate.calibrate(params, {"vehicle.roll_inertia": 4000.0}, grid=2, maxfev=6)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from susp_ros.core.metrics import PAPER_METRICS, TABLE_METRICS
@@ -82,3 +83,31 @@ def test_a_change_inside_what_the_digits_allow_counts_zero():
     fid = paper_fidelity(runs, SCENARIOS, "law")
     assert fid["pattern_error_pp"] == pytest.approx(0.0, abs=1e-12)
     assert fid["pattern_error_point_pp"] == pytest.approx(math.sqrt(50.0**2 / 16))
+
+
+def test_start_descent_of_a_hand_built_drop():
+    from susp_ros.reporting import start_descent
+
+    t = np.arange(0.0, 1.0, 0.001)
+    # starts 21 mm above the equilibrium, lowest (-13 mm) at 0.3 s, a bump at 0.5 s throws it lower still
+    z = 0.021 * np.cos(2 * np.pi * t / 0.6) * np.exp(-t) - np.where(t > 0.5, 0.05, 0.0)
+    d = start_descent({"t": t, "z_b": z}, first_bump_s=0.5)
+    i = int(np.argmin(z[t < 0.5]))
+    assert d["settled_m"] == pytest.approx(0.021)
+    assert d["lowest_m"] == pytest.approx(0.021 - z[i]) and d["lowest_at_s"] == pytest.approx(t[i])
+    assert 0.25 < d["lowest_at_s"] < 0.35
+
+
+def test_paper_figure_section_writes_both_figures(tmp_path):
+    from susp_ros.reporting import PAPER_FIGURES, paper_figure_lines
+
+    t = np.arange(0.0, 2.0, 0.01)
+    cols = {k: 0.001 * np.sin(t + i) for i, k in enumerate(("z_b", "ddz_b", "theta", "ddtheta", "s_l", "s_r"))}
+    cols["t"], cols["z_b"] = t, 0.02 * np.exp(-t)
+    runs = {(s, c): (cols, {}) for s in PAPER_FIGURES for c in ("passive", "fl_lqr")}
+    text = "\n".join(paper_figure_lines(runs, tmp_path, "fl_lqr", 0.5))
+    assert "| Figure 5 | passive | 20.0 mm |" in text and "| Figure 6 | fl_lqr | 20.0 mm |" in text
+    for name in ("paper_figure5_fl_lqr.png", "paper_figure6_fl_lqr.png"):
+        assert (tmp_path / name).stat().st_size > 10_000 and f"({name})" in text
+    # without both runs of a situation there is no section (and no figure)
+    assert paper_figure_lines({("same_time", "passive"): (cols, {})}, tmp_path / "none", "fl_lqr", 0.5) == []
