@@ -247,6 +247,8 @@ def report(params, fits: dict, configs: tuple[str, str] = ("config/params.yaml",
         worst_i = max(range(len(entries)), key=lambda i: abs(rel[i]))
         worst, within = entries[worst_i], sum(abs(r) <= 50.0 for r in rel)
         within_25 = sum(abs(r) <= 25.0 for r in rel)
+        point = sum(math.log(e[3] / float(e[4])) ** 2 for e in entries)  # the printed values taken as exact
+        point_within = sum(abs(e[3] / float(e[4]) - 1.0) <= 0.5 for e in entries)
         lines += [
             f"## {title}",
             "",
@@ -257,7 +259,8 @@ def report(params, fits: dict, configs: tuple[str, str] = ("config/params.yaml",
             f"J = {values['vehicle.roll_inertia']:.5g} kg m^2"
             f"{' (the paper, held)' if variant == 'paper_j' else ' (fitted)'}; objective {value:.4g} after {evals} "
             f"runs of both scenarios; {within} of 16 entries within +-50 % of the paper's interval ({within_25} within "
-            f"+-25 %); worst {worst[0]} {worst[1]} {worst[2]} {rel[worst_i]:+.0f} %. "
+            f"+-25 %); worst {worst[0]} {worst[1]} {worst[2]} {rel[worst_i]:+.0f} %. With the printed values taken "
+            f"as exact: {point:.4g}, {point_within} of 16 within +-50 %. "
             + (_ORIFICE_NOT_WRITTEN if where is None else f"Written to `{where}`." if written
                else f"Not written (--no-write; would go to `{where}`)."),
             "",
@@ -266,7 +269,7 @@ def report(params, fits: dict, configs: tuple[str, str] = ("config/params.yaml",
         ]
         doc["variants"][variant] = {
             "values": values, "objective": value, "evaluations": evals, "within_50pct": within, "config": where,
-            "within_25pct": within_25,
+            "within_25pct": within_25, "objective_point_values": point, "within_50pct_point_values": point_within,
             "residuals": [{"table": t, "metric": n, "kind": k, "model": mo, "paper_printed": pa,
                            "paper_interval": list(printed_interval(pa)), "relative_pct": 100.0 * (mo / float(pa) - 1.0),
                            "interval_relative_pct": r}

@@ -92,3 +92,21 @@ def test_saturated_fraction_counts_the_demands_outside_the_box(plant):
     assert 0 < by_hand < len(states)
     passive = make_controller("passive", params, plant).kernel
     assert ck.saturated_fraction(passive.kind, states, ctl.c, passive.kp, passive.gain) == 0.0
+
+
+def test_force_interval_and_the_clip_follow_the_damping_law(plant):
+    # the box is the damping force at A_max and A_min (check valve open in compression), and a demand
+    # outside it gets the nearer of the two settings (a non-dissipative one, the soft), from
+    # hydraulics.damping_force directly
+    params = load_params()
+    ctl = make_controller("fl_lqr", params, plant)
+    kp, c, va = ctl.kernel.kp, ctl.c, params.valve
+    rng = np.random.default_rng(11)
+    for sd in np.r_[rng.uniform(-1.0, 1.0, 200), -1e-3, 1e-3]:
+        soft, hard = hy.damping_force(va.orifice_area_max, sd, c), hy.damping_force(va.orifice_area_min, sd, c)
+        lo, hi = ck.force_interval(sd, c, kp)
+        assert (lo, hi) == pytest.approx((min(soft, hard), max(soft, hard)), rel=1e-12)
+        assert abs(hard) > abs(soft)  # the small orifice damps harder, either way
+        for f, want in ((1.5 * hard, va.orifice_area_min), (0.5 * soft, va.orifice_area_max),
+                        (-hard, va.orifice_area_max)):  # fmt: skip
+            assert ck.area_for_force(f, sd, c, kp) == pytest.approx(want, rel=1e-12)

@@ -40,7 +40,10 @@ BH_STIFFNESS, BH_FORCE_COMP, BH_FORCE_REB, BH_ROLL_REL = 12, 13, 14, 15
 # The inverter of fl_lqr and bounded_hybrid: 1.0 = least squares over the feasible forces, 0.0 =
 # per strut (the paper's); and the weight of the heave error in that fit (1 - it: the roll error's).
 LS_INVERTER, HEAVE_PRIORITY = 16, 17
-N_KP = 18
+# The orifice's part of k at A_max (soft) and A_min (hard), check valve open (s_dot > 0) or shut:
+# the bounds of what a damper can produce, without a division per period.
+K_SOFT_OPEN, K_SOFT_SHUT, K_HARD_OPEN, K_HARD_SHUT = 18, 19, 20, 21
+N_KP = 22
 
 # Control laws with a kernel.
 KIND_PASSIVE, KIND_FL_LQR, KIND_SKYHOOK, KIND_GROUNDHOOK, KIND_HYBRID, KIND_CLIPPED_LQR = 0, 1, 2, 3, 4, 5
@@ -61,6 +64,11 @@ def pack_controller_constants(params: Params) -> np.ndarray:
     kp[BH_FORCE_COMP], kp[BH_FORCE_REB] = ctl.bh_force_compression, ctl.bh_force_rebound
     kp[LS_INVERTER] = 1.0 if ctl.inverter == "least_squares" else 0.0
     kp[HEAVE_PRIORITY] = ctl.heave_priority
+    c = hy.pack_constants(params)  # (the same compiled arithmetic as damping_coefficient's)
+    kp[K_SOFT_OPEN], kp[K_SOFT_SHUT] = hy.orifice_coefficient(va.orifice_area_max, 1.0, c), hy.orifice_coefficient(
+        va.orifice_area_max, -1.0, c)
+    kp[K_HARD_OPEN], kp[K_HARD_SHUT] = hy.orifice_coefficient(va.orifice_area_min, 1.0, c), hy.orifice_coefficient(
+        va.orifice_area_min, -1.0, c)
     return kp
 
 
@@ -80,11 +88,9 @@ def area_for_force(force_n: float, sd: float, c: np.ndarray, kp: np.ndarray) -> 
     """
     if abs(sd) < kp[VELOCITY_THRESHOLD]:
         return kp[AREA_NOMINAL]
-    k_star = force_n / (sd * abs(sd))
-    k_soft = hy.damping_coefficient(kp[AREA_MAX], sd, c)
-    k_hard = hy.damping_coefficient(kp[AREA_MIN], sd, c)
-    k = min(max(k_star, k_soft), k_hard)
-    return clip_area(hy.area_for_coefficient(k, sd, c), kp)
+    # k decreases with the area, so clipping the area is clipping k to [k(A_max), k(A_min)]; a k*
+    # at or below the pipes' (no orifice open enough, or k* < 0) inverts to +inf: A_max
+    return clip_area(hy.area_for_coefficient(force_n / (sd * abs(sd)), sd, c), kp)
 
 
 @njit(cache=True, error_model="numpy")
@@ -142,9 +148,10 @@ def force_interval(sd: float, c: np.ndarray, kp: np.ndarray) -> tuple:
     if abs(sd) < kp[VELOCITY_THRESHOLD]:
         f = hy.damping_coefficient(kp[AREA_NOMINAL], sd, c) * v
         return f, f
-    f_soft = hy.damping_coefficient(kp[AREA_MAX], sd, c) * v
-    f_hard = hy.damping_coefficient(kp[AREA_MIN], sd, c) * v
-    return min(f_soft, f_hard), max(f_soft, f_hard)
+    pipe = hy.pipe_coefficient(sd, c)
+    if sd > 0.0:  # compression: the hard setting pushes back the most
+        return (pipe + kp[K_SOFT_OPEN]) * v, (pipe + kp[K_HARD_OPEN]) * v
+    return (pipe + kp[K_HARD_SHUT]) * v, (pipe + kp[K_SOFT_SHUT]) * v  # rebound: v < 0
 
 
 @njit(cache=True, error_model="numpy")

@@ -119,10 +119,16 @@ def pipe_coefficient(sd: float, c: np.ndarray) -> float:
 
 
 @njit(cache=True, error_model="numpy")
+def orifice_coefficient(area: float, sd: float, c: np.ndarray) -> float:
+    """The orifice's part of k(A_z, s_dot) [N s^2/m^2], the check valve open for s_dot > 0."""
+    open_area = c[C_Z] * area + (c[C_D] * c[A_D] if sd > 0.0 else 0.0)
+    return 0.5 * c[RHO] * c[A2] ** 3 / open_area**2
+
+
+@njit(cache=True, error_model="numpy")
 def damping_coefficient(area: float, sd: float, c: np.ndarray) -> float:
     """k(A_z, s_dot) [N s^2/m^2]: pipes plus orifice with the check valve open for s_dot > 0."""
-    open_area = c[C_Z] * area + (c[C_D] * c[A_D] if sd > 0.0 else 0.0)
-    return pipe_coefficient(sd, c) + 0.5 * c[RHO] * c[A2] ** 3 / open_area**2
+    return pipe_coefficient(sd, c) + orifice_coefficient(area, sd, c)
 
 
 @njit(cache=True, error_model="numpy")
