@@ -46,6 +46,8 @@ for _path in (ROOT, BENCH):  # susp_ros of this checkout, and the sections packa
 
 from sections.common import Output  # noqa: E402
 
+from susp_ros.cpus import graph_cpus  # noqa: E402
+
 DEFAULT_OUT = BENCH / "results" / "latest.json"
 # The registry: section modules of bench/sections, in run order.
 SECTION_MODULES = (
@@ -138,6 +140,8 @@ def machine_info() -> dict:
         "control": control_version,
         "load_average_at_start": load,
         "cpu_capacity_at_start": cpu_capacity(),
+        # where the ROS graph sections' nodes ran (run_graph's default, cpus=auto; susp_ros.cpus)
+        "graph_cpus": graph_cpus("auto"),
     }
 
 

@@ -33,6 +33,8 @@ ARGUMENTS = (
     ("bag", "bags/launch_run", "bag directory the recorder creates (must not exist or be empty); '' = no recorder"),
     ("custom_data", "", "extra key=value;... pairs for the bag's metadata (what ran is always taken from the nodes)"),
     ("params_file", "", "model params file (default: the package's config/params.yaml)"),
+    ("cpus", "auto", "auto: plant and controller on one CPU, recorder and road on another (machines with 2 or "
+     "more); off: the OS places the nodes"),
 )
 
 
@@ -48,6 +50,7 @@ def _nodes(context, *args, **kwargs):
         value["duration"],
         os.path.abspath(value["bag"]) if value["bag"] else None,
         custom_data=value["custom_data"],
+        cpus=value["cpus"],
     )
     actions = []
     nodes = {}

@@ -78,6 +78,11 @@ def bench_table(doc: dict) -> str:
         rows[-1:-1] = [f"The host gave this VM {start:.2f} cores' worth of CPU at the start of the run and "
                        f"{end:.2f} at its end (`cpu_capacity`: {m.get('cores', '?')} processes spinning at once "
                        "vs one alone)."]  # fmt: skip
+    pinned = m.get("graph_cpus")
+    if pinned is not None:
+        where = ("plant and controller on CPU {plant}, recorder and road on CPU {road}".format(**pinned) if pinned
+                 else "placed by the OS")  # fmt: skip
+        rows[-1:-1] = [f"ROS graph nodes: {where} (`python -m susp_ros.run --cpus auto`, the default)."]
     rows += ["| figure | value | target | met |", "|---|---|---|---|"]
     unmeasured = doc.get("unmeasured", {})
     for key, (target, ok) in BENCH_TARGETS.items():

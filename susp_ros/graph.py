@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .cpus import CPU_MODES, graph_cpus
 from .errors import InputError
 
 MODES = ("lockstep", "realtime")
@@ -65,6 +66,7 @@ def graph_spec(
     bag: str | Path | None = None,
     *,
     custom_data: str = "",
+    cpus: str = "auto",
 ) -> list[NodeSpec]:
     """The nodes of one run, in start order, with their node parameters.
 
@@ -82,6 +84,10 @@ def graph_spec(
     custom_data
         Extra ``key=value;...`` pairs for the bag's metadata. The scenario, controller, mode and
         duration there always come from what the nodes report, never from here.
+    cpus
+        ``auto``: each node's ``cpu`` as :func:`susp_ros.cpus.graph_cpus` plans it for the
+        CPUs this process may use (plant and controller on one, recorder and road on another, with 2
+        or more); ``off``: none, the OS places them.
     """
     if mode not in MODES:
         raise InputError(f"mode: must be one of {', '.join(MODES)} (got {mode!r})")
@@ -89,6 +95,8 @@ def graph_spec(
         raise InputError(f"scenario: must be a non-empty string (got {scenario!r})")
     if not isinstance(controller, str) or not controller:
         raise InputError(f"controller: must be a non-empty string (got {controller!r})")
+    if cpus not in CPU_MODES:
+        raise InputError(f"cpus: must be one of {', '.join(CPU_MODES)} (got {cpus!r})")
     duration = _duration(duration_s)
     recorded = bag is not None
     extra = 1 if recorded else 0  # the recorder is one more subscriber of every topic
@@ -110,6 +118,10 @@ def graph_spec(
     if mode == "realtime":
         plant["telemetry_rate"] = TELEMETRY_RATE_HZ
     nodes.append(NodeSpec("plant", plant))
+    pinned = graph_cpus(cpus)
+    for spec in nodes:
+        if spec.name in pinned:
+            spec.parameters["cpu"] = pinned[spec.name]
     return nodes
 
 

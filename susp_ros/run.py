@@ -2,6 +2,7 @@
 
     python -m susp_ros.run --scenario S --controller C --bag bags/NAME
                            [--mode lockstep|realtime] [--duration SECONDS] [--config FILE]
+                           [--cpus auto|off]
 
 Starts recorder, road, controller and plant (the same executables ``ros2 run susp_ros
 <node>`` runs) on one ROS domain with the loopback-only DDS profile, waits for the plant
@@ -28,6 +29,7 @@ from .cli import UserError, check_new_dir, user_errors
 from .control import CONTROLLERS
 from .core.params import default_config_path, load_params
 from .core.scenarios import make_road
+from .cpus import CPU_MODES
 from .graph import NODE_ORDER, graph_spec, ros_args
 from .ros.env import ros_env
 
@@ -99,8 +101,11 @@ def run_graph(
     domain_id: int | None = None,
     timeout_s: float | None = None,
     quiet: bool = False,
+    cpus: str = "auto",
 ) -> int:
-    """Run one graph; returns 0 when every node ended cleanly and the bag is complete."""
+    """Run one graph; returns 0 when every node ended cleanly and the bag is complete. ``cpus``: see
+    :func:`susp_ros.graph.graph_spec` (``auto`` pins the control loop and the recording to CPUs of
+    their own)."""
     config = Path(config or default_config_path()).resolve()
     params = load_params(config)  # validate before starting anything
     make_road(params, scenario)
@@ -117,7 +122,7 @@ def run_graph(
     env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1]) + os.pathsep + env.get("PYTHONPATH", "")
     if timeout_s is None:
         timeout_s = 120.0 + 30.0 * duration * (2.0 if mode == "lockstep" else 1.5)
-    specs = {spec.name: spec for spec in graph_spec(scenario, controller, mode, duration, bag.resolve())}
+    specs = {spec.name: spec for spec in graph_spec(scenario, controller, mode, duration, bag.resolve(), cpus=cpus)}
     run = GraphRun()
     logdir = Path(tempfile.mkdtemp(prefix=f"susp_ros_{bag.name}_"))  # node logs, kept for a failed run
     progress = {"t": 0.0}
@@ -213,6 +218,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--config", help="params file (default: config/params.yaml)")
     ap.add_argument("--domain-id", type=int, help=f"ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or {DEFAULT_DOMAIN_ID})")
     ap.add_argument("--timeout", type=float, help="wall-clock limit [s] for the whole run")
+    ap.add_argument("--cpus", default="auto", choices=CPU_MODES,
+                    help="auto: plant and controller on one CPU, recorder and road on another (2 or more "
+                         "CPUs); off: the OS places the nodes")  # fmt: skip
     args = ap.parse_args(argv)
     with user_errors():
         return run_graph(
@@ -224,6 +232,7 @@ def main(argv: list[str] | None = None) -> int:
             config=Path(args.config) if args.config else None,
             domain_id=args.domain_id,
             timeout_s=args.timeout,
+            cpus=args.cpus,
         )
 
 

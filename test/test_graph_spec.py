@@ -9,6 +9,7 @@ import pytest
 import yaml
 from helpers import ROOT
 
+from susp_ros.cpus import allowed_cpus, check_cpu, graph_cpus
 from susp_ros.errors import InputError
 from susp_ros.graph import LOOKAHEAD, NODE_ORDER, graph_spec, ros_args
 
@@ -32,6 +33,29 @@ def test_graph_spec_without_bag_has_no_recorder_and_no_extra_subscribers():
     assert list(nodes) == ["road", "controller", "plant"]
     assert nodes["plant"]["min_subscribers"] == 0 and nodes["controller"]["min_subscribers"] == 1
     assert nodes["road"]["lookahead"] == LOOKAHEAD["lockstep"] and nodes["plant"]["duration"] == 0.0
+
+
+def test_cpus_auto_gives_the_control_loop_and_the_recording_a_cpu_each():
+    assert graph_cpus("auto", frozenset({0, 1})) == {"plant": 0, "controller": 0, "recorder": 1, "road": 1,
+                                                     "player": 1}  # fmt: skip
+    assert graph_cpus("auto", frozenset({7, 2, 5}))["plant"] == 2 and graph_cpus("auto", frozenset({7, 2, 5}))[
+        "road"] == 5
+    assert graph_cpus("auto", frozenset({3})) == {} and graph_cpus("off", frozenset({0, 1})) == {}
+    nodes = {n.name: n.parameters for n in graph_spec("same_time", "fl_lqr", "lockstep", 1.0, "/tmp/b", cpus="off")}
+    assert all("cpu" not in p for p in nodes.values())
+    nodes = {n.name: n.parameters for n in graph_spec("same_time", "fl_lqr", "lockstep", 1.0, "/tmp/b")}
+    if len(allowed_cpus()) >= 2:  # this machine: the default pins
+        first, second = sorted(allowed_cpus())[:2]
+        assert nodes["plant"]["cpu"] == nodes["controller"]["cpu"] == first
+        assert nodes["recorder"]["cpu"] == nodes["road"]["cpu"] == second
+    with pytest.raises(InputError, match="cpus"):
+        graph_spec("same_time", "fl_lqr", "lockstep", 1.0, None, cpus="all")
+
+
+def test_cpu_rule():
+    assert check_cpu(-1) is None  # the OS decides
+    assert check_cpu(min(allowed_cpus())) is None
+    assert "not one this process may use" in check_cpu(4095)
 
 
 @pytest.mark.parametrize(
@@ -89,7 +113,8 @@ def test_launch_file_starts_graph_spec_nodes_with_names_and_the_arguments():
     assert all(a.description for a in declared.values())  # for --show-args
     context = LaunchContext()
     args = {"scenario": "different_time", "controller": "passive", "mode": "realtime", "duration": "2.0",
-            "bag": "/tmp/launch_bag", "custom_data": "", "params_file": str(ROOT / "config" / "params.yaml")}
+            "bag": "/tmp/launch_bag", "custom_data": "", "params_file": str(ROOT / "config" / "params.yaml"),
+            "cpus": "auto"}
     context.launch_configurations.update(args)
     opaque = next(a for a in description.entities if isinstance(a, OpaqueFunction))
     nodes = [a for a in opaque.execute(context) if isinstance(a, Node)]

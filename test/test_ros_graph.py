@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -165,10 +166,30 @@ def test_p_overrides_win_over_the_shipped_params_file_and_read_only_is_refused()
         plant.wait(timeout=20)
 
 
+def test_cpu_affinity_pins_every_thread_of_the_node():
+    """`ros2 run susp_ros road --ros-args -p cpu:=<n>`: all its threads (DDS's too) on that CPU."""
+    cpu = max(os.sched_getaffinity(0))
+    env = cli_env(ros_env(next_domain()))
+    cmd = [sys.executable, "-m", "susp_ros.ros.road_node", "--ros-args", "--params-file", CONFIG,
+           "-p", f"cpu:={cpu}", "-p", "startup_timeout:=0.0"]  # fmt: skip
+    road = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        # the parameter service answers once the node spins, and it pins itself before that
+        assert _probe(env, "get-param", "/road", "cpu") == cpu
+        tasks = Path(f"/proc/{road.pid}/task")
+        allowed = {t.name: os.sched_getaffinity(int(t.name)) for t in tasks.iterdir()}
+        assert len(allowed) >= 3 and all(cpus == {cpu} for cpus in allowed.values()), allowed
+        assert _probe(env, "describe-param", "/road", "cpu")["read_only"]
+    finally:
+        road.send_signal(signal.SIGINT)
+        road.wait(timeout=20)
+
+
 def test_bad_override_at_start_is_one_line_naming_the_parameter():
     env = cli_env(ros_env(next_domain()))
     for arg, needle in (("mode:=fast", "mode"), ("duration:=soon", "duration"), ("vehicle.body_mass:=-3.0",
-                        "vehicle.body_mass"), ("min_subscribers:=1000", "min_subscribers")):  # fmt: skip
+                        "vehicle.body_mass"), ("min_subscribers:=1000", "min_subscribers"),
+                        ("cpu:=4095", "cpu"), ("cpu:=first", "cpu")):  # fmt: skip
         proc = subprocess.run(
             [sys.executable, "-m", "susp_ros.ros.plant_node", "--ros-args", "--params-file", CONFIG, "-p", arg],
             env=env, capture_output=True, text=True, timeout=60,

@@ -22,7 +22,7 @@ from ..errors import SuspRosError
 from . import cdr
 from . import convert as cv
 from . import topics as tp
-from .node_main import ConfigReporter, GraphWait, ReadyGate, run_node, subscribers_missing
+from .node_main import CPU_AFFINITY, ConfigReporter, GraphWait, ReadyGate, run_node, subscribers_missing
 from .parameters import NodeParam, declare_model_parameters, declare_node_parameters, install_validation
 
 NODE_PARAMS = (
@@ -31,6 +31,7 @@ NODE_PARAMS = (
               "(the plant, + 1 with a recorder)", int_range=(0, 64)),
     NodeParam("startup_timeout", 60.0, "wall time [s] to wait for the plant and the command subscribers "
               "before giving up with an error; 0 = wait forever", float_range=(0.0, 86400.0)),
+    CPU_AFFINITY,
 )  # fmt: skip
 READ_ONLY_GROUPS = ("road", "sim")
 

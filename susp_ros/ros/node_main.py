@@ -14,9 +14,19 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 
+from ..cpus import check_cpu, pin_process
 from ..errors import SuspRosError
 from . import convert as cv
 from . import topics as tp
+from .parameters import NodeParam
+
+#: Every node's: the CPU its process runs on (``python -m susp_ros.run`` and the launch file set it
+#: from their cpus argument, see :mod:`susp_ros.cpus`).
+CPU_AFFINITY = NodeParam(
+    "cpu", -1, "the CPU this node's process runs on, all its threads (as taskset -a -c would); -1 = wherever "
+    "the OS puts it. python -m susp_ros.run and the launch file set it (cpus:=auto)",
+    int_range=(-1, 4095), check=check_cpu,
+)
 
 
 class _Outcome:
@@ -179,6 +189,14 @@ def drain(node, limit: int = 10000) -> int:
     return done
 
 
+def _pin(node) -> None:
+    """Pin the process to the node's ``cpu`` (declared and checked with its NODE_PARAMS)."""
+    cpu = node.get_parameter(CPU_AFFINITY.name).value if node.has_parameter(CPU_AFFINITY.name) else -1
+    if cpu >= 0:
+        pin_process(cpu)
+        node.get_logger().info(f"running on CPU {cpu}")
+
+
 def run_node(factory: Callable[[], object], args: list[str] | None = None) -> int:
     """Create the node with ``factory`` and spin it until done, interrupted or shut down.
 
@@ -195,6 +213,7 @@ def run_node(factory: Callable[[], object], args: list[str] | None = None) -> in
     status = 0
     try:
         node = factory()
+        _pin(node)
         events = os.environ.get("SUSP_ROS_EXECUTOR", "events") == "events"
         executor = EventsExecutor() if events else SingleThreadedExecutor()
         executor.add_node(node)

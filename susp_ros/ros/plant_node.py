@@ -33,7 +33,7 @@ from ..engine.period import N_COLUMNS, period_outputs, period_step, warm_up
 from . import cdr
 from . import convert as cv
 from . import topics as tp
-from .node_main import ConfigReporter, GraphWait, finish_run, run_node, subscribers_missing, wait_acked
+from .node_main import CPU_AFFINITY, ConfigReporter, GraphWait, finish_run, run_node, subscribers_missing, wait_acked
 from .parameters import NodeParam, declare_model_parameters, declare_node_parameters, install_validation
 from .views import PlantViews
 
@@ -58,6 +58,7 @@ NODE_PARAMS = (
               "fallback", float_range=(0.0, 10.0), read_only=False),
     NodeParam("max_command_age", 0.005, "a command answering a state older than this [s of sim time] is "
               "rejected as stale", float_range=(0.0, 10.0), read_only=False),
+    CPU_AFFINITY,
 )  # fmt: skip
 
 

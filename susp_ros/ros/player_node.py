@@ -24,7 +24,7 @@ from rclpy.node import Node
 from ..bag.reader import read_bag
 from ..errors import InputError
 from . import topics as tp
-from .node_main import GraphWait, finish_run, run_node, stop_requested, wait_acked
+from .node_main import CPU_AFFINITY, GraphWait, finish_run, run_node, stop_requested, wait_acked
 from .parameters import NodeParam, declare_node_parameters
 
 NODE_PARAMS = (
@@ -37,6 +37,7 @@ NODE_PARAMS = (
               "subscribers already running are found", float_range=(0.0, 60.0)),
     NodeParam("startup_timeout", 60.0, "wall time [s] to wait for the subscribers before giving up with an "
               "error; 0 = wait forever", float_range=(0.0, 86400.0)),
+    CPU_AFFINITY,
 )  # fmt: skip
 ACK_EVERY = 1000  # messages between acknowledgement waits at rate 0 (well below tp.DEPTH per topic)
 

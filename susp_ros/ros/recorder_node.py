@@ -23,7 +23,7 @@ from ..bag.writer import BagWriter, qos_profile, qos_profiles_yaml
 from ..cli import check_new_dir
 from ..errors import InputError, SuspRosError
 from . import topics as tp
-from .node_main import fail_run, finish_run, run_node
+from .node_main import CPU_AFFINITY, fail_run, finish_run, run_node
 from .parameters import NodeParam, declare_node_parameters
 
 RUN_COMPLETE = "run complete"
@@ -56,6 +56,7 @@ NODE_PARAMS = (
               "error", float_range=(0.0, 3600.0)),
     NodeParam("custom_data", "", "extra key=value pairs separated by ';' for metadata.yaml custom_data "
               f"(the keys {', '.join(FACTS)} always come from the nodes' reports)"),
+    CPU_AFFINITY,
 )  # fmt: skip
 
 

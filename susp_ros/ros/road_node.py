@@ -18,7 +18,7 @@ from ..core.road import road_on_grid
 from ..core.scenarios import make_road, road_warnings
 from . import cdr
 from . import topics as tp
-from .node_main import ConfigReporter, GraphWait, ReadyGate, run_node, subscribers_missing
+from .node_main import CPU_AFFINITY, ConfigReporter, GraphWait, ReadyGate, run_node, subscribers_missing
 from .parameters import NodeParam, declare_model_parameters, declare_node_parameters, install_validation
 
 NODE_PARAMS = (
@@ -32,6 +32,7 @@ NODE_PARAMS = (
               int_range=(1, 1000), read_only=False),
     NodeParam("startup_timeout", 60.0, "wall time [s] to wait for the plant and the road subscribers before "
               "giving up with an error; 0 = wait forever", float_range=(0.0, 86400.0)),
+    CPU_AFFINITY,
 )  # fmt: skip
 
 
