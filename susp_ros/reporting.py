@@ -288,6 +288,17 @@ def fidelity_lines(runs: Runs, scenarios: list[str], controllers: list[str]) -> 
     return lines + [""]
 
 
+def _save_figure(fig, path: Path) -> None:
+    """Lay out ``fig`` and write it to ``path`` whole (a temporary file renamed over it), then free it."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    tmp = path.with_name(path.stem + ".tmp.png")
+    fig.savefig(tmp, dpi=90)
+    plt.close(fig)
+    tmp.replace(path)
+
+
 def plot_scenario(scenario: str, runs: Runs, controller: str, path: Path) -> None:
     """Figure 5/6 style: the five signals vs time, passive against ``controller``."""
     import matplotlib
@@ -308,11 +319,7 @@ def plot_scenario(scenario: str, runs: Runs, controller: str, path: Path) -> Non
     axes[0].legend(loc="upper right", fontsize=8)
     axes[0].set_title(f"{scenario}: passive vs {controller}")
     axes[-1].set_xlabel("time (s)")
-    fig.tight_layout()
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=90)
-    plt.close(fig)
-    tmp.replace(path)
+    _save_figure(fig, path)
 
 
 #: The paper's figures of its two situations (section 5), and the one number its text gives for
@@ -363,11 +370,7 @@ def plot_paper_figure(scenario: str, runs: Runs, controller: str, path: Path) ->
         ax.legend(loc="upper right", fontsize=6, ncol=2)
     axes[0].set_title(f"paper's {PAPER_FIGURES[scenario]} ({scenario}), unloaded-tires start: passive vs {controller}")
     axes[-1].set_xlabel("time (s)")
-    fig.tight_layout()
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=90)
-    plt.close(fig)
-    tmp.replace(path)
+    _save_figure(fig, path)
 
 
 def paper_figure_lines(drop_runs: Runs, out: Path, controller: str, first_bump_s: float) -> list[str]:
