@@ -86,7 +86,8 @@ def _check(args):
 
 
 def local_cluster(n_workers: int):
-    """A LocalCluster of processes on 127.0.0.1 only, one thread each, no dashboard."""
+    """A LocalCluster of processes on 127.0.0.1 only, one thread each, no dashboard (the scheduler still
+    serves its small HTTP endpoint, /health and the like, on 127.0.0.1)."""
     from distributed import LocalCluster
 
     return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, host="127.0.0.1",
