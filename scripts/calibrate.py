@@ -46,9 +46,10 @@ from susp_ros.cli import (  # noqa: E402
     write_atomic,
 )
 from susp_ros.config_edit import update_params_file  # noqa: E402
-from susp_ros.core.metrics import PAPER_INTERVALS, PAPER_PRINTED, TABLE_METRICS, interval_log_error, printed_interval  # noqa: E402
+from susp_ros.core.metrics import PAPER_PRINTED, TABLE_METRICS, printed_interval  # noqa: E402
 from susp_ros.core.params import default_config_path, load_params, with_overrides  # noqa: E402
 from susp_ros.engine.experiment import run  # noqa: E402
+from susp_ros.reporting import passive_fit_error  # noqa: E402
 
 SCENARIOS = (("same_time", "Table 2"), ("different_time", "Table 3"))
 SPEED_RANGE = (1.0, 30.0)  # m/s
@@ -110,11 +111,10 @@ def all_entries(params, values: dict) -> list[tuple[str, str, str, float, str]]:
 
 
 def entry_error(entry: tuple[str, str, str, float, str]) -> float:
-    """ln(model / paper) of one entry of :func:`all_entries`, the paper's value being the interval its
-    printed digits allow (0 inside)."""
+    """ln(model / paper) of one entry of :func:`all_entries` (reporting.passive_fit_error: 0 inside the
+    interval the printed digits allow)."""
     table, name, kind, model, _ = entry
-    scenario = next(s for s, t in SCENARIOS if t == table)
-    return interval_log_error(model, PAPER_INTERVALS[scenario][name]["passive"][kind])
+    return passive_fit_error(model, next(s for s, t in SCENARIOS if t == table), name, kind)
 
 
 def objective(params, values: dict) -> float:

@@ -57,11 +57,12 @@ def main(argv: list[str] | None = None) -> int:
             runs[(scenario, name)] = (result.columns, metrics)
         # the paper's Figures 5 and 6: its runs start with unloaded tires
         drop = with_overrides(params, {"sim.initial_condition": "unloaded_tires"})
+        drop_plant = Plant(drop)
         drop_runs = {}
         for scenario in figure_scenarios:
             for name in ("passive", "fl_lqr"):
                 print(f"[compare] {scenario} {name} from unloaded tires (Figures 5/6)", file=sys.stderr, flush=True)
-                result, metrics = run(drop, scenario, name)
+                result, metrics = run(drop, scenario, name, plant=drop_plant)
                 drop_runs[(scenario, name)] = (result.columns, metrics)
         md = write_report(
             runs,

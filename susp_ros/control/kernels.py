@@ -155,6 +155,20 @@ def force_interval(sd: float, c: np.ndarray, kp: np.ndarray) -> tuple:
 
 
 @njit(cache=True, error_model="numpy")
+def force_box(x: np.ndarray, c: np.ndarray, kp: np.ndarray) -> tuple:
+    """(lo_l, hi_l, lo_r, hi_r): :func:`force_interval` of both struts at state ``x``."""
+    _, _, sd_l, sd_r = strut_kinematics(x, c)
+    lo_l, hi_l = force_interval(sd_l, c, kp)
+    lo_r, hi_r = force_interval(sd_r, c, kp)
+    return lo_l, hi_l, lo_r, hi_r
+
+
+@njit(cache=True, error_model="numpy")
+def _in_box(t_l: float, t_r: float, lo_l: float, hi_l: float, lo_r: float, hi_r: float) -> bool:
+    return lo_l <= t_l <= hi_l and lo_r <= t_r <= hi_r
+
+
+@njit(cache=True, error_model="numpy")
 def _ls_cost(f_l: float, f_r: float, t_l: float, t_r: float, w_h: float, w_r: float) -> float:
     e_h = (f_l + f_r) - (t_l + t_r)
     e_r = (f_l - f_r) - (t_l - t_r)
@@ -177,7 +191,7 @@ def least_squares_forces(t_l: float, t_r: float, lo_l: float, hi_l: float, lo_r:
     Exact: a demand inside the box is returned as it is; otherwise the minimum of this convex
     quadratic lies on an edge of the box, and each edge is a 1-D quadratic minimized in closed form.
     """
-    if lo_l <= t_l <= hi_l and lo_r <= t_r <= hi_r:
+    if _in_box(t_l, t_r, lo_l, hi_l, lo_r, hi_r):
         return t_l, t_r
     w_h = heave_priority / (c[M_B] * c[M_B])
     q = c[A_HALF] / c[J_ROLL]
@@ -201,10 +215,8 @@ def least_squares_forces(t_l: float, t_r: float, lo_l: float, hi_l: float, lo_r:
 @njit(cache=True, error_model="numpy")
 def feasible_forces(x: np.ndarray, t_l: float, t_r: float, c: np.ndarray, kp: np.ndarray) -> tuple:
     """The demand (t_l, t_r) [N] realized by least squares over what both dampers can produce at
-    ``x`` (:func:`least_squares_forces` with the box of :func:`force_interval`)."""
-    _, _, sd_l, sd_r = strut_kinematics(x, c)
-    lo_l, hi_l = force_interval(sd_l, c, kp)
-    lo_r, hi_r = force_interval(sd_r, c, kp)
+    ``x`` (:func:`least_squares_forces` with the box of :func:`force_box`)."""
+    lo_l, hi_l, lo_r, hi_r = force_box(x, c, kp)
     return least_squares_forces(t_l, t_r, lo_l, hi_l, lo_r, hi_r, c, kp[HEAVE_PRIORITY])
 
 
@@ -226,10 +238,8 @@ def demand_saturated(kind: int, x: np.ndarray, c: np.ndarray, kp: np.ndarray, ga
     if kind == KIND_PASSIVE:
         return False
     t_l, t_r = desired_forces(kind, x, c, kp, gain)
-    _, _, sd_l, sd_r = strut_kinematics(x, c)
-    lo_l, hi_l = force_interval(sd_l, c, kp)
-    lo_r, hi_r = force_interval(sd_r, c, kp)
-    return not (lo_l <= t_l <= hi_l and lo_r <= t_r <= hi_r)
+    lo_l, hi_l, lo_r, hi_r = force_box(x, c, kp)
+    return not _in_box(t_l, t_r, lo_l, hi_l, lo_r, hi_r)
 
 
 @njit(cache=True, error_model="numpy")
