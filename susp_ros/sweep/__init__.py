@@ -20,10 +20,13 @@ A study file (``--study``, e.g. ``config/studies/robustness.yaml``) names the sa
 grids' products one after the other, rows as above (:func:`susp_ros.engine.study.study_specs`).
 
 ``report`` writes ``sweep.md`` and plots: each headline metric against each swept value per
-controller, and comfort (Wk RMS) against road holding (dynamic tire load) per controller.
+controller, and comfort (Wk RMS) against road holding (dynamic tire load) per controller; for a
+study with road cases and a passive run also the robustness report (:mod:`~susp_ros.sweep.robustness`:
+every controller against passive case by case, ``robustness.md``, ``summary.json``, plots).
 
 The modules: :mod:`~susp_ros.sweep.command` (the command line), :mod:`~susp_ros.sweep.cluster`
 (Dask: the local cluster, the check of an existing one, the map of the runs),
-:mod:`~susp_ros.sweep.store` (the Parquet file) and :mod:`~susp_ros.sweep.summary` (``sweep.md``
-and its plots). The runs themselves are :mod:`susp_ros.engine.study` (no Dask).
+:mod:`~susp_ros.sweep.store` (the Parquet file), :mod:`~susp_ros.sweep.summary` (``sweep.md``
+and its plots) and :mod:`~susp_ros.sweep.robustness` (the robustness report).
+The runs themselves are :mod:`susp_ros.engine.study` (no Dask).
 """

@@ -16,6 +16,7 @@ from ..core.rules import check_duration
 from ..engine import study
 from ..errors import InputError, UserError
 from ..files import check_output_dir, check_writable
+from . import robustness
 from .cluster import connect, local_cluster, map_runs
 from .store import read_sweep, write_parquet
 from .summary import write_summary
@@ -133,13 +134,19 @@ def run_sweep(argv: list[str]) -> int:
 def run_report(argv: list[str]) -> int:
     ap = ArgumentParser(prog="python -m susp_ros.sweep report", description="tables and plots of a sweep")
     ap.add_argument("parquet")
-    ap.add_argument("--out", help="folder for sweep.md and the plots (default: beside the file)")
+    ap.add_argument("--out", help="folder for sweep.md and the plots (default: beside the file); a study with "
+                    "road cases and passive also gets robustness.md, summary.json and its plots")  # fmt: skip
     args = ap.parse_args(argv)
     with user_errors():
         rows, meta = read_sweep(args.parquet)
+        robust = robustness.applies(rows, meta)
+        if robust:
+            robustness.check_columns(rows, str(args.parquet))
         out = check_output_dir(args.out or Path(args.parquet).with_suffix(""), "--out")
         md = write_summary(rows, meta, Path(out))
         print(f"[sweep] wrote {md}")
+        if robust:
+            print(f"[sweep] wrote {robustness.write_robustness(rows, meta, Path(out))}")
     return 0
 
 
