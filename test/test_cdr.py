@@ -8,6 +8,7 @@ import pytest
 rclpy_serialization = pytest.importorskip("rclpy.serialization")
 
 from susp_ros.interface import decode  # noqa: E402
+from susp_ros.interface.markers import VehicleFrame, vehicle_shapes  # noqa: E402
 from susp_ros.interface.topics import JOINT_NAMES  # noqa: E402
 from susp_ros.ros import cdr  # noqa: E402
 from susp_ros.ros import convert as cv  # noqa: E402
@@ -40,13 +41,17 @@ def test_every_per_period_message_matches_rclpy(ns):
         heights = [tuple(v) for v in rng.normal(size=(n, 2)) * 0.01]
         dist = list(rng.uniform(0.0, 100.0, size=n))
         cases.append((cdr.road(stamps, heights, dist, 1.0), cv.road_msg(stamps, heights, dist, 1.0)))
+    frame = VehicleFrame(*(rng.normal(size=6) * 0.05), *rng.uniform(2.82e-6, 4.23e-5, size=2))
+    shapes = vehicle_shapes(frame, 1.0, 2.82e-6, 4.23e-5)
+    cases.append((cdr.markers(ns, shapes), cv.markers_msg(ns, shapes)))
     for fast, msg in cases:
         name = type(msg).__name__
         ref = serialize(msg)
         assert len(fast) == len(ref), name
         # rclpy (Fast CDR) leaves alignment padding uninitialized; ours is zero: every other byte is equal
         differ = [i for i, (a, b) in enumerate(zip(fast, ref, strict=True)) if a != b]
-        padding = 16 + 8 * len(getattr(msg, "poses", ()))  # at most, the PoseStampeds of a Path having some
+        # at most, the PoseStampeds of a Path having some, and the padding after a Marker's strings, bools and float32s
+        padding = 16 + 8 * len(getattr(msg, "poses", ())) + 32 * len(getattr(msg, "markers", ()))
         assert all(fast[i] == 0 for i in differ) and len(differ) <= padding, (name, differ)
         assert deserialize_message(fast, type(msg)) == msg, name
         assert serialize(deserialize_message(fast, type(msg)))[:4] == fast[:4]  # same encapsulation

@@ -60,7 +60,9 @@ def test_project_reader_reads_the_frozen_bag():
     assert bag.counts == whole["counts"] and bag.topics == whole["types"]
     by_topic = bag.by_topic()
     assert {t: len(v) for t, v in by_topic.items()} == whole["counts"]  # metadata.yaml and the file agree
-    assert set(bag.topics) == {t.name for t in tp.ALL_TOPICS}
+    # every topic of the table but the picture of the vehicle, which the frozen bag predates: a bag
+    # without /suspension/markers still reads
+    assert set(bag.topics) == {t.name for t in tp.ALL_TOPICS if t is not tp.MARKERS}
     for sample in whole["samples"]:
         _matches(by_topic[sample["topic"]][sample["index"]].msg, sample["value"], sample["topic"])
     clock = [m.msg.clock.sec * 10**9 + m.msg.clock.nanosec for m in by_topic[tp.CLOCK.name]]

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from . import markers as mk
+
 NS = "/suspension"
 #: header.frame_id of an applied orifice message whose period ran on the plant's passive fallback.
 FRAME_PASSIVE_FALLBACK = "passive_fallback"
@@ -125,6 +127,20 @@ CONFIG = Topic(
     latched=True,
 )
 
+MARKERS = Topic(
+    f"{NS}/markers",
+    "visualization_msgs/msg/MarkerArray",
+    "plant",
+    f"the half-vehicle seen from behind, frame road (x along the road, y left, z up), ns {mk.NAMESPACE!r}: id "
+    f"{mk.BODY} body (cube, pose.position.z = {mk.BODY_HEIGHT:g} m + z_b, orientation = roll theta about x), "
+    f"{mk.LEFT_WHEEL} and {mk.RIGHT_WHEEL} the left and right wheels (cylinders at y = +-a, z = {mk.WHEEL_HEIGHT:g} m "
+    f"+ z_w), {mk.LEFT_STRUT} and {mk.RIGHT_STRUT} the struts (line strips body -> wheel centre, red at A_min to "
+    f"blue at A_max of the applied area), {mk.ROAD} the road under the tires (line strip at the road heights "
+    "z_lr, z_rr); header.stamp = t_k (susp_ros/interface/markers.py)",
+    "at the plant's display_rate of sim time (every period k with k % round(control_rate / display_rate) == 0; "
+    "none when display_rate is 0)",
+)
+
 PLANT_TOPICS = (
     CLOCK,
     JOINT_STATES,
@@ -134,6 +150,7 @@ PLANT_TOPICS = (
     BODY_ACCEL,
     STRUTS,
     ORIFICE_APPLIED,
+    MARKERS,
 )
 ALL_TOPICS = (*PLANT_TOPICS, ORIFICE_COMMAND, ROAD, DIAGNOSTICS, CONFIG)
 BY_NAME = {t.name: t for t in ALL_TOPICS}

@@ -24,6 +24,7 @@ import struct
 from collections.abc import Sequence
 from typing import NamedTuple
 
+from ..interface import markers as mk
 from ..interface.decode import road_pairs
 from ..interface.topics import (
     FRAME_BODY,
@@ -204,6 +205,97 @@ def road(
             stamp_at, pose_at = next(poses)
             _STAMP.pack_into(buf, stamp_at, sec, nsec)
             _POSE.pack_into(buf, pose_at, dist, y, height, 0.0, 0.0, 0.0, 1.0)
+    return bytes(buf)
+
+
+# visualization_msgs/Marker type constants of the shapes' kinds, and its ADD action.
+MARKER_TYPES = {mk.CUBE: 1, mk.CYLINDER: 3, mk.LINE_STRIP: 4}
+_MARKER_ADD = 0
+
+
+class _Packer:
+    """A CDR writer of values (a message whose layout changes with its contents)."""
+
+    def __init__(self) -> None:
+        self.buf = bytearray(_ENCAPSULATION)
+
+    def align(self, n: int) -> None:
+        self.buf += b"\x00" * ((-(len(self.buf) - 4)) % n)
+
+    def pack(self, align: int, fmt: str, *values) -> None:
+        self.align(align)
+        self.buf += struct.pack("<" + fmt, *values)
+
+    def string(self, text: bytes) -> None:
+        self.pack(4, "I", len(text) + 1)
+        self.buf += text + b"\x00"
+
+    def stamp(self, ns: int, frame: bytes) -> None:
+        self.pack(4, "iI", ns // 1_000_000_000, ns % 1_000_000_000)
+        self.string(frame)
+
+
+class _MarkersLayout:
+    """A MarkerArray of shapes of given ids, kinds and point counts: its template (written by
+    :class:`_Packer`) and where each marker's stamp, pose and scale, colour and points go."""
+
+    def __init__(self, shapes: Sequence[mk.Shape]) -> None:
+        w = _Packer()
+        frame, namespace = FRAME_ROAD.encode(), mk.NAMESPACE.encode()
+        w.pack(4, "I", len(shapes))
+        self.at = []
+        for s in shapes:
+            w.align(4)
+            stamp_at = len(w.buf)
+            w.stamp(0, frame)
+            w.string(namespace)
+            w.pack(4, "3i", s.id, MARKER_TYPES[s.kind], _MARKER_ADD)
+            w.align(8)
+            pose_at = len(w.buf)
+            w.pack(8, "10d", *s.position, *s.orientation, *s.scale)
+            w.align(4)
+            colour_at = len(w.buf)
+            w.pack(4, "4f", *s.colour)
+            w.pack(4, "iI?", 0, 0, False)  # lifetime 0 (forever), frame_locked
+            w.pack(4, "I", len(s.points))
+            if s.points:
+                w.align(8)
+            points_at = len(w.buf)
+            w.buf += b"\x00" * (24 * len(s.points))
+            w.pack(4, "I", 0)  # colors
+            w.string(b"")  # texture_resource
+            w.stamp(0, b"")  # texture: header, format, data
+            w.string(b"")
+            w.pack(4, "I", 0)
+            w.pack(4, "I", 0)  # uv_coordinates
+            w.string(b"")  # text
+            w.string(b"")  # mesh_resource
+            w.string(b"")  # mesh_file: filename, data
+            w.pack(4, "I", 0)
+            w.pack(1, "?", False)  # mesh_use_embedded_materials
+            self.at.append((stamp_at, pose_at, colour_at, points_at, struct.Struct(f"<{3 * len(s.points)}d")))
+        self.template = bytes(w.buf)
+
+
+_POSE_SCALE = struct.Struct("<10d")
+_COLOUR = struct.Struct("<4f")
+_MARKERS: dict[tuple, _MarkersLayout] = {}
+
+
+def markers(ns: int, shapes: Sequence[mk.Shape]) -> bytes:
+    """The CDR of :func:`susp_ros.ros.convert.markers_msg` (a MarkerArray in frame road)."""
+    key = tuple((s.id, s.kind, len(s.points)) for s in shapes)
+    layout = _MARKERS.get(key)
+    if layout is None:
+        layout = _MARKERS[key] = _MarkersLayout(shapes)
+    buf = bytearray(layout.template)
+    sec, nsec = ns // 1_000_000_000, ns % 1_000_000_000
+    for s, (stamp_at, pose_at, colour_at, points_at, points) in zip(shapes, layout.at, strict=True):
+        _STAMP.pack_into(buf, stamp_at, sec, nsec)
+        _POSE_SCALE.pack_into(buf, pose_at, *s.position, *s.orientation, *s.scale)
+        _COLOUR.pack_into(buf, colour_at, *s.colour)
+        if s.points:
+            points.pack_into(buf, points_at, *(v for p in s.points for v in p))
     return bytes(buf)
 
 

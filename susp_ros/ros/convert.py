@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from ..interface import markers as mk
 from ..interface.topics import (
     FRAME_BODY,
     FRAME_EQUILIBRIUM,
@@ -134,3 +135,23 @@ def diagnostic_msg(ns: int, name: str, level: int, message: str, values: dict):
         values=[KeyValue(key=str(k), value=str(v)) for k, v in values.items()],
     )
     return DiagnosticArray(header=_header(ns), status=[status])
+
+
+def markers_msg(ns: int, shapes):
+    """The picture of the vehicle (:func:`susp_ros.interface.markers.vehicle_shapes`) as a
+    visualization_msgs/MarkerArray in frame ``road``, every marker stamped ``ns`` (sim time)."""
+    from geometry_msgs.msg import Point
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    kinds = {mk.CUBE: Marker.CUBE, mk.CYLINDER: Marker.CYLINDER, mk.LINE_STRIP: Marker.LINE_STRIP}
+    header = _header(ns, FRAME_ROAD)
+    markers = []
+    for s in shapes:
+        m = Marker(header=header, ns=mk.NAMESPACE, id=s.id, type=kinds[s.kind], action=Marker.ADD)
+        m.pose.position.x, m.pose.position.y, m.pose.position.z = s.position
+        m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w = s.orientation
+        m.scale.x, m.scale.y, m.scale.z = s.scale
+        m.color.r, m.color.g, m.color.b, m.color.a = (float(np.float32(c)) for c in s.colour)  # float32 fields
+        m.points = [Point(x=p[0], y=p[1], z=p[2]) for p in s.points]
+        markers.append(m)
+    return MarkerArray(markers=markers)

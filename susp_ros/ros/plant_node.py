@@ -39,6 +39,7 @@ from ..engine.stepper import HELD, STEPPED, DivergedError, PeriodStepper, measur
 from ..interface import topics as tp
 from ..interface.decode import orifice_from_msg
 from ..interface.graph import MODES
+from ..interface.markers import display_every, vehicle_shapes
 from . import cdr
 from . import convert as cv
 from .node_main import (
@@ -55,7 +56,7 @@ from .node_main import (
 )
 from .parameters import NodeParam, declare_model_parameters, declare_node_parameters, install_validation
 from .topics import publisher, subscription
-from .views import PlantViews
+from .views import PlantViews, row_frame
 
 ERROR = 2  # DiagnosticStatus.ERROR
 
@@ -78,6 +79,8 @@ NODE_PARAMS = (
               "fallback", rule=Rule.between(0.0, 10.0), read_only=False),
     NodeParam("max_command_age", 0.005, "a command answering a state older than this [s of sim time] is "
               "rejected as stale", rule=Rule.between(0.0, 10.0), read_only=False),
+    NodeParam("display_rate", 50.0, f"rate [Hz] of sim time of the picture of the vehicle on {tp.MARKERS.name} "
+              "(RViz, Foxglove); 0 = no picture", rule=Rule.between(0.0, 1e4)),
     CPU_AFFINITY,
     RUN_ID,
 )  # fmt: skip
@@ -107,6 +110,7 @@ class PlantNode(Node):
         self.views = PlantViews(self.plant.c, self.period_ns, self.n_steps, p.vehicle.half_track,
                                 p.valve.nominal_orifice_area,
                                 max(1, int(round(p.sim.control_rate / rate))) if rate > 0 else 1)  # fmt: skip
+        self.display_every = display_every(p.sim.control_rate, values["display_rate"])  # 0: no picture
         self.k = 0
         self.stepper = PeriodStepper(self.plant)
         self.s = self.stepper.initial(self.plant.initial_state())  # the plant state carried from period to period
@@ -318,6 +322,11 @@ class PlantNode(Node):
         """The applied group of t_k from the period row: accelerations, struts, orifice."""
         for topic, data in self.views.applied_group(k, self.row):
             self._publish(topic, data)
+        if self.display_every and k % self.display_every == 0:
+            v = self.params.valve
+            shapes = vehicle_shapes(row_frame(self.row), self.params.vehicle.half_track, v.orifice_area_min,
+                                    v.orifice_area_max)  # fmt: skip
+            self._publish(tp.MARKERS, cdr.markers(k * self.period_ns, shapes))
 
     def _diagnose(self, level: int, message: str, extra: dict | None = None) -> None:
         values = {"t": f"{self.k * self.period_ns / 1e9:.3f}", "mode": self.mode, **self.sup.counts}

@@ -18,6 +18,7 @@ import numpy as np
 from ..core import layout as L
 from ..core.plant import static_forces, strut_forces
 from ..interface import topics as tp
+from ..interface.markers import VehicleFrame
 from . import cdr
 
 Views = list[tuple[tp.Topic, bytes]]
@@ -71,3 +72,10 @@ class PlantViews:
             areas, u = (r[L.ROW_AREA_L], r[L.ROW_AREA_R]), (r[L.ROW_U1], r[L.ROW_U2])
             out.append((tp.ORIFICE_APPLIED, cdr.orifice(ns, areas, ds, u, fallback=r[L.ROW_FALLBACK] != 0.0)))
         return out
+
+
+def row_frame(row: np.ndarray) -> VehicleFrame:
+    """What the picture of ``/suspension/markers`` shows of a period's row: positions, road, areas."""
+    x = row[L.ROW_STATE : L.ROW_STATE + L.N_STATE]
+    return VehicleFrame(z_b=x[L.Z_B], theta=x[L.THETA], z_lw=x[L.Z_LW], z_rw=x[L.Z_RW], z_lr=row[L.ROW_Z_LR],
+                        z_rr=row[L.ROW_Z_RR], area_l=row[L.ROW_AREA_L], area_r=row[L.ROW_AREA_R])  # fmt: skip
