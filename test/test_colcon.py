@@ -33,8 +33,14 @@ def test_colcon_installs_executables_index_and_share(install):
         exe = install / "lib" / "susp_ros" / name
         assert exe.is_file() and os.access(exe, os.X_OK), exe
     assert (install / "share" / "ament_index" / "resource_index" / "packages" / "susp_ros").is_file()
-    for rel in ("package.xml", "config/params.yaml", "config/fastdds_loopback.xml", "config/studies/robustness.yaml",
-                "launch/suspension.launch.py"):
+    for rel in (
+        "package.xml",
+        "config/params.yaml",
+        "config/fastdds_loopback.xml",
+        "config/foxglove_layout.json",
+        "config/studies/robustness.yaml",
+        "launch/suspension.launch.py",
+    ):
         assert (install / "share" / "susp_ros" / rel).is_file(), rel
 
 
