@@ -5,6 +5,7 @@
 Replaces the text between ``<!-- NAME:begin -->`` and ``<!-- NAME:end -->``:
 
 - ``results`` in README.md, from the reference ``report/metrics.json`` (the main job's offline comparison);
+- ``robustness`` in README.md, from ``report/robustness/summary.json`` (``bash scripts/robustness.sh``);
 - ``model_params`` in docs/model.md, from the model's parameter rules and the shipped values;
 - ``topics`` and ``params`` in docs/ros.md, from the topic table and the nodes' parameter specs;
 - ``bench`` in docs/benchmarks.md, from the benchmark JSON when that file exists (it is
@@ -17,6 +18,7 @@ import argparse
 import json
 import re
 import sys
+import textwrap
 from collections.abc import Callable
 from pathlib import Path
 
@@ -65,6 +67,46 @@ def results_table(metrics: dict) -> str:
         margin = worst["change_pct"] - worst["required_pct"]
         lines.append(
             f"| `{c}` | {met}/{len(verdicts)} | {scenario} {worst['metric']} {worst['kind']} | {margin:+.2f} % |"
+        )
+    return "\n".join(lines)
+
+
+def _pct(value) -> str:
+    """A percent change of summary.json ("-" for none; "inf" stays "+inf %")."""
+    if value is None:
+        return "-"
+    return f"{float(value):+.1f} %"
+
+
+def robustness_table(summary: dict) -> str:
+    """README's robustness verdict: per controller of the robustness study, the mean / worst change
+    vs passive of Wk RMS and dynamic tire load RMS over the road cases, the road cases meeting all
+    four road targets, and the bump targets' worst margin (ideal valve, and any valve time constant)."""
+    ctls = summary["controllers"]
+    cases = {e["roads"]["cases"] for e in ctls.values()}
+    taus = ", ".join(summary["valve_time_constants"])
+    lead = (
+        f"Robustness study `{summary['study']}` (`report/robustness/`, made by `bash scripts/robustness.sh`): "
+        f"{'/'.join(str(c) for c in sorted(cases))} road cases per law (valve time constants {taus}), each "
+        "against the passive run of the same case. Worst = the largest change. Road targets: Wk RMS <= 0.85 x "
+        "passive, tire load RMS <= 0.95 x, peak strut travel and lift-offs <= passive's. Bump margin: the 16 "
+        "targets of the table above (< 0: all met), with the ideal valve and the worst over the valve time "
+        "constants."
+    )
+    lines = [
+        *textwrap.wrap(lead, 96, break_on_hyphens=False),
+        "",
+        "| law | Wk RMS change, mean / worst | tire load RMS change, mean / worst | road cases meeting all road "
+        "targets | bump margin, ideal valve / worst |",
+        "|---|---|---|---|---|",
+    ]
+    for ctl, e in ctls.items():
+        r = e["roads"]
+        ideal = e["bumps_per_tau"].get("0 ms", {}).get("margin_pct")
+        lines.append(
+            f"| `{ctl}` | {_pct(r['wk']['mean'])} / {_pct(r['wk']['worst'])} "
+            f"| {_pct(r['tire_load']['mean'])} / {_pct(r['tire_load']['worst'])} "
+            f"| {r['meets']['all']}/{r['cases']} | {_pct(ideal)} / {_pct(e['bump_worst_margin_pct'])} |"
         )
     return "\n".join(lines)
 
@@ -128,13 +170,17 @@ def replace_block(text: str, name: str, body: str, where: str) -> str:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--report", default=str(ROOT / "report"), help="folder of metrics.json (default: report)")
+    ap.add_argument("--report", default=str(ROOT / "report"),
+                    help="folder of metrics.json and robustness/summary.json (default: report)")  # fmt: skip
     ap.add_argument("--bench", default=str(ROOT / "bench" / "results" / "latest.json"),
                     help="benchmark JSON (default: bench/results/latest.json; skipped when absent)")  # fmt: skip
     args = ap.parse_args()
     blocks: dict[str, dict[str, Callable[[], str]]] = {
         "README.md": {
             "results": lambda: results_table(json.loads((Path(args.report) / "metrics.json").read_text())),
+            "robustness": lambda: robustness_table(
+                json.loads((Path(args.report) / "robustness" / "summary.json").read_text())
+            ),
         },
         "docs/model.md": {"model_params": markdown_table},
         "docs/ros.md": {"topics": readme_table, "params": node_markdown_table},

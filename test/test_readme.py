@@ -3,7 +3,8 @@
 Every command line in the README's shell blocks is either run here, from a fresh directory, with
 the outputs it names checked against values derived independently (the offline engine, the
 committed reference results), or named in ``NOT_RUN_HERE`` with the reason. The generated
-results table must be what ``scripts/update_readme.py`` makes from ``report/metrics.json``.
+results table must be what ``scripts/update_readme.py`` makes from ``report/metrics.json``, the
+robustness table what it makes from ``report/robustness/summary.json``.
 """
 
 from __future__ import annotations
@@ -110,3 +111,15 @@ def test_readme_results_table_is_the_reference_results():
     table = mod.results_table(json.loads((ROOT / "report" / "metrics.json").read_text()))
     text = README.read_text(encoding="utf-8")
     assert mod.replace_block(text, "results", table, "README.md") == text, "run python scripts/update_readme.py"
+
+
+def test_readme_robustness_table_is_the_robustness_summary():
+    """The README's generated robustness table equals what update_readme.py makes of
+    report/robustness/summary.json."""
+    spec = importlib.util.spec_from_file_location("update_readme", ROOT / "scripts" / "update_readme.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    table = mod.robustness_table(json.loads((ROOT / "report" / "robustness" / "summary.json").read_text()))
+    text = README.read_text(encoding="utf-8")
+    assert "<!-- robustness:begin -->" in text
+    assert mod.replace_block(text, "robustness", table, "README.md") == text, "run python scripts/update_readme.py"

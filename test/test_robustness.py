@@ -109,7 +109,7 @@ def test_hand_made_rows_give_the_hand_worked_changes(tmp_path):
     assert s["controllers"]["skyhook"]["bump_worst_margin_pct"] == pytest.approx(3.3)
     assert s["controllers"]["hybrid"]["bump_worst_margin_pct"] == pytest.approx(-38.5)
     md = (tmp_path / "rep" / "robustness.md").read_text()
-    assert "| `skyhook` | 3 | -12.5 % / -5.0 % | +7.5 % / +25.0 % | -5.0 % / +0.0 % | +0.50 / +1.00 " \
+    assert "| `skyhook` | 3 | -12.5 % / -5.0 % | +7.5 % / +25.0 % | -5.0 % / +0.0 % | +0.50 / +1.00 | - / - " \
            "| 1/3 | 1/3 | 2/3 | 1/3 | 1/3 |" in md  # fmt: skip
     assert "| `skyhook` | +3.3 % (5/6) | -38.5 % (6/6) | +3.3 % |" in md
     for ctl in ("skyhook", "hybrid"):
@@ -166,6 +166,9 @@ def test_a_small_real_study_end_to_end(tmp_path):
     lifts = [road[("skyhook", v)]["wheel_lift_off_count"] - road[("passive", v)]["wheel_lift_off_count"]
              for v in (10.0, 25.0)]  # fmt: skip
     assert sky["roads"]["lift_offs"]["worst"] == max(lifts)
+    off = [sum(road[("skyhook", v)][f"lift_off_time_s.{w}"] - road[("passive", v)][f"lift_off_time_s.{w}"]
+               for w in ("left", "right")) for v in (10.0, 25.0)]  # fmt: skip
+    assert sky["roads"]["lift_off_time_s"]["mean"] == pytest.approx(sum(off) / 2, rel=1e-12, abs=1e-12)
     wk_met = sum(road[("skyhook", v)]["wk_rms_body_acceleration"] <= 0.85 * road[("passive", v)][
         "wk_rms_body_acceleration"] for v in (10.0, 25.0))  # fmt: skip
     assert sky["roads"]["meets"]["wk"] == wk_met
@@ -209,3 +212,23 @@ def test_the_script_refuses_an_existing_folder_and_replaces_it_only_when_done(tm
         p.name for p in out.iterdir()}  # fmt: skip
     rows, _ = read_sweep(out / "robustness.parquet")
     assert len(rows) == 4 and "updated README.md" not in done.stdout
+
+
+def test_the_committed_report_is_the_report_of_its_rows():
+    """report/robustness/summary.json is what the report makes of the committed rows
+    (robustness.parquet), and the rows are the study file's grid."""
+    from susp_ros.core.params import load_params
+    from susp_ros.engine.study import load_study
+    from susp_ros.sweep.robustness import _json_safe, markdown, summarize
+
+    folder = ROOT / "report" / "robustness"
+    rows, meta = read_sweep(folder / "robustness.parquet")
+    specs, inputs = load_study(ROOT / meta["study"], load_params())
+    assert meta["inputs"] == inputs and len(rows) == len(specs)
+    assert [{k: r[k] for k in s} for r, s in zip(rows, specs, strict=True)] == specs
+    assert all(r["error"] is None for r in rows)
+    summary = summarize(rows, meta)
+    assert json.loads((folder / "summary.json").read_text()) == _json_safe(summary)
+    pngs = {ctl: f"robustness_{ctl}.png" for ctl in summary["controllers"]}
+    assert (folder / "robustness.md").read_text() == markdown(summary, pngs)
+    assert all((folder / png).is_file() for png in pngs.values())

@@ -235,14 +235,17 @@ def _road_row(label: str, s: Mapping) -> str:
     for key in ("wk", "tire_load", "travel"):
         cells.append(f"{fmt_pct(s[key]['mean'])} / {fmt_pct(s[key]['worst'])}")
     cells.append(f"{fmt_count(s['lift_offs']['mean'])} / {fmt_count(s['lift_offs']['worst'])}")
+    t = s["lift_off_time_s"]
+    cells.append("- / -" if t["mean"] is None else f"{t['mean']:+.3f} / {t['worst']:+.3f}")
     cells += [f"{s['meets'][k]}/{n}" for k in (*ROAD_METRICS, "all")]
     return "| " + " | ".join(cells) + " |"
 
 
 ROAD_HEAD = (
     "| {what} | road cases | Wk RMS mean / worst | tire load RMS mean / worst | peak travel mean / worst "
-    "| lift-offs mean / worst [count] | Wk <= 0.85 x | tire <= 0.95 x | travel <= 1 x | lift-offs <= | all four |\n"
-    "|---|---|---|---|---|---|---|---|---|---|---|"
+    "| lift-offs mean / worst [count] | time off the road mean / worst [s] | Wk <= 0.85 x | tire <= 0.95 x "
+    "| travel <= 1 x | lift-offs <= | all four |\n"
+    "|---|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
 
@@ -257,7 +260,8 @@ def markdown(summary: Mapping, pngs: Mapping[str, str]) -> str:
         "",
         f"Paired change against passive: {summary['pairing']}. Worst = the largest change (the worst for the ride). "
         "A road case meets the targets when, against its passive run, Wk RMS <= 0.85 x, dynamic tire load RMS "
-        "<= 0.95 x, peak strut travel <= 1 x and lift-offs <= passive's; a case with a failed run meets none.",
+        "<= 0.95 x, peak strut travel <= 1 x and lift-offs <= passive's; a case with a failed run meets none. "
+        "Time off the road: both wheels, controller - passive (unilateral tire only).",
         "",
         "## Summary, every road case",
         "",
