@@ -1,0 +1,100 @@
+"""``python -m susp_ros.report --animate BAG``: the frame count, a file that decodes, one-line refusals.
+
+The bag is the committed frozen bag (a 0.05 s lock-step run): a run of duration T at fps gives
+floor(T * fps) + 1 frames (t_i = i / fps, both ends in), checked at a rate that divides T and
+one that does not; PIL opens the GIF and counts its frames and their durations.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+
+import pytest
+from helpers import ROOT, assert_one_line_error, run_cli
+from PIL import Image
+
+from susp_ros.bag.reader import read_bag
+from susp_ros.bag.series import bag_columns
+from susp_ros.interface import topics as tp
+
+FROZEN = ROOT / "test" / "resources" / "frozen_bag"
+TRUNCATED = ROOT / "test" / "resources" / "frozen_bag_truncated"
+
+
+def _duration_s() -> float:
+    return float(bag_columns(FROZEN)["t"][-1])
+
+
+@pytest.mark.parametrize("fps", [100, 30])
+def test_frame_count_is_duration_times_fps_and_the_gif_decodes(tmp_path, fps):
+    out = tmp_path / "run.gif"
+    proc = run_cli("susp_ros.report", "--animate", str(FROZEN), "--out", str(out), "--fps", str(fps))
+    assert proc.returncode == 0, proc.stderr
+    duration = _duration_s()
+    assert duration == 0.05 and read_bag(FROZEN).counts[tp.JOINT_STATES.name] == 51
+    expected = math.floor(duration * fps + 1e-9) + 1  # 100 fps: 6 frames (t = 0 .. 0.05); 30 fps: 2 (0, 1/30)
+    assert expected == {100: 6, 30: 2}[fps]
+    with Image.open(out) as im:
+        assert im.format == "GIF" and im.n_frames == expected
+        durations = []
+        for i in range(im.n_frames):
+            im.seek(i)
+            im.convert("RGB").load()  # every frame decodes
+            durations.append(im.info["duration"])
+    assert all(abs(d - 1000 / fps) <= 10 for d in durations), durations  # GIF delays are in 10 ms steps
+    assert f"({expected} frames at {fps} fps)" in proc.stderr
+    assert not [p for p in tmp_path.iterdir() if p.name != "run.gif"]  # no temporary file left
+
+
+def test_the_default_output_is_created_with_its_folder(tmp_path):
+    proc = run_cli("susp_ros.report", "--animate", str(FROZEN), "--fps", "20", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    with Image.open(tmp_path / "out" / "animation.gif") as im:
+        assert im.n_frames == 2
+
+
+def _refused(tmp_path, *args: str, needles: tuple[str, ...]) -> None:
+    out = tmp_path / "old.gif"
+    out.write_bytes(b"the user's file")
+    proc = run_cli("susp_ros.report", *args)
+    assert proc.returncode == 2, proc.stderr
+    assert_one_line_error(proc, *needles)
+    assert out.read_bytes() == b"the user's file"  # nothing overwritten
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name != "copy") == ["old.gif"]  # nothing left behind
+
+
+def test_bad_input_is_one_line_exit_2_and_nothing_overwritten(tmp_path):
+    out = str(tmp_path / "old.gif")
+    _refused(tmp_path, "--animate", str(tmp_path / "nowhere"), "--out", out, needles=("nowhere",))
+    not_a_bag = tmp_path / "copy"
+    not_a_bag.mkdir()
+    _refused(tmp_path, "--animate", str(not_a_bag), "--out", out, needles=(str(not_a_bag),))
+    not_a_bag.rmdir()
+    shutil.copytree(TRUNCATED, not_a_bag)  # a bag cut short, without metadata.yaml
+    _refused(tmp_path, "--animate", str(not_a_bag), "--out", out, needles=(str(not_a_bag),))
+    shutil.rmtree(not_a_bag)
+    _refused(tmp_path, "--animate", str(FROZEN), "--out", str(tmp_path / "x.txt"), needles=("--out", ".gif"))
+    _refused(tmp_path, "--animate", str(FROZEN), "--out", out, "--at", "0.01", needles=("--at", ".png"))
+    _refused(tmp_path, "--animate", str(FROZEN), "--out", str(tmp_path / "f.png"), "--at", "-1", needles=("--at",))
+    _refused(tmp_path, "--animate", str(FROZEN), "--out", out, "--fps", "0", needles=("--fps", "[1, 100]"))
+    _refused(tmp_path, "--animate", str(FROZEN), "--out", out, "--fps", "2.5", needles=("--fps",))
+    _refused(tmp_path, "--animate", str(FROZEN), str(FROZEN), "--out", out, needles=("--animate", "one bag"))
+    _refused(tmp_path, str(FROZEN), "--out", str(tmp_path / "r"), "--fps", "10", needles=("--fps", "--animate"))
+    _refused(tmp_path, "--animate", str(FROZEN), "--out", "/proc/x.gif", needles=("--out", "/proc"))
+    if shutil.which("ffmpeg") is None:
+        _refused(tmp_path, "--animate", str(FROZEN), "--out", str(tmp_path / "a.mp4"), needles=("ffmpeg", ".gif"))
+
+
+def test_one_frame_as_a_small_png(tmp_path):
+    out = tmp_path / "frame.png"
+    proc = run_cli("susp_ros.report", "--animate", str(FROZEN), "--out", str(out), "--at", "0.03")
+    assert proc.returncode == 0, proc.stderr
+    assert "t = 0.03 s" in proc.stderr
+    with Image.open(out) as im:
+        assert im.format == "PNG" and im.size == (512, 416)  # 6.4 x 5.2 in at 80 dpi
+    assert out.stat().st_size < 150_000
+    umask = os.umask(0)
+    os.umask(umask)
+    assert out.stat().st_mode & 0o777 == 0o666 & ~umask  # a new file's mode, not the temporary file's 0600
