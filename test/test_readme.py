@@ -2,7 +2,8 @@
 
 Every command line in the README's shell blocks is either run here, from a fresh directory, with
 the outputs it names checked against values derived independently (the offline engine, the
-committed reference results), or named in ``NOT_RUN_HERE`` with the reason. The generated
+committed reference results), or named in ``NOT_RUN_HERE`` with the reason; the commands of the
+external-controller section run together (graph and the user's node at once). The generated
 results table must be what ``scripts/update_readme.py`` makes from ``report/metrics.json``, the
 robustness table what it makes from ``report/robustness/summary.json``.
 """
@@ -19,10 +20,20 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from helpers import ROOT, cli_env, next_domain
+from PIL import Image
 
+from susp_ros.bag.labels import recorded_label
 from susp_ros.bag.reader import read_bag
+from susp_ros.bag.series import bag_columns
+from susp_ros.core.params import load_params
+from susp_ros.engine.experiment import run
+from susp_ros.engine.period import CSV_COLUMNS
+from susp_ros.interface import topics as tp
+from susp_ros.interface.graph import DEFAULT_DOMAIN_ID
+from susp_ros.ros.env import ros_env
 
 README = ROOT / "README.md"
 # Commands the suite cannot run inside itself, with the reason (CI runs the second; the first is
@@ -33,10 +44,16 @@ NOT_RUN_HERE = {
 }
 
 
-def _commands() -> list[str]:
-    """Every command line of the README's ```bash blocks, comments stripped."""
+# The README's section on a controller of the user's own: its commands run together, in
+# test_readme_external_controller_quick_start.
+EXTERNAL = "quickstart-external"
+
+
+def _commands(text: str | None = None) -> list[str]:
+    """Every command line of the ```bash blocks of ``text`` (default: the README), comments stripped."""
     out = []
-    for block in re.findall(r"```bash\n(.*?)```", README.read_text(encoding="utf-8"), re.S):
+    text = README.read_text(encoding="utf-8") if text is None else text
+    for block in re.findall(r"```bash\n(.*?)```", text, re.S):
         for line in block.replace("\\\n", " ").splitlines():
             line = line.split(" #", 1)[0].strip()
             if line:
@@ -44,15 +61,26 @@ def _commands() -> list[str]:
     return out
 
 
+def _section(name: str) -> str:
+    """The README's text between ``<!-- name:begin -->`` and ``<!-- name:end -->``."""
+    text = README.read_text(encoding="utf-8")
+    match = re.search(rf"<!-- {name}:begin -->\n(.*?)<!-- {name}:end -->", text, re.S)
+    assert match, f"README.md has no {name} section"
+    return match.group(1)
+
+
 def _python_commands() -> list[str]:
-    return [c for c in _commands() if c.startswith(".venv/bin/python ")]
+    """The single runs: the README's ``.venv/bin/python`` lines outside the external-controller section."""
+    external = set(_commands(_section(EXTERNAL)))
+    return [c for c in _commands() if c.startswith(".venv/bin/python ") and c not in external]
 
 
 def test_every_readme_command_is_run_here_or_says_why_not():
     commands = _commands()
     assert commands, "the README shows no command"
+    external = _commands(_section(EXTERNAL))
     for c in commands:
-        assert c in NOT_RUN_HERE or c.startswith(".venv/bin/python -m susp_ros."), c
+        assert c in NOT_RUN_HERE or c in external or c.startswith(".venv/bin/python -m susp_ros."), c
     for c in NOT_RUN_HERE:
         assert c in commands, f"NOT_RUN_HERE names {c!r}, which the README no longer shows"
         assert (ROOT / shlex.split(c)[1]).is_file(), c
@@ -123,3 +151,72 @@ def test_readme_robustness_table_is_the_robustness_summary():
     text = README.read_text(encoding="utf-8")
     assert "<!-- robustness:begin -->" in text
     assert mod.replace_block(text, "robustness", table, "README.md") == text, "run python scripts/update_readme.py"
+
+
+def _words(command: str) -> list[str]:
+    """The argv of a README ``.venv/bin/python`` line, run by this interpreter."""
+    argv = shlex.split(command)
+    assert argv[0] == ".venv/bin/python", command
+    return [sys.executable, *argv[1:]]
+
+
+@pytest.mark.ros
+def test_readme_external_controller_quick_start(tmp_path):
+    """The README's external-controller commands as a user runs them: ``run --controller external``
+    from a fresh directory and, at the same time, the example node from the repository with the
+    README's environment (the README's domain 77 is run's default; here both get the test's own
+    leased domain); then the animation of the bag. The bag is complete, labelled external with the
+    example's node, and equals the offline engine's built-in skyhook; the GIF has its frames."""
+    run_cmd, node_cmd, animate_cmd = _commands(_section(EXTERNAL))
+    assert "-m susp_ros.run" in run_cmd and "--controller external" in run_cmd, run_cmd
+    assert "--animate" in animate_cmd, animate_cmd
+    # the node's line: VAR=value ... .venv/bin/python examples/skyhook_node.py PARAMS
+    words = shlex.split(node_cmd)
+    assigned = {}
+    while "=" in words[0]:
+        key, value = words.pop(0).split("=", 1)
+        assigned[key] = value
+    assert assigned["ROS_DOMAIN_ID"] == str(DEFAULT_DOMAIN_ID)  # what run uses without ROS_DOMAIN_ID
+    domain = next_domain()
+    node_env = ros_env(domain)  # the loopback environment; the README's profile must be the one it sets
+    readme_profile = Path(assigned["FASTDDS_DEFAULT_PROFILES_FILE"].replace("$PWD", str(ROOT)))
+    assert set(assigned) == {"ROS_DOMAIN_ID", "FASTDDS_DEFAULT_PROFILES_FILE"}, assigned
+    assert readme_profile.resolve() == Path(node_env["FASTDDS_DEFAULT_PROFILES_FILE"]).resolve()
+    opts = dict(zip(shlex.split(run_cmd)[3::2], shlex.split(run_cmd)[4::2], strict=False))
+    graph = subprocess.Popen(_words(run_cmd), cwd=tmp_path, env=cli_env({"ROS_DOMAIN_ID": str(domain)}),
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    node = subprocess.Popen(_words(shlex.join(words)), cwd=ROOT, env=node_env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)  # fmt: skip
+    try:
+        _, err = graph.communicate(timeout=300)
+        node_out, _ = node.communicate(timeout=60)  # it leaves by itself once the plant has left
+    finally:
+        for proc in (graph, node):
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    assert graph.returncode == 0, err[-3000:]
+    assert node.returncode == 0 and "plant has left" in node_out, node_out[-3000:]
+    assert f"FASTDDS_DEFAULT_PROFILES_FILE={node_env['FASTDDS_DEFAULT_PROFILES_FILE']}" in err  # what run prints
+    bag_dir = tmp_path / opts["--bag"]
+    duration = float(opts["--duration"])
+    bag = read_bag(bag_dir)
+    label = recorded_label(bag)
+    assert (label["scenario"], label["controller"], label["controller_node"]) == (
+        opts["--scenario"], "external", "/skyhook_example"), label  # fmt: skip
+    periods = round(duration * 1000) + 1  # 1 kHz
+    assert label["status"] == "complete" and int(label["periods"]) == periods == bag.counts[tp.JOINT_STATES.name]
+    assert bag.counts[tp.MARKERS.name] == round(duration * 50) + 1  # the picture at 50 Hz of sim time
+    cols = bag_columns(bag_dir)
+    builtin, _ = run(load_params(), opts["--scenario"], "skyhook", duration_s=duration)
+    for name in CSV_COLUMNS:
+        np.testing.assert_allclose(cols[name], builtin[name], rtol=0, atol=1e-9, err_msg=name)
+
+    done = subprocess.run(_words(animate_cmd), cwd=tmp_path, env=cli_env(), capture_output=True,
+                          text=True, timeout=300)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-3000:]
+    argv = shlex.split(animate_cmd)
+    assert argv[argv.index("--animate") + 1] == opts["--bag"]
+    gif = tmp_path / argv[argv.index("--out") + 1]
+    with Image.open(gif) as im:
+        assert im.n_frames == math.floor(duration * 20 + 1e-9) + 1  # the default 20 fps, both ends in
