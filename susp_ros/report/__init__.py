@@ -13,7 +13,10 @@ damaged original is kept beside it as ``<file>.orig``, and metadata.yaml is writ
 repaired files. One line per bag tells the messages recovered and the bytes dropped from the
 tail; an intact bag is left alone (see :mod:`susp_ros.bag.recover`).
 
+``python -m susp_ros.report --animate BAG [--out FILE.gif] [--fps N]`` draws the half-vehicle over
+the run of one bag, from the bag alone (:mod:`~susp_ros.report.animate`).
+
 The modules: :mod:`~susp_ros.report.command` (the command line), :mod:`~susp_ros.report.runs`
-(a bag -> its label, columns, control period and metrics) and :mod:`~susp_ros.report.recovery`
-(the ``--recover`` mode).
+(a bag -> its label, columns, control period and metrics), :mod:`~susp_ros.report.recovery`
+(the ``--recover`` mode) and :mod:`~susp_ros.report.animate` (the ``--animate`` mode).
 """
