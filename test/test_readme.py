@@ -166,7 +166,9 @@ def test_readme_external_controller_quick_start(tmp_path):
     from a fresh directory and, at the same time, the example node from the repository with the
     README's environment (the README's domain 77 is run's default; here both get the test's own
     leased domain); then the animation of the bag. The bag is complete, labelled external with the
-    example's node, and equals the offline engine's built-in skyhook; the GIF has its frames."""
+    example's node, and equals the offline engine's built-in skyhook (within 1e-9 of each column's
+    range: the example's law is written independently, so the two differ by round-off); the GIF
+    has its frames."""
     run_cmd, node_cmd, animate_cmd = _commands(_section(EXTERNAL))
     assert "-m susp_ros.run" in run_cmd and "--controller external" in run_cmd, run_cmd
     assert "--animate" in animate_cmd, animate_cmd
@@ -209,8 +211,9 @@ def test_readme_external_controller_quick_start(tmp_path):
     assert bag.counts[tp.MARKERS.name] == round(duration * 50) + 1  # the picture at 50 Hz of sim time
     cols = bag_columns(bag_dir)
     builtin, _ = run(load_params(), opts["--scenario"], "skyhook", duration_s=duration)
-    for name in CSV_COLUMNS:
-        np.testing.assert_allclose(cols[name], builtin[name], rtol=0, atol=1e-9, err_msg=name)
+    for name in CSV_COLUMNS:  # within 1e-9 of each column's range (pressures span 1e7 Pa: round-off is 1e-8)
+        scale = max(float(np.ptp(builtin[name])), 1e-300)
+        np.testing.assert_allclose(cols[name], builtin[name], rtol=0, atol=1e-9 * scale, err_msg=name)
 
     done = subprocess.run(_words(animate_cmd), cwd=tmp_path, env=cli_env(), capture_output=True,
                           text=True, timeout=300)  # fmt: skip
