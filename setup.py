@@ -31,6 +31,7 @@ setup(
             f"road = {PACKAGE}.ros.road_node:main",
             f"recorder = {PACKAGE}.ros.recorder_node:main",
             f"player = {PACKAGE}.ros.player_node:main",
+            f"graph = {PACKAGE}.ros.graph_node:main",
         ],
     },
 )

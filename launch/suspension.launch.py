@@ -8,6 +8,9 @@ The nodes and their parameters come from ``susp_ros.graph.graph_spec``, the same
 writes its parameters under ``/<name>``, which outranks the shared params file's ``/**``
 section (without both, launch_ros writes them under ``/**`` too). ``bag:=none`` leaves the recorder out;
 ``controller:=external`` leaves the controller out (the user's node commands, docs/controller.md).
+``composed:=true`` starts the same nodes in one process, the ``graph`` executable (one executor):
+it gets no ``name=`` (that would rename every node of the process) and each node's parameters as
+``-p node:name:=value`` ros arguments, which rcl gives to that node only.
 
 Every argument is checked before any node starts (:func:`susp_ros.graph.check_request`: controller,
 scenario, mode, duration, cpus, bag target; the params file as rcl will read it,
@@ -30,7 +33,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from launch import LaunchDescription
-from susp_ros.graph import check_request, graph_spec
+from susp_ros.graph import check_request, composed_flag, graph_processes, graph_spec
 from susp_ros.interface.graph import NO_BAG, new_run_id
 from susp_ros.ros.node_main import SHUTDOWN_ACK_WAIT_S
 from susp_ros.ros.parameters import check_params_files
@@ -48,6 +51,8 @@ ARGUMENTS = (
     ("params_file", "", "model params file (default: the package's config/params.yaml)"),
     ("cpus", "auto", "auto: plant and controller on one CPU, recorder and road on another (machines with 2 or "
      "more); off: the OS places the nodes"),
+    ("composed", "false", "true: the nodes in one process and one executor (the graph executable); false: one "
+     "process each"),
 )
 
 
@@ -62,7 +67,7 @@ def _ended(name: str, event, context) -> None:
 
 
 def _nodes(context, *args, **kwargs):
-    value = {name: LaunchConfiguration(name).perform(context) for name, _, _ in ARGUMENTS}
+    value = {name: LaunchConfiguration(name, default=default).perform(context) for name, default, _ in ARGUMENTS}
     params_file = value["params_file"] or os.path.join(
         get_package_share_directory("susp_ros"), "config", "params.yaml"
     )
@@ -71,6 +76,7 @@ def _nodes(context, *args, **kwargs):
     bag = value["bag"] if value["bag"] in ("", NO_BAG) else os.path.abspath(value["bag"])
     duration, bag = check_request(params, value["scenario"], value["controller"], value["mode"], value["duration"],
                                   bag, cpus=value["cpus"])  # fmt: skip
+    composed = composed_flag(value["composed"])
     specs = graph_spec(
         value["scenario"],
         value["controller"],
@@ -83,6 +89,23 @@ def _nodes(context, *args, **kwargs):
     )
     actions = []
     nodes = {}
+    if composed:
+        (process,) = graph_processes(specs, composed=True)
+        node = Node(
+            package="susp_ros",
+            executable=process.name,
+            # no name=: it would rename every node of the process; each node's parameters are its own
+            # -p node:name:=value (rcl gives them to that node only), after the shared params file
+            arguments=process.arguments(),
+            ros_arguments=process.ros_arguments(),
+            parameters=[params_file],
+            output="screen",
+            sigterm_timeout=str(SHUTDOWN_ACK_WAIT_S + 5.0),
+        )
+        actions.append(node)
+        actions.append(RegisterEventHandler(OnProcessExit(target_action=node, on_exit=partial(_ended, process.name))))
+        actions.append(RegisterEventHandler(OnProcessExit(target_action=node, on_exit=[EmitEvent(event=Shutdown())])))
+        return actions
     for spec in specs:
         node = Node(
             package="susp_ros",

@@ -37,13 +37,14 @@ def check_cpu(cpu: int) -> str | None:
     return None
 
 
-def pin_process(cpu: int) -> None:
-    """Run every thread of this process (the DDS threads too, as ``taskset -a`` would) on ``cpu``;
-    threads started later inherit it from the thread that starts them."""
+def pin_process(cpu: int | set[int]) -> None:
+    """Run every thread of this process (the DDS threads too, as ``taskset -a`` would) on ``cpu``
+    (one CPU, or a set of them); threads started later inherit it from the thread that starts them."""
+    cpus = {cpu} if isinstance(cpu, int) else set(cpu)
     tasks = [int(t) for t in os.listdir("/proc/self/task")] if os.path.isdir("/proc/self/task") else [0]
     for tid in tasks:
         try:
-            os.sched_setaffinity(tid, {cpu})
+            os.sched_setaffinity(tid, cpus)
         except ProcessLookupError:  # a thread that ended meanwhile
             pass
 

@@ -212,11 +212,70 @@ def graph_spec(
     return nodes
 
 
-def ros_args(parameters: dict[str, Any]) -> list[str]:
-    """``-p name:=value`` arguments for ``--ros-args`` (values as YAML scalars rcl parses back)."""
+#: The nodes a composed process can run (``ros2 run susp_ros graph --nodes ...``).
+COMPOSABLE = NODE_ORDER
+#: The composed process: its ``lib/susp_ros`` executable (the name ``run`` reports it by).
+GRAPH = "graph"
+
+
+@dataclass(frozen=True)
+class ProcessSpec:
+    """One process of a run: a node alone (its own executable) or several composed in ``graph``."""
+
+    nodes: tuple[NodeSpec, ...]
+    composed: bool = False
+
+    @property
+    def name(self) -> str:
+        """The executable: the node's own, or :data:`GRAPH`."""
+        return GRAPH if self.composed else self.nodes[0].name
+
+    @property
+    def module(self) -> str:
+        """The Python module ``ros2 run susp_ros <name>`` runs."""
+        return "susp_ros.ros.graph_node" if self.composed else self.nodes[0].module
+
+    @property
+    def node_names(self) -> tuple[str, ...]:
+        return tuple(n.name for n in self.nodes)
+
+    def arguments(self) -> list[str]:
+        """The process's own arguments (before ``--ros-args``): the composed one's ``--nodes``."""
+        return ["--nodes", ",".join(self.node_names)] if self.composed else []
+
+    def ros_arguments(self) -> list[str]:
+        """Every node's parameters as ``-p`` arguments: ``-p node:name:=value`` when composed (for
+        that node only, as rcl reads it), ``-p name:=value`` for a node alone."""
+        if not self.composed:
+            return ros_args(self.nodes[0].parameters)
+        return [arg for n in self.nodes for arg in ros_args(n.parameters, node=n.name)]
+
+
+def composed_flag(value: str | bool, name: str = "composed") -> bool:
+    """A composed argument (``composed:=true``) as a bool: true or false, as launch writes them."""
+    if isinstance(value, bool):
+        return value
+    text = str(value).strip().lower()
+    if text not in ("true", "false"):
+        raise InputError(f"{name}: must be true or false (got {value!r})")
+    return text == "true"
+
+
+def graph_processes(nodes: list[NodeSpec], composed: bool = False) -> list[ProcessSpec]:
+    """The processes that run ``nodes`` (:func:`graph_spec`), in start order: one per node, or
+    (``composed``) all of them in one :data:`GRAPH` process."""
+    if composed:
+        return [ProcessSpec(tuple(nodes), composed=True)]
+    return [ProcessSpec((n,)) for n in nodes]
+
+
+def ros_args(parameters: dict[str, Any], node: str | None = None) -> list[str]:
+    """``-p name:=value`` arguments for ``--ros-args`` (values as YAML scalars rcl parses back);
+    ``node``: ``-p node:name:=value``, for that node of a composed process only."""
+    prefix = f"{node}:" if node else ""
     out: list[str] = []
     for name, value in parameters.items():
-        out += ["-p", f"{name}:={_yaml_scalar(value)}"]
+        out += ["-p", f"{prefix}{name}:={_yaml_scalar(value)}"]
     return out
 
 

@@ -2,7 +2,7 @@
 
     python -m susp_ros.run --scenario S --controller C --bag bags/NAME|none
                            [--mode lockstep|realtime] [--duration SECONDS] [--config FILE]
-                           [--cpus auto|off]
+                           [--cpus auto|off] [--composed]
 
 Checks the request (params file, controller, scenario, mode, duration, bag target:
 :func:`susp_ros.graph.check_request`), then starts recorder, road, controller and plant (the same
@@ -10,7 +10,9 @@ executables ``ros2 run susp_ros <node>`` runs, with one run id) on one ROS domai
 loopback-only DDS profile, waits for the plant to finish and the recorder to close the bag,
 stops every process cleanly and exits non-zero if any node failed, naming the node that failed
 first. ``--bag none`` runs without a recorder. ``--controller external`` starts no controller: the
-user's own node, on the same domain, is the controller (docs/controller.md).
+user's own node, on the same domain, is the controller (docs/controller.md). ``--composed`` runs
+the same nodes in one process and one executor (``ros2 run susp_ros graph``,
+:mod:`susp_ros.ros.graph_node`) instead of one process each.
 """
 
 from __future__ import annotations
@@ -31,22 +33,34 @@ from .control import CONTROLLERS
 from .core.params import default_config_path, load_params
 from .core.rules import check_duration
 from .cpus import CPU_MODES
-from .graph import NODE_ORDER, check_bag_target, check_request, graph_spec, ros_args
+from .graph import NODE_ORDER, ProcessSpec, check_bag_target, check_request, graph_processes, graph_spec, ros_args
 from .interface.graph import DEFAULT_DOMAIN_ID, EXTERNAL, MODES, NO_BAG
 from .ros.env import ros_env
 from .ros.node_main import SHUTDOWN_ACK_WAIT_S
 from .ros.parameters import check_params_files
 
 NODES = NODE_ORDER
-__all__ = ["NODES", "STOP_GRACE_S", "check_bag_target", "main", "node_command", "run_graph", "stop_all"]
+__all__ = ["NODES", "STOP_GRACE_S", "check_bag_target", "main", "node_command", "process_command", "run_graph",
+           "stop_all"]  # fmt: skip
 
 
 @dataclass
 class GraphRun:
-    """Processes of one run and where their logs go."""
+    """Processes of one run (by executable: a node's name, or ``graph``), the nodes each runs, and
+    where their logs go."""
 
     procs: dict[str, subprocess.Popen] = field(default_factory=dict)
     logs: dict[str, Path] = field(default_factory=dict)
+    nodes: dict[str, tuple[str, ...]] = field(default_factory=dict)
+
+    def what(self, process: str) -> str:
+        """A process as the run's messages name it: ``node road``, ``process graph (road, plant)``."""
+        nodes = self.nodes[process]
+        return f"node {process}" if nodes == (process,) else f"process {process} ({', '.join(nodes)})"
+
+    def process_of(self, node: str) -> str:
+        """The process that runs ``node``."""
+        return next(name for name, nodes in self.nodes.items() if node in nodes)
 
 
 def node_command(node: str, config: Path, parameters: dict[str, object]) -> list[str]:
@@ -55,6 +69,17 @@ def node_command(node: str, config: Path, parameters: dict[str, object]) -> list
     return [
         sys.executable, "-m", f"susp_ros.ros.{node}_node",
         "--ros-args", "--params-file", str(config), *ros_args(parameters), "--log-level", "info",
+    ]  # fmt: skip
+
+
+def process_command(process: ProcessSpec, config: Path) -> list[str]:
+    """Command line of one process of a run: :func:`node_command` for a node alone; the composed
+    ``graph`` with its ``--nodes`` and every node's parameters as ``-p node:name:=value``."""
+    if not process.composed:
+        return node_command(process.name, config, process.nodes[0].parameters)
+    return [
+        sys.executable, "-m", process.module, *process.arguments(),
+        "--ros-args", "--params-file", str(config), *process.ros_arguments(), "--log-level", "info",
     ]  # fmt: skip
 
 
@@ -83,10 +108,12 @@ def run_graph(
     timeout_s: float | None = None,
     quiet: bool = False,
     cpus: str = "auto",
+    composed: bool = False,
 ) -> int:
     """Run one graph; returns 0 when every node ended cleanly and the bag is complete. ``bag``: the
     bag folder, or None / ``"none"`` for no recorder. ``cpus``: see :func:`susp_ros.graph.graph_spec`
-    (``auto`` pins the control loop and the recording to CPUs of their own).
+    (``auto`` pins the control loop and the recording to CPUs of their own). ``composed``: every
+    node in one process (:func:`susp_ros.graph.graph_processes`), else one process per node.
 
     Everything is checked before any node starts (:func:`susp_ros.graph.check_request`, and the
     params file as the nodes will read it: :func:`susp_ros.ros.parameters.check_params_files`).
@@ -107,7 +134,7 @@ def run_graph(
     if timeout_s is None:
         timeout_s = 120.0 + 30.0 * duration * (2.0 if mode == "lockstep" else 1.5)
     nodes = graph_spec(scenario, controller, mode, duration, bag.resolve() if recorded else None, cpus=cpus)
-    specs = {spec.name: spec for spec in nodes}
+    processes = graph_processes(nodes, composed=composed)
     run = GraphRun()
     logdir = Path(tempfile.mkdtemp(prefix=f"susp_ros_{name}_"))  # node logs, kept for a failed run
     progress = {"t": 0.0}
@@ -126,23 +153,24 @@ def run_graph(
     started = time.monotonic()
     status = 0
     first: tuple[str, int] | None = None  # the node that failed first, and its exit code
-    last = "recorder" if recorded else "plant"  # the run is over when it has ended
     try:
-        for node in (n for n in NODES if n in specs):
+        for process in processes:
             proc = subprocess.Popen(
-                node_command(node, config, specs[node].parameters),
+                process_command(process, config),
                 env=env,
                 stdout=subprocess.PIPE,
                 stderr=subprocess.STDOUT,
                 text=True,
                 start_new_session=True,
             )
-            run.procs[node] = proc
-            run.logs[node] = logdir / f"{node}.log"
-            _follow(proc, run.logs[node], on_plant_line if node == "plant" else (lambda _line: None))
+            pname = process.name
+            run.procs[pname], run.nodes[pname], run.logs[pname] = proc, process.node_names, logdir / f"{pname}.log"
+            _follow(proc, run.logs[pname], on_plant_line if "plant" in process.node_names else (lambda _line: None))
+        plant = run.procs[run.process_of("plant")]
+        last = run.procs[run.process_of("recorder" if recorded else "plant")]  # the run is over when it has ended
         last_shown = -1.0
         while True:
-            if run.procs["plant"].poll() is not None and run.procs[last].poll() is not None:
+            if plant.poll() is not None and last.poll() is not None:
                 break
             failed = [n for n, p in run.procs.items() if p.poll() not in (None, 0)]
             if failed:
@@ -167,11 +195,11 @@ def run_graph(
         bad = [first[0], *(n for n in bad if n != first[0])]
     for node in bad:
         status = 1
-        print(f"[run] node {node} exited with {_exit_text(codes[node])}; its log:", file=sys.stderr)
+        print(f"[run] {run.what(node)} exited with {_exit_text(codes[node])}; its log:", file=sys.stderr)
         print(run.logs[node].read_text()[-4000:], file=sys.stderr)
     if first is not None:
         others = [n for n in bad if n != first[0]]
-        print(f"[run] node {first[0]} failed first (exit {_exit_text(first[1])})"
+        print(f"[run] {run.what(first[0])} failed first (exit {_exit_text(first[1])})"
               + (f"; then {', '.join(others)}" if others else ""), file=sys.stderr)  # fmt: skip
     if recorded and not (bag / "metadata.yaml").is_file():
         status = 1
@@ -182,7 +210,7 @@ def run_graph(
         print(f"[run] node logs kept in {logdir}", file=sys.stderr)
     if not quiet:
         print(
-            f"[run] {name}: {scenario}/{controller} {mode}, {duration:g} s sim in "
+            f"[run] {name}: {scenario}/{controller} {mode}{', composed' if composed else ''}, {duration:g} s sim in "
             f"{time.monotonic() - started:.1f} s wall, status {'ok' if status == 0 else 'FAILED'}",
             file=sys.stderr,
         )
@@ -206,10 +234,12 @@ STOP_GRACE_S = SHUTDOWN_ACK_WAIT_S + 10.0
 
 
 def stop_all(run: GraphRun, grace_s: float = STOP_GRACE_S) -> dict[str, int]:
-    """SIGINT every node still running (recorder last), then SIGKILL stragglers; exit codes."""
+    """SIGINT every process still running (the recorder's last), then SIGKILL stragglers; exit codes
+    by process."""
     # The sources first, then the recorder, so that it still takes what they sent last.
-    for group in (("plant", "controller", "road"), ("recorder",)):
-        procs = [run.procs[n] for n in group if n in run.procs and run.procs[n].poll() is None]
+    recording = [n for n, nodes in run.nodes.items() if "recorder" in nodes]
+    for group in ([n for n in run.procs if n not in recording], recording):
+        procs = [run.procs[n] for n in group if run.procs[n].poll() is None]
         for proc in procs:
             proc.send_signal(signal.SIGINT)
         deadline = time.monotonic() + grace_s
@@ -238,6 +268,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cpus", default="auto", choices=CPU_MODES,
                     help="auto: plant and controller on one CPU, recorder and road on another (2 or more "
                          "CPUs); off: the OS places the nodes")  # fmt: skip
+    ap.add_argument("--composed", action="store_true",
+                    help="the nodes in one process and one executor (ros2 run susp_ros graph) instead of "
+                         "one process each")  # fmt: skip
     args = ap.parse_args(argv)
     with user_errors():
         return run_graph(
@@ -250,6 +283,7 @@ def main(argv: list[str] | None = None) -> int:
             domain_id=args.domain_id,
             timeout_s=args.timeout,
             cpus=args.cpus,
+            composed=args.composed,
         )
 
 

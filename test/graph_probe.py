@@ -8,6 +8,11 @@
     python graph_probe.py monitor                           -> one JSON line per /diagnostics and
                                                                /suspension/config status, as they arrive
                                                                (first line: {"ready": true} once subscribed)
+    python graph_probe.py surface <node>...                 -> JSON of what `ros2 node list`, `ros2 param dump`,
+                                                               `ros2 topic list -t`, `ros2 service list -t` and
+                                                               `ros2 node info` show of those nodes, once all of
+                                                               them are seen with their services and the graph
+                                                               has stayed the same for a second
     python graph_probe.py bad-controller <seconds>          -> answers every state with one bad command
                                                                (cycling through the kinds) and then the
                                                                nominal passive one; exits after <seconds>
@@ -82,6 +87,8 @@ def main(argv: list[str]) -> int:
             d = _spin_until(node, client.describe_parameters([argv[2]])).descriptors[0]
             print(json.dumps({"name": d.name, "type": d.type, "read_only": d.read_only,
                               "description": d.description, "constraints": d.additional_constraints}))
+        elif cmd == "surface":
+            print(json.dumps(surface(node, argv[1:]), default=list))
         elif cmd == "monitor":
             monitor(node)
         elif cmd == "bad-controller":
@@ -145,6 +152,53 @@ def bad_controller(node, seconds: float) -> None:
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
         rclpy.spin_once(node, timeout_sec=0.05)
+
+
+def _graph_view(node, names: list[str]) -> dict:
+    """Nodes, topics and services of the graph, and per node its publishers, subscriptions and services."""
+    own = node.get_name()
+    view = {
+        "nodes": sorted(n for n in node.get_node_names() if n != own),
+        "topics": {t: sorted(v) for t, v in node.get_topic_names_and_types()},
+        "services": {s: sorted(v) for s, v in node.get_service_names_and_types() if f"/{own}/" not in s},
+    }
+    for name in names:
+        view[name] = {
+            "publishers": {t: sorted(v) for t, v in node.get_publisher_names_and_types_by_node(name, "/")},
+            "subscriptions": {t: sorted(v) for t, v in node.get_subscriber_names_and_types_by_node(name, "/")},
+            "services": {t: sorted(v) for t, v in node.get_service_names_and_types_by_node(name, "/")},
+        }
+    return view
+
+
+def surface(node, names: list[str]) -> dict:
+    """What a user sees of the nodes ``names``: the graph (:func:`_graph_view`, once it holds every
+    node with its services and has not changed for a second) and every parameter with its value."""
+    deadline = time.monotonic() + TIMEOUT_S
+    last, stable_since = None, time.monotonic()
+    while time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.1)
+        try:
+            view = _graph_view(node, names)
+        except Exception:  # noqa: BLE001 - a node not discovered yet
+            continue
+        complete = set(names) <= set(view["nodes"]) and all(view[n]["services"] for n in names)
+        if view != last:
+            last, stable_since = view, time.monotonic()
+        elif complete and time.monotonic() - stable_since >= 1.0:
+            break
+    else:
+        raise TimeoutError(f"the graph of {names} did not settle: {last and last['nodes']}")
+    params = {}
+    for name in names:
+        client = AsyncParameterClient(node, name)
+        if not client.wait_for_services(timeout_sec=TIMEOUT_S):
+            raise TimeoutError(f"parameter services of {name} not found")
+        listed = _spin_until(node, client.list_parameters([], 0)).result.names
+        values = _spin_until(node, client.get_parameters(list(listed))).values
+        params[name] = {n: Parameter.from_parameter_msg(_named(n, v)).value
+                        for n, v in zip(listed, values, strict=True)}  # fmt: skip
+    return {**last, "parameters": params}
 
 
 def monitor(node) -> None:

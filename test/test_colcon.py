@@ -14,7 +14,7 @@ from helpers import ROOT, next_domain
 
 from susp_ros.ros.env import ros_env
 
-EXECUTABLES = ("plant", "controller", "road", "recorder", "player")
+EXECUTABLES = ("plant", "controller", "road", "recorder", "player", "graph")
 SKIP = shutil.ignore_patterns(".venv", ".git", "bags", "report", "build", "install", "log", "__pycache__", "*.egg-info")
 
 

@@ -89,7 +89,7 @@ class ControllerNode(Node):
         """The plant has left the graph (its run ended, or it died): nothing more to answer."""
         self.get_logger().info(f"the plant has left the graph (no publisher of {tp.JOINT_STATES.name} for "
                                f"{gone_s:.1f} s): controller exiting after {self.answered} commands")  # fmt: skip
-        finish_run()
+        finish_run(self)
 
     def _warm_up(self) -> None:
         """Answer the initial state once before the run: the first call of a compiled law loads

@@ -6,8 +6,10 @@ from __future__ import annotations
 import os
 import signal
 import sys
+import tempfile
 import time
 from collections.abc import Callable, Mapping
+from contextlib import contextmanager
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -50,17 +52,32 @@ class _Outcome:
 
 
 _OUTCOME = _Outcome()
+# A composed process (:func:`run_nodes`): each node's own outcome, and whether any changed since
+# the spin loop last looked (one flag to read per callback instead of one per node).
+_NODE_OUTCOMES: dict[int, _Outcome] = {}
+_CHANGED = _Outcome()
 
 
-def finish_run() -> None:
-    """The node has done its job (the plant at the end of its run): the loop ends, exit status 0."""
-    _OUTCOME.done = True
+def _outcome_of(node) -> _Outcome:
+    outcome = _NODE_OUTCOMES.get(id(node)) if node is not None else None
+    if outcome is None:
+        return _OUTCOME
+    _CHANGED.done = True
+    return outcome
 
 
-def fail_run(error: SuspRosError) -> None:
-    """The node cannot go on (a graph that never came up): the loop ends, one line, exit status 2."""
-    _OUTCOME.error = error
-    _OUTCOME.done = True
+def finish_run(node=None) -> None:
+    """The node has done its job (the plant at the end of its run): its loop ends, exit status 0.
+    ``node``: the node that is done (in a composed process the others go on)."""
+    _outcome_of(node).done = True
+
+
+def fail_run(error: SuspRosError, node=None) -> None:
+    """The node cannot go on (a graph that never came up): the loop ends, one line, exit status 2.
+    ``node``: the node that failed (in a composed process it ends the process all the same)."""
+    outcome = _outcome_of(node)
+    outcome.error = error
+    outcome.done = True
 
 
 class StartupTimeout(SuspRosError):
@@ -104,7 +121,7 @@ class GraphWait:
             fail_run(StartupTimeout(
                 f"{self.node.get_name()}: gave up after startup_timeout = {self.timeout_s:g} s waiting for "
                 + "; ".join(missing)
-            ))  # fmt: skip
+            ), self.node)  # fmt: skip
             return False
         if now - self.last_log >= self.log_every_s:
             self.last_log = now
@@ -299,12 +316,100 @@ def drain(node, limit: int = 10000) -> int:
     return done
 
 
+def _cpu_of(node) -> int:
+    return node.get_parameter(CPU_AFFINITY.name).value if node.has_parameter(CPU_AFFINITY.name) else -1
+
+
 def _pin(node) -> None:
     """Pin the process to the node's ``cpu`` (declared and checked with its NODE_PARAMS)."""
-    cpu = node.get_parameter(CPU_AFFINITY.name).value if node.has_parameter(CPU_AFFINITY.name) else -1
+    cpu = _cpu_of(node)
     if cpu >= 0:
         pin_process(cpu)
         node.get_logger().info(f"running on CPU {cpu}")
+
+
+def _pin_all(nodes) -> None:
+    """Pin a composed process to every CPU its nodes' ``cpu`` parameters name (none: not pinned)."""
+    cpus = {cpu for cpu in map(_cpu_of, nodes) if cpu >= 0}
+    if cpus:
+        pin_process(cpus)
+        next(iter(nodes)).get_logger().info(f"process running on CPU {', '.join(map(str, sorted(cpus)))}")
+
+
+def _init_ros(args: list[str]) -> tuple[int | None, list[tuple[str, str]], list[str]]:
+    """rclpy initialized for ``args`` (its params files checked first): (None, -p overrides, params
+    files), or (exit status 2, ...) after one line on stderr for a command line that is refused."""
+    files, overrides = ros_arguments(args)
+    try:
+        check_params_files(files)  # before rcl reads them: one line, not rcl's traceback or its silence
+        with rcl_log_silenced():
+            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except SuspRosError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2, overrides, files
+    except RCLError as exc:  # a command line rcl refuses (the files passed the check above): a -p value
+        print(f"error: ROS refused the command line ({rcl_reason(exc)})", file=sys.stderr)
+        return 2, overrides, files
+    signal.signal(signal.SIGINT, _request_stop)
+    signal.signal(signal.SIGTERM, _request_stop)
+    return None, overrides, files
+
+
+def _make_executor() -> tuple[object, bool]:
+    """(the executor every node spins, whether it is the EventsExecutor)."""
+    events = os.environ.get("SUSP_ROS_EXECUTOR", "events") == "events"
+    return (EventsExecutor() if events else SingleThreadedExecutor()), events
+
+
+def _close_nodes(nodes: list, executor, *, close: bool = True) -> int:
+    """Close the nodes in order (``node.close()``: the recorder closes its bag there; not with
+    ``close=False``), then let go of them; 2 when a close failed with a user error (one line each),
+    else 0. From here on the process only finishes: SIGINT and SIGTERM are ignored (see
+    :func:`run_node`)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    status = 0
+    for node in nodes if close else ():
+        close = getattr(node, "close", None)
+        if close is not None:
+            try:
+                close()
+            except SuspRosError as exc:  # (the recorder's bag that cannot be finished: a full disk)
+                print(f"error: {exc}", file=sys.stderr)
+                status = 2
+    if executor is not None:  # the executor lets go of the nodes' entities before they are destroyed
+        for node in executor.get_nodes():
+            executor.remove_node(node)
+        executor.shutdown()
+    for node in nodes:
+        node.destroy_node()
+    if rclpy.ok():
+        rclpy.shutdown()
+    return status
+
+
+@contextmanager
+def _stderr_held():
+    """Hold what is written to stderr (file descriptor 2: the nodes' log lines) until the block ends,
+    then write it out; dropped instead when the block sets ``held.drop`` (a composed process refused
+    after some of its nodes were made says its one line, as a node alone does)."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    held = tempfile.TemporaryFile()  # noqa: SIM115 - closed below
+    held.drop = False
+    os.dup2(held.fileno(), 2)
+    try:
+        yield held
+    finally:
+        sys.stderr.flush()
+        os.dup2(saved, 2)
+        os.close(saved)
+        if not held.drop:
+            held.seek(0)
+            data = held.read()
+            if data:
+                os.write(2, data)
+        held.close()
 
 
 def run_node(factory: Callable[[], object], args: list[str] | None = None) -> int:
@@ -319,27 +424,16 @@ def run_node(factory: Callable[[], object], args: list[str] | None = None) -> in
     else (with its traceback: a bug, not a user error).
     """
     args = list(args if args is not None else sys.argv)
-    files, overrides = ros_arguments(args)
-    try:
-        check_params_files(files)  # before rcl reads them: one line, not rcl's traceback or its silence
-        with rcl_log_silenced():
-            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except SuspRosError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except RCLError as exc:  # a command line rcl refuses (the files passed the check above): a -p value
-        print(f"error: ROS refused the command line ({rcl_reason(exc)})", file=sys.stderr)
-        return 2
-    signal.signal(signal.SIGINT, _request_stop)
-    signal.signal(signal.SIGTERM, _request_stop)
+    refused, overrides, _ = _init_ros(args)
+    if refused is not None:
+        return refused
     node = executor = None
     status = 0
     try:
         start_overrides(overrides)  # checked once the node has declared its parameters
         node = factory()
         _pin(node)
-        events = os.environ.get("SUSP_ROS_EXECUTOR", "events") == "events"
-        executor = EventsExecutor() if events else SingleThreadedExecutor()
+        executor, events = _make_executor()
         executor.add_node(node)
         outcome, spins = _OUTCOME, 0
         while not outcome.stop and not outcome.done:  # once per callback: keep it cheap
@@ -363,20 +457,108 @@ def run_node(factory: Callable[[], object], args: list[str] | None = None) -> in
         # node when the launch ends; a second Ctrl-C) changes nothing, and must not kill the process
         # while Python finalizes: it resets a Python handler to the default there, and the signal
         # would end a clean exit as "exit code -2". Ignored, it leaves the exit status as it is.
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
         if node is not None:
-            close = getattr(node, "close", None)
-            if close is not None:
-                try:
-                    close()
-                except SuspRosError as exc:  # (the recorder's bag that cannot be finished: a full disk)
-                    print(f"error: {exc}", file=sys.stderr)
-                    status = 2
-            if executor is not None:  # the executor lets go of the node's entities before they are destroyed
-                executor.remove_node(node)
-                executor.shutdown()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+            status = _close_nodes([node], executor) or status
+        else:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
+            if rclpy.ok():
+                rclpy.shutdown()
+    return status
+
+
+#: The order in which a composed process closes its nodes: the sources first, the recorder last (it
+#: keeps everything they sent); any other node before them.
+CLOSE_ORDER = ("plant", "controller", "road", "recorder")
+
+#: What a node of a composed process serves: once the plant of the process is done, so are these
+#: (they answer its states and its clock; run alone they notice it left the graph 2 s later).
+SERVES_THE_PLANT = ("controller", "road")
+
+
+def run_nodes(factories: Mapping[str, Callable[[], object]], args: list[str] | None = None) -> int:
+    """A composed process: the nodes of ``factories`` (name -> factory, made in that order) in one
+    process and one executor, spun until every node is done, one fails, or SIGINT/SIGTERM arrives.
+
+    Each node behaves as it does alone (:func:`run_node`), with these rules for the process:
+    a node that is done leaves the executor; once the plant is done so are the nodes that serve it
+    (:data:`SERVES_THE_PLANT`); a node that fails stops the others as SIGINT would; the nodes are
+    closed in :data:`CLOSE_ORDER` (the recorder last: it keeps everything the others sent). A
+    process refused before it spins closes none of them and discards what they made
+    (``node.discard()``: the recorder's new bag folder). ``-p name:=value`` goes to every node that has ``name`` and
+    ``-p node:name:=value`` to that node only (rcl's rules); one that no node takes, a node prefix
+    or a params-file section naming no node of the process, or a section key its node does not
+    have, is one line and exit status 2. The process runs on the CPUs its nodes' ``cpu`` parameters
+    name (all of them; none given: wherever the OS puts it). Exit status as :func:`run_node`'s.
+    """
+    from .parameters import check_overrides_claimed, check_param_sections
+
+    args = list(args if args is not None else sys.argv)
+    refused, overrides, files = _init_ros(args)
+    if refused is not None:
+        return refused
+    made: dict[str, object] = {}
+    executor = None
+    spun = False
+    status = 0
+    try:
+        start_overrides(overrides, nodes=list(factories))
+        with _stderr_held() as held:  # the nodes' start-up lines, unless the command line is refused
+            try:
+                for name, factory in factories.items():
+                    made[name] = factory()
+                check_overrides_claimed(list(made.values()), overrides)
+                check_param_sections(files, made)
+            except SuspRosError:
+                held.drop = True
+                raise
+        _pin_all(made.values())
+        executor, events = _make_executor()
+        outcomes = {}
+        for name, node in made.items():
+            outcomes[name] = _NODE_OUTCOMES[id(node)] = _Outcome()
+            executor.add_node(node)
+        spinning = dict(made)
+        spun = True
+        first_error: SuspRosError | None = None
+        spins = 0
+        while not _OUTCOME.stop and spinning:  # once per callback: keep it cheap
+            executor.spin_once(timeout_sec=0.1)
+            if not events:
+                for node in list(spinning.values()):
+                    drain(node)
+            if _CHANGED.done:
+                _CHANGED.done = False
+                first_error = next((o.error for o in outcomes.values() if o.error is not None), None)
+                if first_error is not None:
+                    break
+                if "plant" in made and outcomes["plant"].done:
+                    for name in SERVES_THE_PLANT:
+                        if name in outcomes:
+                            outcomes[name].done = True
+                for name in [n for n in spinning if outcomes[n].done]:
+                    executor.remove_node(spinning.pop(name))
+            spins += 1
+            if spins % 256 == 0 and not rclpy.ok():  # (a lock and a call into rcl: not every time)
+                break
+        if spinning and first_error is None:  # stopped: keep what had already arrived (the recorder last)
+            for node in reversed(spinning.values()):
+                drain(node)
+        if first_error is not None:
+            raise first_error
+    except (KeyboardInterrupt, ExternalShutdownException):
+        status = 0
+    except SuspRosError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        status = 2
+    finally:
+        for node in made.values():
+            _NODE_OUTCOMES.pop(id(node), None)
+        if not spun:  # refused before it ran: nothing of it stays (the recorder's new bag folder)
+            for node in made.values():
+                discard = getattr(node, "discard", None)
+                if discard is not None:
+                    discard()
+        order = sorted(made, key=lambda name: CLOSE_ORDER.index(name) if name in CLOSE_ORDER else -1)
+        status = _close_nodes([made[name] for name in order], executor, close=spun) or status
     return status

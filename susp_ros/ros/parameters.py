@@ -405,12 +405,22 @@ def rcl_log_silenced():
 
 
 _START_OVERRIDES: list[tuple[str, str]] = []
+_PROCESS_NODES: list[str] = []  # the nodes of a composed process (empty: one node alone)
 
 
-def start_overrides(overrides: Sequence[tuple[str, str]]) -> None:
+def start_overrides(overrides: Sequence[tuple[str, str]], nodes: Sequence[str] = ()) -> None:
     """The ``-p`` overrides this process's node was started with (:func:`ros_arguments`), for
-    :func:`declare_node_parameters` to check; set by the node's main before the node is made."""
+    :func:`declare_node_parameters` to check; set by the node's main before the node is made.
+    ``nodes``: the names of the nodes of a composed process (``-p name:=value`` then needs only
+    one of them to have ``name``: :func:`check_overrides_claimed`)."""
     _START_OVERRIDES[:] = list(overrides)
+    _PROCESS_NODES[:] = list(nodes)
+
+
+def _override_target(name: str) -> tuple[str | None, str]:
+    """(node, parameter) of a ``-p`` name: ``plant:mode`` -> ("plant", "mode"); ``mode`` -> (None, "mode")."""
+    target, sep, rest = name.partition(":")
+    return (target.lstrip("/"), rest) if sep else (None, name)
 
 
 def check_overrides(node: Node, overrides: Sequence[tuple[str, str]]) -> None:
@@ -423,14 +433,18 @@ def check_overrides(node: Node, overrides: Sequence[tuple[str, str]]) -> None:
     ConfigError
         One line naming the parameter, what was given and what to write.
     """
-    for name, text in overrides:
-        target, sep, rest = name.partition(":")
-        if sep:  # -p <node>:<name>:=value is for that node only
-            if target.lstrip("/") != node.get_name():
+    for given_name, text in overrides:
+        target, name = _override_target(given_name)
+        if target is not None:  # -p <node>:<name>:=value is for that node only
+            if _PROCESS_NODES and target not in _PROCESS_NODES:
+                raise ConfigError(f"-p {given_name}:={text}: no node {target} in this process "
+                                  f"({', '.join(_PROCESS_NODES)})")  # fmt: skip
+            if target != node.get_name():
                 continue
-            name = rest
         if not node.has_parameter(name):
-            raise ConfigError(f"-p {name}:={text}: {node.get_name()} has no parameter {name}")
+            if _PROCESS_NODES and target is None:  # another node of the process may have it
+                continue
+            raise ConfigError(f"-p {given_name}:={text}: {node.get_name()} has no parameter {name}")
         try:
             given = yaml.load(text, Loader=YamlValueLoader) if text else ""
         except yaml.YAMLError:
@@ -443,6 +457,56 @@ def check_overrides(node: Node, overrides: Sequence[tuple[str, str]]) -> None:
                 f"-p {name}:={text}: not taken (a params file gives {name} as {what}, {short_repr(have)}, and "
                 f"ROS keeps the file's value when -p gives another type: write {what})"
             )
+
+
+def check_overrides_claimed(nodes: Sequence[Node], overrides: Sequence[tuple[str, str]]) -> None:
+    """A composed process: refuse a ``-p name:=value`` (rcl gives it to every node) that no node of
+    the process has. ``overrides``: from :func:`ros_arguments`; each node checked its own already.
+
+    Raises
+    ------
+    ConfigError
+        One line naming the parameter and the nodes.
+    """
+    for given_name, text in overrides:
+        target, name = _override_target(given_name)
+        if target is None and not any(node.has_parameter(name) for node in nodes):
+            names = ", ".join(node.get_name() for node in nodes)
+            raise ConfigError(f"-p {given_name}:={text}: no node of this process ({names}) has a parameter {name}")
+
+
+def _flat_keys(values: Mapping[str, Any], prefix: str = "") -> list[str]:
+    """The parameter names of a ``ros__parameters`` mapping (nested keys joined by '.', as rcl does)."""
+    keys = []
+    for key, value in values.items():
+        name = f"{prefix}{key}"
+        keys += _flat_keys(value, f"{name}.") if isinstance(value, Mapping) else [name]
+    return keys
+
+
+def check_param_sections(paths: Sequence[str], nodes: Mapping[str, Node]) -> None:
+    """A composed process: every node section of its params files (``plant: ros__parameters:``)
+    names a node of the process, and every key there is a parameter of that node (rcl would drop
+    either without a word). ``/**`` and wildcard sections (``/*``, ``pla*``) are for any node.
+    ``paths``: the files, already checked (:func:`check_params_files`); ``nodes``: name -> node.
+
+    Raises
+    ------
+    ConfigError
+        One line naming the file, the section and what is wrong.
+    """
+    for path in paths:
+        for section, body in read_params_file(path).items():
+            name = str(section).lstrip("/")
+            if "*" in name or not isinstance(body, Mapping):
+                continue
+            node = nodes.get(name)
+            if node is None:
+                raise ConfigError(f"{path}: section {section}: no node {name} in this process ({', '.join(nodes)})")
+            values = body.get("ros__parameters")
+            for key in _flat_keys(values) if isinstance(values, Mapping) else ():
+                if not node.has_parameter(key):
+                    raise ConfigError(f"{path}: section {section}: {name} has no parameter {key}")
 
 
 def node_markdown_table(nodes: Sequence[str] = NODES) -> str:

@@ -357,9 +357,9 @@ class PlantNode(Node):
         self.get_logger().info(f"run complete: {self.n_steps} steps; events {self.sup.counts}")
         self.done = True
         if error is None:
-            finish_run()
+            finish_run(self)
         else:  # one line on stderr and exit status 2 (node_main.run_node)
-            fail_run(DivergedError(f"plant: {error}; the run's data from there on is not the model's"))
+            fail_run(DivergedError(f"plant: {error}; the run's data from there on is not the model's"), self)
 
 
 def main(args: list[str] | None = None) -> int:

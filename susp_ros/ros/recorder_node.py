@@ -22,6 +22,7 @@ topics carry no run id, so that run's messages could not be told from this run's
 
 from __future__ import annotations
 
+import shutil
 import time
 from pathlib import Path
 
@@ -106,6 +107,8 @@ class RecorderNode(Node):
         self.label = _custom_pairs(values["custom_data"])
         bag = Path(values["bag"])
         check_new_dir(bag, "bag")  # exists empty or can be created, writable
+        # the outermost folder the bag creates (None: the bag folder exists), for discard()
+        self.created = next((d for d in reversed((bag, *bag.parents)) if not d.exists()), None)
         self.stop_on_complete = values["stop_on_run_complete"]
         self.grace_s = values["grace"]
         self.writer = BagWriter(bag, chunk_size=values["chunk_size"], compression=values["compression"])
@@ -184,7 +187,7 @@ class RecorderNode(Node):
         fail_run(BagWriteError(
             f"recorder: cannot write {self.writer.mcap_path} ({self.write_error}): recording stopped; its complete "
             f"chunks ({last} at most) are on disk, python -m susp_ros.report --recover {bag} repairs the bag once "
-            "there is room"))  # fmt: skip
+            "there is room"), self)  # fmt: skip
 
     def _on_config(self, data: bytes) -> None:
         statuses = deserialize_message(data, self.diag_class).status
@@ -195,7 +198,7 @@ class RecorderNode(Node):
         if not self.mixed:
             self.mixed = text
             self.status = f"mixed runs: {text}"  # not complete: report refuses the bag
-            fail_run(MixedRuns(f"recorder: {text}; the bag is closed, labelled {MIXED_RUNS_KEY}"))
+            fail_run(MixedRuns(f"recorder: {text}; the bag is closed, labelled {MIXED_RUNS_KEY}"), self)
 
     def _on_diagnostics(self, data: bytes) -> None:
         msg = deserialize_message(data, self.diag_class)
@@ -224,7 +227,7 @@ class RecorderNode(Node):
                 if not self.stop_on_complete:  # recording on until stopped: the label says it
                     return
                 fail_run(IncompleteRecording(f"recorder: closed the bag without every message the plant sent "
-                                             f"({self.incomplete}) after waiting {self.complete_timeout_s:g} s"))
+                                             f"({self.incomplete}) after waiting {self.complete_timeout_s:g} s"), self)
                 self.expected = None
                 return
             if now - self.last_wait_log >= 2.0:  # never a silent wait: say what is still missing
@@ -241,7 +244,7 @@ class RecorderNode(Node):
         if time.monotonic() - self.complete_at >= self.grace_s:
             self.get_logger().info(f"run complete: {self.writer.message_count} messages recorded")
             self.expected = None
-            finish_run()
+            finish_run(self)
 
     def _plant_gone(self, gone_s: float) -> None:
         """The plant left the graph. After its "run complete" the bag closes as it does anyway;
@@ -255,7 +258,7 @@ class RecorderNode(Node):
         if not self.stop_on_complete:  # recording on until stopped: say so, once
             self.get_logger().warning(message)
             return
-        fail_run(IncompleteRecording(message + "; bag closed"))
+        fail_run(IncompleteRecording(message + "; bag closed"), self)
 
     def custom_data(self) -> dict[str, str]:
         """The label, then the facts the nodes reported and what the bag holds (both win over the label)."""
@@ -266,6 +269,14 @@ class RecorderNode(Node):
             self.get_logger().warning(note)
         data.update(external)
         return data
+
+    def discard(self) -> None:
+        """The run never started (a composed process refused its command line after this node was
+        made): the bag file goes, and the folders it created, so that nothing is written."""
+        self.writer.abandon()
+        self.writer.mcap_path.unlink(missing_ok=True)
+        if self.created is not None:
+            shutil.rmtree(self.created, ignore_errors=True)
 
     def close(self) -> None:
         if self.write_error:  # nothing more fits: the file keeps its complete chunks (see _cannot_write)

@@ -84,7 +84,7 @@ class RoadNode(Node):
         sent = "nothing" if self.horizon_ns is None else f"up to t={self.horizon_ns / 1e9:.3f} s"
         self.get_logger().info(f"the plant has left the graph (no publisher of {tp.CLOCK.name} for {gone_s:.1f} s): "
                                f"road exiting (sent {sent})")  # fmt: skip
-        finish_run()
+        finish_run(self)
 
     def _apply(self, values: dict) -> None:
         if "lookahead" in values:
