@@ -65,6 +65,12 @@ class MixedRuns(SuspRosError):
     """Another run's node is on the recorder's domain (the bag says so too: ``mixed_runs``)."""
 
 
+#: Zero bytes that bring a message of n % 4 bytes to a multiple of 4. DDS pads a message it sends
+#: to another process so (CDR's alignment), and hands one sent within the process on as it was
+#: written: padded here, a bag holds the same bytes whether its nodes ran in separate processes or
+#: in one (``ros2 run susp_ros graph``).
+_PAD = {1: b"\0\0\0", 2: b"\0\0", 3: b"\0"}
+
 #: The label key of a bag closed because another run shared the domain.
 MIXED_RUNS_KEY = "mixed_runs"
 
@@ -153,6 +159,8 @@ class RecorderNode(Node):
         def callback(data: bytes) -> None:
             if self.write_error:
                 return
+            if len(data) % 4:  # see _PAD
+                data += _PAD[len(data) % 4]
             now = time.time_ns()
             try:
                 write(name, data, now, now)
