@@ -20,7 +20,7 @@ in ``--quick``) are listed in ``"skipped"`` as ``section.key``. So no key of the
 placeholder.
 
 Sections (``bench/README.md`` says what each measures): engine, scipy, python_control, scaling
-(engine); ros_lockstep, ros_realtime, recorder, rate_sweep, node_startup (ROS graph; every graph
+(engine); ros_lockstep, ros_realtime, ros_composed, recorder, rate_sweep, node_startup (ROS graph; every graph
 on a ROS_DOMAIN_ID leased from ``susp_ros.testing.domains`` with the loopback-only environment).
 """
 
@@ -53,7 +53,7 @@ DEFAULT_OUT = BENCH / "results" / "latest.json"
 # The registry: section modules of bench/sections, in run order.
 SECTION_MODULES = (
     "engine", "scipy_cmp", "python_control", "scaling", "sweep",
-    "ros_lockstep", "ros_realtime", "recorder", "rate_sweep", "node_startup",
+    "ros_lockstep", "ros_realtime", "ros_composed", "recorder", "rate_sweep", "node_startup",
 )  # fmt: skip
 
 

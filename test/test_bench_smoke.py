@@ -48,14 +48,16 @@ FIGURES = (
     "realtime_in_time_fraction", "realtime_latency_p50_ms", "realtime_latency_p99_ms",
     "realtime_latency_max_ms", "realtime_missed_steps", "recorder_drops_1khz", "recorder_max_msgs_per_s",
     "realtime_max_rate_hz_998", "node_discovery_max_s", "node_rss_max_mb_road_recorder_player",
-    "sweep_speedup_2_workers",
+    "sweep_speedup_2_workers", "composed_lockstep_rtf", "composed_lockstep_speedup", "composed_rss_mb",
+    "separate_rss_mb", "composed_realtime_in_time_fraction", "composed_realtime_latency_p99_ms",
+    "composed_realtime_missed_steps", "composed_max_rate_hz_995",
 )  # fmt: skip
-SECTIONS = ("engine", "scipy", "python_control", "scaling", "sweep", "ros_lockstep", "ros_realtime", "recorder",
-            "rate_sweep", "node_startup")  # fmt: skip
+SECTIONS = ("engine", "scipy", "python_control", "scaling", "sweep", "ros_lockstep", "ros_realtime", "ros_composed",
+            "recorder", "rate_sweep", "node_startup")  # fmt: skip
 META = ("machine", "date", "quick", "skipped", "unmeasured", "total_wall_s")
 # What --quick leaves out on purpose (a cold numba compile alone takes ~10 s), and nothing else
 # but the sweep rates the parameter rules refuse (checked below to be refused for real).
-QUICK_SKIPPED = ["engine.first_call_cold_compile"]
+QUICK_SKIPPED = ["engine.first_call_cold_compile", "ros_composed.rate_2000hz", "ros_composed.rate_4000hz"]
 SWEEP_RATES_HZ = [250.0, 500.0, 1000.0]
 NODES = ("plant", "controller", "road", "recorder", "player")
 # What --quick runs (bench/sections/*: the sizes of a full run are larger), so that a full-size
@@ -64,7 +66,8 @@ QUICK = {
     ("engine", "duration_s"): 10.0, ("engine", "repeats"): 3, ("engine", "road_scalar_calls"): 10_000,
     ("ros_lockstep", "duration_s"): 2.0, ("ros_lockstep", "repeats"): 1, ("ros_realtime", "duration_s"): 3.0,
     ("sweep", "runs"): 20, ("sweep", "duration_s"): 5.0, ("rate_sweep", "duration_s"): 3.0,
-    ("node_startup", "repeats"): 1, ("node_startup", "domain_leases"): 20,
+    ("node_startup", "repeats"): 1, ("node_startup", "domain_leases"): 20, ("ros_composed", "duration_s"): 2.0,
+    ("ros_composed", "repeats"): 1,
 }  # fmt: skip
 FLOOD_S = 2.0  # the recorder flood's publishing time in --quick
 
@@ -191,6 +194,32 @@ def check_report(data: dict, started: dt.datetime, wall: float) -> None:
     assert _count(data["recorder_drops_1khz"], "recorder_drops_1khz") == 0
     assert _count(realtime["drops"], "realtime drops") == 0
 
+    # the composed graph beside the separate one: the same work, fewer processes; RSS of all of them
+    composed = data["ros_composed"]
+    c_rtf = _number(data, "composed_lockstep_rtf")
+    assert 0 < c_rtf < rtf, (c_rtf, rtf)  # it too does the engine's work plus the hand-offs
+    assert c_rtf == composed["rtf"]["composed"]
+    assert _number(data, "composed_lockstep_speedup") == pytest.approx(c_rtf / composed["rtf"]["separate"])
+    steps = round(composed["duration_s"] * load_params().sim.control_rate) + 1
+    for mode, processes in (("separate", 4), ("composed", 1)):
+        assert len(composed["runs"][mode]) == composed["repeats"], mode
+        for r in composed["runs"][mode]:
+            assert int(r["diagnostic"]["steps"]) == steps and r["rtf"] == pytest.approx(composed["duration_s"]
+                                                                                         / r["wall_s"]), (mode, r)
+            assert r["processes"] == processes and r["drops"] == 0, (mode, r)
+            assert 10 * processes < r["rss_mb"] <= _number(data, f"{mode}_rss_mb") < 4000 * processes, (mode, r)
+    # one interpreter with rclpy instead of four
+    assert _number(data, "composed_rss_mb") < _number(data, "separate_rss_mb")
+    (c_rt,) = composed["realtime"]  # --quick: 1 kHz only
+    assert c_rt["rate_hz"] == rate_hz and c_rt["steps"] == round(c_rt["duration_s"] * rate_hz) + 1, c_rt
+    assert _number(data, "composed_realtime_in_time_fraction") == c_rt["in_time_fraction"]
+    assert 0.0 <= c_rt["in_time_fraction"] <= 1.0
+    assert 0 <= c_rt["latency_p50_ms"] <= _number(data, "composed_realtime_latency_p99_ms") \
+        <= c_rt["latency_max_ms"] <= 1e3 * c_rt["wall_s"], c_rt  # fmt: skip
+    assert _count(data["composed_realtime_missed_steps"], "missed") <= c_rt["wall_s"] * rate_hz + 1
+    assert _count(composed["drops"], "composed drops") == 0
+    assert _number(data, "composed_max_rate_hz_995") == (rate_hz if c_rt["in_time_fraction"] >= 0.995 else 0.0)
+
     # recorder flood: every message sent is recorded (reliable keep-all)
     rec = data["recorder"]
     rate = _number(data, "recorder_max_msgs_per_s")
@@ -308,6 +337,20 @@ def test_realtime_figures_agree_with_its_bag(quick_run):
     assert float(diag["wall_s"]) >= realtime["duration_s"] * (1 - 1e-3)
 
 
+def test_composed_figures_agree_with_their_bags(quick_run):
+    data, _, _ = quick_run
+    composed = data["ros_composed"]
+    (lockstep,) = composed["runs"]["composed"]
+    _check_graph_bag(lockstep, lockstep["bag"], "lockstep")
+    cols = bag_columns(lockstep["bag"])
+    result, _ = run(load_params(), "different_time", "fl_lqr", duration_s=composed["duration_s"])
+    np.testing.assert_allclose(cols["z_b"], result["z_b"], rtol=0, atol=1e-9)
+    (realtime,) = composed["realtime"]
+    _check_graph_bag(realtime, realtime["bag"], "realtime")
+    assert data["composed_realtime_in_time_fraction"] == float(_final_diag(read_bag(realtime["bag"]))[
+        "in_time_fraction"])  # fmt: skip
+
+
 def test_recorder_figure_agrees_with_its_bag(quick_run):
     data, _, _ = quick_run
     rec = data["recorder"]
@@ -380,13 +423,18 @@ def test_engine_wall_time_is_at_least_the_cpu_time_of_its_run(quick_run):
         lambda d: d["engine"].update(road_scalar_us=-1.0),
         lambda d: d["recorder"].update(seconds=1.0),
         lambda d: d["node_startup"]["node_discovery_s"].update(road=1e4),
+        lambda d: d.update(composed_rss_mb=d["separate_rss_mb"] + 1.0),
+        lambda d: d.update(composed_lockstep_speedup=d["composed_lockstep_speedup"] * 2),
+        lambda d: d["ros_composed"]["runs"]["composed"][0].update(processes=4),
+        lambda d: d.update(composed_max_rate_hz_995=2000.0),
     ],
     ids=["none", "slow-engine", "nan", "missing", "fraction", "negative-count", "float-count", "drops",
          "extra-skip", "unmeasured", "section-error", "no-cpu", "old-date", "sweep-max-not-a-rate",
          "sweep-max-missing", "sweep-fraction", "sweep-rate-missing", "sweep-refused-for-nothing",
          "discovery-negative", "rss-max-wrong", "rss-node-missing", "discovery-zero", "sweep-too-fast",
          "sweep-rows-differ", "full-size-engine", "full-size-lockstep", "best-of-n-too-slow", "ram",
-         "lease-too-slow", "road-negative", "flood-short", "discovery-after-the-section"],
+         "lease-too-slow", "road-negative", "flood-short", "discovery-after-the-section", "composed-rss-above-separate",
+         "composed-speedup-wrong", "composed-in-four-processes", "composed-max-rate-not-measured"],
 )
 def test_checks_catch_a_broken_value(quick_run, break_it):
     """The assertions are not vacuous: each doctored copy of the real report fails them."""

@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
+import threading
 from pathlib import Path
 
 from susp_ros.ros.env import ros_env
@@ -52,11 +53,13 @@ def graph_run(
     config: Path | None = None,
     timeout_s: float | None = None,
     keep_bag: Path | None = None,
+    composed: bool = False,
 ) -> tuple[dict, dict]:
     """One recorded ``different_time`` / ``fl_lqr`` graph run; (final plant diagnostic, counts per topic).
 
     ``config`` is the params file (default: the package's), ``timeout_s`` the bound of
-    :func:`susp_ros.run.run_graph` (default: its own). The bag is deleted once read, unless
+    :func:`susp_ros.run.run_graph` (default: its own), ``composed``: every node in one process
+    (``run --composed``), else one process each. The bag is deleted once read, unless
     ``keep_bag`` names where it goes (it must not exist yet); a failed run keeps it, with the
     node logs, for a look.
     """
@@ -66,13 +69,68 @@ def graph_run(
     bag = keep_bag or Path(tempfile.mkdtemp(prefix="bench_ros_")) / f"{mode}"
     with DomainLease() as lease:  # a domain of its own for this one graph
         status = run_graph("different_time", "fl_lqr", bag, mode=mode, duration_s=duration, config=config,
-                           domain_id=lease.domain_id, timeout_s=timeout_s, quiet=True)  # fmt: skip
+                           domain_id=lease.domain_id, timeout_s=timeout_s, quiet=True, composed=composed)  # fmt: skip
     if status != 0:
         raise RuntimeError(f"graph run ({mode}) failed; bag in {bag}")
     diag, counts = final_diag(bag), read_bag(bag).counts
     if keep_bag is None:
         shutil.rmtree(bag.parent, ignore_errors=True)
     return diag, counts
+
+
+def _rss_mb(pid: int) -> float:
+    """VmRSS of ``pid`` [MB = 1e6 bytes]; 0 for a process that has gone."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) * 1024 / 1e6
+    except OSError:
+        pass
+    return 0.0
+
+
+def _graph_children() -> list[int]:
+    """The ROS processes this one started (``python -m susp_ros.ros.<node>``: the graph's, as
+    :func:`susp_ros.run.run_graph` runs in-process; not, say, multiprocessing's resource tracker)."""
+    me, out = os.getpid(), []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                if int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1]) != me:
+                    continue
+                words = (entry / "cmdline").read_bytes().split(b"\0")
+            except (OSError, IndexError, ValueError):
+                continue
+            if b"-m" in words[:-1] and words[words.index(b"-m") + 1].startswith(b"susp_ros.ros."):
+                out.append(int(entry.name))
+    return out
+
+
+class GraphRss:
+    """The peak total RSS [MB] of the graph's processes (this process's ROS children, started by
+    :func:`graph_run`) while the block runs, sampled every ``every_s``; ``processes`` is the most
+    counted at once."""
+
+    def __init__(self, every_s: float = 0.1) -> None:
+        self.every_s = every_s
+        self.peak_mb = 0.0
+        self.processes = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._sample, daemon=True)
+
+    def _sample(self) -> None:
+        while not self._stop.wait(self.every_s):
+            pids = _graph_children()
+            self.peak_mb = max(self.peak_mb, sum(_rss_mb(pid) for pid in pids))
+            self.processes = max(self.processes, len(pids))
+
+    def __enter__(self) -> GraphRss:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join()
 
 
 def drops(diag: dict, counts: dict) -> int:
