@@ -482,10 +482,11 @@ def run_nodes(factories: Mapping[str, Callable[[], object]], args: list[str] | N
 
     Each node behaves as it does alone (:func:`run_node`), with these rules for the process:
     a node that is done leaves the executor; once the plant is done so are the nodes that serve it
-    (:data:`SERVES_THE_PLANT`); a node that fails stops the others as SIGINT would; the nodes are
-    closed in :data:`CLOSE_ORDER` (the recorder last: it keeps everything the others sent). A
-    process refused before it spins closes none of them and discards what they made
-    (``node.discard()``: the recorder's new bag folder). ``-p name:=value`` goes to every node that has ``name`` and
+    (:data:`SERVES_THE_PLANT`); a node that fails ends the process (every node closed at once);
+    SIGINT/SIGTERM lets every node take what had arrived first; the nodes are closed in
+    :data:`CLOSE_ORDER` (the recorder last: it keeps everything the others sent). A process refused
+    before it spins closes none of them and discards what they made (``node.discard()``: the
+    recorder's new bag folder). ``-p name:=value`` goes to every node that has ``name`` and
     ``-p node:name:=value`` to that node only (rcl's rules); one that no node takes, a node prefix
     or a params-file section naming no node of the process, or a section key its node does not
     have, is one line and exit status 2. The process runs on the CPUs its nodes' ``cpu`` parameters
