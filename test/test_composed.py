@@ -256,9 +256,10 @@ def test_launch_composed_starts_one_graph_process_with_every_nodes_parameters():
                                           "cpus": "off", "composed": "true"})  # fmt: skip
     opaque = next(a for a in module.generate_launch_description().entities if isinstance(a, OpaqueFunction))
     (node,) = [a for a in opaque.execute(context) if isinstance(a, Node)]
-    node._perform_substitutions(context)
-    words = ["".join(s.perform(context) for s in item) for item in node.cmd]
-    assert words[0].endswith("/graph") and words[words.index("--nodes") + 1] == ",".join(NODES)
+    assert node.node_executable == GRAPH
+    node._perform_substitutions(context)  # (as test_graph_spec reads a node's command line)
+    words = ["".join(s.perform(context) for s in item) for item in node.cmd[1:]]  # (cmd[0]: the installed path)
+    assert words[words.index("--nodes") + 1] == ",".join(NODES)
     given = {words[i + 1].split(":=")[0] for i, w in enumerate(words) if w == "-p"}
     assert {"plant:mode", "road:scenario", "controller:controller_type", "recorder:bag"} <= given
     context.launch_configurations["composed"] = "yes"
