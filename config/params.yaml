@@ -57,7 +57,7 @@
       r: [1.0, 100.0]   # python -m susp_ros.tune --seed 0 --objective pattern: pattern error 23.4 pp, margin +27.26 % (< 0 = all targets met)
       epsilon: 1.0e-3            # regularization of Q, docs/model.md 5
       velocity_threshold: 1.0e-4 # [m/s] below |s_dot| the inverter returns the nominal k, docs/model.md 6
-      inverter: least_squares    # fl_lqr, bounded_hybrid: least_squares over the feasible strut forces | per_strut (the paper's clip)
+      inverter: least_squares    # fl_lqr, bounded_hybrid, knee_hybrid: least_squares over the feasible strut forces | per_strut (the paper's clip)
       heave_priority: 0.5        # weight of the heave acceleration error in least_squares (1 - it: roll's)
       skyhook_gain: 1.0e5        # c_sky [N s/m] per strut (skyhook / hybrid)
       groundhook_gain: 1.0e5     # c_gnd [N s/m] per strut (groundhook / hybrid)
@@ -74,6 +74,20 @@
       bh_deflection_stiffness: 2674020.0 # k_e [N/m] on the strut compression; tuned
       bh_force_compression: 60510.7  # F_comp [N] bound on the total dynamic strut force (up); tuned
       bh_force_rebound: 29126.7      # F_reb [N] bound on the total dynamic strut force (down); tuned
+      # knee_hybrid (susp_ros/control/knee_hybrid.py): bounded_hybrid's terms with knees, designed for
+      # the bumps and the roads together by python -m susp_ros.tune --controller knee_hybrid --objective robust.
+      kh_passive_scale: 1.0          # beta [-], multiple of the passive force beyond the rate knee
+      kh_passive_knee: 0.2           # v_k [m/s] strut rate below which the passive-like term is silent
+      kh_relative_damping: 0.0       # c_rel [N s/m] on the strut rate
+      kh_roll_relative_damping: 0.0  # c_rr [N s/m] on (s_dot_l - s_dot_r)/2
+      kh_heave_skyhook: 50000.0      # c_h [N s/m] on z_b'
+      kh_roll_skyhook: 50000.0       # c_r [N s/m] on a theta'
+      kh_groundhook: 0.0             # c_g [N s/m] on the wheel velocity
+      kh_deflection_stiffness: 0.0   # k_e [N/m] on the strut compression beyond the stroke knee
+      kh_stroke_knee: 0.02           # e_k [m] strut compression below which the stiffening is silent
+      kh_force_compression: 100000.0 # F_comp [N] bound on the total dynamic strut force (up)
+      kh_force_rebound: 100000.0     # F_reb [N] bound on the total dynamic strut force (down)
+      kh_reference_mass: 12000.0     # m_ref [kg] the gains and bounds hold for; they scale with body_mass / m_ref
 
 # Node parameters (plant mode/duration, controller_type, road scenario, ...) are not set here:
 # they keep their declared defaults unless given on the command line or by a launch file, so

@@ -33,6 +33,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from launch import LaunchDescription
+from susp_ros.control import CONTROLLERS
 from susp_ros.graph import check_request, composed_flag, graph_processes, graph_spec
 from susp_ros.interface.graph import NO_BAG, new_run_id
 from susp_ros.ros.node_main import SHUTDOWN_ACK_WAIT_S
@@ -40,9 +41,8 @@ from susp_ros.ros.parameters import check_params_files
 
 ARGUMENTS = (
     ("scenario", "different_time", "road: same_time | different_time | iso8608:<A-H>:<seed>[:tracks] | step:<h_m>"),
-    ("controller", "fl_lqr", "control law: passive | fl_lqr | skyhook | groundhook | hybrid | clipped_lqr | "
-     "bounded_hybrid | external (no controller node: your own node publishes /suspension/orifice/command, "
-     "docs/controller.md)"),
+    ("controller", "fl_lqr", f"control law: {' | '.join(CONTROLLERS)} | external (no controller node: your own "
+     "node publishes /suspension/orifice/command, docs/controller.md)"),
     ("mode", "lockstep", "lockstep (sim time, deterministic) | realtime (wall-clock timer at sim.control_rate)"),
     ("duration", "0.0", "run length [s] of sim time; 0 = road.duration of the params file"),
     ("bag", "bags/launch_run", f"bag directory the recorder creates (must not exist or be empty); {NO_BAG} = no "

@@ -52,6 +52,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import minimize
 
+from . import road_targets
 from .cli import ArgumentParser, check_run_size, user_errors
 from .config_edit import update_params_file
 from .core.params import default_config_path, load_params
@@ -71,16 +72,69 @@ DIM = LOWER.size
 OBJECTIVES = {
     "targets": "max over Table 2/3 entries of (change vs passive % + required reduction %)",
     "pattern": "RMS over Table 2/3 entries of (change vs passive % - the paper's change %), percentage points",
+    "robust": "worst of the bump targets' margin and the road targets' margins over the design cases "
+    "(susp_ros.road_targets), times 10 when positive (a target missed) and 0.5 when not, plus 0.1 x the "
+    "mean change of the Wk RMS vs passive over the design's road cases [%]",
 }
+#: The design subset of ``--objective robust`` (a study file; its controller is replaced by the candidate).
+DEFAULT_DESIGN = Path(__file__).resolve().parent.parent / "config" / "studies" / "design.yaml"
+# Weights of the robust objective: a missed target costs 20 times what a kept margin gains, and 10 %
+# of mean comfort is worth 1 point of the worst margin.
+MISS_WEIGHT, KEEP_WEIGHT, COMFORT_WEIGHT = 10.0, 0.5, 0.1
 
 _STATE: dict = {}
 
 
-def _init(config: str, objective: str = "targets") -> None:
+def _init(config: str, objective: str = "targets", design: str | Path | None = None) -> None:
     _STATE["objective"] = objective
     params = load_params(config)
     passive = {s: _metrics(study.run_one(params, {"scenario": s, "controller": "passive"})) for s in PAPER_SCENARIOS}
     _STATE.update(params=params, passive=passive)
+    if objective == "robust":
+        specs, inputs = study.load_study(design or DEFAULT_DESIGN, params)
+        specs = [{**spec, "controller": "passive"} for spec in specs]
+        rows = [study.run_one(params, spec) for spec in specs]
+        bad = next((r for r in rows if r.get("error") is not None), None)
+        if bad is not None:
+            raise InputError(f"--design {design or DEFAULT_DESIGN}: passive fails on {bad['scenario']}: {bad['error']}")
+        _STATE.update(design=specs, design_inputs=inputs, design_passive=rows)
+
+
+def _is_bump(spec: dict) -> bool:
+    return spec["scenario"] in PAPER_SCENARIOS
+
+
+def robust_record(base: dict, rows: list[dict]) -> dict:
+    """``base`` with the robust objective of one candidate's rows (one per design spec, in order)."""
+    record = {**base, "objective": math.inf, "margin": math.inf, "road_worst": math.inf,
+              "mean_wk_change_pct": math.inf, "pattern_error_pp": math.inf, "entries": [], "roads": []}  # fmt: skip
+    entries, extra, roads = [], {}, []
+    for spec, row, passive in zip(_STATE["design"], rows, _STATE["design_passive"], strict=True):
+        if row.get("error") is not None:
+            return record
+        if _is_bump(spec):
+            m, p = _metrics(row), _metrics(passive)
+            if m is None:
+                return record
+            s = spec["scenario"]
+            entries += [{"scenario": s, **v} for v in target_verdicts(m, p, s)]
+            extra[s] = {"acc_rms": m["body_acceleration"]["rms"], "defl_max": m["suspension_deflection"]["max"]}
+            continue
+        if not all(math.isfinite(float(row[c])) for c in road_targets.TARGET_COLUMNS):
+            return record
+        margins = road_targets.road_margins(row, passive)
+        roads.append({"case": dict(road_targets.case_key(spec, _STATE["design_inputs"])), "margins": margins,
+                      "wk_change_pct": road_targets.change_pct(row["wk_rms_body_acceleration"],
+                                                               passive["wk_rms_body_acceleration"])})  # fmt: skip
+    margin = max(e["change_pct"] - e["required_pct"] for e in entries) if entries else -math.inf
+    road_worst = max((max(r["margins"].values()) for r in roads), default=-math.inf)
+    mean_wk = sum(r["wk_change_pct"] for r in roads) / len(roads) if roads else 0.0
+    worst = max(margin, road_worst)
+    objective = (MISS_WEIGHT if worst > 0 else KEEP_WEIGHT) * worst + COMFORT_WEIGHT * mean_wk
+    record.update(objective=float(objective), margin=float(margin), road_worst=float(road_worst),
+                  mean_wk_change_pct=float(mean_wk), pattern_error_pp=pattern_error(entries) if entries else math.inf,
+                  entries=entries, extra=extra, roads=roads)  # fmt: skip
+    return record
 
 
 def _metrics(row: dict) -> dict | None:
@@ -136,6 +190,11 @@ def _fl_specs(z) -> tuple[dict, list[dict]]:
 def evaluate_many(zs: list) -> list[dict]:
     """Records of fl_lqr weight vectors ``zs`` (log10 coordinates), their runs mapped together."""
     pairs = [_fl_specs(z) for z in zs]
+    if _STATE.get("objective") == "robust":
+        pairs = [(base, _robust_specs("fl_lqr", {"control.q": base["q"], "control.r": base["r"]})) for base, _ in pairs]
+        rows = run_rows([spec for _, specs in pairs for spec in specs])
+        n = len(_STATE["design"])
+        return [robust_record(base, rows[i * n : (i + 1) * n]) for i, (base, _) in enumerate(pairs)]
     rows = run_rows([spec for _, specs in pairs for spec in specs])
     n = len(PAPER_SCENARIOS)
     return [_record(base, rows[i * n : (i + 1) * n]) for i, (base, _) in enumerate(pairs)]
@@ -181,9 +240,19 @@ def _ctl_specs(name: str, space: tuple, u) -> tuple[dict, list[dict]]:
     return base, [{"scenario": s, "controller": name, **values} for s in PAPER_SCENARIOS]
 
 
+def _robust_specs(name: str, values: dict) -> list[dict]:
+    """The design specs with controller ``name`` and the candidate's ``values`` (which win over the spec's)."""
+    return [{**spec, "controller": name, **values} for spec in _STATE["design"]]
+
+
 def evaluate_controllers(name: str, space: tuple, us: list) -> list[dict]:
     """Records of controller ``name`` at normalized coordinates ``us``, their runs mapped together."""
     pairs = [_ctl_specs(name, space, u) for u in us]
+    if _STATE.get("objective") == "robust":
+        pairs = [(base, _robust_specs(name, base["values"])) for base, _ in pairs]
+        rows = run_rows([spec for _, specs in pairs for spec in specs])
+        n = len(_STATE["design"])
+        return [robust_record(base, rows[i * n : (i + 1) * n]) for i, (base, _) in enumerate(pairs)]
     rows = run_rows([spec for _, specs in pairs for spec in specs])
     n = len(PAPER_SCENARIOS)
     return [_record(base, rows[i * n : (i + 1) * n]) for i, (base, _) in enumerate(pairs)]
@@ -211,7 +280,8 @@ def tune_controller(args, name: str, space: tuple, started: float) -> int:
     """Search of ``space`` for controller ``name`` (see the module docstring)."""
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    _init(args.config)
+    robust = args.objective == "robust"
+    _init(args.config, "robust" if robust else "targets", args.design)
     rng = np.random.default_rng(args.seed)
     dim = len(space)
     design = [coords_of(space, _STATE["params"])] + [rng.random(dim) for _ in range(args.samples)]
@@ -249,9 +319,9 @@ def tune_controller(args, name: str, space: tuple, started: float) -> int:
     elapsed = time.monotonic() - started
     doc = {
         "controller": name,
-        "objective_definition": "max over Table 2/3 entries of (change vs passive % + required reduction %)",
+        "objective_definition": OBJECTIVES["robust" if robust else "targets"],
         "objective": best["objective"],
-        "all_targets_met": best["objective"] < 0 and all(e["met"] for e in best["entries"]),
+        "all_targets_met": best["margin"] < 0 and all(e["met"] for e in best["entries"]),
         "values": best["values"],
         "entries": best["entries"],
         "search_space": [{"key": k, "low": lo, "high": hi} for k, lo, hi in space],
@@ -263,12 +333,22 @@ def tune_controller(args, name: str, space: tuple, started: float) -> int:
         "elapsed_s": elapsed,
         "stopped_by_budget": stopped_early,
     }
-    write_atomic(out / f"tuning_{name}.json", json.dumps(doc, indent=2) + "\n")
-    plot_tradeoff(evals, _STATE["passive"], best, out / f"tradeoff_{name}.png", label=name)
+    if robust:
+        doc.update(design=str(args.design or DEFAULT_DESIGN), bump_margin=best["margin"],
+                   road_worst_margin=best["road_worst"], mean_wk_change_pct=best["mean_wk_change_pct"],
+                   road_cases=best["roads"],
+                   front=pareto_front(evals))  # fmt: skip
+    suffix = "_robust" if robust else ""
+    write_atomic(out / f"tuning_{name}{suffix}.json", json.dumps(doc, indent=2) + "\n")
+    plot_tradeoff(evals, _STATE["passive"], best, out / f"tradeoff_{name}{suffix}.png", label=name)
+    if robust:
+        plot_front(evals, best, out / f"front_{name}.png", label=name)
     if args.write and math.isfinite(best["objective"]):
         update_params_file(args.config, best["values"], {})
-    print(json.dumps({k: doc[k] for k in ("controller", "objective", "all_targets_met", "values", "evaluations",
-                                          "elapsed_s")}))  # fmt: skip
+    keys = ("controller", "objective", "all_targets_met", "values", "evaluations", "elapsed_s")
+    if robust:
+        keys += ("bump_margin", "road_worst_margin", "mean_wk_change_pct")
+    print(json.dumps({k: doc[k] for k in keys}))
     for e in best["entries"]:
         print(f"  {e['scenario']:14s} {e['metric']:22s} {e['kind']}  {e['change_pct']:+7.1f} %  "
               f"(required {e['required_pct']:+.1f} %) {'ok' if e['met'] else 'NOT MET'}")  # fmt: skip
@@ -300,6 +380,52 @@ def plot_tradeoff(evals: list[dict], passive: dict, best: dict, path: Path, labe
         ax.set_title(s)
         ax.grid(True, lw=0.3)
     axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def pareto_front(evals: list[dict]) -> list[dict]:
+    """The designs no other evaluated design beats on both the worst bump margin and the mean road Wk
+    change (both lower is better), sorted by the bump margin."""
+    pts = [e for e in evals if math.isfinite(e["objective"])]
+
+    def key(e: dict) -> tuple[float, float]:
+        return e["margin"], e["mean_wk_change_pct"]
+
+    def beaten(e: dict) -> bool:
+        return any(key(o) != key(e) and key(o)[0] <= key(e)[0] and key(o)[1] <= key(e)[1] for o in pts)
+
+    front = [e for e in pts if not beaten(e)]
+    front.sort(key=lambda e: e["margin"])
+    return [{"bump_margin": e["margin"], "mean_wk_change_pct": e["mean_wk_change_pct"], "road_worst_margin":
+             e["road_worst"], "values": e["values"]} for e in front]  # fmt: skip
+
+
+def plot_front(evals: list[dict], best: dict, path: Path, label: str) -> None:
+    """Worst bump margin against the mean road Wk change of every design evaluated, the front marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pts = np.array([(e["margin"], e["mean_wk_change_pct"], e["road_worst"]) for e in evals
+                    if math.isfinite(e["objective"])])  # fmt: skip
+    front = np.array([(f["bump_margin"], f["mean_wk_change_pct"]) for f in pareto_front(evals)])
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    if pts.size:
+        ok = pts[:, 2] <= 0
+        ax.scatter(pts[~ok, 0], pts[~ok, 1], s=6, alpha=0.4, color="0.6", label="a road target missed")
+        ax.scatter(pts[ok, 0], pts[ok, 1], s=8, alpha=0.7, color="tab:blue", label="every design road target met")
+    if front.size:
+        ax.plot(front[:, 0], front[:, 1], color="tab:orange", lw=1, marker=".", label="front (both lower is better)")
+    ax.scatter([best["margin"]], [best["mean_wk_change_pct"]], color="r", marker="*", s=90, label="chosen")
+    ax.axvline(0.0, color="k", lw=0.6, ls="--")
+    ax.set_xlabel("worst bump margin [%] (< 0: all 16 targets met)")
+    ax.set_ylabel("mean Wk RMS change vs passive, design roads [%]")
+    ax.set_title(f"{label}: designs evaluated")
+    ax.grid(True, lw=0.3)
+    ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
@@ -353,7 +479,8 @@ def check_args(args, spaces: dict[str, tuple]) -> None:
         raise InputError(f"--scheduler {args.scheduler!r}: must be an address such as tcp://127.0.0.1:8786")
     params = load_params(args.config)
     check_output_dir(args.out, "--out")
-    writes_config = (not args.no_write) if args.controller == "fl_lqr" else args.write
+    fl_writes = not args.no_write and args.objective != "robust"  # fl_lqr keeps its weights unless told
+    writes_config = (fl_writes or args.write) if args.controller == "fl_lqr" else args.write
     if writes_config:  # the chosen values are written back into the params file
         check_writable(args.config, "--config")
     check_run_size(params.road.duration, params.sim.control_rate, f"road.duration of {args.config}")
@@ -368,16 +495,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--refine", type=int, default=120)
     ap.add_argument("--budget-s", type=float, default=900.0)
     ap.add_argument("--no-write", action="store_true", help="leave the params file alone (fl_lqr)")
-    ap.add_argument("--controller", default="fl_lqr",
-                    help="fl_lqr (default: LQR weights) or a controller with a tuning_space, e.g. bounded_hybrid")
+    ap.add_argument(
+        "--controller",
+        default="fl_lqr",
+        help="fl_lqr (default: LQR weights) or a controller with a tuning_space, e.g. bounded_hybrid",
+    )
     ap.add_argument("--starts", type=int, default=2, help="Nelder-Mead starts from the best samples (not fl_lqr)")
     ap.add_argument("--write", action="store_true", help="write the chosen values to the params file (not fl_lqr)")
     where = ap.add_mutually_exclusive_group()
     where.add_argument("--scheduler", help="the design phase on this Dask scheduler (default: a local cluster)")
     where.add_argument("--workers", type=int, help="local Dask workers of the design phase (default: the cores)")
+    ap.add_argument("--design", help="study file of --objective robust's design cases (default: "
+                    "config/studies/design.yaml)")  # fmt: skip
     ap.add_argument("--objective", choices=OBJECTIVES, default="targets",
-                    help="fl_lqr: targets = the worst entry's margin to the paper's reductions; pattern = "
-                         "RMS of (our change - the paper's change) over the entries: reproduce the paper")  # fmt: skip
+                    help="targets = the worst entry's margin to the paper's reductions; pattern (fl_lqr) = "
+                         "RMS of (our change - the paper's change) over the entries: reproduce the paper; robust = "
+                         "the bump targets and the road targets of the --design cases together")  # fmt: skip
     args = ap.parse_args(argv)
     with user_errors():
         spaces = tunable_controllers()
@@ -388,14 +521,13 @@ def main(argv: list[str] | None = None) -> int:
         started = time.monotonic()
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
-        _init(args.config, args.objective)
+        _init(args.config, args.objective, args.design)
+        robust = args.objective == "robust"
         rng = np.random.default_rng(args.seed)
         current = load_params(args.config).control
         q = np.maximum(current.q, 1e-4)
         z0 = np.log10(np.r_[q[:3], np.sqrt(q[3] * q[4]), current.r[1] / current.r[0]])
-        design = [np.clip(z0, LOWER, UPPER)] + [
-            LOWER + (UPPER - LOWER) * rng.random(DIM) for _ in range(args.samples)
-        ]
+        design = [np.clip(z0, LOWER, UPPER)] + [LOWER + (UPPER - LOWER) * rng.random(DIM) for _ in range(args.samples)]
         with dask_client(args) as client:  # the design through the sweep's map; the refinement here
             _STATE["client"] = client
             try:
@@ -435,10 +567,17 @@ def main(argv: list[str] | None = None) -> int:
             "elapsed_s": elapsed,
             "stopped_by_budget": stopped_early,
         }
-        write_atomic(out / "tuning.json", json.dumps(doc, indent=2) + "\n")
-        plot_tradeoff(evals, _STATE["passive"], best, out / "tradeoff.png")
-        plot_pattern(evals, best, out / "pattern_tradeoff.png")
-        if not args.no_write and math.isfinite(best["objective"]):
+        if robust:
+            doc.update(design=str(args.design or DEFAULT_DESIGN), bump_margin=best["margin"],
+                       road_worst_margin=best["road_worst"], mean_wk_change_pct=best["mean_wk_change_pct"],
+                       road_cases=best["roads"], front=pareto_front(evals))  # fmt: skip
+            write_atomic(out / "tuning_fl_lqr_robust.json", json.dumps(doc, indent=2) + "\n")
+            plot_front(evals, best, out / "front_fl_lqr.png", label="fl_lqr")
+        else:
+            write_atomic(out / "tuning.json", json.dumps(doc, indent=2) + "\n")
+            plot_tradeoff(evals, _STATE["passive"], best, out / "tradeoff.png")
+            plot_pattern(evals, best, out / "pattern_tradeoff.png")
+        if ((not args.no_write and not robust) or args.write) and math.isfinite(best["objective"]):
             update_params_file(
                 args.config,
                 {"control.q": best["q"], "control.r": best["r"]},

@@ -15,6 +15,7 @@ from .baselines import (
 )
 from .bounded_hybrid import BoundedHybridController
 from .fl_lqr import FlLqrController
+from .knee_hybrid import KneeHybridController
 
 CONTROLLERS: dict[str, type[Controller]] = {
     "passive": PassiveController,
@@ -25,6 +26,7 @@ CONTROLLERS: dict[str, type[Controller]] = {
     "clipped_lqr": ClippedLqrController,
     "bounded_hybrid": BoundedHybridController,
     "shadd": MixedShAddController,
+    "knee_hybrid": KneeHybridController,
 }
 
 

@@ -46,12 +46,26 @@ LS_INVERTER, HEAVE_PRIORITY = 16, 17
 K_SOFT_OPEN, K_SOFT_SHUT, K_HARD_OPEN, K_HARD_SHUT = 18, 19, 20, 21
 # Mixed SH-ADD (:func:`shadd_areas`): the switching frequency alpha [rad/s].
 SHADD_ALPHA = 22
-N_KP = 23
+# Knee hybrid law (:func:`knee_hybrid_forces`), slots 23 .. 33: the bounded_hybrid terms with a
+# velocity knee on the passive-like term and a deflection knee on the stiffening term.
+KH_PASSIVE_SCALE, KH_PASSIVE_KNEE, KH_REL_DAMPING, KH_ROLL_REL, KH_HEAVE_SKY, KH_ROLL_SKY = 23, 24, 25, 26, 27, 28
+KH_GROUND, KH_STIFFNESS, KH_STROKE_KNEE, KH_FORCE_COMP, KH_FORCE_REB, KH_REFERENCE_MASS = 29, 30, 31, 32, 33, 34
+N_KP = 35
 
 # Control laws with a kernel.
 KIND_PASSIVE, KIND_FL_LQR, KIND_SKYHOOK, KIND_GROUNDHOOK, KIND_HYBRID, KIND_CLIPPED_LQR = 0, 1, 2, 3, 4, 5
-KIND_BOUNDED_HYBRID, KIND_SHADD = 6, 7
-KIND_NAMES = ("passive", "fl_lqr", "skyhook", "groundhook", "hybrid", "clipped_lqr", "bounded_hybrid", "shadd")
+KIND_BOUNDED_HYBRID, KIND_SHADD, KIND_KNEE_HYBRID = 6, 7, 8
+KIND_NAMES = (
+    "passive",
+    "fl_lqr",
+    "skyhook",
+    "groundhook",
+    "hybrid",
+    "clipped_lqr",
+    "bounded_hybrid",
+    "shadd",
+    "knee_hybrid",
+)
 
 
 def pack_controller_constants(params: Params) -> np.ndarray:
@@ -68,11 +82,21 @@ def pack_controller_constants(params: Params) -> np.ndarray:
     kp[LS_INVERTER] = 1.0 if ctl.inverter == "least_squares" else 0.0
     kp[HEAVE_PRIORITY] = ctl.heave_priority
     kp[SHADD_ALPHA] = ctl.shadd_alpha
+    kp[KH_PASSIVE_SCALE], kp[KH_PASSIVE_KNEE] = ctl.kh_passive_scale, ctl.kh_passive_knee
+    kp[KH_REL_DAMPING], kp[KH_ROLL_REL] = ctl.kh_relative_damping, ctl.kh_roll_relative_damping
+    kp[KH_HEAVE_SKY], kp[KH_ROLL_SKY], kp[KH_GROUND] = ctl.kh_heave_skyhook, ctl.kh_roll_skyhook, ctl.kh_groundhook
+    kp[KH_STIFFNESS], kp[KH_STROKE_KNEE] = ctl.kh_deflection_stiffness, ctl.kh_stroke_knee
+    kp[KH_FORCE_COMP], kp[KH_FORCE_REB] = ctl.kh_force_compression, ctl.kh_force_rebound
+    kp[KH_REFERENCE_MASS] = ctl.kh_reference_mass
     c = hy.pack_constants(params)  # (the same compiled arithmetic as damping_coefficient's)
-    kp[K_SOFT_OPEN], kp[K_SOFT_SHUT] = hy.orifice_coefficient(va.orifice_area_max, 1.0, c), hy.orifice_coefficient(
-        va.orifice_area_max, -1.0, c)
-    kp[K_HARD_OPEN], kp[K_HARD_SHUT] = hy.orifice_coefficient(va.orifice_area_min, 1.0, c), hy.orifice_coefficient(
-        va.orifice_area_min, -1.0, c)
+    kp[K_SOFT_OPEN], kp[K_SOFT_SHUT] = (
+        hy.orifice_coefficient(va.orifice_area_max, 1.0, c),
+        hy.orifice_coefficient(va.orifice_area_max, -1.0, c),
+    )
+    kp[K_HARD_OPEN], kp[K_HARD_SHUT] = (
+        hy.orifice_coefficient(va.orifice_area_min, 1.0, c),
+        hy.orifice_coefficient(va.orifice_area_min, -1.0, c),
+    )
     return kp
 
 
@@ -211,10 +235,10 @@ def feasible_forces(x: np.ndarray, t_l: float, t_r: float, c: np.ndarray, kp: np
 @njit(cache=True, error_model="numpy")
 def inverter_forces(kind: int, x: np.ndarray, fd_l: float, fd_r: float, c: np.ndarray, kp: np.ndarray) -> tuple:
     """The forces the inverter asks the orifices for, from law ``kind``'s demand (fd_l, fd_r):
-    for fl_lqr and bounded_hybrid with ``kp[LS_INVERTER]`` = 1, the feasible pair of
+    for fl_lqr, bounded_hybrid and knee_hybrid with ``kp[LS_INVERTER]`` = 1, the feasible pair of
     :func:`feasible_forces`; otherwise the demand, left for the per-strut clip of
     :func:`area_for_force` (the paper's inverter, and the baselines')."""
-    if kp[LS_INVERTER] != 0.0 and (kind == KIND_FL_LQR or kind == KIND_BOUNDED_HYBRID):
+    if kp[LS_INVERTER] != 0.0 and (kind == KIND_FL_LQR or kind == KIND_BOUNDED_HYBRID or kind == KIND_KNEE_HYBRID):
         return feasible_forces(x, fd_l, fd_r, c, kp)
     return fd_l, fd_r
 
@@ -310,6 +334,63 @@ def bounded_hybrid_forces(x: np.ndarray, c: np.ndarray, kp: np.ndarray) -> tuple
 
 
 @njit(cache=True, error_model="numpy")
+def _above_knee(value: float, knee: float) -> float:
+    """sign(value) max(0, |value| - knee): zero inside the knee, linear beyond it."""
+    excess = abs(value) - knee
+    if excess <= 0.0:
+        return 0.0
+    return excess if value > 0.0 else -excess
+
+
+@njit(cache=True, error_model="numpy")
+def knee_hybrid_forces(x: np.ndarray, c: np.ndarray, kp: np.ndarray) -> tuple:
+    """Knee hybrid demand (Fd_l*, Fd_r*) [N] (:mod:`.knee_hybrid`).
+
+    Per strut (notation of :func:`bounded_hybrid_forces`; v_k the passive knee, e_k the stroke knee;
+    mu = m_b / m_ref the body mass over the reference mass of the gains)::
+
+        F_lin = beta k(A_nominal, s_dot) w |w|,  w = sign(s_dot) max(0, |s_dot| - v_k)
+                + mu (c_rel s_dot + sigma c_rr s_dot_roll - c_h z_b' - sigma c_r a theta' + c_g v_w
+                      + k_e sign(e) max(0, |e| - e_k))
+        Fd*   = clip(dFs + F_lin, -mu F_reb, mu F_comp) - dFs
+
+    With both knees at 0 and m_b = m_ref it is :func:`bounded_hybrid_forces`. The knees keep the passive-like and
+    the stiffening terms silent at the small strut rates and strokes of a road's ride and let them
+    act on the large ones of an impact or a deep pothole.
+    """
+    a = c[A_HALF]
+    e_l, e_r, sd_l, sd_r = strut_kinematics(x, c)
+    fs_l, fs_r = static_forces(x, c)
+    f0 = 0.5 * c[M_B] * c[G]
+    beta = kp[KH_PASSIVE_SCALE]
+    v_k = kp[KH_PASSIVE_KNEE]
+    c_rel = kp[KH_REL_DAMPING]
+    c_rr = kp[KH_ROLL_REL]
+    sd_roll = 0.5 * (sd_l - sd_r)
+    heave = -kp[KH_HEAVE_SKY] * x[DZ_B]
+    roll = -kp[KH_ROLL_SKY] * a * x[DTHETA]
+    k_e = kp[KH_STIFFNESS]
+    e_k = kp[KH_STROKE_KNEE]
+    c_g = kp[KH_GROUND]
+    nominal = kp[AREA_NOMINAL]
+    mu = c[M_B] / kp[KH_REFERENCE_MASS]
+    w_l = _above_knee(sd_l, v_k)
+    w_r = _above_knee(sd_r, v_k)
+    # k(A_nominal, s_dot) w |w|: the passive coefficient at the strut's own rate (check valve state)
+    lin_l = c_rel * sd_l + c_rr * sd_roll + heave + roll + c_g * x[DZ_LW] + k_e * _above_knee(e_l, e_k)
+    lin_l = beta * hy.damping_coefficient(nominal, sd_l, c) * w_l * abs(w_l) + mu * lin_l
+    lin_r = c_rel * sd_r - c_rr * sd_roll + heave - roll + c_g * x[DZ_RW] + k_e * _above_knee(e_r, e_k)
+    lin_r = beta * hy.damping_coefficient(nominal, sd_r, c) * w_r * abs(w_r) + mu * lin_r
+    dfs_l = fs_l - f0
+    dfs_r = fs_r - f0
+    f_lo = -mu * kp[KH_FORCE_REB]
+    f_hi = mu * kp[KH_FORCE_COMP]
+    fd_l = min(max(dfs_l + lin_l, f_lo), f_hi) - dfs_l
+    fd_r = min(max(dfs_r + lin_r, f_lo), f_hi) - dfs_r
+    return fd_l, fd_r
+
+
+@njit(cache=True, error_model="numpy")
 def body_accelerations_passive(x: np.ndarray, c: np.ndarray, kp: np.ndarray) -> tuple:
     """Body accelerations at the two strut attachment points (left, right) [m/s^2] at state ``x``
     with both orifices at the nominal area: z_b'' + sigma a theta'' of docs/model.md 3 (sigma = +1
@@ -375,6 +456,8 @@ def desired_forces(kind: int, x: np.ndarray, c: np.ndarray, kp: np.ndarray, gain
         fd_l, fd_r = state_feedback(x, gain)
     elif kind == KIND_BOUNDED_HYBRID:
         fd_l, fd_r = bounded_hybrid_forces(x, c, kp)
+    elif kind == KIND_KNEE_HYBRID:
+        fd_l, fd_r = knee_hybrid_forces(x, c, kp)
     elif kind == KIND_SHADD:  # the damping forces its two-state areas give
         area_l, area_r = shadd_areas(x, c, kp)
         _, _, _, _, fd_l, fd_r = strut_forces(x, area_l, area_r, c)

@@ -215,12 +215,19 @@ class ControlParams(_Group):
     r: tuple = _f(Rule.list_of(2, _POS), "LQR input weights (nu1, nu2)", "")
     epsilon: float = _f(_POS, "regularization eps of Q = C'qC + eps I", "")
     velocity_threshold: float = _f(_POS, "|s_dot| below which the inverter uses the nominal k", "m/s")
-    inverter: str = _f(Rule.one_of(("least_squares", "per_strut")), "inverter of fl_lqr and bounded_hybrid: "
-                       "least_squares = the feasible strut forces closest to the demand (body accelerations "
-                       "weighted by heave_priority); per_strut = each strut's force clipped on its own (the "
-                       "paper's; the baselines always do this)", "")
-    heave_priority: float = _f(Rule.between(0.01, 0.99), "least_squares inverter: weight of the heave "
-                               "acceleration error (1 - it: the roll acceleration error's)", "")
+    inverter: str = _f(
+        Rule.one_of(("least_squares", "per_strut")),
+        "inverter of fl_lqr, bounded_hybrid and knee_hybrid: "
+        "least_squares = the feasible strut forces closest to the demand (body accelerations "
+        "weighted by heave_priority); per_strut = each strut's force clipped on its own (the "
+        "paper's; the baselines always do this)",
+        "",
+    )
+    heave_priority: float = _f(
+        Rule.between(0.01, 0.99),
+        "least_squares inverter: weight of the heave acceleration error (1 - it: the roll acceleration error's)",
+        "",
+    )
     skyhook_gain: float = _f(_NONNEG, "skyhook damping c_sky per strut", "N s/m")
     groundhook_gain: float = _f(_NONNEG, "groundhook damping c_gnd per strut", "N s/m")
     hybrid_alpha: float = _f(Rule.between(0.0, 1.0), "hybrid blend, 1 = skyhook, 0 = groundhook", "")
@@ -249,6 +256,42 @@ class ControlParams(_Group):
     )
     bh_force_rebound: float = _f(
         _POS, "bounded_hybrid F_reb: bound on the total dynamic strut force, downward on the body", "N"
+    )
+    # knee_hybrid (susp_ros/control/knee_hybrid.py): bounded_hybrid's terms with knees, designed for
+    # the bumps and the roads together by python -m susp_ros.tune --controller knee_hybrid --objective robust.
+    kh_passive_scale: float = _f(
+        Rule.between(0.0, 25.0), "knee_hybrid beta: multiple of the passive force beyond the rate knee", ""
+    )
+    kh_passive_knee: float = _f(
+        Rule.between(0.0, 5.0), "knee_hybrid v_k: strut rate below which the passive-like term is silent", "m/s"
+    )
+    kh_relative_damping: float = _f(
+        Rule.between(-1.0e7, 1.0e7), "knee_hybrid c_rel: linear damping on the strut rate", "N s/m"
+    )
+    kh_roll_relative_damping: float = _f(
+        Rule.between(-1.0e7, 1.0e7), "knee_hybrid c_rr: damping on the anti-symmetric strut rate", "N s/m"
+    )
+    kh_heave_skyhook: float = _f(_NONNEG, "knee_hybrid c_h: skyhook on the body heave velocity", "N s/m")
+    kh_roll_skyhook: float = _f(_NONNEG, "knee_hybrid c_r: skyhook on a times the roll rate", "N s/m")
+    kh_groundhook: float = _f(_NONNEG, "knee_hybrid c_g: groundhook on the wheel velocity", "N s/m")
+    kh_deflection_stiffness: float = _f(
+        Rule.between(-1.0e9, 1.0e9),
+        "knee_hybrid k_e: force per metre of strut compression beyond the stroke knee",
+        "N/m",
+    )
+    kh_stroke_knee: float = _f(
+        Rule.between(0.0, 1.0), "knee_hybrid e_k: strut compression below which the stiffening is silent", "m"
+    )
+    kh_force_compression: float = _f(
+        _POS, "knee_hybrid F_comp: bound on the total dynamic strut force, upward on the body", "N"
+    )
+    kh_force_rebound: float = _f(
+        _POS, "knee_hybrid F_reb: bound on the total dynamic strut force, downward on the body", "N"
+    )
+    kh_reference_mass: float = _f(
+        _POS,
+        "knee_hybrid m_ref: body mass the gains and bounds hold for; they scale with vehicle.body_mass / m_ref",
+        "kg",
     )
 
 
@@ -414,8 +457,15 @@ def read_params_file(path: str | Path) -> Any:
     if stat.S_ISDIR(st.st_mode):
         raise ConfigError(f"{path}: cannot read (is a directory)")
     if not stat.S_ISREG(st.st_mode):
-        kind = "a FIFO" if stat.S_ISFIFO(st.st_mode) else "a device" if stat.S_ISCHR(st.st_mode) or \
-            stat.S_ISBLK(st.st_mode) else "a socket" if stat.S_ISSOCK(st.st_mode) else "not a regular file"
+        kind = (
+            "a FIFO"
+            if stat.S_ISFIFO(st.st_mode)
+            else "a device"
+            if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode)
+            else "a socket"
+            if stat.S_ISSOCK(st.st_mode)
+            else "not a regular file"
+        )
         raise ConfigError(f"{path}: not a params file ({kind}; a params file is a regular YAML file)")
     too_big = f"{path}: not a params file (larger than {MAX_PARAMS_FILE_BYTES // 1024} KiB)"
     if st.st_size > MAX_PARAMS_FILE_BYTES:
@@ -496,9 +546,7 @@ def with_overrides(params: Params, overrides: Mapping[str, Any]) -> Params:
             shown = dotted if isinstance(dotted, str) and all(p.isidentifier() for p in dotted.split(".")) else None
             raise ConfigError(f"{shown or short_repr(dotted, 40)}: unknown parameter")
         groups.setdefault(group, {})[key] = value
-    return dataclasses.replace(
-        params, **{g: dataclasses.replace(getattr(params, g), **kv) for g, kv in groups.items()}
-    )
+    return dataclasses.replace(params, **{g: dataclasses.replace(getattr(params, g), **kv) for g, kv in groups.items()})
 
 
 def group_fields(group: str) -> list[dataclasses.Field]:

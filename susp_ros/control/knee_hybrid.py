@@ -1,0 +1,69 @@
+"""Knee hybrid damping: the force-bounded hybrid law with knees, for the bumps and for roads.
+
+Per strut i (sigma = +1 left, -1 right), from the measured state only (no road, no clock), in the
+notation of :mod:`.bounded_hybrid`::
+
+    w     = sign(s_dot) max(0, |s_dot| - v_k)               strut rate beyond the rate knee
+    mu    = m_b / m_ref                                      the load: gains hold for m_ref
+    F_lin = beta k(A_nominal, s_dot) w |w|                   passive-like damping of fast strokes
+          + mu (c_rel s_dot + sigma c_rr s_dot_roll          linear relative damping, heave and roll modes
+                - c_h z_b' - sigma c_r a theta'              skyhook, heave and roll separately
+                + c_g v_w                                    groundhook
+                + k_e sign(e) max(0, |e| - e_k))             stiffening of deep strokes
+    Fd*   = clip(dFs + F_lin, -mu F_reb, mu F_comp) - dFs    bound on the total dynamic strut force
+
+then the least-squares inverter of :mod:`.bounded_hybrid` (``control.inverter``).
+
+Why the knees: on a random road the strut rates and strokes of the ride are small and many, and
+any hard setting they trigger shows up in the ISO 2631 weighted acceleration; a bump or a
+pothole is a single large and fast stroke. Below the knees the law is a skyhook with a little
+relative and ground damping (soft, comfortable); beyond them the passive-like and stiffening
+terms come in and limit the stroke, and the force bound flattens the impact as in
+bounded_hybrid. Why mu: a crane runs empty or loaded (9 to 15 t here); scaling the gains with the
+body mass (``vehicle.body_mass``, which the controller reads like the rest of the model) keeps the
+damping ratios the gains give, where fixed gains over-damp the empty body and under-damp the
+loaded one. With both knees at 0 and m_b = m_ref the law is bounded_hybrid.
+
+The numbers come from the compiled kernel :func:`kernels.knee_hybrid_forces`, shared with the
+compiled closed loop. Parameters: ``control.kh_*`` in ``config/params.yaml``, designed by
+``python -m susp_ros.tune --controller knee_hybrid --objective robust`` (docs/studies.md).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import kernels
+from .base import Controller
+
+#: Search space of ``python -m susp_ros.tune --controller knee_hybrid``: (config key, low, high), linear.
+TUNING_SPACE: tuple[tuple[str, float, float], ...] = (
+    ("control.kh_passive_scale", 0.0, 8.0),
+    ("control.kh_passive_knee", 0.0, 0.6),
+    ("control.kh_relative_damping", -1.0e5, 1.0e5),
+    ("control.kh_roll_relative_damping", -1.0e5, 2.0e5),
+    ("control.kh_heave_skyhook", 0.0, 3.0e5),
+    ("control.kh_roll_skyhook", 0.0, 3.0e5),
+    ("control.kh_groundhook", 0.0, 1.0e5),
+    ("control.kh_deflection_stiffness", 0.0, 5.0e6),
+    ("control.kh_stroke_knee", 0.0, 0.05),
+    ("control.kh_force_compression", 1.0e4, 1.5e5),
+    ("control.kh_force_rebound", 1.0e4, 1.5e5),
+)
+
+
+class KneeHybridController(Controller):
+    """bounded_hybrid's force law with a rate knee on the passive-like term and a stroke knee on the stiffening."""
+
+    name = "knee_hybrid"
+    _kernel_kind = kernels.KIND_KNEE_HYBRID
+    tuning_space = TUNING_SPACE
+
+    def desired_forces(self, x: np.ndarray) -> tuple[float, float]:
+        """Damping force demands (Fd_l*, Fd_r*) [N] before the inverter's limits."""
+        return kernels.knee_hybrid_forces(np.asarray(x, dtype=float), self.c, self.kp)
+
+    def _areas(self, x: np.ndarray) -> tuple[float, float]:
+        fl, fr = self.desired_forces(x)
+        fl, fr = kernels.inverter_forces(self._kernel_kind, np.asarray(x, dtype=float), fl, fr, self.c, self.kp)
+        return kernels.areas_for_forces(x, fl, fr, self.c, self.kp)
