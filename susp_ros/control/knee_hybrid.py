@@ -39,14 +39,14 @@ from .base import Controller
 #: Search space of ``python -m susp_ros.tune --controller knee_hybrid``: (config key, low, high), linear.
 TUNING_SPACE: tuple[tuple[str, float, float], ...] = (
     ("control.kh_passive_scale", 0.0, 8.0),
-    ("control.kh_passive_knee", 0.0, 0.6),
-    ("control.kh_relative_damping", -1.0e5, 1.0e5),
-    ("control.kh_roll_relative_damping", -1.0e5, 2.0e5),
-    ("control.kh_heave_skyhook", 0.0, 3.0e5),
-    ("control.kh_roll_skyhook", 0.0, 3.0e5),
-    ("control.kh_groundhook", 0.0, 1.0e5),
+    ("control.kh_passive_knee", 0.0, 0.8),
+    ("control.kh_relative_damping", -3.0e5, 2.0e5),
+    ("control.kh_roll_relative_damping", -1.0e5, 3.0e5),
+    ("control.kh_heave_skyhook", 0.0, 1.2e6),
+    ("control.kh_roll_skyhook", 0.0, 4.0e5),
+    ("control.kh_groundhook", 0.0, 3.0e5),
     ("control.kh_deflection_stiffness", 0.0, 5.0e6),
-    ("control.kh_stroke_knee", 0.0, 0.05),
+    ("control.kh_stroke_knee", 0.0, 0.06),
     ("control.kh_force_compression", 1.0e4, 1.5e5),
     ("control.kh_force_rebound", 1.0e4, 1.5e5),
 )
