@@ -38,8 +38,15 @@ def change_pct(value: float, passive: float) -> float:
     return 100.0 * (value / passive - 1.0)
 
 
-def road_margins(row: Mapping[str, Any], passive: Mapping[str, Any]) -> dict[str, float]:
-    """The margin [%] of each road target of ``row`` against ``passive`` (same case); <= 0: met."""
-    out = {col: 100.0 * (float(row[col]) / float(passive[col]) - limit) for col, limit in RATIO_TARGETS}
+#: The weaker question "no worse than passive": every ratio limit 1.
+NO_WORSE: tuple[tuple[str, float], ...] = tuple((col, 1.0) for col, _ in RATIO_TARGETS)
+
+
+def road_margins(
+    row: Mapping[str, Any], passive: Mapping[str, Any], targets: tuple[tuple[str, float], ...] = RATIO_TARGETS
+) -> dict[str, float]:
+    """The margin [%] of each road target of ``row`` against ``passive`` (same case); <= 0: met.
+    ``targets``: the ratio limits (default :data:`RATIO_TARGETS`; :data:`NO_WORSE`)."""
+    out = {col: 100.0 * (float(row[col]) / float(passive[col]) - limit) for col, limit in targets}
     out[LIFT_OFFS] = 100.0 * (float(row[LIFT_OFFS]) - float(passive[LIFT_OFFS])) / max(float(passive[LIFT_OFFS]), 1.0)
     return out

@@ -75,7 +75,10 @@ OBJECTIVES = {
     "robust": "worst of the bump targets' margin and the road targets' margins over the design cases "
     "(susp_ros.road_targets), times 10 when positive (a target missed) and 0.5 when not, plus 0.1 x the "
     "mean change of the Wk RMS vs passive over the design's road cases [%]",
+    "no_worse": "as robust, with the road limits at 1 x passive (no worse than passive on any design road case) and "
+    "the bump targets reported but not scored",
 }
+ROBUST_OBJECTIVES = ("robust", "no_worse")
 #: The design subset of ``--objective robust`` (a study file; its controller is replaced by the candidate).
 DEFAULT_DESIGN = Path(__file__).resolve().parent.parent / "config" / "studies" / "design.yaml"
 # Weights of the robust objective: a missed target costs 20 times what a kept margin gains, and 10 %
@@ -90,7 +93,7 @@ def _init(config: str, objective: str = "targets", design: str | Path | None = N
     params = load_params(config)
     passive = {s: _metrics(study.run_one(params, {"scenario": s, "controller": "passive"})) for s in PAPER_SCENARIOS}
     _STATE.update(params=params, passive=passive)
-    if objective == "robust":
+    if objective in ROBUST_OBJECTIVES:
         specs, inputs = study.load_study(design or DEFAULT_DESIGN, params)
         specs = [{**spec, "controller": "passive"} for spec in specs]
         rows = [study.run_one(params, spec) for spec in specs]
@@ -122,14 +125,15 @@ def robust_record(base: dict, rows: list[dict]) -> dict:
             continue
         if not all(math.isfinite(float(row[c])) for c in road_targets.TARGET_COLUMNS):
             return record
-        margins = road_targets.road_margins(row, passive)
+        limits = road_targets.NO_WORSE if _STATE["objective"] == "no_worse" else road_targets.RATIO_TARGETS
+        margins = road_targets.road_margins(row, passive, limits)
         roads.append({"case": dict(road_targets.case_key(spec, _STATE["design_inputs"])), "margins": margins,
                       "wk_change_pct": road_targets.change_pct(row["wk_rms_body_acceleration"],
                                                                passive["wk_rms_body_acceleration"])})  # fmt: skip
     margin = max(e["change_pct"] - e["required_pct"] for e in entries) if entries else -math.inf
     road_worst = max((max(r["margins"].values()) for r in roads), default=-math.inf)
     mean_wk = sum(r["wk_change_pct"] for r in roads) / len(roads) if roads else 0.0
-    worst = max(margin, road_worst)
+    worst = road_worst if _STATE["objective"] == "no_worse" else max(margin, road_worst)
     objective = (MISS_WEIGHT if worst > 0 else KEEP_WEIGHT) * worst + COMFORT_WEIGHT * mean_wk
     record.update(objective=float(objective), margin=float(margin), road_worst=float(road_worst),
                   mean_wk_change_pct=float(mean_wk), pattern_error_pp=pattern_error(entries) if entries else math.inf,
@@ -190,7 +194,7 @@ def _fl_specs(z) -> tuple[dict, list[dict]]:
 def evaluate_many(zs: list) -> list[dict]:
     """Records of fl_lqr weight vectors ``zs`` (log10 coordinates), their runs mapped together."""
     pairs = [_fl_specs(z) for z in zs]
-    if _STATE.get("objective") == "robust":
+    if _STATE.get("objective") in ROBUST_OBJECTIVES:
         pairs = [(base, _robust_specs("fl_lqr", {"control.q": base["q"], "control.r": base["r"]})) for base, _ in pairs]
         rows = run_rows([spec for _, specs in pairs for spec in specs])
         n = len(_STATE["design"])
@@ -248,7 +252,7 @@ def _robust_specs(name: str, values: dict) -> list[dict]:
 def evaluate_controllers(name: str, space: tuple, us: list) -> list[dict]:
     """Records of controller ``name`` at normalized coordinates ``us``, their runs mapped together."""
     pairs = [_ctl_specs(name, space, u) for u in us]
-    if _STATE.get("objective") == "robust":
+    if _STATE.get("objective") in ROBUST_OBJECTIVES:
         pairs = [(base, _robust_specs(name, base["values"])) for base, _ in pairs]
         rows = run_rows([spec for _, specs in pairs for spec in specs])
         n = len(_STATE["design"])
@@ -280,8 +284,8 @@ def tune_controller(args, name: str, space: tuple, started: float) -> int:
     """Search of ``space`` for controller ``name`` (see the module docstring)."""
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    robust = args.objective == "robust"
-    _init(args.config, "robust" if robust else "targets", args.design)
+    robust = args.objective in ROBUST_OBJECTIVES
+    _init(args.config, args.objective if robust else "targets", args.design)
     rng = np.random.default_rng(args.seed)
     dim = len(space)
     design = [coords_of(space, _STATE["params"])] + [rng.random(dim) for _ in range(args.samples)]
@@ -319,7 +323,7 @@ def tune_controller(args, name: str, space: tuple, started: float) -> int:
     elapsed = time.monotonic() - started
     doc = {
         "controller": name,
-        "objective_definition": OBJECTIVES["robust" if robust else "targets"],
+        "objective_definition": OBJECTIVES[args.objective if robust else "targets"],
         "objective": best["objective"],
         "all_targets_met": best["margin"] < 0 and all(e["met"] for e in best["entries"]),
         "values": best["values"],
@@ -338,7 +342,7 @@ def tune_controller(args, name: str, space: tuple, started: float) -> int:
                    road_worst_margin=best["road_worst"], mean_wk_change_pct=best["mean_wk_change_pct"],
                    road_cases=best["roads"],
                    front=pareto_front(evals))  # fmt: skip
-    suffix = "_robust" if robust else ""
+    suffix = f"_{args.objective}" if robust else ""
     write_atomic(out / f"tuning_{name}{suffix}.json", json.dumps(doc, indent=2) + "\n")
     plot_tradeoff(evals, _STATE["passive"], best, out / f"tradeoff_{name}{suffix}.png", label=name)
     if robust:
@@ -363,7 +367,7 @@ def plot_tradeoff(evals: list[dict], passive: dict, best: dict, path: Path, labe
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     for ax, s in zip(axes, PAPER_SCENARIOS, strict=True):
-        pts = [(e["extra"][s]["defl_max"], e["extra"][s]["acc_rms"]) for e in evals if e.get("extra")]
+        pts = [(e["extra"][s]["defl_max"], e["extra"][s]["acc_rms"]) for e in evals if s in e.get("extra", {})]
         if pts:
             d, a = np.array(pts).T
             what = "weights" if label == "fl_lqr" else "parameters"
@@ -372,7 +376,7 @@ def plot_tradeoff(evals: list[dict], passive: dict, best: dict, path: Path, labe
             [1e3 * passive[s]["suspension_deflection"]["max"]], [passive[s]["body_acceleration"]["rms"]],
             color="k", marker="s", label="passive",
         )  # fmt: skip
-        if best.get("extra"):
+        if s in best.get("extra", {}):
             ax.scatter([1e3 * best["extra"][s]["defl_max"]], [best["extra"][s]["acc_rms"]], color="r", marker="*",
                        s=80, label="chosen")  # fmt: skip
         ax.set_xlabel("max suspension deflection (mm)")
@@ -398,8 +402,11 @@ def pareto_front(evals: list[dict]) -> list[dict]:
 
     front = [e for e in pts if not beaten(e)]
     front.sort(key=lambda e: e["margin"])
-    return [{"bump_margin": e["margin"], "mean_wk_change_pct": e["mean_wk_change_pct"], "road_worst_margin":
-             e["road_worst"], "values": e["values"]} for e in front]  # fmt: skip
+    def values(e: dict) -> dict:
+        return e["values"] if "values" in e else {"control.q": e["q"], "control.r": e["r"]}
+
+    return [{"bump_margin": e["margin"], "mean_wk_change_pct": e["mean_wk_change_pct"],
+             "road_worst_margin": e["road_worst"], "values": values(e)} for e in front]  # fmt: skip
 
 
 def plot_front(evals: list[dict], best: dict, path: Path, label: str) -> None:
@@ -479,7 +486,7 @@ def check_args(args, spaces: dict[str, tuple]) -> None:
         raise InputError(f"--scheduler {args.scheduler!r}: must be an address such as tcp://127.0.0.1:8786")
     params = load_params(args.config)
     check_output_dir(args.out, "--out")
-    fl_writes = not args.no_write and args.objective != "robust"  # fl_lqr keeps its weights unless told
+    fl_writes = not args.no_write and args.objective not in ROBUST_OBJECTIVES  # fl_lqr keeps its weights unless told
     writes_config = (fl_writes or args.write) if args.controller == "fl_lqr" else args.write
     if writes_config:  # the chosen values are written back into the params file
         check_writable(args.config, "--config")
@@ -522,7 +529,7 @@ def main(argv: list[str] | None = None) -> int:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         _init(args.config, args.objective, args.design)
-        robust = args.objective == "robust"
+        robust = args.objective in ROBUST_OBJECTIVES
         rng = np.random.default_rng(args.seed)
         current = load_params(args.config).control
         q = np.maximum(current.q, 1e-4)
@@ -571,7 +578,7 @@ def main(argv: list[str] | None = None) -> int:
             doc.update(design=str(args.design or DEFAULT_DESIGN), bump_margin=best["margin"],
                        road_worst_margin=best["road_worst"], mean_wk_change_pct=best["mean_wk_change_pct"],
                        road_cases=best["roads"], front=pareto_front(evals))  # fmt: skip
-            write_atomic(out / "tuning_fl_lqr_robust.json", json.dumps(doc, indent=2) + "\n")
+            write_atomic(out / f"tuning_fl_lqr_{args.objective}.json", json.dumps(doc, indent=2) + "\n")
             plot_front(evals, best, out / "front_fl_lqr.png", label="fl_lqr")
         else:
             write_atomic(out / "tuning.json", json.dumps(doc, indent=2) + "\n")
