@@ -72,18 +72,18 @@ DIM = LOWER.size
 OBJECTIVES = {
     "targets": "max over Table 2/3 entries of (change vs passive % + required reduction %)",
     "pattern": "RMS over Table 2/3 entries of (change vs passive % - the paper's change %), percentage points",
-    "robust": "worst of the bump targets' margin and the road targets' margins over the design cases "
-    "(susp_ros.road_targets), times 10 when positive (a target missed) and 0.5 when not, plus 0.1 x the "
-    "mean change of the Wk RMS vs passive over the design's road cases [%]",
+    "robust": "mean over the design's road cases of the case's road-target shortfall max(0, worst margin) [%] "
+    "(susp_ros.road_targets), plus 0.25 x the bump targets' shortfall max(0, margin) [%], plus 0.1 x the mean change "
+    "of the Wk RMS vs passive over the design's road cases [%]",
     "no_worse": "as robust, with the road limits at 1 x passive (no worse than passive on any design road case) and "
     "the bump targets reported but not scored",
 }
 ROBUST_OBJECTIVES = ("robust", "no_worse")
 #: The design subset of ``--objective robust`` (a study file; its controller is replaced by the candidate).
 DEFAULT_DESIGN = Path(__file__).resolve().parent.parent / "config" / "studies" / "design.yaml"
-# Weights of the robust objective: a missed target costs 20 times what a kept margin gains, and 10 %
-# of mean comfort is worth 1 point of the worst margin.
-MISS_WEIGHT, KEEP_WEIGHT, COMFORT_WEIGHT = 10.0, 0.5, 0.1
+# Weights of the robust objective: roads first (the mean shortfall over the road cases), the bump
+# targets' shortfall at a quarter of that, and 10 % of mean comfort worth 1 point of shortfall.
+BUMP_WEIGHT, COMFORT_WEIGHT = 0.25, 0.1
 
 _STATE: dict = {}
 
@@ -133,9 +133,11 @@ def robust_record(base: dict, rows: list[dict]) -> dict:
     margin = max(e["change_pct"] - e["required_pct"] for e in entries) if entries else -math.inf
     road_worst = max((max(r["margins"].values()) for r in roads), default=-math.inf)
     mean_wk = sum(r["wk_change_pct"] for r in roads) / len(roads) if roads else 0.0
-    worst = road_worst if _STATE["objective"] == "no_worse" else max(margin, road_worst)
-    objective = (MISS_WEIGHT if worst > 0 else KEEP_WEIGHT) * worst + COMFORT_WEIGHT * mean_wk
+    shortfall = sum(max(0.0, max(r["margins"].values())) for r in roads) / len(roads) if roads else 0.0
+    bump_weight = 0.0 if _STATE["objective"] == "no_worse" else BUMP_WEIGHT
+    objective = shortfall + bump_weight * max(0.0, margin) + COMFORT_WEIGHT * mean_wk
     record.update(objective=float(objective), margin=float(margin), road_worst=float(road_worst),
+                  road_shortfall=float(shortfall),
                   mean_wk_change_pct=float(mean_wk), pattern_error_pp=pattern_error(entries) if entries else math.inf,
                   entries=entries, extra=extra, roads=roads)  # fmt: skip
     return record
@@ -339,7 +341,8 @@ def tune_controller(args, name: str, space: tuple, started: float) -> int:
     }
     if robust:
         doc.update(design=str(args.design or DEFAULT_DESIGN), bump_margin=best["margin"],
-                   road_worst_margin=best["road_worst"], mean_wk_change_pct=best["mean_wk_change_pct"],
+                   road_worst_margin=best["road_worst"], road_shortfall=best["road_shortfall"],
+                   mean_wk_change_pct=best["mean_wk_change_pct"],
                    road_cases=best["roads"],
                    front=pareto_front(evals))  # fmt: skip
     suffix = f"_{args.objective}" if robust else ""
@@ -576,7 +579,8 @@ def main(argv: list[str] | None = None) -> int:
         }
         if robust:
             doc.update(design=str(args.design or DEFAULT_DESIGN), bump_margin=best["margin"],
-                       road_worst_margin=best["road_worst"], mean_wk_change_pct=best["mean_wk_change_pct"],
+                       road_worst_margin=best["road_worst"], road_shortfall=best["road_shortfall"],
+                   mean_wk_change_pct=best["mean_wk_change_pct"],
                        road_cases=best["roads"], front=pareto_front(evals))  # fmt: skip
             write_atomic(out / f"tuning_fl_lqr_{args.objective}.json", json.dumps(doc, indent=2) + "\n")
             plot_front(evals, best, out / "front_fl_lqr.png", label="fl_lqr")

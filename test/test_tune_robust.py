@@ -64,8 +64,8 @@ def test_the_score_is_the_worst_target_margin_of_the_design_runs(tmp_path, contr
     assert doc["road_worst_margin"] == pytest.approx(max(margins), rel=1e-7)
     assert doc["bump_margin"] == pytest.approx(bump, rel=1e-7)
     assert doc["mean_wk_change_pct"] == pytest.approx(sum(wk) / 2, rel=1e-7)
-    worst = max(margins) if objective == "no_worse" else max(bump, max(margins))
-    weight = 10.0 if worst > 0 else 0.5
-    assert doc["objective"] == pytest.approx(weight * worst + 0.1 * sum(wk) / 2, rel=1e-7)
+    shortfall = sum(max(0.0, m) for m in margins) / 2
+    bump_term = 0.0 if objective == "no_worse" else 0.25 * max(0.0, bump)
+    assert doc["objective"] == pytest.approx(shortfall + bump_term + 0.1 * sum(wk) / 2, rel=1e-7)
     assert len(doc["road_cases"]) == 2 and len(doc["front"]) == 1
     assert (out / f"front_{controller}.png").stat().st_size > 0
