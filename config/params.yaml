@@ -87,7 +87,8 @@
       kh_stroke_knee: 0.02           # e_k [m] strut compression below which the stiffening is silent
       kh_force_compression: 100000.0 # F_comp [N] bound on the total dynamic strut force (up)
       kh_force_rebound: 100000.0     # F_reb [N] bound on the total dynamic strut force (down)
-      kh_reference_mass: 12000.0     # m_ref [kg] the gains and bounds hold for; they scale with body_mass / m_ref
+      kh_reference_mass: 12000.0     # m_ref [kg] the body mass the gains and bounds hold for
+      kh_mass_exponent: 1.0          # p [-] the gains and bounds scale with (body_mass / m_ref)^p
 
 # Node parameters (plant mode/duration, controller_type, road scenario, ...) are not set here:
 # they keep their declared defaults unless given on the command line or by a launch file, so

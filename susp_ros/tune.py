@@ -103,6 +103,11 @@ def _init(config: str, objective: str = "targets", design: str | Path | None = N
         _STATE.update(design=specs, design_inputs=inputs, design_passive=rows)
 
 
+def _design_name(design: str | None) -> str:
+    """The design file as given, or the default's path in the repository."""
+    return str(design) if design else str(DEFAULT_DESIGN.relative_to(DEFAULT_DESIGN.parents[2]))
+
+
 def _is_bump(spec: dict) -> bool:
     return spec["scenario"] in PAPER_SCENARIOS
 
@@ -340,7 +345,7 @@ def tune_controller(args, name: str, space: tuple, started: float) -> int:
         "stopped_by_budget": stopped_early,
     }
     if robust:
-        doc.update(design=str(args.design or DEFAULT_DESIGN), bump_margin=best["margin"],
+        doc.update(design=_design_name(args.design), bump_margin=best["margin"],
                    road_worst_margin=best["road_worst"], road_shortfall=best["road_shortfall"],
                    mean_wk_change_pct=best["mean_wk_change_pct"],
                    road_cases=best["roads"],
@@ -578,7 +583,7 @@ def main(argv: list[str] | None = None) -> int:
             "stopped_by_budget": stopped_early,
         }
         if robust:
-            doc.update(design=str(args.design or DEFAULT_DESIGN), bump_margin=best["margin"],
+            doc.update(design=_design_name(args.design), bump_margin=best["margin"],
                        road_worst_margin=best["road_worst"], road_shortfall=best["road_shortfall"],
                    mean_wk_change_pct=best["mean_wk_change_pct"],
                        road_cases=best["roads"], front=pareto_front(evals))  # fmt: skip

@@ -39,7 +39,7 @@ KH_KEYS = (
     "force_compression",
     "force_rebound",
 )
-# (kh_reference_mass is not searched: the gains are stated for the nominal 12 t body)
+# (kh_reference_mass is not searched: the gains are stated for the nominal 12 t body, the power p is)
 
 
 def _random_states(n: int, seed: int, scale_factor: float = 1.0) -> np.ndarray:
@@ -59,7 +59,7 @@ def _reference_demand(params, plant, x):
     e_l, e_r, sd_l, sd_r = strut_kinematics(x, plant.c)
     fs = static_forces(x, plant.c)
     sd_roll = 0.5 * (sd_l - sd_r)
-    mu = v.body_mass / ctl.kh_reference_mass
+    mu = (v.body_mass / ctl.kh_reference_mass) ** ctl.kh_mass_exponent
     out = []
     for sigma, e, sd, vw, f_s in ((1.0, e_l, sd_l, x[1], fs[0]), (-1.0, e_r, sd_r, x[3], fs[1])):
         w = _knee(sd, ctl.kh_passive_knee)
@@ -86,11 +86,13 @@ def test_registered_compiled_and_tunable(params, plant):
     assert [k for k, _, _ in TUNING_SPACE] == [f"control.kh_{k}" for k in KH_KEYS]
 
 
-@pytest.mark.parametrize(("knees", "m_ref"), [((0.0, 0.0), None), ((0.05, 0.005), 9000.0), (None, None)])
-def test_kernel_matches_the_documented_law(params, knees, m_ref):
+@pytest.mark.parametrize(("knees", "m_ref", "power"), [((0.0, 0.0), None, None), ((0.05, 0.005), 9000.0, 1.0),
+                                                       ((0.05, 0.005), 9000.0, -1.5), (None, None, None)])  # fmt: skip
+def test_kernel_matches_the_documented_law(params, knees, m_ref, power):
     p = params if knees is None else _with_knees(params, *knees)
-    if m_ref is not None:  # the body at 15 t, the gains for 9 t: mu = 5/3
-        p = with_overrides(p, {"control.kh_reference_mass": m_ref, "vehicle.body_mass": 15000.0})
+    if m_ref is not None:  # the body at 15 t, the gains for 9 t: mu = (5/3)^p
+        p = with_overrides(p, {"control.kh_reference_mass": m_ref, "vehicle.body_mass": 15000.0,
+                               "control.kh_mass_exponent": power})  # fmt: skip
     plant = Plant(p)
     ctl = KneeHybridController(p, plant)
     for scale in (0.3, 1.0, 3.0):
@@ -100,7 +102,8 @@ def test_kernel_matches_the_documented_law(params, knees, m_ref):
 
 def test_with_both_knees_at_zero_it_is_bounded_hybrid(params, plant):
     """The same gains in both laws' keys and no knees: the same demand and the same command."""
-    values = {f"control.bh_{k}": getattr(params.control, f"kh_{k}") for k in KH_KEYS if "knee" not in k}
+    shared = [k for k in KH_KEYS if "knee" not in k and "mass" not in k]
+    values = {f"control.bh_{k}": getattr(params.control, f"kh_{k}") for k in shared}
     p = with_overrides(_with_knees(params, 0.0, 0.0), {**values, "control.kh_reference_mass": params.vehicle.body_mass})
     kh, bh = KneeHybridController(p, plant), BoundedHybridController(p, plant)
     for x in _random_states(200, seed=22, scale_factor=2.0):
@@ -150,7 +153,8 @@ def test_dissipative_and_within_limits(params, plant, scale_factor):
 
 
 BAD_VALUES = [("control.kh_passive_knee", -0.1), ("control.kh_stroke_knee", 2.0), ("control.kh_heave_skyhook", -1.0),
-              ("control.kh_force_rebound", 0.0), ("control.kh_reference_mass", 0.0)]  # fmt: skip
+              ("control.kh_force_rebound", 0.0), ("control.kh_reference_mass", 0.0),
+              ("control.kh_mass_exponent", 4.0)]  # fmt: skip
 
 
 @pytest.mark.parametrize(("key", "value"), BAD_VALUES)

@@ -50,7 +50,8 @@ SHADD_ALPHA = 22
 # velocity knee on the passive-like term and a deflection knee on the stiffening term.
 KH_PASSIVE_SCALE, KH_PASSIVE_KNEE, KH_REL_DAMPING, KH_ROLL_REL, KH_HEAVE_SKY, KH_ROLL_SKY = 23, 24, 25, 26, 27, 28
 KH_GROUND, KH_STIFFNESS, KH_STROKE_KNEE, KH_FORCE_COMP, KH_FORCE_REB, KH_REFERENCE_MASS = 29, 30, 31, 32, 33, 34
-N_KP = 35
+KH_MASS_EXPONENT = 35
+N_KP = 36
 
 # Control laws with a kernel.
 KIND_PASSIVE, KIND_FL_LQR, KIND_SKYHOOK, KIND_GROUNDHOOK, KIND_HYBRID, KIND_CLIPPED_LQR = 0, 1, 2, 3, 4, 5
@@ -87,7 +88,7 @@ def pack_controller_constants(params: Params) -> np.ndarray:
     kp[KH_HEAVE_SKY], kp[KH_ROLL_SKY], kp[KH_GROUND] = ctl.kh_heave_skyhook, ctl.kh_roll_skyhook, ctl.kh_groundhook
     kp[KH_STIFFNESS], kp[KH_STROKE_KNEE] = ctl.kh_deflection_stiffness, ctl.kh_stroke_knee
     kp[KH_FORCE_COMP], kp[KH_FORCE_REB] = ctl.kh_force_compression, ctl.kh_force_rebound
-    kp[KH_REFERENCE_MASS] = ctl.kh_reference_mass
+    kp[KH_REFERENCE_MASS], kp[KH_MASS_EXPONENT] = ctl.kh_reference_mass, ctl.kh_mass_exponent
     c = hy.pack_constants(params)  # (the same compiled arithmetic as damping_coefficient's)
     kp[K_SOFT_OPEN], kp[K_SOFT_SHUT] = (
         hy.orifice_coefficient(va.orifice_area_max, 1.0, c),
@@ -347,16 +348,16 @@ def knee_hybrid_forces(x: np.ndarray, c: np.ndarray, kp: np.ndarray) -> tuple:
     """Knee hybrid demand (Fd_l*, Fd_r*) [N] (:mod:`.knee_hybrid`).
 
     Per strut (notation of :func:`bounded_hybrid_forces`; v_k the passive knee, e_k the stroke knee;
-    mu = m_b / m_ref the body mass over the reference mass of the gains)::
+    mu = (m_b / m_ref)^p the load scale of the gains: body mass over their reference mass, to the power p)::
 
         F_lin = beta k(A_nominal, s_dot) w |w|,  w = sign(s_dot) max(0, |s_dot| - v_k)
                 + mu (c_rel s_dot + sigma c_rr s_dot_roll - c_h z_b' - sigma c_r a theta' + c_g v_w
                       + k_e sign(e) max(0, |e| - e_k))
         Fd*   = clip(dFs + F_lin, -mu F_reb, mu F_comp) - dFs
 
-    With both knees at 0 and m_b = m_ref it is :func:`bounded_hybrid_forces`. The knees keep the passive-like and
-    the stiffening terms silent at the small strut rates and strokes of a road's ride and let them
-    act on the large ones of an impact or a deep pothole.
+    With both knees at 0 and mu = 1 (m_b = m_ref, or p = 0) it is :func:`bounded_hybrid_forces`.
+    The knees keep the passive-like and the stiffening terms silent at the small strut rates and
+    strokes of a road's ride and let them act on the large ones of an impact or a deep pothole.
     """
     a = c[A_HALF]
     e_l, e_r, sd_l, sd_r = strut_kinematics(x, c)
@@ -373,7 +374,7 @@ def knee_hybrid_forces(x: np.ndarray, c: np.ndarray, kp: np.ndarray) -> tuple:
     e_k = kp[KH_STROKE_KNEE]
     c_g = kp[KH_GROUND]
     nominal = kp[AREA_NOMINAL]
-    mu = c[M_B] / kp[KH_REFERENCE_MASS]
+    mu = (c[M_B] / kp[KH_REFERENCE_MASS]) ** kp[KH_MASS_EXPONENT]
     w_l = _above_knee(sd_l, v_k)
     w_r = _above_knee(sd_r, v_k)
     # k(A_nominal, s_dot) w |w|: the passive coefficient at the strut's own rate (check valve state)

@@ -4,7 +4,7 @@ Per strut i (sigma = +1 left, -1 right), from the measured state only (no road, 
 notation of :mod:`.bounded_hybrid`::
 
     w     = sign(s_dot) max(0, |s_dot| - v_k)               strut rate beyond the rate knee
-    mu    = m_b / m_ref                                      the load: gains hold for m_ref
+    mu    = (m_b / m_ref)^p                                  the load: gains hold for m_ref
     F_lin = beta k(A_nominal, s_dot) w |w|                   passive-like damping of fast strokes
           + mu (c_rel s_dot + sigma c_rr s_dot_roll          linear relative damping, heave and roll modes
                 - c_h z_b' - sigma c_r a theta'              skyhook, heave and roll separately
@@ -20,9 +20,10 @@ pothole is a single large and fast stroke. Below the knees the law is a skyhook 
 relative and ground damping (soft, comfortable); beyond them the passive-like and stiffening
 terms come in and limit the stroke, and the force bound flattens the impact as in
 bounded_hybrid. Why mu: a crane runs empty or loaded (9 to 15 t here); scaling the gains with the
-body mass (``vehicle.body_mass``, which the controller reads like the rest of the model) keeps the
-damping ratios the gains give, where fixed gains over-damp the empty body and under-damp the
-loaded one. With both knees at 0 and m_b = m_ref the law is bounded_hybrid.
+body mass (``vehicle.body_mass``, which the controller reads like the rest of the model) to a
+designed power p lets the law follow what the load does to the passive suspension it has to
+beat (a heavier body sits on stiffer gas springs behind the same orifice). With both knees at 0
+and mu = 1 the law is bounded_hybrid.
 
 The numbers come from the compiled kernel :func:`kernels.knee_hybrid_forces`, shared with the
 compiled closed loop. Parameters: ``control.kh_*`` in ``config/params.yaml``, designed by
@@ -49,6 +50,7 @@ TUNING_SPACE: tuple[tuple[str, float, float], ...] = (
     ("control.kh_stroke_knee", 0.0, 0.06),
     ("control.kh_force_compression", 1.0e4, 1.5e5),
     ("control.kh_force_rebound", 1.0e4, 1.5e5),
+    ("control.kh_mass_exponent", -2.0, 2.0),
 )
 
 

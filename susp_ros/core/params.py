@@ -289,9 +289,10 @@ class ControlParams(_Group):
         _POS, "knee_hybrid F_reb: bound on the total dynamic strut force, downward on the body", "N"
     )
     kh_reference_mass: float = _f(
-        _POS,
-        "knee_hybrid m_ref: body mass the gains and bounds hold for; they scale with vehicle.body_mass / m_ref",
-        "kg",
+        _POS, "knee_hybrid m_ref: body mass the gains and bounds hold for", "kg"
+    )
+    kh_mass_exponent: float = _f(
+        Rule.between(-3.0, 3.0), "knee_hybrid p: the gains and bounds scale with (vehicle.body_mass / m_ref)^p", ""
     )
 
 
