@@ -108,7 +108,31 @@ def robustness_table(summary: dict) -> str:
             f"| {_pct(r['tire_load']['mean'])} / {_pct(r['tire_load']['worst'])} "
             f"| {r['meets']['all']}/{r['cases']} | {_pct(ideal)} / {_pct(e['bump_worst_margin_pct'])} |"
         )
-    return "\n".join(lines)
+    return "\n".join([*lines, "", *robustness_verdict(ctls)])
+
+
+def _names(names: list[str]) -> str:
+    return ", ".join(f"`{n}`" for n in names) if names else "no law"
+
+
+def robustness_verdict(ctls: dict) -> list[str]:
+    """The verdict lines under the robustness table, from the same figures."""
+    laws = {c: e for c, e in ctls.items() if c != "passive"}
+    every_road = [c for c, e in laws.items() if e["roads"]["meets"]["all"] == e["roads"]["cases"]]
+    ideal = {c: e["bumps_per_tau"].get("0 ms", {}).get("margin_pct") for c, e in laws.items()}
+    bumps = [c for c, m in ideal.items() if m is not None and m < 0]
+    both = [c for c in every_road if c in bumps]
+    most = max(laws, key=lambda c: laws[c]["roads"]["meets"]["all"])
+    comfort = min(laws, key=lambda c: laws[c]["roads"]["wk"]["mean"])
+    holding = min(laws, key=lambda c: laws[c]["roads"]["tire_load"]["mean"])
+    return [
+        f"- All four road targets in every road case: {_names(every_road)}. Most road cases meeting all "
+        f"four: `{most}` ({laws[most]['roads']['meets']['all']}/{laws[most]['roads']['cases']}).",
+        f"- Best mean comfort: `{comfort}` (Wk RMS {_pct(laws[comfort]['roads']['wk']['mean'])}); best mean road "
+        f"holding: `{holding}` (tire load RMS {_pct(laws[holding]['roads']['tire_load']['mean'])}).",
+        f"- All 16 bump targets with the ideal valve: {_names(bumps)}. Bump and road targets together: "
+        f"{_names(both)}.",
+    ]
 
 
 # Headline figures of bench/run.py: (target, test on the value); "" and None: reported, no target.
