@@ -76,19 +76,19 @@
       bh_force_rebound: 29126.7      # F_reb [N] bound on the total dynamic strut force (down); tuned
       # knee_hybrid (susp_ros/control/knee_hybrid.py): bounded_hybrid's terms with knees, designed for
       # the bumps and the roads together by python -m susp_ros.tune --controller knee_hybrid --objective robust.
-      kh_passive_scale: 0.927749     # beta [-], multiple of the passive force beyond the rate knee
-      kh_passive_knee: 0.130333      # v_k [m/s] strut rate below which the passive-like term is silent
-      kh_relative_damping: 5260.89   # c_rel [N s/m] on the strut rate
-      kh_roll_relative_damping: 38403.2 # c_rr [N s/m] on (s_dot_l - s_dot_r)/2
-      kh_heave_skyhook: 46929.9      # c_h [N s/m] on z_b'
-      kh_roll_skyhook: 8585.77       # c_r [N s/m] on a theta'
+      kh_passive_scale: 1.4261       # beta [-], multiple of the passive force beyond the rate knee
+      kh_passive_knee: 0.178541      # v_k [m/s] strut rate below which the passive-like term is silent
+      kh_relative_damping: -5457.95  # c_rel [N s/m] on the strut rate
+      kh_roll_relative_damping: 33175.7 # c_rr [N s/m] on (s_dot_l - s_dot_r)/2
+      kh_heave_skyhook: 71730.0      # c_h [N s/m] on z_b'
+      kh_roll_skyhook: 10107.4       # c_r [N s/m] on a theta'
       kh_groundhook: 0.0             # c_g [N s/m] on the wheel velocity
-      kh_deflection_stiffness: 949952.0 # k_e [N/m] on the strut compression beyond the stroke knee
-      kh_stroke_knee: 0.0230346      # e_k [m] strut compression below which the stiffening is silent
-      kh_force_compression: 95539.7  # F_comp [N] bound on the total dynamic strut force (up)
-      kh_force_rebound: 109657.0     # F_reb [N] bound on the total dynamic strut force (down)
+      kh_deflection_stiffness: 356127.0 # k_e [N/m] on the strut compression beyond the stroke knee
+      kh_stroke_knee: 0.0232338      # e_k [m] strut compression below which the stiffening is silent
+      kh_force_compression: 99884.5  # F_comp [N] bound on the total dynamic strut force (up)
+      kh_force_rebound: 105544.0     # F_reb [N] bound on the total dynamic strut force (down)
       kh_reference_mass: 12000.0     # m_ref [kg] the body mass the gains and bounds hold for
-      kh_mass_exponent: -0.130935    # p [-] the gains and bounds scale with (body_mass / m_ref)^p
+      kh_mass_exponent: 1.0          # p [-] the gains and bounds scale with (body_mass / m_ref)^p
 
 # Node parameters (plant mode/duration, controller_type, road scenario, ...) are not set here:
 # they keep their declared defaults unless given on the command line or by a launch file, so

@@ -23,13 +23,13 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def main() -> int:
     doc = json.loads((ROOT / "report" / "design_knee_hybrid.json").read_text())
-    chosen = json.loads((ROOT / "report" / "tuning_knee_hybrid_robust.json").read_text())
+    chosen = doc["shipped"]
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     for name in dict.fromkeys(f["round"] for f in doc["front"]):
         pts = [(f["bump_margin"], f["mean_wk_change_pct"]) for f in doc["front"] if f["round"] == name]
         ax.scatter([p[0] for p in pts], [p[1] for p in pts], s=14, label=f"front, round {name}")
     ax.scatter([chosen["bump_margin"]], [chosen["mean_wk_change_pct"]], marker="*", s=120, color="r",
-               label="shipped (least road-target shortfall)")  # fmt: skip
+               label="shipped (best mean Wk with a bump margin <= 25 %)")  # fmt: skip
     ax.axvline(0.0, color="k", lw=0.6, ls="--")
     ax.set_xlabel("worst bump margin [%] (< 0: all 16 targets met)")
     ax.set_ylabel("mean Wk RMS change vs passive, design roads [%]")

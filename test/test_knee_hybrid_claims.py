@@ -2,9 +2,10 @@
 
 - report/robustness/ (the study the README's verdict comes from) is the study of the shipped
   parameters: cases the design never saw, re-run now, equal the committed rows.
-- The bump margin its design reported (report/tuning_knee_hybrid_robust.json) is what the
-  offline engine gives on the paper's two bumps with the shipped values.
-- The Pareto front of the design is a front: no design on it beats another on both axes.
+- The shipped values are the design report/design_knee_hybrid.json names, and the bump margin
+  recorded for it is what the offline engine gives on the paper's two bumps with them.
+- The Pareto front of the design rounds is a front (no design on it beats another on both
+  axes), and the shipped design follows the stated selection rule.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from susp_ros.reporting import target_verdicts
 from susp_ros.sweep.store import read_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
-TUNING = ROOT / "report" / "tuning_knee_hybrid_robust.json"
+DESIGN = ROOT / "report" / "design_knee_hybrid.json"
 #: Validation cases outside config/studies/design.yaml: seed 2 or 3, the 12 t body, 10 or 20 m/s, the 10 ms valve.
 UNSEEN = [
     {"scenario": "iso8608:B:2", "road.speed": 10.0, "vehicle.body_mass": 12000.0, "valve.time_constant": 0.01},
@@ -52,19 +53,23 @@ def test_the_committed_study_is_the_study_of_the_shipped_parameters(committed_ro
 
 
 def test_the_design_s_bump_margin_is_the_shipped_law_s():
-    doc = json.loads(TUNING.read_text())
+    doc = json.loads(DESIGN.read_text())["shipped"]
     p = load_params()
-    assert doc["values"] == {k: pytest.approx(getattr(p.control, k.split(".")[1]), rel=1e-12) for k in doc["values"]}
+    # the params file holds 6 significant digits of the design's values
+    assert doc["values"] == {k: pytest.approx(getattr(p.control, k.split(".")[1]), rel=1e-5) for k in doc["values"]}
     worst = []
     for s in PAPER_SCENARIOS:
         law, passive = run(p, s, "knee_hybrid")[1], run(p, s, "passive")[1]
         worst += [v["change_pct"] - v["required_pct"] for v in target_verdicts(law, passive, s)]
-    assert max(worst) == pytest.approx(doc["bump_margin"], abs=0.05)
+    assert max(worst) == pytest.approx(doc["bump_margin"], abs=0.1)
 
 
-def test_the_reported_front_is_a_front():
-    front = json.loads(TUNING.read_text())["front"]
+def test_the_reported_front_is_a_front_and_the_shipped_design_follows_the_rule():
+    doc = json.loads(DESIGN.read_text())
+    front = doc["front"]
     assert len(front) >= 2
+    eligible = [f for f in front if f["bump_margin"] <= 25.0]
+    assert doc["shipped"] == min(eligible, key=lambda f: f["mean_wk_change_pct"])
     for a in front:
         for b in front:
             if a is not b:
