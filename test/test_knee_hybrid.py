@@ -38,6 +38,7 @@ KH_KEYS = (
     "stroke_knee",
     "force_compression",
     "force_rebound",
+    "mass_exponent",
 )
 # (kh_reference_mass is not searched: the gains are stated for the nominal 12 t body, the power p is)
 
