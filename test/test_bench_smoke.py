@@ -366,7 +366,9 @@ def test_recorder_figure_agrees_with_its_bag(quick_run):
 
 @functools.cache
 def _engine_cpu_s(duration_s: float) -> float:
-    """CPU time this process needs for the engine section's run (best of 3, warm) [s]."""
+    """CPU time this thread needs for the engine section's run (best of 3, warm) [s]: the thread's
+    own clock, not the process's, which also counts whatever other threads of the test process
+    (executors, Dask clients of earlier tests) run meanwhile."""
     p = load_params()
     plant = Plant(p)
     ctl = make_controller("fl_lqr", p, plant)
@@ -374,9 +376,9 @@ def _engine_cpu_s(duration_s: float) -> float:
     simulate(plant, ctl, road, 0.01)
     best = math.inf
     for _ in range(3):
-        t0 = time.process_time()
+        t0 = time.thread_time()
         simulate(plant, ctl, road, duration_s)
-        best = min(best, time.process_time() - t0)
+        best = min(best, time.thread_time() - t0)
     return best
 
 
