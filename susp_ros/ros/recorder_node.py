@@ -52,6 +52,9 @@ from .topics import message_class, subscription
 
 RUN_COMPLETE = "run complete"
 
+#: The node name the graph API gives a publisher whose node it has not discovered yet (rmw_dds_common).
+UNKNOWN_NODE_NAME = "_NODE_NAME_UNKNOWN_"
+
 
 class BagWriteError(SuspRosError):
     """The bag could not be written (a full disk): recording stopped; the message says what is on disk."""
@@ -182,6 +185,8 @@ class RecorderNode(Node):
     def _list_commanders(self) -> None:
         self.commanders_at = time.monotonic()
         for info in self.get_publishers_info_by_topic(tp.ORIFICE_COMMAND.name):
+            if info.node_name == UNKNOWN_NODE_NAME:  # discovered before its node's name: listed again later
+                continue
             namespace = info.node_namespace.rstrip("/")
             self.commanders.add(f"{namespace}/{info.node_name}")
 
