@@ -35,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import kernels
-from .base import Controller
+from .bounded_hybrid import BoundedHybridController
 
 #: Search space of ``python -m susp_ros.tune --controller knee_hybrid``: (config key, low, high), linear.
 TUNING_SPACE: tuple[tuple[str, float, float], ...] = (
@@ -54,8 +54,9 @@ TUNING_SPACE: tuple[tuple[str, float, float], ...] = (
 )
 
 
-class KneeHybridController(Controller):
-    """bounded_hybrid's force law with a rate knee on the passive-like term and a stroke knee on the stiffening."""
+class KneeHybridController(BoundedHybridController):
+    """bounded_hybrid's force law with a rate knee on the passive-like term and a stroke knee on the stiffening;
+    the same inverter and areas as :class:`BoundedHybridController` (its ``_areas``)."""
 
     name = "knee_hybrid"
     _kernel_kind = kernels.KIND_KNEE_HYBRID
@@ -64,8 +65,3 @@ class KneeHybridController(Controller):
     def desired_forces(self, x: np.ndarray) -> tuple[float, float]:
         """Damping force demands (Fd_l*, Fd_r*) [N] before the inverter's limits."""
         return kernels.knee_hybrid_forces(np.asarray(x, dtype=float), self.c, self.kp)
-
-    def _areas(self, x: np.ndarray) -> tuple[float, float]:
-        fl, fr = self.desired_forces(x)
-        fl, fr = kernels.inverter_forces(self._kernel_kind, np.asarray(x, dtype=float), fl, fr, self.c, self.kp)
-        return kernels.areas_for_forces(x, fl, fr, self.c, self.kp)
