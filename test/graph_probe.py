@@ -16,6 +16,10 @@
     python graph_probe.py bad-controller <seconds>          -> answers every state with one bad command
                                                                (cycling through the kinds) and then the
                                                                nominal passive one; exits after <seconds>
+    python graph_probe.py recorder-gate                     -> JSON {"before": n, "after": n}: subscriptions of
+                                                               /suspension/joint_states once a recorder's others
+                                                               are seen (no command publisher yet), and once this
+                                                               probe's command publisher has been matched
 
 The environment (domain, loopback profile) comes from the test via susp_ros.ros.env.ros_env.
 """
@@ -38,6 +42,30 @@ def _spin_until(node, future, timeout=TIMEOUT_S):
     if not future.done():
         raise TimeoutError("no answer")
     return future.result()
+
+
+def _spin_while(node, busy, what: str) -> None:
+    deadline = time.monotonic() + TIMEOUT_S
+    while busy():
+        if time.monotonic() > deadline:
+            raise TimeoutError(what)
+        rclpy.spin_once(node, timeout_sec=0.02)
+
+
+def recorder_gate(node) -> dict:
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    state, command = "/suspension/joint_states", "/suspension/orifice/command"
+    others = (command, "/suspension/road", "/diagnostics")
+    _spin_while(node, lambda: min(node.count_subscribers(t) for t in others) < 1, "the recorder's subscriptions")
+    end = time.monotonic() + 0.5  # the recorder's endpoints are discovered together; give it more time anyway
+    _spin_while(node, lambda: time.monotonic() < end, "")
+    before = node.count_subscribers(state)
+    pub = node.create_publisher(JointState, command, QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE))
+    _spin_while(node, lambda: pub.get_subscription_count() < 1, "the recorder matching the command publisher")
+    _spin_while(node, lambda: node.count_subscribers(state) < 1, "the recorder's joint_states subscription")
+    return {"before": before, "after": node.count_subscribers(state)}
 
 
 def main(argv: list[str]) -> int:
@@ -93,6 +121,8 @@ def main(argv: list[str]) -> int:
             monitor(node)
         elif cmd == "bad-controller":
             bad_controller(node, float(argv[1]))
+        elif cmd == "recorder-gate":
+            print(json.dumps(recorder_gate(node)))
         else:
             raise SystemExit(f"unknown probe command {cmd}")
     finally:

@@ -15,7 +15,7 @@ import subprocess
 import sys
 
 import numpy as np
-from helpers import ROOT, cli_env, next_domain
+from helpers import ROOT, Graph, cli_env, next_domain
 
 from susp_ros.bag.labels import recorded_label
 from susp_ros.bag.reader import read_bag
@@ -104,6 +104,15 @@ def test_external_controller_that_stops_answering_gets_the_passive_fallback(tmp_
     final = {kv.key: kv.value for kv in plant[-1].values}
     assert int(final["fallback_periods"]) == n - k_passive, final
     assert final["controller_lost"] == "True", final
+
+
+def test_recorder_joins_the_state_only_once_it_hears_a_commander(tmp_path):
+    """The plant's t_0 waits for the recorder's joint_states subscription: the recorder makes it
+    only once it has matched a command publisher, so an external controller's first command
+    (sent once the plant matched it) is in the bag even if the recorder discovered it last."""
+    with Graph({"recorder": {"bag": str(tmp_path / "bag")}}, next_domain(), monitor=False) as g:
+        seen = g.probe("recorder-gate")
+    assert seen == {"before": 0, "after": 1}, seen
 
 
 def test_graph_of_an_external_controller_has_no_controller_node(tmp_path):

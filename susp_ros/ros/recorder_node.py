@@ -1,6 +1,10 @@
 """Recorder node: every topic of the graph into a rosbag2-layout MCAP bag, serialized as received.
 
 The bag directory is checked (creatable, empty, writable) at start, not after the run.
+The recorder subscribes to ``/suspension/joint_states`` only once it has matched every
+publisher of ``/suspension/orifice/command`` it sees: the plant starts t_0 only once that
+subscription has matched, so the bag holds the first command of any controller, the
+package's or one of the user's.
 The bag is closed cleanly on SIGINT/SIGTERM, and by itself once the plant reports
 ``run complete`` and every message the plant counted has arrived.
 
@@ -45,7 +49,7 @@ from ..errors import InputError, SuspRosError
 from ..files import check_new_dir
 from ..interface import topics as tp
 from ..interface.graph import RUN_ID_KEY
-from .node_main import CPU_AFFINITY, RUN_ID, RunGuard, drain, fail_run, finish_run, run_node
+from .node_main import CPU_AFFINITY, RUN_ID, GraphWait, RunGuard, drain, fail_run, finish_run, run_node
 from .parameters import NodeParam, declare_node_parameters
 from .plant_watch import PlantWatch
 from .topics import message_class, subscription
@@ -145,11 +149,33 @@ class RecorderNode(Node):
             )
             self.writer.add_topic(topic.name, topic.type, qos_yaml)
             self.counts[topic.name] = 0
-            subscription(self, topic, self._writer_for(topic.name), raw=True)
+            if topic is not tp.JOINT_STATES:
+                sub = subscription(self, topic, self._writer_for(topic.name), raw=True)
+                if topic is tp.ORIFICE_COMMAND:
+                    self.command_sub = sub
+        # The plant's t_0 waits for this node's joint_states subscription, and this subscription
+        # waits until the recorder has matched every command publisher it sees (at least one):
+        # so a controller that publishes once the plant has matched it (an external one) is
+        # heard by the recorder from its first command on. Without it a publisher the recorder
+        # discovers after the plant would lose the run's first commands from the bag.
+        self.state_wait = GraphWait(self, self._commanders_unmatched, 0.0)
+        self.state_timer = self.create_timer(0.005, self._subscribe_state)
         self.diag_class = message_class(tp.DIAGNOSTICS.type)
         self.create_timer(0.05, self._check_done)
         self.plant_watch = PlantWatch(self, tp.JOINT_STATES.name, self._plant_gone)
         self.get_logger().info(f"recording {len(tp.ALL_TOPICS)} topics to {self.writer.mcap_path}")
+
+    def _commanders_unmatched(self) -> list[str]:
+        """Before the state subscription: the command publishers this node has not matched yet."""
+        matched = self.command_sub.get_publisher_count()
+        seen = max(1, self.count_publishers(tp.ORIFICE_COMMAND.name))
+        return [] if matched >= seen else [f"{tp.ORIFICE_COMMAND.name}: {matched} of {seen} publishers matched"]
+
+    def _subscribe_state(self) -> None:
+        if not self.state_wait.check():
+            return
+        self.state_timer.cancel()
+        subscription(self, tp.JOINT_STATES, self._writer_for(tp.JOINT_STATES.name), raw=True)
 
     def _writer_for(self, name: str):
         write = self.writer.write
