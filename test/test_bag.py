@@ -234,6 +234,50 @@ def test_mcap_records_match_rosbag2_layout(tmp_path):
     assert serialized == on_disk
 
 
+@pytest.mark.parametrize('compression', ['zstd', 'none'])
+def test_bag_records_equal_the_mcap_writers_own(tmp_path, compression):
+    """The writer's own chunk builder (``_Chunk``) against mcap's Writer fed the same schemas,
+    channels, messages and metadata: every record of the two files is the same, chunk bytes and
+    message indexes included (several chunks: a small chunk size)."""
+    from mcap.stream_reader import StreamReader
+    from mcap.writer import CompressionType, Writer
+
+    msgs = make_messages(60)
+    bag = write_bag(tmp_path / 'ours', msgs, chunk_size=2048, compression=compression)
+    ours = bag / 'ours_0.mcap'
+    with ours.open('rb') as fh:
+        reader = make_reader(fh)
+        header, summary = reader.get_header(), reader.get_summary()
+        (meta,) = list(reader.iter_metadata())
+    theirs = tmp_path / 'theirs.mcap'
+    with theirs.open('wb') as fh:
+        w = Writer(fh, chunk_size=2048,
+                   compression=CompressionType.ZSTD if compression == 'zstd' else CompressionType.NONE)
+        w.start(profile=header.profile, library=header.library)
+        for ch in summary.channels.values():  # as add_topic registers: a type's schema with its first topic
+            schema = summary.schemas[ch.schema_id]
+            if schema.id not in w._Writer__schemas:
+                assert w.register_schema(schema.name, schema.encoding, schema.data) == schema.id
+            assert w.register_channel(ch.topic, ch.message_encoding, ch.schema_id, ch.metadata) == ch.id
+        by_topic = {ch.topic: ch.id for ch in summary.channels.values()}
+        sequence: dict[str, int] = {}
+        for topic, _typ, data, log_ns, pub_ns, _m in msgs:
+            sequence[topic] = sequence.get(topic, 0) + 1
+            w.add_message(by_topic[topic], log_ns, data, pub_ns, sequence[topic])
+        w.add_metadata(meta.name, meta.metadata)
+        w.finish()
+
+    def records(path):
+        with path.open('rb') as fh:
+            return list(StreamReader(fh, skip_magic=False, emit_chunks=True).records)
+
+    a, b = records(ours), records(theirs)
+    assert sum(isinstance(r, Chunk) for r in a) >= 3
+    assert len(a) == len(b)
+    for x, y in zip(a, b, strict=True):
+        assert x == y, (type(x).__name__, type(y).__name__)
+
+
 def test_message_definition_order_matches_rosbag2():
     text = message_definition('geometry_msgs/msg/AccelStamped')
     # Dependencies: sorted per level (std::set), depth first, each once; name as written.

@@ -26,6 +26,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import struct
 import sys
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -34,6 +35,8 @@ from typing import Any
 
 import yaml
 from mcap import __version__ as _MCAP_VERSION
+from mcap.data_stream import RecordBuilder
+from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
 
 METADATA_VERSION = 9
@@ -347,6 +350,70 @@ class _PushingFile:
         self._fh.close()
 
 
+_MESSAGE_HEADER = struct.Struct('<BQHIQQ')  # opcode, record length, channel, sequence, log, publish time
+_MESSAGE_BODY = 2 + 4 + 8 + 8  # the record's fields before its data
+
+
+class _Chunk:
+    """The chunk in progress, in place of mcap's ChunkBuilder (same interface to ``Writer``).
+
+    mcap's builder makes a ``Message`` record object and five small writes per message (4.5 µs
+    a message, the recorder's largest cost at 1 kHz); this one appends the packed record header
+    and the data to a list, which the writer joins once per chunk. The bytes are the same.
+    """
+
+    def __init__(self) -> None:
+        self.parts: list[bytes] = []
+        self.count = 0  # bytes of the chunk so far
+        self.message_indices: dict[int, MessageIndex] = {}
+        self.message_start_time = 0
+        self.message_end_time = 0
+        self.num_messages = 0
+
+    def end(self) -> bytes:
+        data = b''.join(self.parts)
+        self.parts, self.count = [], 0
+        return data
+
+    def _record(self, record) -> None:
+        builder = RecordBuilder()
+        record.write(builder)
+        data = builder.end()
+        self.parts.append(data)
+        self.count += len(data)
+
+    def add_channel(self, channel) -> None:
+        self._record(channel)
+
+    def add_schema(self, schema) -> None:
+        self._record(schema)
+
+    def add(self, channel_id: int, sequence: int, log_time: int, publish_time: int, data: bytes) -> None:
+        """One message record (the fields of mcap's ``Message``)."""
+        if self.num_messages == 0 or log_time < self.message_start_time:
+            self.message_start_time = log_time
+        if log_time > self.message_end_time:
+            self.message_end_time = log_time
+        index = self.message_indices.get(channel_id)
+        if index is None:
+            index = self.message_indices[channel_id] = MessageIndex(channel_id=channel_id, records=[])
+        index.records.append((log_time, self.count))
+        self.parts.append(_MESSAGE_HEADER.pack(5, _MESSAGE_BODY + len(data), channel_id, sequence, log_time,
+                                               publish_time))
+        self.parts.append(data)
+        self.count += 9 + _MESSAGE_BODY + len(data)
+        self.num_messages += 1
+
+    def add_message(self, message) -> None:
+        self.add(message.channel_id, message.sequence, message.log_time, message.publish_time, message.data)
+
+    def reset(self) -> None:
+        self.parts, self.count = [], 0
+        self.message_indices = {}
+        self.message_start_time = self.message_end_time = 0
+        self.num_messages = 0
+
+
 class BagWriter:
     """Single-file rosbag2 (MCAP) writer; see the module docstring for the layout."""
 
@@ -367,6 +434,11 @@ class BagWriter:
         self._writer = Writer(
             self._fh, chunk_size=int(chunk_size),
             compression=CompressionType.ZSTD if compression == 'zstd' else CompressionType.NONE)
+        # mcap 1.6's private names (requirements.txt pins it; test_bag reads the bags back):
+        # its chunk builder replaced, its chunk finished from write(), its statistics set at close.
+        self._chunk = self._writer._Writer__chunk_builder = _Chunk()
+        self._finish_chunk = self._writer._Writer__finalize_chunk
+        self._chunk_size = int(chunk_size)
         self._writer.start(profile=MCAP_PROFILE, library=LIBRARY)
         self._topics: dict[str, _Topic] = {}
         self._schemas: dict[str, int] = {}
@@ -431,7 +503,8 @@ class BagWriter:
     def write(self, topic: str, data: bytes, log_time_ns: int,
               publish_time_ns: int | None = None) -> None:
         """Append one CDR-serialized message; ``log_time_ns`` = receive time (ns)."""
-        self._check_open()
+        if self._closed:
+            self._check_open()
         t = self._topics.get(topic)
         if t is None:
             raise KeyError(f"topic '{topic}' not added; call add_topic() before write()")
@@ -440,12 +513,26 @@ class BagWriter:
             raise ValueError(f'log_time_ns must be >= 0, got {log_time_ns}')
         pub = log_time_ns if publish_time_ns is None else int(publish_time_ns)
         t.sequence += 1
-        self._writer.add_message(channel_id=t.channel_id, log_time=log_time_ns,
-                                 data=bytes(data), publish_time=pub, sequence=t.sequence)
+        chunk = self._chunk
+        chunk.add(t.channel_id, t.sequence, log_time_ns, pub, bytes(data))
         t.count += 1
         self._count += 1
-        self._start_ns = min(self._start_ns, log_time_ns)
-        self._end_ns = log_time_ns if self._end_ns is None else max(self._end_ns, log_time_ns)
+        if log_time_ns < self._start_ns:
+            self._start_ns = log_time_ns
+        if self._end_ns is None or log_time_ns > self._end_ns:
+            self._end_ns = log_time_ns
+        if chunk.count > self._chunk_size:
+            self._finish_chunk()
+
+    def _set_statistics(self) -> None:
+        """The mcap writer's message statistics, from this writer's counts (written by finish())."""
+        st = self._writer._Writer__statistics
+        st.message_count = self._count
+        if self._count:
+            st.message_start_time, st.message_end_time = self._start_ns, self._end_ns
+        for t in self._topics.values():
+            if t.count:
+                st.channel_message_counts[t.channel_id] = t.count
 
     def flush(self) -> None:
         """Finish the current chunk and push everything written so far to the OS."""
@@ -480,6 +567,7 @@ class BagWriter:
         try:
             info = self.metadata()
             self._writer.add_metadata('rosbag2', {'serialized_metadata': dump_yaml(info)})
+            self._set_statistics()
             self._writer.finish()
             self._fh.flush()
             os.fsync(self._fh.fileno())
