@@ -1,4 +1,4 @@
-"""The package's one use of rclpy's private API (susp_ros.ros.rclpy_private.take): if an rclpy
+"""The package's uses of rclpy's private API (susp_ros.ros.rclpy_private: take, unlisted): if an rclpy
 upgrade changes it, this test says so first, by name, instead of a node failing mid-run."""
 
 from __future__ import annotations
@@ -55,3 +55,55 @@ def test_take_reads_waiting_messages_through_the_subscription_handle():
     assert proc.returncode == 0, f"susp_ros.ros.rclpy_private.take fails with rclpy {version('rclpy')}:\n{proc.stderr}"
     # in publish order, nothing left after them, and no callback ran (take bypasses the executor)
     assert proc.stdout.split() == ["one,two,three", "True", "True"], (proc.stdout, proc.stderr)
+
+
+_UNLISTED = r"""
+import time
+import rclpy
+from rclpy.experimental import EventsExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+from susp_ros.ros.rclpy_private import take, unlisted
+
+rclpy.init()
+node = rclpy.create_node("unlisted_probe")
+qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+got, ticks = [], []
+sub = unlisted(node, node.create_subscription(String, "/susp_ros/unlisted_probe", got.append, qos))
+pub = node.create_publisher(String, "/susp_ros/unlisted_probe", qos)
+node.create_timer(0.005, lambda: ticks.append(1))
+executor = EventsExecutor()
+executor.add_node(node)
+deadline = time.monotonic() + 20.0
+while pub.get_subscription_count() < 1 and time.monotonic() < deadline:
+    executor.spin_once(timeout_sec=0.01)
+for text in ("one", "two", "three"):
+    pub.publish(String(data=text))
+while len(ticks) < 20 and time.monotonic() < deadline:  # the executor runs, 0.1 s of it
+    executor.spin_once(timeout_sec=0.05)
+taken = []
+while len(taken) < 3 and time.monotonic() < deadline:
+    msg = take(sub)
+    if msg is None:
+        time.sleep(0.005)
+        continue
+    taken.append(msg.data)
+print(",".join(taken), got == [], sub not in list(node.subscriptions), len(ticks) >= 20)
+sub.destroy()
+executor.shutdown()
+node.destroy_node()
+rclpy.shutdown()
+"""
+
+
+def test_an_unlisted_subscription_is_never_run_by_an_executor_and_is_taken_from():
+    from importlib.metadata import version
+
+    proc = subprocess.run(
+        [sys.executable, "-c", _UNLISTED], env=cli_env(ros_env(next_domain())), capture_output=True, text=True,
+        timeout=60,
+    )  # fmt: skip
+    rclpy_version = version("rclpy")
+    assert proc.returncode == 0, f"susp_ros.ros.rclpy_private.unlisted fails with rclpy {rclpy_version}:\n{proc.stderr}"
+    # the executor ran (its timer did) but never the subscription's callback; take() had every message
+    assert proc.stdout.split() == ["one,two,three", "True", "True", "True"], (proc.stdout, proc.stderr)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from functools import partial
 
 from rclpy.utilities import remove_ros_args
 
@@ -27,8 +28,9 @@ from .node_main import run_nodes
 DEFAULT_NODES = ("road", "controller", "plant")
 
 
-def _factory(name: str):
-    """The node class of ``name`` (imported only for the nodes the process runs)."""
+def _factory(name: str, names: list[str]):
+    """The node class of ``name`` (imported only for the nodes the process runs); the recorder of
+    a process with the plant takes its messages in batches (``RecorderNode(batched=True)``)."""
     if name == "plant":
         from .plant_node import PlantNode
 
@@ -43,7 +45,7 @@ def _factory(name: str):
         return RoadNode
     from .recorder_node import RecorderNode
 
-    return RecorderNode
+    return partial(RecorderNode, batched="plant" in names)
 
 
 def parse_nodes(text: str) -> list[str]:
@@ -75,7 +77,7 @@ def main(args: list[str] | None = None) -> int:
         names = parse_nodes(own.nodes)
     except ValueError as exc:
         ap.error(str(exc))
-    return run_nodes({name: _factory(name) for name in names}, args)
+    return run_nodes({name: _factory(name, names) for name in names}, args)
 
 
 if __name__ == "__main__":

@@ -303,6 +303,9 @@ def drain(node, limit: int = 10000) -> int:
     that of the subscriptions, which no node here depends on (lock-step matches by stamp).
     """
     done = 0
+    poll = getattr(node, "poll", None)  # a node's own subscriptions that no executor runs (the recorder's)
+    if poll is not None:
+        done += poll()
     busy = True
     while busy and done < limit:
         busy = False

@@ -6,6 +6,10 @@ executors do it through the subscription's C handle (``Executor._take_subscripti
 nodes' :func:`~susp_ros.ros.node_main.drain` does the same to take every queued message
 without rebuilding a wait set per message (see there why).
 
+A subscription that no executor should run (the recorder's: it takes its messages in batches
+from a timer) is taken off its node's list of subscriptions by :func:`unlisted`, which is what
+every rclpy executor, the EventsExecutor included, builds its set of entities from.
+
 rclpy exports no public name for the error rcl raises when it refuses a command line (a params
 file it cannot parse): :data:`RCLError` is the extension's class, which ``rclpy.init`` raises.
 """
@@ -16,7 +20,7 @@ from typing import Any
 
 from rclpy._rclpy_pybind11 import RCLError
 
-__all__ = ["RCLError", "take"]
+__all__ = ["RCLError", "take", "unlisted"]
 
 
 def take(subscription: Any) -> Any | None:
@@ -28,3 +32,11 @@ def take(subscription: Any) -> Any | None:
     with subscription.handle:
         taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
     return None if taken is None else taken[0]
+
+
+def unlisted(node: Any, subscription: Any) -> Any:
+    """``subscription`` (made by ``node`` before the node joins an executor) taken off the node's
+    list: no executor waits on it or calls its callback, :func:`take` reads its messages, and
+    ``subscription.destroy()`` ends it (``node.destroy_node()`` no longer does). Returns it."""
+    node._subscriptions.remove(subscription)
+    return subscription

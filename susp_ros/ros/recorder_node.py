@@ -52,6 +52,7 @@ from ..interface.graph import RUN_ID_KEY
 from .node_main import CPU_AFFINITY, RUN_ID, GraphWait, RunGuard, drain, fail_run, finish_run, run_node
 from .parameters import NodeParam, declare_node_parameters
 from .plant_watch import PlantWatch
+from .rclpy_private import take, unlisted
 from .topics import message_class, subscription
 
 RUN_COMPLETE = "run complete"
@@ -111,9 +112,22 @@ NODE_PARAMS = (
 )  # fmt: skip
 
 
+#: Wall time [s] between the takes of a ``batched`` recorder (one in the plant's process, the
+#: composed graph): its subscriptions are not run by the executor one message at a time (a
+#: dispatch per message cost more than the writing, on the control loop's own thread); a timer
+#: takes what arrived, a couple of milliseconds' worth. A message's log time is when it was taken.
+#: A recorder alone takes each message as it arrives: what a plant sent just before it was
+#: killed is then in the bag (a sample not yet taken when its writer goes can be lost).
+POLL_S = 0.002
+
+
 class RecorderNode(Node):
-    def __init__(self) -> None:
+    """``batched``: take the topics' messages every :data:`POLL_S` (see there) instead of one
+    executor callback each."""
+
+    def __init__(self, batched: bool = False) -> None:
         super().__init__("recorder")
+        self.batched = batched
         values = declare_node_parameters(self, NODE_PARAMS)
         if not values["bag"]:
             raise InputError("bag: parameter required (e.g. -p bag:=bags/run1)")
@@ -141,6 +155,7 @@ class RecorderNode(Node):
         # the graph names it), listed at the first command and then about once a second.
         self.commanders: set[str] = set()
         self.commanders_at = 0.0
+        self.polled: list = []  # the topics' subscriptions, taken from in batches (see POLL_S)
         # (the recorder reports no configuration of its own: its run id is in the bag's label)
         self.guard = RunGuard(self, on_other=self._other_run)
         for topic in tp.ALL_TOPICS:
@@ -150,7 +165,7 @@ class RecorderNode(Node):
             self.writer.add_topic(topic.name, topic.type, qos_yaml)
             self.counts[topic.name] = 0
             if topic is not tp.JOINT_STATES:
-                sub = subscription(self, topic, self._writer_for(topic.name), raw=True)
+                sub = self._polled(topic)
                 if topic is tp.ORIFICE_COMMAND:
                     self.command_sub = sub
         # The plant's t_0 waits for this node's joint_states subscription, and this subscription
@@ -158,6 +173,8 @@ class RecorderNode(Node):
         # so a controller that publishes once the plant has matched it (an external one) is
         # heard by the recorder from its first command on. Without it a publisher the recorder
         # discovers after the plant would lose the run's first commands from the bag.
+        if batched:
+            self.create_timer(POLL_S, self.poll)
         self.state_wait = GraphWait(self, self._commanders_unmatched, 0.0)
         self.state_timer = self.create_timer(0.005, self._subscribe_state)
         self.diag_class = message_class(tp.DIAGNOSTICS.type)
@@ -175,7 +192,32 @@ class RecorderNode(Node):
         if not self.state_wait.check():
             return
         self.state_timer.cancel()
-        subscription(self, tp.JOINT_STATES, self._writer_for(tp.JOINT_STATES.name), raw=True)
+        self._polled(tp.JOINT_STATES)
+
+    def _polled(self, topic):
+        """The recorder's subscription of ``topic``; batched: one no executor runs, :meth:`poll`
+        takes its messages."""
+        sub = subscription(self, topic, self._writer_for(topic.name), raw=True)
+        if self.batched:
+            self.polled.append(unlisted(self, sub))
+        return sub
+
+    def poll(self) -> int:
+        """Record every message waiting on the recorder's topics (from a timer every POLL_S, and
+        by :func:`~susp_ros.ros.node_main.drain`); returns how many."""
+        done = 0
+        for sub in self.polled:
+            callback = sub.callback
+            while (data := take(sub)) is not None:
+                callback(data)
+                done += 1
+        return done
+
+    def destroy_node(self) -> None:
+        for sub in self.polled:
+            sub.destroy()
+        self.polled = []
+        super().destroy_node()
 
     def _writer_for(self, name: str):
         write = self.writer.write
