@@ -2,7 +2,9 @@
 
     python bench/flood.py SECONDS [MIN_SUBSCRIBERS]   -> prints {"sent": n, "seconds": s} as JSON
 
-Used by bench/run.py to measure how many messages per second the recorder sustains.
+Used by bench/run.py to measure how many messages per second the recorder sustains. The node
+also offers /suspension/orifice/command (it never publishes there), as a controller does: the
+recorder subscribes to /suspension/joint_states only once it has matched a command publisher.
 """
 
 from __future__ import annotations
@@ -24,6 +26,8 @@ def main() -> int:
     rclpy.init()
     node = rclpy.create_node("flood")
     pub = publisher(node, tp.JOINT_STATES)
+    # a commander, as a controller is: the recorder joins joint_states once it has matched one
+    commander = publisher(node, tp.ORIFICE_COMMAND)  # noqa: F841 - kept for the run, never published on
     deadline = time.monotonic() + 30.0
     while pub.get_subscription_count() < min_subs and time.monotonic() < deadline:
         rclpy.spin_once(node, timeout_sec=0.05)
