@@ -10,6 +10,17 @@ from helpers import cli_env, next_domain
 
 from susp_ros.ros.env import ros_env
 
+# Both probe scripts: the three messages published on ``sub``, taken one by one (``taken``).
+_TAKE_THREE = r"""taken = []
+while len(taken) < 3 and time.monotonic() < deadline:
+    msg = take(sub)
+    if msg is None:
+        time.sleep(0.005)
+        continue
+    assert isinstance(msg, String), type(msg)
+    taken.append(msg.data)
+"""
+
 # In a process of its own (rclpy.init per process, the graph on a leased domain, loopback only):
 # messages published on a topic are taken one by one, in order, then None when none is left.
 _TAKE = r"""
@@ -31,28 +42,27 @@ while pub.get_subscription_count() < 1 and time.monotonic() < deadline:
 assert pub.get_subscription_count() == 1, "publisher never matched its own node's subscription"
 for text in ("one", "two", "three"):
     pub.publish(String(data=text))
-taken = []
-while len(taken) < 3 and time.monotonic() < deadline:
-    msg = take(sub)
-    if msg is None:
-        time.sleep(0.005)
-        continue
-    assert isinstance(msg, String), type(msg)
-    taken.append(msg.data)
-print(",".join(taken), take(sub) is None, got == [])
+""" + _TAKE_THREE + r"""print(",".join(taken), take(sub) is None, got == [])
 node.destroy_node()
 rclpy.shutdown()
 """
 
 
-def test_take_reads_waiting_messages_through_the_subscription_handle():
+def _probe(script: str, function: str) -> subprocess.CompletedProcess:
+    """Run a probe script on a domain of its own; it must exit 0 (an AttributeError or TypeError
+    there: rclpy changed the private API ``susp_ros.ros.rclpy_private.<function>`` uses)."""
     from importlib.metadata import version
 
     proc = subprocess.run(
-        [sys.executable, "-c", _TAKE], env=cli_env(ros_env(next_domain())), capture_output=True, text=True, timeout=60
+        [sys.executable, "-c", script], env=cli_env(ros_env(next_domain())), capture_output=True, text=True, timeout=60
     )
-    # an AttributeError or TypeError here: rclpy changed the private API susp_ros.ros.rclpy_private uses
-    assert proc.returncode == 0, f"susp_ros.ros.rclpy_private.take fails with rclpy {version('rclpy')}:\n{proc.stderr}"
+    private = f"susp_ros.ros.rclpy_private.{function}"
+    assert proc.returncode == 0, f"{private} fails with rclpy {version('rclpy')}:\n{proc.stderr}"
+    return proc
+
+
+def test_take_reads_waiting_messages_through_the_subscription_handle():
+    proc = _probe(_TAKE, "take")
     # in publish order, nothing left after them, and no callback ran (take bypasses the executor)
     assert proc.stdout.split() == ["one,two,three", "True", "True"], (proc.stdout, proc.stderr)
 
@@ -81,14 +91,7 @@ for text in ("one", "two", "three"):
     pub.publish(String(data=text))
 while len(ticks) < 20 and time.monotonic() < deadline:  # the executor runs, 0.1 s of it
     executor.spin_once(timeout_sec=0.05)
-taken = []
-while len(taken) < 3 and time.monotonic() < deadline:
-    msg = take(sub)
-    if msg is None:
-        time.sleep(0.005)
-        continue
-    taken.append(msg.data)
-print(",".join(taken), got == [], sub not in list(node.subscriptions), len(ticks) >= 20)
+""" + _TAKE_THREE + r"""print(",".join(taken), got == [], sub not in list(node.subscriptions), len(ticks) >= 20)
 sub.destroy()
 executor.shutdown()
 node.destroy_node()
@@ -97,13 +100,6 @@ rclpy.shutdown()
 
 
 def test_an_unlisted_subscription_is_never_run_by_an_executor_and_is_taken_from():
-    from importlib.metadata import version
-
-    proc = subprocess.run(
-        [sys.executable, "-c", _UNLISTED], env=cli_env(ros_env(next_domain())), capture_output=True, text=True,
-        timeout=60,
-    )  # fmt: skip
-    rclpy_version = version("rclpy")
-    assert proc.returncode == 0, f"susp_ros.ros.rclpy_private.unlisted fails with rclpy {rclpy_version}:\n{proc.stderr}"
+    proc = _probe(_UNLISTED, "unlisted")
     # the executor ran (its timer did) but never the subscription's callback; take() had every message
     assert proc.stdout.split() == ["one,two,three", "True", "True", "True"], (proc.stdout, proc.stderr)

@@ -355,7 +355,9 @@ _MESSAGE_BODY = 2 + 4 + 8 + 8  # the record's fields before its data
 
 
 class _Chunk:
-    """The chunk in progress, in place of mcap's ChunkBuilder (same interface to ``Writer``).
+    """The chunk in progress, in place of mcap's ChunkBuilder (the interface ``Writer`` uses to
+    register schemas and channels and to finish a chunk; messages come in by :meth:`add`, from
+    :meth:`BagWriter.write` only, never by ``Writer.add_message``).
 
     mcap's builder makes a ``Message`` record object and five small writes per message (4.5 µs
     a message, the recorder's largest cost at 1 kHz); this one appends the packed record header
@@ -403,9 +405,6 @@ class _Chunk:
         self.parts.append(data)
         self.count += 9 + _MESSAGE_BODY + len(data)
         self.num_messages += 1
-
-    def add_message(self, message) -> None:
-        self.add(message.channel_id, message.sequence, message.log_time, message.publish_time, message.data)
 
     def reset(self) -> None:
         self.parts, self.count = [], 0

@@ -301,15 +301,19 @@ def drain(node, limit: int = 10000) -> int:
     dozen subscriptions); at 1 kHz with ten topics that, not the work, is what limits a node.
     Taking the queued messages directly costs one take per message. Order across topics is
     that of the subscriptions, which no node here depends on (lock-step matches by stamp).
+    The node's ``polled`` subscriptions (ones no executor runs: the batched recorder's) too.
     """
+    return take_waiting([*node.subscriptions, *getattr(node, "polled", ())], limit)
+
+
+def take_waiting(subscriptions: list, limit: int = 10000) -> int:
+    """Take what is waiting on ``subscriptions``, one message of each in turn, and run each
+    subscription's callback on it, until none is left or ``limit`` were taken; how many."""
     done = 0
-    poll = getattr(node, "poll", None)  # a node's own subscriptions that no executor runs (the recorder's)
-    if poll is not None:
-        done += poll()
     busy = True
     while busy and done < limit:
         busy = False
-        for sub in list(node.subscriptions):
+        for sub in subscriptions:
             msg = take(sub)
             if msg is None:
                 continue

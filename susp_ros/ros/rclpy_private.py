@@ -35,8 +35,10 @@ def take(subscription: Any) -> Any | None:
 
 
 def unlisted(node: Any, subscription: Any) -> Any:
-    """``subscription`` (made by ``node`` before the node joins an executor) taken off the node's
-    list: no executor waits on it or calls its callback, :func:`take` reads its messages, and
-    ``subscription.destroy()`` ends it (``node.destroy_node()`` no longer does). Returns it."""
+    """``subscription``, just made by ``node``, taken off the node's list: no executor waits on it
+    or calls its callback, :func:`take` reads its messages, and ``subscription.destroy()`` ends it
+    (``node.destroy_node()`` no longer does). Returns it. Call it right after making it, before
+    an executor next collects the node's entities (it does so between callbacks: made inside a
+    callback, as the recorder's joint_states subscription is, is in time)."""
     node._subscriptions.remove(subscription)
     return subscription

@@ -49,10 +49,10 @@ from ..errors import InputError, SuspRosError
 from ..files import check_new_dir
 from ..interface import topics as tp
 from ..interface.graph import RUN_ID_KEY
-from .node_main import CPU_AFFINITY, RUN_ID, GraphWait, RunGuard, drain, fail_run, finish_run, run_node
+from .node_main import CPU_AFFINITY, RUN_ID, GraphWait, RunGuard, drain, fail_run, finish_run, run_node, take_waiting
 from .parameters import NodeParam, declare_node_parameters
 from .plant_watch import PlantWatch
-from .rclpy_private import take, unlisted
+from .rclpy_private import unlisted
 from .topics import message_class, subscription
 
 RUN_COMPLETE = "run complete"
@@ -168,13 +168,13 @@ class RecorderNode(Node):
                 sub = self._polled(topic)
                 if topic is tp.ORIFICE_COMMAND:
                     self.command_sub = sub
+        if batched:
+            self.create_timer(POLL_S, self.poll)
         # The plant's t_0 waits for this node's joint_states subscription, and this subscription
         # waits until the recorder has matched every command publisher it sees (at least one):
         # so a controller that publishes once the plant has matched it (an external one) is
         # heard by the recorder from its first command on. Without it a publisher the recorder
         # discovers after the plant would lose the run's first commands from the bag.
-        if batched:
-            self.create_timer(POLL_S, self.poll)
         self.state_wait = GraphWait(self, self._commanders_unmatched, 0.0)
         self.state_timer = self.create_timer(0.005, self._subscribe_state)
         self.diag_class = message_class(tp.DIAGNOSTICS.type)
@@ -202,16 +202,10 @@ class RecorderNode(Node):
             self.polled.append(unlisted(self, sub))
         return sub
 
-    def poll(self) -> int:
-        """Record every message waiting on the recorder's topics (from a timer every POLL_S, and
-        by :func:`~susp_ros.ros.node_main.drain`); returns how many."""
-        done = 0
-        for sub in self.polled:
-            callback = sub.callback
-            while (data := take(sub)) is not None:
-                callback(data)
-                done += 1
-        return done
+    def poll(self) -> None:
+        """Record every message waiting on the batched recorder's topics (its timer, every
+        POLL_S; :func:`~susp_ros.ros.node_main.drain` takes them too)."""
+        take_waiting(self.polled)
 
     def destroy_node(self) -> None:
         for sub in self.polled:
