@@ -30,12 +30,14 @@ import struct
 import sys
 from collections.abc import Iterable
 from dataclasses import dataclass
+from itertools import chain
 from pathlib import Path
 from typing import Any
 
 import yaml
 from mcap import __version__ as _MCAP_VERSION
 from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
 from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
 
@@ -350,6 +352,18 @@ class _PushingFile:
         self._fh.close()
 
 
+class _Index(MessageIndex):
+    """mcap's ``MessageIndex`` of one channel of a chunk, its records packed in one call when the
+    chunk is finished (mcap's ``write`` packs two integers per message: at 1 kHz a chunk's
+    indexes took about a millisecond, a missed period of a realtime run in the recorder's process)."""
+
+    def write(self, stream: RecordBuilder) -> None:
+        n = len(self.records)
+        stream.write(_INDEX_HEADER.pack(Opcode.MESSAGE_INDEX, 2 + 4 + 16 * n, self.channel_id, 16 * n))
+        stream.write(struct.pack(f'<{2 * n}Q', *chain.from_iterable(self.records)))
+
+
+_INDEX_HEADER = struct.Struct('<BQHI')  # opcode, record length, channel, records' byte length
 _MESSAGE_HEADER = struct.Struct('<BQHIQQ')  # opcode, record length, channel, sequence, log, publish time
 _MESSAGE_BODY = 2 + 4 + 8 + 8  # the record's fields before its data
 
@@ -398,7 +412,7 @@ class _Chunk:
             self.message_end_time = log_time
         index = self.message_indices.get(channel_id)
         if index is None:
-            index = self.message_indices[channel_id] = MessageIndex(channel_id=channel_id, records=[])
+            index = self.message_indices[channel_id] = _Index(channel_id=channel_id, records=[])
         index.records.append((log_time, self.count))
         self.parts.append(_MESSAGE_HEADER.pack(5, _MESSAGE_BODY + len(data), channel_id, sequence, log_time,
                                                publish_time))
