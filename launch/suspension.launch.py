@@ -51,6 +51,8 @@ ARGUMENTS = (
     ("params_file", "", "model params file (default: the package's config/params.yaml)"),
     ("cpus", "auto", "auto: plant and controller on one CPU, recorder and road on another (machines with 2 or "
      "more); off: the OS places the nodes"),
+    ("clock", "timer", "realtime: how the plant waits for its next period: timer (an executor timer) | spin (its "
+     "process never sleeps, one CPU at 100 %: no tick lost to a CPU coming back late from sleep)"),
     ("composed", "false", "true: the nodes in one process and one executor (the graph executable); false: one "
      "process each"),
 )
@@ -75,7 +77,7 @@ def _nodes(context, *args, **kwargs):
     params = check_params_files([params_file])
     bag = value["bag"] if value["bag"] in ("", NO_BAG) else os.path.abspath(value["bag"])
     duration, bag = check_request(params, value["scenario"], value["controller"], value["mode"], value["duration"],
-                                  bag, cpus=value["cpus"])  # fmt: skip
+                                  bag, cpus=value["cpus"], clock=value["clock"])  # fmt: skip
     composed = composed_flag(value["composed"])
     specs = graph_spec(
         value["scenario"],
@@ -86,6 +88,7 @@ def _nodes(context, *args, **kwargs):
         custom_data=value["custom_data"],
         cpus=value["cpus"],
         run_id=new_run_id(),
+        clock=value["clock"],
     )
     actions = []
     nodes = {}

@@ -30,7 +30,7 @@ from .core.scenarios import make_road
 from .cpus import CPU_MODES, graph_cpus
 from .errors import InputError, UserError
 from .files import check_new_dir
-from .interface.graph import EXTERNAL, MODES, NO_BAG, RUN_ID_KEY, new_run_id
+from .interface.graph import CLOCKS, EXTERNAL, MODES, NO_BAG, RUN_ID_KEY, new_run_id
 
 # Start order: the recorder first (it must hear everything), the plant last (it starts t_0).
 NODE_ORDER = ("recorder", "road", "controller", "plant")
@@ -105,6 +105,7 @@ def check_request(
     bag: str | Path | None = None,
     *,
     cpus: str = "auto",
+    clock: str = "timer",
     prefix: str = "",
 ) -> tuple[float, Path | None]:
     """Check a run's request before any node starts; (duration [s], bag folder or None).
@@ -124,6 +125,7 @@ def check_request(
     Rule.one_of(MODES).check(f"{prefix}mode", mode)
     Rule.one_of(CONTROLLER_CHOICES).check(f"{prefix}controller", controller)
     Rule.one_of(CPU_MODES).check(f"{prefix}cpus", cpus)
+    Rule.one_of(CLOCKS).check(f"{prefix}clock", clock)
     if not isinstance(scenario, str) or not scenario:
         raise InputError(f"{prefix}scenario: must be a non-empty string (got {scenario!r})")
     make_road(params, scenario)
@@ -145,6 +147,7 @@ def graph_spec(
     custom_data: str = "",
     cpus: str = "auto",
     run_id: str | None = None,
+    clock: str = "timer",
 ) -> list[NodeSpec]:
     """The nodes of one run, in start order, with their node parameters.
 
@@ -170,6 +173,9 @@ def graph_spec(
         or more); ``off``: none, the OS places them.
     run_id
         The run's id, given to every node (None: a new one, :func:`~susp_ros.interface.graph.new_run_id`).
+    clock
+        Realtime: the plant's ``clock`` (``timer`` or ``spin``: its process never sleeps, one CPU
+        at 100 %, no tick lost to a CPU coming back late from sleep); lock-step has none.
     """
     Rule.one_of(MODES).check("mode", mode)
     if not isinstance(scenario, str) or not scenario:
@@ -178,6 +184,7 @@ def graph_spec(
         raise InputError(f"controller: must be a non-empty string (got {controller!r})")
     Rule.one_of(CONTROLLER_CHOICES).check("controller", controller)
     Rule.one_of(CPU_MODES).check("cpus", cpus)
+    Rule.one_of(CLOCKS).check("clock", clock)
     duration = check_duration(duration_s, "duration", zero_means="road.duration")
     bag = bag_target(bag)
     run_id = new_run_id() if run_id is None else run_id
@@ -203,6 +210,7 @@ def graph_spec(
     plant = {"mode": mode, "duration": duration, "min_subscribers": extra}
     if mode == "realtime":
         plant["telemetry_rate"] = TELEMETRY_RATE_HZ
+        plant["clock"] = clock
     nodes.append(NodeSpec("plant", plant))
     pinned = graph_cpus(cpus)
     for spec in nodes:

@@ -2,7 +2,7 @@
 
     python -m susp_ros.run --scenario S --controller C --bag bags/NAME|none
                            [--mode lockstep|realtime] [--duration SECONDS] [--config FILE]
-                           [--cpus auto|off] [--composed]
+                           [--cpus auto|off] [--composed] [--clock timer|spin]
 
 Checks the request (params file, controller, scenario, mode, duration, bag target:
 :func:`susp_ros.graph.check_request`), then starts recorder, road, controller and plant (the same
@@ -34,7 +34,7 @@ from .core.params import default_config_path, load_params
 from .core.rules import check_duration
 from .cpus import CPU_MODES
 from .graph import NODE_ORDER, ProcessSpec, check_bag_target, check_request, graph_processes, graph_spec, ros_args
-from .interface.graph import DEFAULT_DOMAIN_ID, EXTERNAL, MODES, NO_BAG
+from .interface.graph import CLOCKS, DEFAULT_DOMAIN_ID, EXTERNAL, MODES, NO_BAG
 from .ros.env import ros_env
 from .ros.node_main import SHUTDOWN_ACK_WAIT_S
 from .ros.parameters import check_params_files
@@ -109,11 +109,13 @@ def run_graph(
     quiet: bool = False,
     cpus: str = "auto",
     composed: bool = False,
+    clock: str = "timer",
 ) -> int:
     """Run one graph; returns 0 when every node ended cleanly and the bag is complete. ``bag``: the
     bag folder, or None / ``"none"`` for no recorder. ``cpus``: see :func:`susp_ros.graph.graph_spec`
     (``auto`` pins the control loop and the recording to CPUs of their own). ``composed``: every
-    node in one process (:func:`susp_ros.graph.graph_processes`), else one process per node.
+    node in one process (:func:`susp_ros.graph.graph_processes`), else one process per node. ``clock``:
+    the realtime plant's (``timer`` or ``spin``, see :func:`susp_ros.graph.graph_spec`).
 
     Everything is checked before any node starts (:func:`susp_ros.graph.check_request`, and the
     params file as the nodes will read it: :func:`susp_ros.ros.parameters.check_params_files`).
@@ -124,7 +126,8 @@ def run_graph(
     config = config.resolve()
     if duration_s is not None:  # (0 is no length here: the params file's is asked by leaving it out)
         check_duration(duration_s, "--duration")
-    duration, bag = check_request(params, scenario, controller, mode, duration_s, bag, cpus=cpus, prefix="--")
+    duration, bag = check_request(params, scenario, controller, mode, duration_s, bag, cpus=cpus, clock=clock,
+                                 prefix="--")  # fmt: skip
     recorded = bag is not None
     name = bag.name if recorded else f"{scenario}_{controller}"
     if domain_id is None:
@@ -133,7 +136,8 @@ def run_graph(
     env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1]) + os.pathsep + env.get("PYTHONPATH", "")
     if timeout_s is None:
         timeout_s = 120.0 + 30.0 * duration * (2.0 if mode == "lockstep" else 1.5)
-    nodes = graph_spec(scenario, controller, mode, duration, bag.resolve() if recorded else None, cpus=cpus)
+    nodes = graph_spec(scenario, controller, mode, duration, bag.resolve() if recorded else None, cpus=cpus,
+                       clock=clock)  # fmt: skip
     processes = graph_processes(nodes, composed=composed)
     run = GraphRun()
     logdir = Path(tempfile.mkdtemp(prefix=f"susp_ros_{name}_"))  # node logs, kept for a failed run
@@ -268,6 +272,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cpus", default="auto", choices=CPU_MODES,
                     help="auto: plant and controller on one CPU, recorder and road on another (2 or more "
                          "CPUs); off: the OS places the nodes")  # fmt: skip
+    ap.add_argument("--clock", default="timer", choices=CLOCKS,
+                    help="realtime: how the plant waits for its next period; spin: its process never sleeps "
+                         "(one CPU at 100 %%), so no tick is lost to a CPU that comes back late from sleep "
+                         "(virtual machines); timer: an executor timer")  # fmt: skip
     ap.add_argument("--composed", action="store_true",
                     help="the nodes in one process and one executor (ros2 run susp_ros graph) instead of "
                          "one process each")  # fmt: skip
@@ -284,6 +292,7 @@ def main(argv: list[str] | None = None) -> int:
             timeout_s=args.timeout,
             cpus=args.cpus,
             composed=args.composed,
+            clock=args.clock,
         )
 
 

@@ -211,6 +211,8 @@ def check_report(data: dict, started: dt.datetime, wall: float) -> None:
     # one interpreter with rclpy instead of four
     assert _number(data, "composed_rss_mb") < _number(data, "separate_rss_mb")
     (c_rt,) = composed["realtime"]  # --quick: 1 kHz only
+    assert c_rt["clock"] == "spin" and composed["realtime_timer"]["clock"] == "timer"
+    assert composed["realtime_timer"]["steps"] == round(composed["realtime_timer"]["duration_s"] * rate_hz) + 1
     assert c_rt["rate_hz"] == rate_hz and c_rt["steps"] == round(c_rt["duration_s"] * rate_hz) + 1, c_rt
     assert _number(data, "composed_realtime_in_time_fraction") == c_rt["in_time_fraction"]
     assert 0.0 <= c_rt["in_time_fraction"] <= 1.0
@@ -347,6 +349,7 @@ def test_composed_figures_agree_with_their_bags(quick_run):
     np.testing.assert_allclose(cols["z_b"], result["z_b"], rtol=0, atol=1e-9)
     (realtime,) = composed["realtime"]
     _check_graph_bag(realtime, realtime["bag"], "realtime")
+    assert read_bag(realtime["bag"]).metadata["custom_data"]["clock"] == "spin"  # the headline ran on the spin clock
     assert data["composed_realtime_in_time_fraction"] == float(_final_diag(read_bag(realtime["bag"]))[
         "in_time_fraction"])  # fmt: skip
 

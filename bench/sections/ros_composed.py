@@ -5,9 +5,11 @@ Lock-step: 10 s ``fl_lqr`` with the recorder (``--quick``: 2 s), three runs of e
 interleaved (separate first in even rounds, composed first in odd ones) so that both see the same
 load; the real-time factor of each mode is the median run's, the speed-up their ratio. Every run's
 graph processes are sampled for their total RSS (the peak of the sum over the run). Realtime at
-1 kHz, composed, recorder on: 60 s (``--quick``: 3 s): commands in time, p99 latency, missed
-ticks; then the same at 2 and 4 kHz (20 s each; ``--quick`` leaves them out) while each holds
->= 99.5 % in time: the highest rate that does is the headline figure (0 if none).
+1 kHz, composed, recorder on, the plant on its spin clock (``--clock spin``: its process never
+sleeps): 60 s (``--quick``: 3 s): commands in time, p99 latency, missed ticks; beside it the same
+on the timer clock (20 s; ``--quick``: 3 s); then the spin clock at 2 and 4 kHz (20 s each;
+``--quick`` leaves them out) while each holds >= 99.5 % in time: the highest rate that does is
+the headline figure (0 if none).
 """
 
 from __future__ import annotations
@@ -55,15 +57,16 @@ def _lockstep(duration: float, repeats: int) -> dict:
     return runs
 
 
-def _realtime(rate: float, duration: float, tmp: Path, name: str) -> dict:
+def _realtime(rate: float, duration: float, tmp: Path, name: str, clock: str = "spin") -> dict:
     config = tmp / f"params_{rate:g}hz.yaml"
     shutil.copyfile(default_config_path(), config)
     update_params_file(config, {"sim.control_rate": rate})
     bag = kept_bag(name)
-    diag, counts = graph_run("realtime", duration, config=config, keep_bag=bag, composed=True,
+    diag, counts = graph_run("realtime", duration, config=config, keep_bag=bag, composed=True, clock=clock,
                              timeout_s=90.0 + 3.0 * duration)  # fmt: skip
     entry = {
-        "rate_hz": rate, "duration_s": duration, "steps": int(diag["steps"]), "wall_s": float(diag["wall_s"]),
+        "rate_hz": rate, "clock": clock, "duration_s": duration,
+        "steps": int(diag["steps"]), "wall_s": float(diag["wall_s"]),
         "in_time_fraction": float(diag["in_time_fraction"]),
         "latency_p50_ms": float(diag.get("latency_p50_ms", "nan")),
         "latency_p99_ms": float(diag.get("latency_p99_ms", "nan")),
@@ -104,9 +107,12 @@ def run(quick: bool, out: Output) -> dict:
         out.figure("composed_realtime_in_time_fraction", realtime["in_time_fraction"])
         out.figure("composed_realtime_latency_p99_ms", realtime["latency_p99_ms"])
         out.figure("composed_realtime_missed_steps", realtime["missed_ticks"])
-        out.row(f"composed realtime 1 kHz, {realtime['duration_s']:g} s: in time / p99 / missed ticks",
+        out.row(f"composed realtime 1 kHz, spin clock, {realtime['duration_s']:g} s: in time / p99 / missed ticks",
                 f"{realtime['in_time_fraction']:.4f} / {realtime['latency_p99_ms']:.3g} ms / "
                 f"{realtime['missed_ticks']}")  # fmt: skip
+        timer = _realtime(1000.0, 3.0 if quick else 20.0, tmp, "ros_composed_realtime_timer", clock="timer")
+        out.row(f"  the same on the timer clock, {timer['duration_s']:g} s: in time / p99 / missed ticks",
+                f"{timer['in_time_fraction']:.4f} / {timer['latency_p99_ms']:.3g} ms / {timer['missed_ticks']}")
         for rate in HIGHER_RATES_HZ:
             if quick:
                 out.skip(f"rate_{rate:g}hz")
@@ -116,17 +122,17 @@ def run(quick: bool, out: Output) -> dict:
                 continue
             entry = _realtime(rate, 20.0, tmp, f"ros_composed_{rate:g}hz")
             rates.append(entry)
-            out.row(f"composed {rate:g} Hz, 20 s: in time / p99 / missed ticks",
+            out.row(f"composed {rate:g} Hz, spin clock, 20 s: in time / p99 / missed ticks",
                     f"{entry['in_time_fraction']:.4f} / {entry['latency_p99_ms']:.3g} ms / {entry['missed_ticks']}")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     best = max((r["rate_hz"] for r in rates if r["in_time_fraction"] >= IN_TIME_TARGET), default=0.0)
     out.figure("composed_max_rate_hz_995", best)
     out.row(f"composed: highest rate with >= {100 * IN_TIME_TARGET:g} % in time", best, "Hz")
-    realtime_drops = sum(r["drops"] for r in rates)
+    realtime_drops = sum(r["drops"] for r in rates) + timer["drops"]
     out.row("messages missing from the realtime bags", realtime_drops)
     return {
         "duration_s": duration, "repeats": repeats, "runs": runs, "rtf": rtf, "speedup": speedup, "rss_mb": rss,
         "drops": lockstep_drops + realtime_drops, "in_time_target": IN_TIME_TARGET, "realtime": rates,
-        "max_rate_hz_995": best,
+        "max_rate_hz_995": best, "realtime_timer": timer,
     }  # fmt: skip

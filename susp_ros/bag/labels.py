@@ -34,6 +34,7 @@ FACTS = {
     "duration_requested": ("plant", "duration"),
     "control_rate": ("plant", "control_rate"),
     "topology": ("plant", "topology"),
+    "clock": ("plant", "clock"),  # realtime only: timer or spin
 }
 
 

@@ -11,6 +11,10 @@ __all__ = ["DEFAULT_DOMAIN_ID", "EXTERNAL", "EXTERNAL_NODE_KEY", "MODES", "NO_BA
 #: deterministic) or ``realtime`` (a wall-clock timer at sim.control_rate that never waits).
 MODES = ("lockstep", "realtime")
 
+#: How a realtime plant waits for its next period (its node parameter ``clock``): ``timer`` (an
+#: executor timer: it sleeps) or ``spin`` (its process's loop never sleeps; one CPU at 100 %).
+CLOCKS = ("timer", "spin")
+
 #: The controller choice that starts no controller node: the plant waits for the user's own node
 #: publishing /suspension/orifice/command (docs/controller.md).
 EXTERNAL = "external"

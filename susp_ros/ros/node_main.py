@@ -30,7 +30,7 @@ from .parameters import (
     ros_arguments,
     start_overrides,
 )
-from .rclpy_private import RCLError, take
+from .rclpy_private import RCLError, take, unlisted
 from .topics import publisher, subscription
 
 #: Every node's: the CPU its process runs on (``python -m susp_ros.run`` and the launch file set it
@@ -389,6 +389,9 @@ def _close_nodes(nodes: list, executor, *, close: bool = True) -> int:
             executor.remove_node(node)
         executor.shutdown()
     for node in nodes:
+        for sub in getattr(node, "polled", ()):  # (subscriptions no executor runs: the node does not destroy them)
+            sub.destroy()
+        node.polled = []
         node.destroy_node()
     if rclpy.ok():
         rclpy.shutdown()
@@ -419,6 +422,96 @@ def _stderr_held():
         held.close()
 
 
+class SpinClock:
+    """A periodic callback that the spin loop fires on time without ever sleeping: the realtime
+    plant's ``clock:=spin``. While one runs, the process's loop (:func:`run_node`,
+    :func:`run_nodes`) turns without waiting: it fires the clock when due, takes the messages
+    waiting on every subscription (all of them are the loop's then, see :func:`_polled`) and lets
+    the executor run its timers and services once every :data:`EXECUTOR_EVERY_S`. A timer that
+    sleeps in the executor is woken by the OS, and on a virtual machine a sleeping CPU can take
+    milliseconds to come back (measured: 80-130 missed 1 kHz ticks in 20 s for a bare sleeping
+    loop, none for one that spins); the price is one CPU at 100 % while the clock runs. Like an
+    rcl timer it skips the periods it missed (the plant counts them)."""
+
+    def __init__(self, period_s: float, callback: Callable[[], None]) -> None:
+        self.period_s = float(period_s)
+        self.callback = callback
+        self.due = time.monotonic() + self.period_s
+        _CLOCKS.append(self)
+
+    def fire_if_due(self, now: float) -> None:
+        if now < self.due:
+            return
+        self.due += self.period_s
+        if self.due <= now:  # periods missed: the next one still ahead
+            self.due = now + self.period_s - (now - self.due) % self.period_s
+        self.callback()
+
+    def cancel(self) -> None:
+        if self in _CLOCKS:
+            _CLOCKS.remove(self)
+
+
+_CLOCKS: list[SpinClock] = []
+#: The executor's wait when every subscription is the loop's and no clock runs yet (before the
+#: realtime plant's first tick): what arrives waits at most this long.
+IDLE_POLLED_S = 0.002
+#: While a :class:`SpinClock` runs, how often the loop lets the executor run one of its events
+#: (timers, services); each such call may sleep, and one per 5 ms cost about 1 missed tick in 20 s.
+EXECUTOR_EVERY_S = 0.005
+
+
+def spins(node) -> bool:
+    """Whether ``node`` runs a :class:`SpinClock` (its ``spins`` attribute, set before it spins)."""
+    return bool(getattr(node, "spins", False))
+
+
+def _polled(nodes) -> list[list]:
+    """Every subscription of ``nodes`` taken off the executor and put on its node's ``polled``
+    list (made if missing), for a process whose loop runs a :class:`SpinClock`: the executor runs
+    only every :data:`EXECUTOR_EVERY_S` then, and the loop takes the messages. A message
+    published in the process is delivered to its subscriptions within ``publish`` (Fast DDS's
+    intra-process delivery), so a composed controller answers within the plant's period.
+    Returns the nodes' ``polled`` lists."""
+    nodes = list(nodes)
+    for node in nodes:
+        if not hasattr(node, "polled"):
+            node.polled = []
+        for sub in list(node.subscriptions):
+            node.polled.append(unlisted(node, sub))
+    return [node.polled for node in nodes]
+
+
+class _Loop:
+    """One turn of a node process's spin loop (:meth:`turn`); see :class:`SpinClock`."""
+
+    def __init__(self, executor, polled: list[list], idle_s: float) -> None:
+        self.executor, self.polled, self.idle_s = executor, polled, idle_s
+        self.executor_at = 0.0
+
+    def turn(self) -> None:
+        """While a clock runs: fire it when due, take what waits, and let the executor run one
+        event every :data:`EXECUTOR_EVERY_S`. Otherwise: take what waits, then the executor
+        runs its next event (waiting up to ``idle_s`` for one)."""
+        if _CLOCKS:
+            now = time.monotonic()
+            for clock in list(_CLOCKS):
+                clock.fire_if_due(now)
+            for subs in self.polled:
+                take_waiting(subs, TURN_LIMIT)
+            if now >= self.executor_at:
+                self.executor_at = now + EXECUTOR_EVERY_S
+                self.executor.spin_once(timeout_sec=0)
+            return
+        for subs in self.polled:
+            take_waiting(subs, TURN_LIMIT)
+        self.executor.spin_once(timeout_sec=self.idle_s)
+
+
+#: Messages a loop turn takes from one node's polled subscriptions before the executor's turn.
+TURN_LIMIT = 32
+
+
 def run_node(factory: Callable[[], object], args: list[str] | None = None) -> int:
     """Create the node with ``factory`` and spin it until done, interrupted or shut down.
 
@@ -441,14 +534,16 @@ def run_node(factory: Callable[[], object], args: list[str] | None = None) -> in
         node = factory()
         _pin(node)
         executor, events = _make_executor()
+        spin = spins(node) and events
+        loop = _Loop(executor, _polled([node]) if spin else [], IDLE_POLLED_S if spin else 0.1)
         executor.add_node(node)
-        outcome, spins = _OUTCOME, 0
+        outcome, turns = _OUTCOME, 0
         while not outcome.stop and not outcome.done:  # once per callback: keep it cheap
-            executor.spin_once(timeout_sec=0.1)
+            loop.turn()
             if not events and not outcome.done:
                 drain(node)
-            spins += 1
-            if spins % 256 == 0 and not rclpy.ok():  # (a lock and a call into rcl: not every time)
+            turns += 1
+            if turns % 256 == 0 and not rclpy.ok():  # (a lock and a call into rcl: not every time)
                 break
         if outcome.stop and not outcome.done:
             drain(node)  # keep what had already arrived (the recorder writes it to the bag)
@@ -529,9 +624,11 @@ def run_nodes(factories: Mapping[str, Callable[[], object]], args: list[str] | N
         spinning = dict(made)
         spun = True
         first_error: SuspRosError | None = None
-        spins = 0
+        turns = 0
+        spin = events and any(map(spins, made.values()))
+        loop = _Loop(executor, _polled(made.values()) if spin else [], IDLE_POLLED_S if spin else 0.1)
         while not _OUTCOME.stop and spinning:  # once per callback: keep it cheap
-            executor.spin_once(timeout_sec=0.1)
+            loop.turn()
             if not events:
                 for node in list(spinning.values()):
                     drain(node)
@@ -546,8 +643,9 @@ def run_nodes(factories: Mapping[str, Callable[[], object]], args: list[str] | N
                             outcomes[name].done = True
                 for name in [n for n in spinning if outcomes[n].done]:
                     executor.remove_node(spinning.pop(name))
-            spins += 1
-            if spins % 256 == 0 and not rclpy.ok():  # (a lock and a call into rcl: not every time)
+                loop.polled = [node.polled for node in spinning.values()] if spin else []
+            turns += 1
+            if turns % 256 == 0 and not rclpy.ok():  # (a lock and a call into rcl: not every time)
                 break
         if spinning and first_error is None:  # stopped: keep what had already arrived (the recorder last)
             for node in reversed(spinning.values()):

@@ -38,7 +38,7 @@ from ..core.supervisor import Event, Supervisor, SupervisorLimits
 from ..engine.stepper import HELD, STEPPED, DivergedError, PeriodStepper, measured, warm_up
 from ..interface import topics as tp
 from ..interface.decode import orifice_from_msg
-from ..interface.graph import MODES
+from ..interface.graph import CLOCKS, MODES
 from ..interface.markers import display_every, vehicle_shapes
 from . import cdr
 from . import convert as cv
@@ -48,6 +48,7 @@ from .node_main import (
     SHUTDOWN_ACK_WAIT_S,
     ConfigReporter,
     GraphWait,
+    SpinClock,
     fail_run,
     finish_run,
     run_node,
@@ -64,6 +65,10 @@ ERROR = 2  # DiagnosticStatus.ERROR
 NODE_PARAMS = (
     NodeParam("mode", "lockstep", "lockstep: sim time, each period waits for its command and road sample; "
               "realtime: a wall-clock timer at sim.control_rate that never waits", rule=Rule.one_of(MODES)),
+    NodeParam("clock", "timer", "realtime: how the plant waits for its next period. timer: an executor timer "
+              "(it sleeps, and on a virtual machine a sleeping CPU can come back milliseconds late); spin: the "
+              "process's loop never sleeps and fires the period on time (one CPU at 100 % while the run lasts)",
+              rule=Rule.one_of(CLOCKS)),
     NodeParam("duration", 0.0, "run length [s] of sim time; 0 = road.duration", rule=Rule.between(0.0, 1e7)),
     NodeParam("min_subscribers", 0, "subscriptions besides controller and road that every plant topic waits "
               "for before t_0 (1 with a recorder)", rule=Rule.integer(0, 64)),
@@ -94,6 +99,7 @@ class PlantNode(Node):
         self.params = p = declare_model_parameters(self)  # all read-only: the plant is what it is
         values = declare_node_parameters(self, NODE_PARAMS)
         self.mode, self.min_subscribers = values["mode"], values["min_subscribers"]
+        self.spins = self.mode == "realtime" and values["clock"] == "spin"  # (node_main.spins: before it spins)
         self.startup_timeout_s = values["startup_timeout"]
         rate = values["telemetry_rate"] if self.mode == "realtime" else 0.0
         self.plant = Plant(p)
@@ -129,7 +135,8 @@ class PlantNode(Node):
         self.config.report({
             "mode": self.mode, "duration": f"{duration:g}", "steps": self.n_steps,
             "control_rate": f"{p.sim.control_rate:g}", "substeps": p.sim.substeps, "topology": p.gas.topology,
-            "initial_condition": p.sim.initial_condition})  # fmt: skip
+            "initial_condition": p.sim.initial_condition,
+            **({"clock": values["clock"]} if self.mode == "realtime" else {})})  # fmt: skip
         self.graph_wait = GraphWait(self, self._graph_missing, self.startup_timeout_s)
         self.gate_timer = self.create_timer(0.01, self._gate)
         self.get_logger().info(
@@ -193,7 +200,8 @@ class PlantNode(Node):
         self.first_timer.cancel()
         self.sup.latencies_s.clear()  # the answer to x_0 came while the controller started: not a run latency
         self._start_run()
-        self.tick_timer = self.create_timer(self.period_ns / 1e9, self._tick)
+        period_s = self.period_ns / 1e9
+        self.tick_timer = SpinClock(period_s, self._tick) if self.spins else self.create_timer(period_s, self._tick)
 
     def _start_run(self) -> None:
         self.run_started = time.monotonic()
@@ -356,6 +364,8 @@ class PlantNode(Node):
         self._diagnose(level, "run complete", counts)
         self.get_logger().info(f"run complete: {self.n_steps} steps; events {self.sup.counts}")
         self.done = True
+        if self.spins and self.tick_timer is not None:
+            self.tick_timer.cancel()
         if error is None:
             finish_run(self)
         else:  # one line on stderr and exit status 2 (node_main.run_node)

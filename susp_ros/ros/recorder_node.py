@@ -207,12 +207,6 @@ class RecorderNode(Node):
         POLL_S; :func:`~susp_ros.ros.node_main.drain` takes them too)."""
         take_waiting(self.polled)
 
-    def destroy_node(self) -> None:
-        for sub in self.polled:
-            sub.destroy()
-        self.polled = []
-        super().destroy_node()
-
     def _writer_for(self, name: str):
         write = self.writer.write
         counts = self.counts
