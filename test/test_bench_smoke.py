@@ -220,7 +220,9 @@ def check_report(data: dict, started: dt.datetime, wall: float) -> None:
         <= c_rt["latency_max_ms"] <= 1e3 * c_rt["wall_s"], c_rt  # fmt: skip
     assert _count(data["composed_realtime_missed_steps"], "missed") <= c_rt["wall_s"] * rate_hz + 1
     assert _count(composed["drops"], "composed drops") == 0
-    assert _number(data, "composed_max_rate_hz_995") == (rate_hz if c_rt["in_time_fraction"] >= 0.995 else 0.0)
+    on_time = 1 - c_rt["missed_ticks"] / c_rt["steps"]
+    assert _number(data, "composed_max_rate_hz_995") == (rate_hz if min(c_rt["in_time_fraction"], on_time) >= 0.995
+                                                         else 0.0)  # fmt: skip
 
     # recorder flood: every message sent is recorded (reliable keep-all)
     rec = data["recorder"]

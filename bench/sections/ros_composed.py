@@ -8,8 +8,8 @@ graph processes are sampled for their total RSS (the peak of the sum over the ru
 1 kHz, composed, recorder on, the plant on its spin clock (``--clock spin``: its process never
 sleeps): 60 s (``--quick``: 3 s): commands in time, p99 latency, missed ticks; beside it the same
 on the timer clock (20 s; ``--quick``: 3 s); then the spin clock at 2 and 4 kHz (20 s each;
-``--quick`` leaves them out) while each holds >= 99.5 % in time: the highest rate that does is
-the headline figure (0 if none).
+``--quick`` leaves them out) while each holds its rate (:func:`held`: >= 99.5 % of commands in
+time and of ticks on time): the highest rate that does is the headline figure (0 if none).
 """
 
 from __future__ import annotations
@@ -38,6 +38,14 @@ FIGURES = (
 )
 MODES = ("separate", "composed")
 IN_TIME_TARGET = 0.995
+
+
+def held(entry: dict) -> bool:
+    """A realtime run holds its rate: >= 99.5 % of its commands in time and >= 99.5 % of its
+    periods run on their tick (on the spin clock every command is in time by construction: a
+    rate the loop cannot keep shows as missed ticks instead)."""
+    ticks = 1.0 - entry["missed_ticks"] / max(entry["steps"], 1)
+    return entry["in_time_fraction"] >= IN_TIME_TARGET and ticks >= IN_TIME_TARGET
 HIGHER_RATES_HZ = (2000.0, 4000.0)
 
 
@@ -117,7 +125,7 @@ def run(quick: bool, out: Output) -> dict:
             if quick:
                 out.skip(f"rate_{rate:g}hz")
                 continue
-            if rates[-1]["in_time_fraction"] < IN_TIME_TARGET:  # a higher rate holds less: not run
+            if not held(rates[-1]):  # a higher rate holds less: not run
                 out.skip(f"rate_{rate:g}hz")
                 continue
             entry = _realtime(rate, 20.0, tmp, f"ros_composed_{rate:g}hz")
@@ -126,9 +134,10 @@ def run(quick: bool, out: Output) -> dict:
                     f"{entry['in_time_fraction']:.4f} / {entry['latency_p99_ms']:.3g} ms / {entry['missed_ticks']}")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    best = max((r["rate_hz"] for r in rates if r["in_time_fraction"] >= IN_TIME_TARGET), default=0.0)
+    best = max((r["rate_hz"] for r in rates if held(r)), default=0.0)
     out.figure("composed_max_rate_hz_995", best)
-    out.row(f"composed: highest rate with >= {100 * IN_TIME_TARGET:g} % in time", best, "Hz")
+    out.row(f"composed: highest rate with >= {100 * IN_TIME_TARGET:g} % of commands in time and of ticks on time",
+            best, "Hz")  # fmt: skip
     realtime_drops = sum(r["drops"] for r in rates) + timer["drops"]
     out.row("messages missing from the realtime bags", realtime_drops)
     return {
