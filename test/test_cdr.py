@@ -107,6 +107,31 @@ def test_readers_agree_with_rclpy(ns):
     assert cdr.read_road(serialize(ref)) == decode.road_from_msg(ref) == list(zip(stamps, heights, strict=True))
 
 
+def test_a_kept_joint_state_layout_reads_only_messages_that_have_it():
+    """read_joint_state reads a message of a length and byte order it has seen with that message's
+    layout: one of the same length with other names, or the same names and other array lengths,
+    must still read as itself (rclpy's deserializer says what it holds)."""
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+
+    def js(names, n_pos, n_vel, stamp, n_eff=0):
+        msg = JointState(name=names, position=[0.5 + i for i in range(n_pos)],
+                         velocity=[-1.5 - i for i in range(n_vel)], effort=[2.5] * n_eff)  # fmt: skip
+        msg.header.stamp = cv.time_msg(stamp)
+        return serialize(msg)
+
+    same_length = [js(["ab", "cd"], 2, 2, 7), js(["ab", "ce"], 2, 2, 8), js(["ab", "cd"], 3, 1, 9),
+                   js(["ab", "cd"], 1, 3, 10), js(["ab", "cd"], 2, 1, 11, 1), js(["ab", "cd"], 2, 2, 12)]  # fmt: skip
+    assert len({len(d) for d in same_length}) == 1
+    for _ in range(2):  # the second time every one of them has a kept layout to be tried against
+        for data in same_length:
+            ref = deserialize_message(data, JointState)
+            got = cdr.read_joint_state(data)
+            assert got.stamp_ns == ref.header.stamp.nanosec and got.name == list(ref.name)
+            assert got.position == tuple(ref.position) and got.velocity == tuple(ref.velocity)
+            assert got.effort == tuple(ref.effort) and got == cdr._read_joint_state_fields(data)
+
+
 def test_readers_refuse_what_is_not_their_message():
     good = cdr.joint_states(5, np.zeros(8), (0.0, 0.0, 0.0, 0.0))
     huge_length = good[:12] + b"\xff\xff\xff\x7f" + good[16:]
