@@ -429,8 +429,8 @@ class SpinClock:
     waiting on every subscription (all of them are the loop's then, see :func:`_polled`) and lets
     the executor run its timers and services once every :data:`EXECUTOR_EVERY_S`. A timer that
     sleeps in the executor is woken by the OS, and on a virtual machine a sleeping CPU can take
-    milliseconds to come back (measured: 80-130 missed 1 kHz ticks in 20 s for a bare sleeping
-    loop, none for one that spins); the price is one CPU at 100 % while the clock runs. Like an
+    milliseconds to come back (measured: 86-135 missed 1 kHz ticks in 20 s for a bare sleeping
+    loop, 0-1 for one that spins); the price is one CPU at 100 % while the clock runs. Like an
     rcl timer it skips the periods it missed (the plant counts them)."""
 
     def __init__(self, period_s: float, callback: Callable[[], None]) -> None:
