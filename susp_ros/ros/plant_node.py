@@ -7,7 +7,7 @@ group (body accel, struts, applied orifice) for t_k, steps, and repeats. Each pe
 follows the period stepper's rules (:mod:`susp_ros.engine.stepper`) like the offline
 engine, so a lock-step run equals the offline one.
 
-Realtime mode: a wall-clock clock at the control rate (``clock``: an executor timer, or
+Realtime mode: a tick on the wall clock at the control rate (``clock``: an executor timer, or
 :class:`~susp_ros.ros.node_main.SpinClock`, a process loop that never sleeps), started once the controller has
 answered x_0 and the road has sent the first period's samples; each tick applies the newest
 command (in time when it answers the previous state), never waits, and counts late
