@@ -74,7 +74,11 @@ def test_controller_killed_falls_back_to_passive_and_resumes(tmp_path):
         # the run goes on, passive: the plant reports a second of periods on its fallback
         g.plant_report(lambda e: int(e["fallback_periods"]) >= SIM_SECOND)
         g.start("controller", {"controller_type": "fl_lqr", "min_subscribers": 2})
-        back = g.wait_event(_event("controller is back"), 60)
+        try:
+            back = g.wait_event(_event("controller is back"), 60)
+        except AssertionError as exc:  # what the restarted controller said, and the plant
+            raise AssertionError(f"{exc}\ncontroller: {g.log('controller')[-3000:]}\nplant: "
+                                 f"{g.log('plant')[-1500:]}") from None  # fmt: skip
         back_at = float(back["t"])
         # a second of closed loop again: a report a second later with no fallback period since
         later = g.plant_report(lambda e: float(e["t"]) >= back_at + 1.0)
