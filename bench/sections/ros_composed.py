@@ -38,6 +38,7 @@ FIGURES = (
 )
 MODES = ("separate", "composed")
 IN_TIME_TARGET = 0.995
+HIGHER_RATES_HZ = (2000.0, 4000.0)
 
 
 def held(entry: dict) -> bool:
@@ -46,7 +47,6 @@ def held(entry: dict) -> bool:
     rate the loop cannot keep shows as missed ticks instead)."""
     ticks = 1.0 - entry["missed_ticks"] / max(entry["steps"], 1)
     return entry["in_time_fraction"] >= IN_TIME_TARGET and ticks >= IN_TIME_TARGET
-HIGHER_RATES_HZ = (2000.0, 4000.0)
 
 
 def _lockstep(duration: float, repeats: int) -> dict:

@@ -60,9 +60,9 @@ def graph_run(
 
     ``config`` is the params file (default: the package's), ``timeout_s`` the bound of
     :func:`susp_ros.run.run_graph` (default: its own), ``composed``: every node in one process
-    (``run --composed``), else one process each; ``clock``: the realtime plant's. The bag is deleted once read, unless
-    ``keep_bag`` names where it goes (it must not exist yet); a failed run keeps it, with the
-    node logs, for a look.
+    (``run --composed``), else one process each; ``clock``: the realtime plant's. The bag is
+    deleted once read, unless ``keep_bag`` names where it goes (it must not exist yet); a failed
+    run keeps it, with the node logs, for a look.
     """
     from susp_ros.bag.reader import read_bag
     from susp_ros.run import run_graph

@@ -466,46 +466,54 @@ def spins(node) -> bool:
     return bool(getattr(node, "spins", False))
 
 
-def _polled(nodes) -> list[list]:
+def _polled(nodes) -> None:
     """Every subscription of ``nodes`` taken off the executor and put on its node's ``polled``
     list (made if missing), for a process whose loop runs a :class:`SpinClock`: the executor runs
     only every :data:`EXECUTOR_EVERY_S` then, and the loop takes the messages. A message
     published in the process is delivered to its subscriptions within ``publish`` (Fast DDS's
-    intra-process delivery), so a composed controller answers within the plant's period.
-    Returns the nodes' ``polled`` lists."""
-    nodes = list(nodes)
+    intra-process delivery), so a composed controller answers within the plant's period."""
     for node in nodes:
         if not hasattr(node, "polled"):
             node.polled = []
         for sub in list(node.subscriptions):
             node.polled.append(unlisted(node, sub))
-    return [node.polled for node in nodes]
 
 
 class _Loop:
-    """One turn of a node process's spin loop (:meth:`turn`); see :class:`SpinClock`."""
+    """The spin loop of a node process (one :meth:`turn` per callback); see :class:`SpinClock`.
 
-    def __init__(self, executor, polled: list[list], idle_s: float) -> None:
-        self.executor, self.polled, self.idle_s = executor, polled, idle_s
+    With the EventsExecutor and a node that :func:`spins`, the loop takes every subscription's
+    messages itself (:func:`_polled`); otherwise the executor runs everything, waiting up to
+    0.1 s for its next event."""
+
+    def __init__(self, executor, nodes, events: bool) -> None:
+        self.executor = executor
+        self.spin = events and any(map(spins, nodes))
+        if self.spin:
+            _polled(nodes)
+        self.idle_s = IDLE_POLLED_S if self.spin else 0.1
         self.executor_at = 0.0
+        self.keep(nodes)
+
+    def keep(self, nodes) -> None:
+        """Take from the ``polled`` subscriptions of ``nodes`` only (the nodes still spinning)."""
+        self.polled = [node.polled for node in nodes] if self.spin else []
 
     def turn(self) -> None:
-        """While a clock runs: fire it when due, take what waits, and let the executor run one
-        event every :data:`EXECUTOR_EVERY_S`. Otherwise: take what waits, then the executor
-        runs its next event (waiting up to ``idle_s`` for one)."""
-        if _CLOCKS:
-            now = time.monotonic()
-            for clock in list(_CLOCKS):
-                clock.fire_if_due(now)
-            for subs in self.polled:
-                take_waiting(subs, TURN_LIMIT)
-            if now >= self.executor_at:
-                self.executor_at = now + EXECUTOR_EVERY_S
-                self.executor.spin_once(timeout_sec=0)
-            return
+        """Take what waits; while a clock runs, fire it first when due and let the executor run
+        one event every :data:`EXECUTOR_EVERY_S`; otherwise the executor runs its next event
+        (waiting up to ``idle_s`` for one)."""
+        clocked = bool(_CLOCKS)
+        now = time.monotonic() if clocked else 0.0
+        for clock in list(_CLOCKS):
+            clock.fire_if_due(now)
         for subs in self.polled:
             take_waiting(subs, TURN_LIMIT)
-        self.executor.spin_once(timeout_sec=self.idle_s)
+        if not clocked:
+            self.executor.spin_once(timeout_sec=self.idle_s)
+        elif now >= self.executor_at:
+            self.executor_at = now + EXECUTOR_EVERY_S
+            self.executor.spin_once(timeout_sec=0)
 
 
 #: Messages a loop turn takes from one node's polled subscriptions before the executor's turn.
@@ -534,8 +542,7 @@ def run_node(factory: Callable[[], object], args: list[str] | None = None) -> in
         node = factory()
         _pin(node)
         executor, events = _make_executor()
-        spin = spins(node) and events
-        loop = _Loop(executor, _polled([node]) if spin else [], IDLE_POLLED_S if spin else 0.1)
+        loop = _Loop(executor, [node], events)
         executor.add_node(node)
         outcome, turns = _OUTCOME, 0
         while not outcome.stop and not outcome.done:  # once per callback: keep it cheap
@@ -625,8 +632,7 @@ def run_nodes(factories: Mapping[str, Callable[[], object]], args: list[str] | N
         spun = True
         first_error: SuspRosError | None = None
         turns = 0
-        spin = events and any(map(spins, made.values()))
-        loop = _Loop(executor, _polled(made.values()) if spin else [], IDLE_POLLED_S if spin else 0.1)
+        loop = _Loop(executor, list(made.values()), events)
         while not _OUTCOME.stop and spinning:  # once per callback: keep it cheap
             loop.turn()
             if not events:
@@ -643,7 +649,7 @@ def run_nodes(factories: Mapping[str, Callable[[], object]], args: list[str] | N
                             outcomes[name].done = True
                 for name in [n for n in spinning if outcomes[n].done]:
                     executor.remove_node(spinning.pop(name))
-                loop.polled = [node.polled for node in spinning.values()] if spin else []
+                loop.keep(list(spinning.values()))
             turns += 1
             if turns % 256 == 0 and not rclpy.ok():  # (a lock and a call into rcl: not every time)
                 break
