@@ -26,12 +26,12 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            f"plant = {PACKAGE}.ros.plant_node:main",
-            f"controller = {PACKAGE}.ros.controller_node:main",
-            f"road = {PACKAGE}.ros.road_node:main",
-            f"recorder = {PACKAGE}.ros.recorder_node:main",
-            f"player = {PACKAGE}.ros.player_node:main",
-            f"graph = {PACKAGE}.ros.graph_node:main",
+            f"plant = {PACKAGE}.ros.nodes.plant:main",
+            f"controller = {PACKAGE}.ros.nodes.controller:main",
+            f"road = {PACKAGE}.ros.nodes.road:main",
+            f"recorder = {PACKAGE}.ros.nodes.recorder:main",
+            f"player = {PACKAGE}.ros.nodes.player:main",
+            f"graph = {PACKAGE}.ros.nodes.composed:main",
         ],
     },
 )

@@ -15,9 +15,9 @@ import time
 
 import rclpy
 
-from susp_ros.interface import topics as tp
-from susp_ros.ros import convert as cv
-from susp_ros.ros.topics import publisher
+from susp_ros.ros.runtime import convert as cv
+from susp_ros.ros.runtime.topics import publisher
+from susp_ros.wire import topics as tp
 
 
 def main() -> int:

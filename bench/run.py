@@ -47,14 +47,14 @@ for _path in (ROOT, BENCH):  # susp_ros of this checkout, and the sections packa
 from sections import rosgraph  # noqa: E402
 from sections.common import Output  # noqa: E402
 
-from susp_ros.cpus import graph_cpus  # noqa: E402
+from susp_ros.ros.runtime.cpus import graph_cpus  # noqa: E402
 
 DEFAULT_OUT = BENCH / "results" / "latest.json"
 # The registry: section modules of bench/sections, in run order.
 SECTION_MODULES = (
     "engine", "scipy_cmp", "python_control", "scaling", "sweep",
     "ros_lockstep", "ros_realtime", "ros_composed", "recorder", "rate_sweep", "node_startup",
-)  # fmt: skip
+)
 
 
 def load_sections() -> list:
@@ -141,7 +141,7 @@ def machine_info() -> dict:
         "control": control_version,
         "load_average_at_start": load,
         "cpu_capacity_at_start": cpu_capacity(),
-        # where the ROS graph sections' nodes ran (run_graph's default, cpus=auto; susp_ros.cpus)
+        # where the ROS graph sections' nodes ran (run_graph's default, cpus=auto; susp_ros.ros.runtime.cpus)
         "graph_cpus": graph_cpus("auto"),
     }
 

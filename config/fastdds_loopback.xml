@@ -3,7 +3,7 @@
   Fast DDS (2.14, as shipped with ROS 2 Jazzy / rmw_fastrtps_cpp 8.4.x) profile that keeps every
   DDS packet of a susp_ros process on the loopback interface.
 
-  Load it with (susp_ros.ros.env.ros_env() / apply_ros_env() set all of these and first check
+  Load it with (susp_ros.ros.runtime.env.ros_env() / apply_ros_env() set all of these and first check
   this file with check_loopback_profile()):
     RMW_IMPLEMENTATION=rmw_fastrtps_cpp
     FASTDDS_DEFAULT_PROFILES_FILE=<this file>   (FASTRTPS_DEFAULT_PROFILES_FILE for older readers)

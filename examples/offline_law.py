@@ -18,10 +18,10 @@ import argparse
 import numpy as np
 
 from susp_ros.control import Controller, make_controller
-from susp_ros.core.layout import DTHETA, DZ_B, DZ_LW, DZ_RW
-from susp_ros.core.params import load_params
-from susp_ros.core.plant import Plant
 from susp_ros.engine.experiment import run
+from susp_ros.model.layout import DTHETA, DZ_B, DZ_LW, DZ_RW
+from susp_ros.model.params import load_params
+from susp_ros.model.plant import Plant
 
 #: (metric key, kind, label) of the printed table.
 SHOWN = (
@@ -54,9 +54,9 @@ def main(argv: list[str] | None = None) -> int:
     params = load_params(args.config)
     plant = Plant(params)
     laws = {"passive": make_controller("passive", params, plant), "skyhook": make_controller("skyhook", params, plant),
-            OnOffSkyhook.name: OnOffSkyhook(params, plant)}  # fmt: skip
+            OnOffSkyhook.name: OnOffSkyhook(params, plant)}
     metrics = {name: run(params, args.scenario, law, duration_s=args.duration, plant=plant)[1]
-               for name, law in laws.items()}  # fmt: skip
+               for name, law in laws.items()}
     print(f"{args.scenario}, {args.duration:g} s (offline engine)")
     print(f"| controller | {' | '.join(label for _, _, label in SHOWN)} |")
     print("|---" * (len(SHOWN) + 1) + "|")

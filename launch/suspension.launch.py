@@ -3,7 +3,7 @@
     ros2 launch susp_ros suspension.launch.py scenario:=different_time controller:=fl_lqr \
         mode:=lockstep duration:=5.0 bag:=bags/different_time_fl_lqr
 
-The nodes and their parameters come from ``susp_ros.graph.graph_spec``, the same function
+The nodes and their parameters come from ``susp_ros.ros.spec.graph_spec``, the same function
 ``python -m susp_ros.run`` uses; every node has ``name=`` and ``namespace=`` so launch_ros
 writes its parameters under ``/<name>``, which outranks the shared params file's ``/**``
 section (without both, launch_ros writes them under ``/**`` too). ``bag:=none`` leaves the recorder out;
@@ -12,9 +12,9 @@ section (without both, launch_ros writes them under ``/**`` too). ``bag:=none`` 
 it gets no ``name=`` (that would rename every node of the process) and each node's parameters as
 ``-p node:name:=value`` ros arguments, which rcl gives to that node only.
 
-Every argument is checked before any node starts (:func:`susp_ros.graph.check_request`: controller,
+Every argument is checked before any node starts (:func:`susp_ros.ros.spec.check_request`: controller,
 scenario, mode, duration, cpus, bag target; the params file as rcl will read it,
-:func:`susp_ros.ros.parameters.check_params_files`): a bad one ends the launch with its one line and
+:func:`susp_ros.ros.runtime.parameters.check_params_files`): a bad one ends the launch with its one line and
 exit status 1. A node that exits with an error, or is killed, while the run goes on ends the launch
 the same way, naming the node (its own line is just above). Every node gets the run's id.
 Export the loopback DDS profile first (FASTDDS_DEFAULT_PROFILES_FILE=$(ros2 pkg prefix
@@ -34,10 +34,10 @@ from launch_ros.actions import Node
 
 from launch import LaunchDescription
 from susp_ros.control import CONTROLLERS
-from susp_ros.graph import check_request, composed_flag, graph_processes, graph_spec
-from susp_ros.interface.graph import NO_BAG, new_run_id
-from susp_ros.ros.node_main import SHUTDOWN_ACK_WAIT_S
-from susp_ros.ros.parameters import check_params_files
+from susp_ros.ros.runtime.node_main import SHUTDOWN_ACK_WAIT_S
+from susp_ros.ros.runtime.parameters import check_params_files
+from susp_ros.ros.spec import check_request, composed_flag, graph_processes, graph_spec
+from susp_ros.wire.conventions import NO_BAG, new_run_id
 
 ARGUMENTS = (
     ("scenario", "different_time", "road: same_time | different_time | iso8608:<A-H>:<seed>[:tracks] | step:<h_m>"),
@@ -77,7 +77,7 @@ def _nodes(context, *args, **kwargs):
     params = check_params_files([params_file])
     bag = value["bag"] if value["bag"] in ("", NO_BAG) else os.path.abspath(value["bag"])
     duration, bag = check_request(params, value["scenario"], value["controller"], value["mode"], value["duration"],
-                                  bag, cpus=value["cpus"], clock=value["clock"])  # fmt: skip
+                                  bag, cpus=value["cpus"], clock=value["clock"])
     composed = composed_flag(value["composed"])
     specs = graph_spec(
         value["scenario"],

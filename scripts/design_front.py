@@ -29,7 +29,7 @@ def main() -> int:
         pts = [(f["bump_margin"], f["mean_wk_change_pct"]) for f in doc["front"] if f["round"] == name]
         ax.scatter([p[0] for p in pts], [p[1] for p in pts], s=14, label=f"front, round {name}")
     ax.scatter([chosen["bump_margin"]], [chosen["mean_wk_change_pct"]], marker="*", s=120, color="r",
-               label="shipped (best mean Wk with a bump margin <= 25 %)")  # fmt: skip
+               label="shipped (best mean Wk with a bump margin <= 25 %)")
     ax.axvline(0.0, color="k", lw=0.6, ls="--")
     ax.set_xlabel("worst bump margin [%] (< 0: all 16 targets met)")
     ax.set_ylabel("mean Wk RMS change vs passive, design roads [%]")

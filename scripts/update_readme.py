@@ -25,12 +25,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # a repository tool: runs from a checkout without an install
 
-from susp_ros.core.params import markdown_table  # noqa: E402
+from susp_ros.analysis.paper import PAPER_REDUCTIONS, paper_change  # noqa: E402
+from susp_ros.analysis.tables import METRIC_LABELS, entry_value, table_entries, target_verdicts  # noqa: E402
 from susp_ros.files import write_atomic  # noqa: E402
-from susp_ros.interface.topics import readme_table  # noqa: E402
-from susp_ros.paper import PAPER_REDUCTIONS, paper_change  # noqa: E402
-from susp_ros.reporting import METRIC_LABELS, entry_value, table_entries, target_verdicts  # noqa: E402
-from susp_ros.ros.parameters import node_markdown_table  # noqa: E402
+from susp_ros.model.params import markdown_table  # noqa: E402
+from susp_ros.ros.runtime.parameters import node_markdown_table  # noqa: E402
+from susp_ros.wire.topics import readme_table  # noqa: E402
 
 # The controllers of the results table, in this order; any other in metrics.json follows.
 CONTROLLERS = ("fl_lqr", "skyhook", "hybrid", "clipped_lqr")
@@ -58,7 +58,7 @@ def results_table(metrics: dict) -> str:
             lines.append(
                 f"| {scenario} | {label} {'RMS' if kind == 'rms' else 'max'} | {unit} | {base:.4g} | "
                 + " | ".join(cells) + f" | {paper:+.1f} %{mark} |"
-            )  # fmt: skip
+            )
     lines += ["", "| controller | targets met | worst entry | its margin |", "|---|---|---|---|"]
     for c in shown:
         verdicts = [(s, v) for s in SCENARIOS for v in target_verdicts(metrics[f"{s}/{c}"], metrics[f"{s}/passive"], s)]
@@ -166,18 +166,18 @@ def bench_table(doc: dict) -> str:
     is met; a figure the run failed to measure is shown as such, one it skipped is left out."""
     m = doc.get("machine", {})
     machine = f"{m.get('cpu_model', '?')}, {m.get('cores', '?')} cores, {m.get('ram_gb', 0):.0f} GB, " \
-        f"Python {m.get('python', '?')}, numba {m.get('numba', '?')}"  # fmt: skip
+        f"Python {m.get('python', '?')}, numba {m.get('numba', '?')}"
     command = "python bench/run.py" + (" --quick" if doc.get("quick") else "")
     rows = [f"Measured {doc.get('date', '?')} on {machine} (`{command}`):", ""]
     if "cpu_capacity_at_start" in m and "cpu_capacity_at_end" in m:
         start, end = m["cpu_capacity_at_start"], m["cpu_capacity_at_end"]
         rows[-1:-1] = [f"The host gave this VM {start:.2f} cores' worth of CPU at the start of the run and "
                        f"{end:.2f} at its end (`cpu_capacity`: {m.get('cores', '?')} processes spinning at once "
-                       "vs one alone)."]  # fmt: skip
+                       "vs one alone)."]
     pinned = m.get("graph_cpus")
     if pinned is not None:
         where = ("plant and controller on CPU {plant}, recorder and road on CPU {road}".format(**pinned) if pinned
-                 else "placed by the OS")  # fmt: skip
+                 else "placed by the OS")
         rows[-1:-1] = [f"ROS graph nodes: {where} (`python -m susp_ros.run --cpus auto`, the default)."]
     rows += ["| figure | value | target | met |", "|---|---|---|---|"]
     unmeasured = doc.get("unmeasured", {})
@@ -203,9 +203,9 @@ def replace_block(text: str, name: str, body: str, where: str) -> str:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--report", default=str(ROOT / "report"),
-                    help="folder of metrics.json and robustness/summary.json (default: report)")  # fmt: skip
+                    help="folder of metrics.json and robustness/summary.json (default: report)")
     ap.add_argument("--bench", default=str(ROOT / "bench" / "results" / "latest.json"),
-                    help="benchmark JSON (default: bench/results/latest.json; skipped when absent)")  # fmt: skip
+                    help="benchmark JSON (default: bench/results/latest.json; skipped when absent)")
     args = ap.parse_args()
     blocks: dict[str, dict[str, Callable[[], str]]] = {
         "README.md": {

@@ -14,9 +14,9 @@ import os
 from pathlib import Path
 
 _COMPILED_SOURCES = (
-    "core/hydraulics.py",
-    "core/layout.py",
-    "core/plant.py",
+    "model/hydraulics.py",
+    "model/layout.py",
+    "model/plant.py",
     "engine/period.py",
     "engine/stepper.py",
     "engine/fastloop.py",

@@ -1,7 +1,7 @@
 """Output files: checks before any work, and atomic writes.
 
 What the programs and the libraries that write files (reports, the recorder, the params-file
-editor) share, with no command-line plumbing (that is :mod:`susp_ros.cli`, for programs only):
+editor) share, with no command-line plumbing (that is :mod:`susp_ros.apps.cli`, for programs only):
 
 * :func:`check_writable` (one output file), :func:`check_output_dir` (a folder that will be
   created if needed) and :func:`check_new_dir` (a folder to create and fill, such as a bag):
@@ -20,7 +20,7 @@ import os
 import tempfile
 from pathlib import Path
 
-from .errors import InputError, UserError
+from susp_ros.errors import InputError, UserError
 
 __all__ = ["check_new_dir", "check_output_dir", "check_writable", "write_atomic"]
 

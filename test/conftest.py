@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from susp_ros.core.params import load_params
-from susp_ros.core.plant import Plant
+from susp_ros.model.params import load_params
+from susp_ros.model.plant import Plant
 
 
 @pytest.fixture(scope="module")

@@ -1,7 +1,7 @@
 """Test helper process: one rclpy node that reports the node names it sees, as JSON lines.
 
 Usage: python test/dds_probe_node.py NODE_NAME MAX_LIFETIME_S
-Run it with ``susp_ros.ros.env.ros_env(domain)`` as its environment, on a domain the caller
+Run it with ``susp_ros.ros.runtime.env.ros_env(domain)`` as its environment, on a domain the caller
 holds a ``susp_ros.testing.domains.DomainLease`` on: it refuses (exit status 2, one line on stderr,
 before loading rclpy) a ROS_DOMAIN_ID that is missing or not leased.  It prints
 ``{"ready": name, "pid": ..., "domain": ...}`` once, then ``{"names": [...]}`` about every

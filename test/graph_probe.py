@@ -21,7 +21,7 @@
                                                                are seen (no command publisher yet), and once this
                                                                probe's command publisher has been matched
 
-The environment (domain, loopback profile) comes from the test via susp_ros.ros.env.ros_env.
+The environment (domain, loopback profile) comes from the test via susp_ros.ros.runtime.env.ros_env.
 """
 
 from __future__ import annotations
@@ -107,7 +107,7 @@ def main(argv: list[str]) -> int:
             else:
                 result = _spin_until(node, client.get_parameters([argv[2]]))
                 print(json.dumps(Parameter.from_parameter_msg(
-                    _named(argv[2], result.values[0])).value, default=list))  # fmt: skip
+                    _named(argv[2], result.values[0])).value, default=list))
         elif cmd == "describe-param":
             client = AsyncParameterClient(node, argv[1])
             if not client.wait_for_services(timeout_sec=TIMEOUT_S):
@@ -138,11 +138,11 @@ def bad_controller(node, seconds: float) -> None:
 
     from sensor_msgs.msg import JointState
 
-    from susp_ros.core.params import load_params
-    from susp_ros.interface import topics as tp
-    from susp_ros.interface.decode import stamp_ns
-    from susp_ros.ros import convert as cv
-    from susp_ros.ros.topics import data_qos
+    from susp_ros.model.params import load_params
+    from susp_ros.ros.runtime import convert as cv
+    from susp_ros.ros.runtime.topics import data_qos
+    from susp_ros.wire import topics as tp
+    from susp_ros.wire.decode import stamp_ns
 
     nominal = load_params().valve.nominal_orifice_area
     qos = data_qos()
@@ -227,7 +227,7 @@ def surface(node, names: list[str]) -> dict:
         listed = _spin_until(node, client.list_parameters([], 0)).result.names
         values = _spin_until(node, client.get_parameters(list(listed))).values
         params[name] = {n: Parameter.from_parameter_msg(_named(n, v)).value
-                        for n, v in zip(listed, values, strict=True)}  # fmt: skip
+                        for n, v in zip(listed, values, strict=True)}
     return {**last, "parameters": params}
 
 
@@ -235,8 +235,8 @@ def monitor(node) -> None:
     """Print every status of /diagnostics and /suspension/config as a JSON line until killed."""
     from diagnostic_msgs.msg import DiagnosticArray
 
-    from susp_ros.interface import topics as tp
-    from susp_ros.ros.topics import data_qos
+    from susp_ros.ros.runtime.topics import data_qos
+    from susp_ros.wire import topics as tp
 
     def printer(topic):
         def callback(msg):

@@ -19,9 +19,9 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from susp_ros.core.params import default_config_path
-from susp_ros.ros.env import ros_env
-from susp_ros.run import node_command
+from susp_ros.apps.run import node_command
+from susp_ros.model.params import default_config_path
+from susp_ros.ros.runtime.env import ros_env
 from susp_ros.testing.domains import DomainLease
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -117,7 +117,7 @@ class Graph:
         self._monitor = subprocess.Popen(
             [sys.executable, str(PROBE), "monitor"], env=self.env, cwd=ROOT,
             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, start_new_session=True,
-        )  # fmt: skip
+        )
         ready = threading.Event()
 
         def pump():
@@ -166,7 +166,7 @@ class Graph:
         proc = subprocess.Popen(
             node_command(name, default_config_path(), overrides), env=self.env, cwd=ROOT,
             stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
-        )  # fmt: skip
+        )
         self.procs[name] = proc
         return proc
 

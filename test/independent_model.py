@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
-from susp_ros.core.params import Params
+from susp_ros.model.params import Params
 
 
 class IndependentModel:
@@ -22,7 +22,7 @@ class IndependentModel:
         v, st, gas, va = params.vehicle, params.strut, params.gas, params.valve
         assert gas.topology == "connected" and va.friction_model == "constant"
         self.a, self.m_b, self.J, self.m_w, self.K_t, self.g = (
-            v.half_track, v.body_mass, v.roll_inertia, v.wheel_mass, v.tire_stiffness, v.gravity)  # fmt: skip
+            v.half_track, v.body_mass, v.roll_inertia, v.wheel_mass, v.tire_stiffness, v.gravity)
         self.A1 = math.pi * st.bore**2 / 4.0
         self.A2 = math.pi * (st.bore**2 - st.rod**2) / 4.0
         self.P0, self.V0, self.n = gas.precharge_pressure, gas.gas_volume, gas.polytropic_exponent
@@ -32,7 +32,7 @@ class IndependentModel:
         c1, c2 = st.bore**2 / dg**2, (st.bore**2 - st.rod**2) / dg**2
         lam, half_rho = va.friction_factor, 0.5 * va.oil_density
         self.k_pipe = lam * (va.pipe_length_1 / dg) * half_rho * c1**2 * self.A1 + lam * (
-            va.pipe_length_2 / dg) * half_rho * c2**2 * self.A2  # fmt: skip
+            va.pipe_length_2 / dg) * half_rho * c2**2 * self.A2
         self.a_min, self.a_max, self.a_nom = va.orifice_area_min, va.orifice_area_max, va.nominal_orifice_area
         self.threshold, self.c_sky = params.control.velocity_threshold, params.control.skyhook_gain
         self.period, self.substeps = 1.0 / params.sim.control_rate, params.sim.substeps
@@ -68,7 +68,7 @@ class IndependentModel:
         f_l = p_l * self.A1 - p_r * self.A2 + self.stop(e_l) + fd_l
         f_r = p_r * self.A1 - p_l * self.A2 + self.stop(e_r) + fd_r
         return {"s_l": e_l, "s_r": e_r, "ds_l": sd_l, "ds_r": sd_r, "p_l": p_l, "p_r": p_r,
-                "f_l": f_l, "f_r": f_r, "fd_l": fd_l, "fd_r": fd_r}  # fmt: skip
+                "f_l": f_l, "f_r": f_r, "fd_l": fd_l, "fd_r": fd_r}
 
     # -- docs/model.md 3 --------------------------------------------------------------------------
 
@@ -81,7 +81,7 @@ class IndependentModel:
             x[3], (self.K_t * (z_rr - (x[2] + zw)) - f_r) / self.m_w - self.g,
             x[5], (f_l + f_r) / self.m_b - self.g,
             x[7], self.a * (f_l - f_r) / self.J,
-        ]  # fmt: skip
+        ]
 
     def outputs(self, x: list[float], areas: tuple[float, float], z_lr: float, z_rr: float) -> dict[str, float]:
         """The row's quantities beyond the state, the command and the road (docs/model.md 1-3, 6)."""

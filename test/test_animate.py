@@ -17,7 +17,7 @@ from PIL import Image
 
 from susp_ros.bag.reader import read_bag
 from susp_ros.bag.series import bag_columns
-from susp_ros.interface import topics as tp
+from susp_ros.wire import topics as tp
 
 FROZEN = ROOT / "test" / "resources" / "frozen_bag"
 TRUNCATED = ROOT / "test" / "resources" / "frozen_bag_truncated"

@@ -34,13 +34,13 @@ from helpers import ROOT, cli_env
 from susp_ros.bag.reader import read_bag
 from susp_ros.bag.series import bag_columns, run_info
 from susp_ros.control import make_controller
-from susp_ros.core.params import load_params, with_overrides
-from susp_ros.core.plant import Plant
-from susp_ros.core.scenarios import make_road
 from susp_ros.engine.experiment import run
 from susp_ros.engine.simulate import simulate
 from susp_ros.errors import SuspRosError
-from susp_ros.interface import topics as tp
+from susp_ros.model.params import load_params, with_overrides
+from susp_ros.model.plant import Plant
+from susp_ros.model.scenarios import make_road
+from susp_ros.wire import topics as tp
 
 # Headline figures --quick must produce (top-level keys of the JSON).
 FIGURES = (
@@ -51,9 +51,9 @@ FIGURES = (
     "sweep_speedup_2_workers", "composed_lockstep_rtf", "composed_lockstep_speedup", "composed_rss_mb",
     "separate_rss_mb", "composed_realtime_in_time_fraction", "composed_realtime_latency_p99_ms",
     "composed_realtime_missed_steps", "composed_max_rate_hz_995",
-)  # fmt: skip
+)
 SECTIONS = ("engine", "scipy", "python_control", "scaling", "sweep", "ros_lockstep", "ros_realtime", "ros_composed",
-            "recorder", "rate_sweep", "node_startup")  # fmt: skip
+            "recorder", "rate_sweep", "node_startup")
 META = ("machine", "date", "quick", "skipped", "unmeasured", "total_wall_s")
 # What --quick leaves out on purpose (a cold numba compile alone takes ~10 s), and nothing else
 # but the sweep rates the parameter rules refuse (checked below to be refused for real).
@@ -68,7 +68,7 @@ QUICK = {
     ("sweep", "runs"): 20, ("sweep", "duration_s"): 5.0, ("rate_sweep", "duration_s"): 3.0,
     ("node_startup", "repeats"): 1, ("node_startup", "domain_leases"): 20, ("ros_composed", "duration_s"): 2.0,
     ("ros_composed", "repeats"): 1,
-}  # fmt: skip
+}
 FLOOD_S = 2.0  # the recorder flood's publishing time in --quick
 
 
@@ -217,12 +217,12 @@ def check_report(data: dict, started: dt.datetime, wall: float) -> None:
     assert _number(data, "composed_realtime_in_time_fraction") == c_rt["in_time_fraction"]
     assert 0.0 <= c_rt["in_time_fraction"] <= 1.0
     assert 0 <= c_rt["latency_p50_ms"] <= _number(data, "composed_realtime_latency_p99_ms") \
-        <= c_rt["latency_max_ms"] <= 1e3 * c_rt["wall_s"], c_rt  # fmt: skip
+        <= c_rt["latency_max_ms"] <= 1e3 * c_rt["wall_s"], c_rt
     assert _count(data["composed_realtime_missed_steps"], "missed") <= c_rt["wall_s"] * rate_hz + 1
     assert _count(composed["drops"], "composed drops") == 0
     on_time = 1 - c_rt["missed_ticks"] / c_rt["steps"]
     assert _number(data, "composed_max_rate_hz_995") == (rate_hz if min(c_rt["in_time_fraction"], on_time) >= 0.995
-                                                         else 0.0)  # fmt: skip
+                                                         else 0.0)
 
     # recorder flood: every message sent is recorded (reliable keep-all)
     rec = data["recorder"]
@@ -248,7 +248,7 @@ def check_report(data: dict, started: dt.datetime, wall: float) -> None:
         assert r["steps"] == round(sweep["duration_s"] * rate) + 1, r  # ran to the end
         assert 0.0 <= _number(r, "in_time_fraction") <= 1.0, r
         assert 0 <= _number(r, "latency_p50_ms") <= _number(r, "latency_p99_ms") <= _number(r, "latency_max_ms") \
-            <= 1e3 * r["wall_s"], r  # fmt: skip
+            <= 1e3 * r["wall_s"], r
         assert _count(r["missed_ticks"], "missed_ticks") <= r["wall_s"] * rate + 1, r
         assert _count(r["drops"], "sweep drops") == 0, r
         if r["in_time_fraction"] >= 0.998:
@@ -322,7 +322,7 @@ def test_lockstep_figures_agree_with_its_bag_and_the_engine(quick_run):
     (only,) = lockstep["runs"]
     _check_graph_bag(only, only["bag"], "lockstep")
     assert data["ros_lockstep_rtf"] == pytest.approx(lockstep["duration_s"] / float(_final_diag(
-        read_bag(only["bag"]))["wall_s"]))  # fmt: skip
+        read_bag(only["bag"]))["wall_s"]))
     # lock-step: the bag equals the offline engine
     cols = bag_columns(only["bag"])
     result, _ = run(load_params(), "different_time", "fl_lqr", duration_s=lockstep["duration_s"])
@@ -353,7 +353,7 @@ def test_composed_figures_agree_with_their_bags(quick_run):
     _check_graph_bag(realtime, realtime["bag"], "realtime")
     assert read_bag(realtime["bag"]).metadata["custom_data"]["clock"] == "spin"  # the headline ran on the spin clock
     assert data["composed_realtime_in_time_fraction"] == float(_final_diag(read_bag(realtime["bag"]))[
-        "in_time_fraction"])  # fmt: skip
+        "in_time_fraction"])
 
 
 def test_recorder_figure_agrees_with_its_bag(quick_run):

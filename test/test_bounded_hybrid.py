@@ -15,14 +15,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from susp_ros.analysis.tables import target_verdicts
 from susp_ros.control import CONTROLLERS, make_controller
 from susp_ros.control.bounded_hybrid import TUNING_SPACE, BoundedHybridController
-from susp_ros.core import hydraulics as hy
-from susp_ros.core.params import ConfigError, with_overrides
-from susp_ros.core.plant import static_forces, strut_kinematics
-from susp_ros.core.scenarios import PAPER_SCENARIOS
 from susp_ros.engine.experiment import run
-from susp_ros.reporting import target_verdicts
+from susp_ros.model import hydraulics as hy
+from susp_ros.model.params import ConfigError, with_overrides
+from susp_ros.model.plant import static_forces, strut_kinematics
+from susp_ros.model.scenarios import PAPER_SCENARIOS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -172,7 +172,7 @@ def test_force_bound_is_what_cuts_the_peaks(params, plant, runs):
 
 def test_tune_script_runs_for_the_controller(tmp_path):
     """python -m susp_ros.tune --controller bounded_hybrid: small seeded search, two runs give the same result."""
-    from susp_ros import tune
+    from susp_ros.apps import tune
 
     docs = []
     for i in range(2):

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from susp_ros import calibrate as calibrate_module
-from susp_ros.core.params import load_params, with_overrides
+from susp_ros.apps import calibrate as calibrate_module
+from susp_ros.model.params import load_params, with_overrides
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -53,7 +53,7 @@ def test_fit_is_reproducible_inside_its_bounds_and_reports_its_own_objective(cal
     assert value == pytest.approx(sum(by_hand(m, p) for *_, m, p in entries), rel=1e-9)
     # and no worse than the grid's corners it started from
     corner = {"road.speed": calibrate.SPEED_RANGE[0], "valve.check_valve_area": calibrate.AREA_RANGE[0],
-              "vehicle.roll_inertia": lo}  # fmt: skip
+              "vehicle.roll_inertia": lo}
     assert value <= calibrate.objective(params, corner)
 
 

@@ -7,11 +7,11 @@ import pytest
 
 rclpy_serialization = pytest.importorskip("rclpy.serialization")
 
-from susp_ros.interface import decode  # noqa: E402
-from susp_ros.interface.markers import VehicleFrame, vehicle_shapes  # noqa: E402
-from susp_ros.interface.topics import JOINT_NAMES  # noqa: E402
-from susp_ros.ros import cdr  # noqa: E402
-from susp_ros.ros import convert as cv  # noqa: E402
+from susp_ros.ros.runtime import cdr  # noqa: E402
+from susp_ros.ros.runtime import convert as cv  # noqa: E402
+from susp_ros.wire import decode  # noqa: E402
+from susp_ros.wire.markers import VehicleFrame, vehicle_shapes  # noqa: E402
+from susp_ros.wire.topics import JOINT_NAMES  # noqa: E402
 
 serialize = rclpy_serialization.serialize_message
 deserialize_message = rclpy_serialization.deserialize_message
@@ -67,7 +67,7 @@ def test_rosbags_decodes_them_like_rclpy_messages():
     assert list(js.name) == list(JOINT_NAMES) and js.header.stamp.nanosec == 7_000_000
     np.testing.assert_array_equal(js.position, x[0::2])
     road = store.deserialize_cdr(cdr.road([0, 10**6], [(0.01, 0.02), (0.03, 0.04)], [3.0, 3.01], 1.0),
-                                 "nav_msgs/msg/Path")  # fmt: skip
+                                 "nav_msgs/msg/Path")
     assert [p.pose.position.z for p in road.poses] == [0.01, 0.02, 0.03, 0.04] and road.header.frame_id == "road"
     assert [p.header.stamp.nanosec for p in road.poses] == [0, 0, 10**6, 10**6]
     assert decode.road_from_msg(road) == [(0, (0.01, 0.02)), (10**6, (0.03, 0.04))]
@@ -94,7 +94,7 @@ def test_readers_agree_with_rclpy(ns):
     # any names and lengths, including empty arrays and non-ASCII names
     for names, n_eff in ((["a"], 0), (["left_orifice", "right_orifice"], 2), (["ä", "bb", "ccc", "dddd", "e"], 5)):
         msg = JointState(name=names, position=list(rng.normal(size=len(names))),
-                         velocity=list(rng.normal(size=len(names))), effort=list(rng.normal(size=n_eff)))  # fmt: skip
+                         velocity=list(rng.normal(size=len(names))), effort=list(rng.normal(size=n_eff)))
         msg.header.stamp = cv.time_msg(ns)
         msg.header.frame_id = "some_frame"
         got = cdr.read_joint_state(serialize(msg))
@@ -116,12 +116,12 @@ def test_a_kept_joint_state_layout_reads_only_messages_that_have_it():
 
     def js(names, n_pos, n_vel, stamp, n_eff=0):
         msg = JointState(name=names, position=[0.5 + i for i in range(n_pos)],
-                         velocity=[-1.5 - i for i in range(n_vel)], effort=[2.5] * n_eff)  # fmt: skip
+                         velocity=[-1.5 - i for i in range(n_vel)], effort=[2.5] * n_eff)
         msg.header.stamp = cv.time_msg(stamp)
         return serialize(msg)
 
     same_length = [js(["ab", "cd"], 2, 2, 7), js(["ab", "ce"], 2, 2, 8), js(["ab", "cd"], 3, 1, 9),
-                   js(["ab", "cd"], 1, 3, 10), js(["ab", "cd"], 2, 1, 11, 1), js(["ab", "cd"], 2, 2, 12)]  # fmt: skip
+                   js(["ab", "cd"], 1, 3, 10), js(["ab", "cd"], 2, 1, 11, 1), js(["ab", "cd"], 2, 2, 12)]
     assert len({len(d) for d in same_length}) == 1
     for _ in range(2):  # the second time every one of them has a kept layout to be tried against
         for data in same_length:

@@ -29,12 +29,13 @@ from helpers import assert_one_line_error, run_cli
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from susp_ros import calibrate, cli, compare, files, sim, tune
+from susp_ros import files
+from susp_ros.apps import calibrate, cli, compare, sim, tune
 from susp_ros.control import CONTROLLERS, make_controller
-from susp_ros.core.params import ConfigError, Params, default_config_path, load_params, params_from_dict
-from susp_ros.core.scenarios import make_road, road_warnings
 from susp_ros.engine.simulate import simulate
 from susp_ros.errors import InputError
+from susp_ros.model.params import ConfigError, Params, default_config_path, load_params, params_from_dict
+from susp_ros.model.scenarios import make_road, road_warnings
 
 #: Multiplies every example count: ``SUSP_ROS_FUZZ_FACTOR=20 pytest test/test_cli_input.py`` for a long hunt.
 FACTOR = max(1, int(os.environ.get("SUSP_ROS_FUZZ_FACTOR", "1")))
@@ -100,11 +101,11 @@ NEAR_VALID_SCENARIOS = [
     "iso8608:C:1:-0.1", "iso8608:C:1:nan", "iso8608:C:1:0.5", "iso8608:h:0:identical", "iso8608:C:1:maybe",
     "iso8608:C:²", "iso8608:C:" + "9" * 30, "iso8608:C:" + "0" * 5000 + "1", "iso8608:C:9223372036854775808",
     "iso8608:A:9223372036854775807", "iso8608:CC:1", "iso8608:C:1:0.5:x", "", ":", "::", "\n", "step:0.01\n",
-]  # fmt: skip
+]
 
 
 VALID_SCENARIOS = ["same_time", "different_time", "step:0.01", "step:-0.3:left", "iso8608:C:1",
-                   "iso8608:h:0:identical", "iso8608:A:9223372036854775807:0.5"]  # fmt: skip
+                   "iso8608:h:0:identical", "iso8608:A:9223372036854775807:0.5"]
 
 
 @st.composite
@@ -147,7 +148,7 @@ durations = st.one_of(
     st.integers(max_value=0).map(str),
     st.integers(min_value=10**9).map(str),
     st.text(max_size=8).filter(lambda s: not _slow(s)),
-)  # fmt: skip
+)
 
 short_durations = st.one_of(
     st.sampled_from(["0.05", "0.001", "0.0004", "1e-320", "5e-324", "0.02"]),
@@ -216,7 +217,7 @@ def arguments(draw, valid: dict, wild: dict, max_wild: int = 2) -> dict:
 def test_sim_random_arguments_clean_or_one_line(work, capsys, a):
     scenario, duration, controller, csv_kind, json_kind = (
         a["scenario"], a["duration"], a["controller"], a["csv_kind"], a["json_kind"]
-    )  # fmt: skip
+    )
     d = _example_dir(work)
     before = _files(d)
     csv = _output_path(csv_kind, d, "run.csv")
@@ -415,7 +416,7 @@ def test_tune_random_arguments_refused_or_start(work, config_copy, capsys, monke
     before = _files(d)
     argv = [f"--seed={seed}", f"--samples={samples}", f"--refine={refine}", f"--starts={starts}",
             f"--budget-s={budget}", f"--controller={controller}", f"--out={_out_dir(out_kind, d)}",
-            f"--config={_config(config_kind, d, config_copy)}", *write]  # fmt: skip
+            f"--config={_config(config_kind, d, config_copy)}", *write]
     try:
         code, _, err = _call(tune.main, argv, capsys)
     except _WorkStarted:
@@ -537,7 +538,7 @@ def test_load_params_random_yaml_files(work, data, layout, raw):
 def test_load_params_odd_files(tmp_path):
     for name, content in (("latin1.yaml", "vehicle: {body_mass: 1\xe9}".encode("latin-1")),
                           ("bigint.yaml", b"vehicle: {body_mass: " + b"1" * 5000 + b"}"),
-                          ("month.yaml", b"vehicle: {body_mass: 2001-13-45}")):  # fmt: skip
+                          ("month.yaml", b"vehicle: {body_mass: 2001-13-45}")):
         path = tmp_path / name
         path.write_bytes(content)
         with pytest.raises(ConfigError) as err:
@@ -576,13 +577,13 @@ def test_check_output_dir_and_writable(tmp_path):
     assert files.check_output_dir(tmp_path / "a" / "b", "--out") == tmp_path / "a" / "b"
     assert not (tmp_path / "a").exists()  # nothing created
     for bad, rule in ((tmp_path / "f", "not a directory"), (tmp_path / "f" / "x", "not a directory"),
-                      ("/proc/susp_ros_x", "cannot create a file")):  # fmt: skip
+                      ("/proc/susp_ros_x", "cannot create a file")):
         with pytest.raises(cli.SuspRosError, match=rule):
             files.check_output_dir(bad, "--out")
     assert files.check_writable(tmp_path / "out.csv", "--csv") == tmp_path / "out.csv"
     for bad, rule in ((tmp_path, "is a directory"), (tmp_path / "nope" / "x.csv", "does not exist"),
                       (tmp_path / "f" / "x.csv", "not a directory"), ("/proc/x.csv", "cannot create a file"),
-                      ("/dev/null", "not a regular file")):  # fmt: skip
+                      ("/dev/null", "not a regular file")):
         with pytest.raises(cli.SuspRosError, match=rule):
             files.check_writable(bad, "--csv")
     assert sorted(os.listdir(tmp_path)) == ["f"]  # the probes left nothing behind
@@ -618,7 +619,7 @@ def test_sim_diverging_config_is_one_line(tmp_path, capsys):
     config.write_text(yaml.safe_dump(data))
     csv = tmp_path / "run.csv"
     code, _, err = _call(sim.main, ["--scenario", "same_time", "--duration", "0.05", "--config", str(config),
-                                    "--csv", str(csv)], capsys)  # fmt: skip
+                                    "--csv", str(csv)], capsys)
     assert code == 2 and err.startswith("error: run same_time/passive diverged") and err.count("\n") == 1
     assert not csv.exists()
 
@@ -674,13 +675,11 @@ PROGRAMS = {
     "reference": ["never_read"],
     "params_table": [],
 }
-#: Where a program's main is when it is not the module ``python -m`` names (a package's __main__ calls it).
-MAIN_MODULES = {"sweep": "susp_ros.sweep.command", "report": "susp_ros.report.command"}
 
 
 @pytest.mark.parametrize("program", PROGRAMS)
 def test_a_bad_option_is_one_line_and_exit_2_on_every_program(program, capsys):
-    main = importlib.import_module(MAIN_MODULES.get(program, f"susp_ros.{program}")).main
+    main = importlib.import_module(f"susp_ros.apps.{program}").main
     code, out, err = _call(main, [*PROGRAMS[program], "--no-such-option"], capsys)
     assert code == 2 and out == "", (program, out)
     assert err.startswith("error: ") and err.count("\n") == 1 and "--no-such-option" in err, (program, err)
@@ -688,7 +687,7 @@ def test_a_bad_option_is_one_line_and_exit_2_on_every_program(program, capsys):
 
 
 def test_job_compares_every_figure_of_the_five_table_metrics():
-    from susp_ros.job import largest_difference
+    from susp_ros.apps.job import largest_difference
 
     _, offline = run_offline("different_time", "passive")
     names = ("body_displacement", "body_acceleration", "roll_angle", "roll_acceleration", "suspension_deflection")

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 from helpers import ROOT, next_domain
 
-from susp_ros.ros.env import ros_env
+from susp_ros.ros.runtime.env import ros_env
 
 EXECUTABLES = ("plant", "controller", "road", "recorder", "player", "graph")
 SKIP = shutil.ignore_patterns(".venv", ".git", "bags", "report", "build", "install", "log", "__pycache__", "*.egg-info")
@@ -54,14 +54,14 @@ def test_installed_package_is_found_and_its_executable_runs(install):
         [sys.executable, "-c", "from ament_index_python.packages import get_package_share_directory as g;"
          "print(g('susp_ros'))"],
         env=env, capture_output=True, text=True, timeout=60, cwd=install,
-    )  # fmt: skip
+    )
     assert lookup.returncode == 0 and lookup.stdout.strip() == str(install / "share" / "susp_ros"), lookup.stderr
     # `ros2 run susp_ros road` with a bad scenario: the installed executable starts rclpy and refuses it
     exe = install / "lib" / "susp_ros" / "road"
     proc = subprocess.run(
         [str(exe), "--ros-args", "-p", "scenario:=nowhere"], env=env, capture_output=True, text=True,
         timeout=60, cwd=install,
-    )  # fmt: skip
+    )
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert "nowhere" in proc.stderr
 
@@ -78,13 +78,13 @@ def test_installed_launch_file_runs_what_its_arguments_say(install, tmp_path):
 
     from susp_ros.bag.reader import read_bag
     from susp_ros.bag.series import bag_columns
-    from susp_ros.core.params import load_params
+    from susp_ros.model.params import load_params
 
     env = ros_env(next_domain())
     env["AMENT_PREFIX_PATH"] = f"{install}{os.pathsep}{env['AMENT_PREFIX_PATH']}"
     site = next((install / "lib").glob("python3*/site-packages"))
     env["PYTHONPATH"] = os.pathsep.join([str(site), *[p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep)
-                                                       if p and Path(p).resolve() != ROOT]])  # fmt: skip
+                                                       if p and Path(p).resolve() != ROOT]])
     bag = tmp_path / "launched"
     script = (
         "import sys\n"
@@ -100,11 +100,11 @@ def test_installed_launch_file_runs_what_its_arguments_say(install, tmp_path):
         "sys.exit(ls.run())\n"
     )
     proc = subprocess.run([sys.executable, "-c", script], env=env, cwd=tmp_path, capture_output=True, text=True,
-                          timeout=300)  # fmt: skip
+                          timeout=300)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     info = read_bag(bag).metadata["custom_data"]
     assert (info["scenario"], info["controller"], info["mode"], info["duration_requested"]) == (
-        "different_time", "passive", "lockstep", "1.7")  # fmt: skip
+        "different_time", "passive", "lockstep", "1.7")
     cols = bag_columns(bag)
     p = load_params()
     assert len(cols["t"]) == 1701

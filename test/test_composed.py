@@ -15,16 +15,16 @@ import pytest
 import yaml
 from helpers import ROOT, assert_one_line_error, cli_env, next_domain, probe, wait_for
 
+from susp_ros.apps.run import process_command
 from susp_ros.bag.labels import recorded_label
 from susp_ros.bag.reader import read_bag
 from susp_ros.bag.series import bag_columns
-from susp_ros.core.params import default_config_path, load_params
 from susp_ros.engine.experiment import run
 from susp_ros.engine.period import CSV_COLUMNS
-from susp_ros.graph import GRAPH, graph_processes, graph_spec
-from susp_ros.interface import topics as tp
-from susp_ros.ros.env import ros_env
-from susp_ros.run import process_command
+from susp_ros.model.params import default_config_path, load_params
+from susp_ros.ros.runtime.env import ros_env
+from susp_ros.ros.spec import GRAPH, graph_processes, graph_spec
+from susp_ros.wire import topics as tp
 
 pytestmark = pytest.mark.ros
 NODES = ("recorder", "road", "controller", "plant")
@@ -41,9 +41,9 @@ def _default_sigint() -> None:
 def _run(bag: Path, duration: float, *extra: str, controller: str = "fl_lqr") -> subprocess.Popen:
     """``python -m susp_ros.run`` on a domain of its own (SIGINT at its default, as in a terminal)."""
     args = [sys.executable, "-m", "susp_ros.run", "--scenario", "different_time", "--controller", controller,
-            "--bag", str(bag), "--duration", str(duration), "--domain-id", str(next_domain()), *extra]  # fmt: skip
+            "--bag", str(bag), "--duration", str(duration), "--domain-id", str(next_domain()), *extra]
     return subprocess.Popen(args, cwd=ROOT, env=cli_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            preexec_fn=_default_sigint)  # fmt: skip
+                            preexec_fn=_default_sigint)
 
 
 def _finish(proc: subprocess.Popen, timeout: float = 300) -> str:
@@ -70,7 +70,7 @@ def _messages(bag: Path) -> dict[str, list[bytes]]:
 def test_composed_lockstep_bag_equals_the_separate_processes_and_the_offline_engine(tmp_path):
     duration = 0.8
     runs = {"separate": _run(tmp_path / "separate", duration), "composed": _run(tmp_path / "composed", duration,
-                                                                                "--composed")}  # fmt: skip
+                                                                                "--composed")}
     for name, proc in runs.items():
         err = _finish(proc)
         assert proc.returncode == 0, (name, err)
@@ -94,7 +94,7 @@ def test_composed_lockstep_bag_equals_the_separate_processes_and_the_offline_eng
 
 def _without_run_id(surface: dict) -> dict:
     params = {node: {k: v for k, v in values.items() if k not in ("run_id", "bag")}
-              for node, values in surface["parameters"].items()}  # fmt: skip
+              for node, values in surface["parameters"].items()}
     return {**surface, "parameters": params}
 
 
@@ -103,13 +103,13 @@ def test_composed_graph_shows_the_same_surface_and_ctrl_c_leaves_a_complete_bag(
     publishers, subscriptions and services: the same in both modes. Then Ctrl-C (SIGINT to run): the
     composed run's bag is closed, every message readable, labelled interrupted at its last state."""
     procs = {"separate": _run(tmp_path / "separate", 600.0), "composed": _run(tmp_path / "composed", 600.0,
-                                                                              "--composed")}  # fmt: skip
+                                                                              "--composed")}
     try:
         surfaces = {}
         for name, proc in procs.items():
             # under way (every node made, every topic matched) once its bag holds data
             assert wait_for(lambda name=name: any(p.stat().st_size > 100_000 for p in (tmp_path / name).glob("*.mcap"))
-                            or procs[name].poll() is not None, 120)  # fmt: skip
+                            or procs[name].poll() is not None, 120)
             domain = proc.args[proc.args.index("--domain-id") + 1]
             surfaces[name] = probe(cli_env(ros_env(int(domain))), "surface", *NODES, timeout=120)
             params = surfaces[name]["parameters"]
@@ -152,7 +152,7 @@ def test_external_controller_drives_a_composed_plant_and_road(tmp_path):
     domain = int(graph.args[graph.args.index("--domain-id") + 1])
     node = subprocess.Popen([sys.executable, str(ROOT / "examples" / "skyhook_node.py"), "config/params.yaml"],
                             cwd=ROOT, env=ros_env(domain), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True)  # fmt: skip
+                            text=True)
     try:
         err = _finish(graph)
         node_out, _ = node.communicate(timeout=30)  # it leaves by itself once the plant has left
@@ -173,7 +173,7 @@ def test_external_controller_drives_a_composed_plant_and_road(tmp_path):
 
 
 def _graph(*args: str) -> list[str]:
-    return [sys.executable, "-m", "susp_ros.ros.graph_node", *args]
+    return [sys.executable, "-m", "susp_ros.ros.nodes.composed", *args]
 
 
 def test_graph_executable_parameter_rules(tmp_path):
@@ -186,7 +186,7 @@ def test_graph_executable_parameter_rules(tmp_path):
                                         "controller": {"ros__parameters": {"controller_type": "skyhook"}}}))
     env = cli_env(ros_env(next_domain()))
     cmd = _graph("--nodes", "road,controller", "--ros-args", "--params-file", CONFIG, "--params-file", str(sections),
-                 "-p", "controller:min_subscribers:=3", "-p", "startup_timeout:=0.0")  # fmt: skip
+                 "-p", "controller:min_subscribers:=3", "-p", "startup_timeout:=0.0")
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
         params = probe(env, "surface", "road", "controller")["parameters"]
@@ -214,7 +214,7 @@ def test_graph_executable_parameter_rules(tmp_path):
         (("--nodes", "road", "--ros-args", "--params-file", CONFIG, "--params-file", str(typo)), ("raod", "no node")),
         (("--nodes", "road", "--ros-args", "--params-file", CONFIG, "--params-file", str(wrong_key)),
          ("scenaro", "road has no parameter")),
-    ):  # fmt: skip
+    ):
         out = subprocess.run(_graph(*args), env=env, capture_output=True, text=True, timeout=120)
         assert out.returncode == 2, (args, out.stderr)
         assert_one_line_error(out, *needles)
@@ -231,7 +231,7 @@ def test_composed_process_and_its_command_line():
     given = [cmd[i + 1] for i, word in enumerate(cmd) if word == "-p"]
     assert len(given) == sum(len(n.parameters) for n in nodes)
     for item in ("plant:mode:=lockstep", "plant:duration:=2.0", "road:scenario:=different_time",
-                 "controller:controller_type:=fl_lqr", "recorder:bag:=/tmp/b", "plant:run_id:=abc123"):  # fmt: skip
+                 "controller:controller_type:=fl_lqr", "recorder:bag:=/tmp/b", "plant:run_id:=abc123"):
         assert item in given, (item, given)
     assert [p.name for p in graph_processes(nodes)] == list(NODES)  # separate: one process per node
 
@@ -253,7 +253,7 @@ def test_launch_composed_starts_one_graph_process_with_every_nodes_parameters():
     context = LaunchContext()
     context.launch_configurations.update({"scenario": "different_time", "controller": "passive", "mode": "lockstep",
                                           "duration": "2.0", "bag": "/tmp/launch_bag", "params_file": CONFIG,
-                                          "cpus": "off", "composed": "true"})  # fmt: skip
+                                          "cpus": "off", "composed": "true"})
     opaque = next(a for a in module.generate_launch_description().entities if isinstance(a, OpaqueFunction))
     (node,) = [a for a in opaque.execute(context) if isinstance(a, Node)]
     assert node.node_executable == GRAPH
@@ -269,7 +269,7 @@ def test_launch_composed_starts_one_graph_process_with_every_nodes_parameters():
 
 def test_composed_flag_refuses_anything_but_true_or_false():
     from susp_ros.errors import InputError
-    from susp_ros.graph import composed_flag
+    from susp_ros.ros.spec import composed_flag
 
     assert composed_flag("true") and composed_flag("True") and not composed_flag("false") and composed_flag(True)
     with pytest.raises(InputError, match="composed: must be true or false"):
@@ -280,7 +280,7 @@ def test_run_refuses_composed_with_a_bad_request_before_anything_starts(tmp_path
     from helpers import run_cli
 
     proc = run_cli("susp_ros.run", "--scenario", "bogus", "--bag", str(tmp_path / "b"), "--composed",
-                   "--domain-id", str(next_domain()))  # fmt: skip
+                   "--domain-id", str(next_domain()))
     assert proc.returncode == 2
     assert_one_line_error(proc, "bogus")
     assert not (tmp_path / "b").exists()

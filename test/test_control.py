@@ -11,8 +11,8 @@ import scipy.linalg
 from susp_ros.control import CONTROLLERS, make_controller
 from susp_ros.control.fl_lqr import FlLqrController
 from susp_ros.control.lqr import WeightError, cost_matrices, is_stabilizing, linear_model, lqr_gain
-from susp_ros.core import hydraulics as hy
-from susp_ros.core.plant import strut_kinematics
+from susp_ros.model import hydraulics as hy
+from susp_ros.model.plant import strut_kinematics
 
 
 def _random_states(n: int, seed: int = 1) -> np.ndarray:
@@ -181,10 +181,10 @@ def test_unsolvable_riccati_is_refused_whatever_the_round_off(params, monkeypatc
 def test_unsolvable_clipped_lqr_riccati_is_refused(params):
     """A body millions of times lighter in roll with stiff weights: scipy's CARE fails; a WeightError
     (one line), not a ValueError."""
-    from susp_ros.core.params import with_overrides
+    from susp_ros.model.params import with_overrides
 
     stiff = {"vehicle.roll_inertia": 1e-3, "control.q": [5.67603e9, 2.42269e7, 6.61164e9, 4.13225, 4.13225],
-             "control.r": [1.0, 63.0485]}  # fmt: skip
+             "control.r": [1.0, 63.0485]}
     with pytest.raises(WeightError, match="clipped_lqr: .*Riccati equation not solvable"):
         make_controller("clipped_lqr", with_overrides(params, stiff))
 

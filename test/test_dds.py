@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 from helpers import wait_for
 
-from susp_ros.ros.env import (
+from susp_ros.ros.runtime.env import (
     apply_ros_env,
     check_loopback_profile,
     find_config_file,

@@ -15,8 +15,8 @@ import pytest
 from helpers import Graph, next_domain, run_cli, wait_for
 
 from susp_ros.bag.reader import read_bag
-from susp_ros.graph import graph_spec
-from susp_ros.interface import topics as tp
+from susp_ros.ros.spec import graph_spec
+from susp_ros.wire import topics as tp
 
 pytestmark = pytest.mark.ros
 DISK_BYTES = 1 << 20  # 1 MiB: about a second of a run's messages
@@ -28,7 +28,7 @@ def _mount_small_disk(path: Path) -> bool:
     if os.geteuid() != 0:
         return False
     done = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={DISK_BYTES}", "tmpfs", str(path)],
-                          capture_output=True, text=True)  # fmt: skip
+                          capture_output=True, text=True)
     return done.returncode == 0
 
 

@@ -55,7 +55,7 @@ sys.stdin.read()
 def _claimers(directory, lo: int, hi: int, n: int, count: int) -> list[subprocess.Popen]:
     procs = [subprocess.Popen([sys.executable, "-c", CLAIMER, str(directory), str(lo), str(hi), str(n)],
                               cwd=ROOT, env=cli_env(), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                              text=True) for _ in range(count)]  # fmt: skip
+                              text=True) for _ in range(count)]
     for p in procs:
         assert json.loads(p.stdout.readline()) == {"ready": True}
     return procs
@@ -77,7 +77,7 @@ def _finish(procs: list[subprocess.Popen]) -> None:
 
 
 def test_range_leaves_out_0_and_the_run_default():
-    from susp_ros.run import DEFAULT_DOMAIN_ID
+    from susp_ros.apps.run import DEFAULT_DOMAIN_ID
 
     assert RESERVED == {0, DEFAULT_DOMAIN_ID}
     assert (ALLOC_MIN, ALLOC_MAX) == (1, 232)

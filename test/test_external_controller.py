@@ -20,11 +20,11 @@ from helpers import ROOT, Graph, cli_env, next_domain
 from susp_ros.bag.labels import recorded_label
 from susp_ros.bag.reader import read_bag
 from susp_ros.bag.series import bag_columns
-from susp_ros.core.params import load_params
 from susp_ros.engine.experiment import run
 from susp_ros.engine.period import CSV_COLUMNS
-from susp_ros.interface import topics as tp
-from susp_ros.ros.env import ros_env
+from susp_ros.model.params import load_params
+from susp_ros.ros.runtime.env import ros_env
+from susp_ros.wire import topics as tp
 
 EXAMPLE = ROOT / "examples" / "skyhook_node.py"
 STOPPING = ROOT / "test" / "stopping_controller_node.py"
@@ -37,10 +37,10 @@ def _run_external(tmp_path, duration: float, controller: list[str]):
     domain = next_domain()
     bag = tmp_path / "external"
     args = [sys.executable, "-m", "susp_ros.run", "--scenario", "different_time", "--controller", "external",
-            "--bag", str(bag), "--duration", str(duration), "--domain-id", str(domain)]  # fmt: skip
+            "--bag", str(bag), "--duration", str(duration), "--domain-id", str(domain)]
     graph = subprocess.Popen(args, cwd=ROOT, env=cli_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     node = subprocess.Popen([sys.executable, *controller], cwd=ROOT, env=ros_env(domain), stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)  # fmt: skip
+                            stderr=subprocess.STDOUT, text=True)
     try:
         out, err = graph.communicate(timeout=300)
         node_out, _ = node.communicate(timeout=30)  # it leaves by itself once the plant has left
@@ -98,7 +98,7 @@ def test_external_controller_that_stops_answering_gets_the_passive_fallback(tmp_
         assert np.all(cols[side][k_passive:] == p.valve.nominal_orifice_area), side  # then passive
     assert not np.any(cols["fallback"][:k_passive]) and np.all(cols["fallback"][k_passive:])
     plant = [s for m in read_bag(bag).messages([tp.DIAGNOSTICS.name]) for s in m.msg.status
-             if s.name == "susp_ros: plant"]  # fmt: skip
+             if s.name == "susp_ros: plant"]
     messages = [s.message for s in plant]
     assert "controller lost: fail-safe" in messages, messages
     final = {kv.key: kv.value for kv in plant[-1].values}
@@ -116,7 +116,7 @@ def test_recorder_joins_the_state_only_once_it_hears_a_commander(tmp_path):
 
 
 def test_graph_of_an_external_controller_has_no_controller_node(tmp_path):
-    from susp_ros.graph import check_request, graph_spec
+    from susp_ros.ros.spec import check_request, graph_spec
 
     nodes = graph_spec("different_time", "external", "lockstep", 1.0, tmp_path / "bag")
     assert [n.name for n in nodes] == ["recorder", "road", "plant"]

@@ -19,14 +19,14 @@ from independent_model import IndependentModel, closed_loop
 from susp_ros.control import CONTROLLERS, make_controller
 from susp_ros.control.base import Controller
 from susp_ros.control.baselines import SkyhookController
-from susp_ros.core.layout import STATE_NAMES
-from susp_ros.core.plant import static_equilibrium
-from susp_ros.core.scenarios import make_road
 from susp_ros.engine.experiment import DivergedError, check_finite_run
 from susp_ros.engine.fastloop import simulate_fast, supports
 from susp_ros.engine.period import CSV_COLUMNS, ROW_COLUMNS
 from susp_ros.engine.simulate import simulate
 from susp_ros.errors import InputError
+from susp_ros.model.layout import STATE_NAMES
+from susp_ros.model.plant import static_equilibrium
+from susp_ros.model.scenarios import make_road
 
 #: Agreement with the independent model, relative to each column's largest value.
 TOLERANCE = 1e-9

@@ -13,11 +13,11 @@ from mcap.records import Channel, Message
 
 from susp_ros.bag.reader import iter_complete_records, read_bag
 from susp_ros.bag.series import bag_columns
-from susp_ros.core.params import load_params
 from susp_ros.engine.experiment import run
-from susp_ros.graph import graph_spec
-from susp_ros.interface import topics as tp
-from susp_ros.interface.decode import stamp_ns
+from susp_ros.model.params import load_params
+from susp_ros.ros.spec import graph_spec
+from susp_ros.wire import topics as tp
+from susp_ros.wire.decode import stamp_ns
 
 pytestmark = pytest.mark.ros
 NOMINAL = load_params().valve.nominal_orifice_area
@@ -78,7 +78,7 @@ def test_controller_killed_falls_back_to_passive_and_resumes(tmp_path):
             back = g.wait_event(_event("controller is back"), 60)
         except AssertionError as exc:  # what the restarted controller said, and the plant
             raise AssertionError(f"{exc}\ncontroller: {g.log('controller')[-3000:]}\nplant: "
-                                 f"{g.log('plant')[-1500:]}") from None  # fmt: skip
+                                 f"{g.log('plant')[-1500:]}") from None
         back_at = float(back["t"])
         # a second of closed loop again: a report a second later with no fallback period since
         later = g.plant_report(lambda e: float(e["t"]) >= back_at + 1.0)
@@ -110,7 +110,7 @@ def test_bad_commands_are_clamped_or_ignored_and_counted(tmp_path):
         bad = subprocess.Popen(
             [sys.executable, str(PROBE), "bad-controller", "60"], env=g.env, cwd=ROOT,
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-        )  # fmt: skip
+        )
         try:
             assert g.procs["plant"].wait(timeout=120) == 0, g.log("plant")
             assert g.procs["recorder"].wait(timeout=30) == 0
@@ -175,7 +175,7 @@ def test_recorder_sigkill_is_recoverable_up_to_last_chunk(tmp_path):
         # the event itself: the recorder has written what the plant sent by t = 1 s to disk, in
         # complete chunks (read as --recover reads them, while the recorder writes on)
         assert wait_for(lambda: _flushed_plant_messages(mcap) >= sent, 60, interval=0.2), (
-            _flushed_plant_messages(mcap), sent)  # fmt: skip
+            _flushed_plant_messages(mcap), sent)
         g.procs["recorder"].kill()
         g.procs["recorder"].wait()
     flushed = _flushed_plant_messages(mcap)  # what the killed recorder left on disk
@@ -227,9 +227,9 @@ def test_bad_bag_files_one_line_error(tmp_path):
     # a non-MCAP file given to the player
     env = cli_env()
     player = subprocess.run(
-        [sys.executable, "-m", "susp_ros.ros.player_node", "--ros-args", "-p", f"bag:={foreign}"],
+        [sys.executable, "-m", "susp_ros.ros.nodes.player", "--ros-args", "-p", f"bag:={foreign}"],
         env=env, capture_output=True, text=True, timeout=60,
-    )  # fmt: skip
+    )
     assert player.returncode == 2 and str(foreign) in player.stderr
 
 
@@ -240,10 +240,10 @@ def test_two_graphs_on_two_domains_do_not_hear_each_other(tmp_path):
     procs = []
     for scenario, controller, dom in runs:
         args = ["--scenario", scenario, "--controller", controller, "--bag", str(tmp_path / scenario),
-                "--duration", "0.5", "--domain-id", str(dom)]  # fmt: skip
+                "--duration", "0.5", "--domain-id", str(dom)]
         procs.append(
             subprocess.Popen([sys.executable, "-m", "susp_ros.run", *args], cwd=ROOT, env=cli_env(),
-                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)  # fmt: skip
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         )
     for p in procs:
         out, _ = p.communicate(timeout=300)
@@ -276,8 +276,8 @@ def test_full_disk_is_refused_at_start(tmp_path, monkeypatch):
     """Less than 50 MB free where the bag would go: refused before any process starts."""
     import os as _os
 
-    from susp_ros.cli import UserError
-    from susp_ros.run import check_bag_target
+    from susp_ros.apps.cli import UserError
+    from susp_ros.apps.run import check_bag_target
 
     class Full:
         f_bavail, f_frsize = 10, 4096

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from susp_ros.paper import PAPER_FIGURES, PAPER_METRICS, TABLE_METRICS
-from susp_ros.reporting import fidelity_lines, paper_fidelity
+from susp_ros.analysis.paper import PAPER_FIGURES, PAPER_METRICS, TABLE_METRICS
+from susp_ros.analysis.tables import fidelity_lines, paper_fidelity
 
 SCENARIOS = ["same_time", "different_time"]
 
@@ -38,7 +38,7 @@ def _runs(passive_scale=None, semi_scale=None, saturated=0.25):
 def test_the_papers_own_numbers_fit_exactly():
     runs = _runs()
     assert paper_fidelity(runs, SCENARIOS, "passive") == {"entries": 16, "sum_ln2": 0.0, "within_50": 16,
-                                                          "worst_pct": 0.0}  # fmt: skip
+                                                          "worst_pct": 0.0}
     assert paper_fidelity(runs, SCENARIOS, "law")["pattern_error_pp"] == pytest.approx(0.0, abs=1e-12)
     text = "\n".join(fidelity_lines(runs, SCENARIOS, ["law"]))
     assert "| law | 0.0 pp | 0.0 pp | 25 % / 25 % |" in text
@@ -86,7 +86,7 @@ def test_a_change_inside_what_the_digits_allow_counts_zero():
 
 
 def test_start_descent_of_a_hand_built_drop():
-    from susp_ros.reporting import start_descent
+    from susp_ros.analysis.tables import start_descent
 
     t = np.arange(0.0, 1.0, 0.001)
     # starts 21 mm above the equilibrium, lowest (-13 mm) at 0.3 s, a bump at 0.5 s throws it lower still
@@ -99,7 +99,7 @@ def test_start_descent_of_a_hand_built_drop():
 
 
 def test_paper_figure_section_writes_both_figures(tmp_path):
-    from susp_ros.reporting import paper_figure_lines
+    from susp_ros.analysis.tables import paper_figure_lines
 
     t = np.arange(0.0, 2.0, 0.01)
     cols = {k: 0.001 * np.sin(t + i) for i, k in enumerate(("z_b", "ddz_b", "theta", "ddtheta", "s_l", "s_r"))}

@@ -16,9 +16,9 @@ from helpers import ROOT
 
 pytest.importorskip("rclpy")
 
-from susp_ros.interface import topics as tp  # noqa: E402
-from susp_ros.ros import convert as cv  # noqa: E402
-from susp_ros.ros.topics import message_class  # noqa: E402
+from susp_ros.ros.runtime import convert as cv  # noqa: E402
+from susp_ros.ros.runtime.topics import message_class  # noqa: E402
+from susp_ros.wire import topics as tp  # noqa: E402
 
 LAYOUT = ROOT / "config" / "foxglove_layout.json"
 X = np.array([0.011, 0.012, 0.013, 0.014, 0.015, 0.016, 0.017, 0.018])  # a state of distinct values

@@ -24,7 +24,7 @@ import numpy as np
 from susp_ros.bag.reader import iter_complete_records, read_bag
 from susp_ros.bag.recover import recover_bag
 from susp_ros.bag.series import bag_columns, run_info
-from susp_ros.interface import topics as tp
+from susp_ros.wire import topics as tp
 
 RESOURCES = Path(__file__).with_name("resources")
 WHOLE, TRUNCATED = RESOURCES / "frozen_bag", RESOURCES / "frozen_bag_truncated"
@@ -77,10 +77,10 @@ def test_frozen_bag_gives_its_columns():
     cols = bag_columns(WHOLE)
     np.testing.assert_array_equal(cols["t"], np.arange(PERIODS) / 1000)
     states = {s["index"] % PERIODS: s["value"] for s in EXPECTED["whole"]["samples"]
-              if s["topic"] == tp.JOINT_STATES.name}  # fmt: skip
+              if s["topic"] == tp.JOINT_STATES.name}
     assert len(states) == 3
     columns = {"left_wheel": ("z_lw", "dz_lw"), "right_wheel": ("z_rw", "dz_rw"), "body_heave": ("z_b", "dz_b"),
-               "body_roll": ("theta", "dtheta")}  # fmt: skip
+               "body_roll": ("theta", "dtheta")}
     for k, js in states.items():
         for i, joint in enumerate(js["name"]):
             position, velocity = columns[joint]

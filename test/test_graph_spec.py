@@ -9,9 +9,9 @@ import pytest
 import yaml
 from helpers import ROOT
 
-from susp_ros.cpus import allowed_cpus, check_cpu, graph_cpus
 from susp_ros.errors import InputError
-from susp_ros.graph import LOOKAHEAD, NODE_ORDER, graph_spec, ros_args
+from susp_ros.ros.runtime.cpus import allowed_cpus, check_cpu, graph_cpus
+from susp_ros.ros.spec import LOOKAHEAD, NODE_ORDER, graph_spec, ros_args
 
 
 def test_graph_spec_wires_the_request_into_the_nodes_that_use_it():
@@ -37,7 +37,7 @@ def test_graph_spec_without_bag_has_no_recorder_and_no_extra_subscribers():
 
 def test_cpus_auto_gives_the_control_loop_and_the_recording_a_cpu_each():
     assert graph_cpus("auto", frozenset({0, 1})) == {"plant": 0, "controller": 0, "recorder": 1, "road": 1,
-                                                     "player": 1}  # fmt: skip
+                                                     "player": 1}
     assert graph_cpus("auto", frozenset({7, 2, 5}))["plant"] == 2 and graph_cpus("auto", frozenset({7, 2, 5}))[
         "road"] == 5
     assert graph_cpus("auto", frozenset({3})) == {} and graph_cpus("off", frozenset({0, 1})) == {}
@@ -83,7 +83,7 @@ def test_ros_args_round_trip_through_yaml_like_rcl():
 
     params = {"scenario": "iso8608:C:1", "mode": "lockstep", "duration": 2.0, "whole": 2.0 ** 40, "n": 3,
               "flag": True, "bag": "/tmp/a b/c", "word": "yes", "number_text": "1.5", "empty": "",
-              "label": "scenario=x;controller=y", "q": [1.0, 2.5e9]}  # fmt: skip
+              "label": "scenario=x;controller=y", "q": [1.0, 2.5e9]}
     args = ros_args(params)
     assert args[0::2] == ["-p"] * len(params)
     for item in args[1::2]:
@@ -103,7 +103,7 @@ def _params_files(node, context) -> list[str]:
 
     node._perform_substitutions(context)
     words = ["".join(sub.perform(context) if isinstance(sub, TextSubstitution) else "\0" for sub in item)
-             for item in node.cmd]  # fmt: skip
+             for item in node.cmd]
     return [words[i + 1] for i, word in enumerate(words[:-1]) if word == "--params-file"]
 
 
@@ -167,15 +167,15 @@ def test_graph_spec_gives_every_node_the_runs_id_and_none_means_no_recorder():
     assert graph_spec("same_time", "passive", "lockstep", 1.0, "/tmp/b")[0].parameters["run_id"] not in run_ids
     assert {n.parameters["run_id"] for n in graph_spec("same_time", "passive", run_id="abc123")} == {"abc123"}
     assert [n.name for n in graph_spec("same_time", "passive", "lockstep", 1.0, "none")] == ["road", "controller",
-                                                                                              "plant"]  # fmt: skip
+                                                                                              "plant"]
     with pytest.raises(InputError, match="run_id"):
         graph_spec("same_time", "passive", run_id="a b")
 
 
 def test_check_request_refuses_every_bad_argument_before_anything_is_made(tmp_path):
-    from susp_ros.core.params import load_params
     from susp_ros.errors import UserError
-    from susp_ros.graph import check_request
+    from susp_ros.model.params import load_params
+    from susp_ros.ros.spec import check_request
 
     params = load_params()
     full = tmp_path / "full"
@@ -183,7 +183,7 @@ def test_check_request_refuses_every_bad_argument_before_anything_is_made(tmp_pa
     (full / "x").write_text("mine")
     assert check_request(params, "same_time", "passive", "lockstep", 0.0, "none") == (params.road.duration, None)
     assert check_request(params, "same_time", "passive", "realtime", "2.5", tmp_path / "a" / "b") == (
-        2.5, tmp_path / "a" / "b")  # fmt: skip
+        2.5, tmp_path / "a" / "b")
     for args, needle in (
         (("same_time", "nonsense"), "controller: must be one of"),
         (("bogus", "passive"), "bogus"),
@@ -207,7 +207,7 @@ def test_run_without_recorder_and_with_a_bad_request(tmp_path):
 
     domain = str(next_domain())
     proc = run_cli("susp_ros.run", "--scenario", "same_time", "--controller", "passive", "--bag", "none",
-                   "--duration", "0.05", "--domain-id", domain, "--cpus", "off", cwd=tmp_path)  # fmt: skip
+                   "--duration", "0.05", "--domain-id", domain, "--cpus", "off", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert "status ok" in proc.stderr and list(tmp_path.iterdir()) == []
     for args, needle in ((("--scenario", "bogus"), "bogus"), (("--scenario", "same_time", "--bag", ""), "none")):
@@ -245,14 +245,14 @@ def test_run_names_the_node_that_died_first(tmp_path):
 
     from helpers import cli_env, next_domain, wait_for
 
-    from susp_ros.ros.node_main import SHUTDOWN_ACK_WAIT_S
-    from susp_ros.run import STOP_GRACE_S
+    from susp_ros.apps.run import STOP_GRACE_S
+    from susp_ros.ros.runtime.node_main import SHUTDOWN_ACK_WAIT_S
 
     assert STOP_GRACE_S > SHUTDOWN_ACK_WAIT_S
     bag = tmp_path / "bag"
     run = subprocess.Popen([sys.executable, "-m", "susp_ros.run", "--scenario", "same_time", "--controller", "passive",
                             "--bag", str(bag), "--duration", "600", "--domain-id", str(next_domain())],
-                           env=cli_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+                           env=cli_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert wait_for(lambda: len(_children(run.pid)) == 4 or run.poll() is not None, 60), _children(run.pid)
         # the run is under way once the bag's file holds data
@@ -282,7 +282,7 @@ def test_launch_file_checks_every_argument_before_any_node_and_ends_on_a_node_fa
     opaque = next(a for a in description.entities if isinstance(a, OpaqueFunction))
     good = {"scenario": "same_time", "controller": "passive", "mode": "lockstep", "duration": "1.0",
             "bag": str(tmp_path / "bag"), "custom_data": "", "params_file": str(ROOT / "config" / "params.yaml"),
-            "cpus": "off"}  # fmt: skip
+            "cpus": "off"}
     full = tmp_path / "full"
     full.mkdir()
     (full / "x").write_text("mine")
@@ -292,7 +292,7 @@ def test_launch_file_checks_every_argument_before_any_node_and_ends_on_a_node_fa
                            ({"mode": "fast"}, "mode"), ({"duration": "soon"}, "duration"),
                            ({"params_file": "/no/such.yaml"}, "/no/such.yaml"),
                            ({"params_file": str(bad_yaml)}, "malformed YAML"), ({"bag": str(full)}, "not empty"),
-                           ({"bag": ""}, "none")):  # fmt: skip
+                           ({"bag": ""}, "none")):
         context = LaunchContext()
         context.launch_configurations.update({**good, **change})
         with pytest.raises(Exception) as err:  # noqa: PT011 - launch prints any exception as its error line

@@ -19,12 +19,12 @@ from susp_ros.bag.reader import read_bag
 from susp_ros.control import CONTROLLERS, make_controller
 from susp_ros.control.bounded_hybrid import BoundedHybridController
 from susp_ros.control.knee_hybrid import TUNING_SPACE, KneeHybridController
-from susp_ros.core import hydraulics as hy
-from susp_ros.core.params import ConfigError, load_params, with_overrides
-from susp_ros.core.plant import Plant, static_forces, strut_kinematics
-from susp_ros.graph import graph_spec
-from susp_ros.interface import topics as tp
-from susp_ros.interface.decode import joint_state_to_state, orifice_from_msg, stamp_ns
+from susp_ros.model import hydraulics as hy
+from susp_ros.model.params import ConfigError, load_params, with_overrides
+from susp_ros.model.plant import Plant, static_forces, strut_kinematics
+from susp_ros.ros.spec import graph_spec
+from susp_ros.wire import topics as tp
+from susp_ros.wire.decode import joint_state_to_state, orifice_from_msg, stamp_ns
 
 KH_KEYS = (
     "passive_scale",
@@ -88,12 +88,12 @@ def test_registered_compiled_and_tunable(params, plant):
 
 
 @pytest.mark.parametrize(("knees", "m_ref", "power"), [((0.0, 0.0), None, None), ((0.05, 0.005), 9000.0, 1.0),
-                                                       ((0.05, 0.005), 9000.0, -1.5), (None, None, None)])  # fmt: skip
+                                                       ((0.05, 0.005), 9000.0, -1.5), (None, None, None)])
 def test_kernel_matches_the_documented_law(params, knees, m_ref, power):
     p = params if knees is None else _with_knees(params, *knees)
     if m_ref is not None:  # the body at 15 t, the gains for 9 t: mu = (5/3)^p
         p = with_overrides(p, {"control.kh_reference_mass": m_ref, "vehicle.body_mass": 15000.0,
-                               "control.kh_mass_exponent": power})  # fmt: skip
+                               "control.kh_mass_exponent": power})
     plant = Plant(p)
     ctl = KneeHybridController(p, plant)
     for scale in (0.3, 1.0, 3.0):
@@ -117,7 +117,7 @@ def test_inside_both_knees_only_the_linear_terms_act(params, plant):
     passive-like and stiffening terms are silent, so each strut's demand is the linear terms'
     c_rel s_dot - c_h z_b' + c_g v_w (no roll: s_dot_roll = theta' = 0), bounded."""
     p = with_overrides(_with_knees(params, 0.5, 0.05), {"control.kh_passive_scale": 7.0,
-                                                        "control.kh_deflection_stiffness": 4.0e6})  # fmt: skip
+                                                        "control.kh_deflection_stiffness": 4.0e6})
     ctl = KneeHybridController(p, plant)
     # body up 4 mm at 0.2 m/s, both wheels still: compression -4 mm and rate -0.2 m/s per strut
     x = np.array([0.0, 0.0, 0.0, 0.0, 0.004, 0.2, 0.0, 0.0])
@@ -155,7 +155,7 @@ def test_dissipative_and_within_limits(params, plant, scale_factor):
 
 BAD_VALUES = [("control.kh_passive_knee", -0.1), ("control.kh_stroke_knee", 2.0), ("control.kh_heave_skyhook", -1.0),
               ("control.kh_force_rebound", 0.0), ("control.kh_reference_mass", 0.0),
-              ("control.kh_mass_exponent", 4.0)]  # fmt: skip
+              ("control.kh_mass_exponent", 4.0)]
 
 
 @pytest.mark.parametrize(("key", "value"), BAD_VALUES)
@@ -179,7 +179,7 @@ def test_ros_param_set_of_a_gain_is_applied_from_the_next_state_and_a_bad_one_re
         ok = g.probe("set-param", "/controller", "control.kh_heave_skyhook", json.dumps(new_gain))
         assert ok["successful"], ok
         g.wait_event(lambda e: e["name"] == "susp_ros: controller configuration" and "kh_heave_skyhook" in e
-                     and float(e["kh_heave_skyhook"]) == new_gain)  # fmt: skip
+                     and float(e["kh_heave_skyhook"]) == new_gain)
         g.wait_sim_time(g.sim_time() + 0.5)
         g.procs["plant"].send_signal(signal.SIGINT)
         assert g.procs["plant"].wait(timeout=20) == 0

@@ -15,12 +15,12 @@ from pathlib import Path
 
 import pytest
 
-from susp_ros.core.params import load_params
-from susp_ros.core.scenarios import PAPER_SCENARIOS
+from susp_ros.analysis.tables import target_verdicts
 from susp_ros.engine import study
 from susp_ros.engine.experiment import run
-from susp_ros.reporting import target_verdicts
-from susp_ros.sweep.store import read_sweep
+from susp_ros.model.params import load_params
+from susp_ros.model.scenarios import PAPER_SCENARIOS
+from susp_ros.studies.store import read_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 DESIGN = ROOT / "report" / "design_knee_hybrid.json"
@@ -30,7 +30,7 @@ UNSEEN = [
     {"scenario": "iso8608:D:3", "road.speed": 20.0, "vehicle.body_mass": 12000.0, "valve.time_constant": 0.0},
 ]
 COLUMNS = ("wk_rms_body_acceleration", "dynamic_tire_load_rms_ratio.max", "peak_strut_travel_ratio",
-           "wheel_lift_off_count", "body_acceleration.rms")  # fmt: skip
+           "wheel_lift_off_count", "body_acceleration.rms")
 
 
 @pytest.fixture(scope="module")
@@ -43,7 +43,7 @@ def committed_rows():
 @pytest.mark.parametrize("controller", ["knee_hybrid", "passive"])
 def test_the_committed_study_is_the_study_of_the_shipped_parameters(committed_rows, case, controller):
     spec = {"scenario": case["scenario"], "controller": controller, "road.duration": 20.0,
-            "vehicle.tire_contact": "unilateral", **{k: v for k, v in case.items() if k != "scenario"}}  # fmt: skip
+            "vehicle.tire_contact": "unilateral", **{k: v for k, v in case.items() if k != "scenario"}}
     match = [r for r in committed_rows if all(r.get(k) == v for k, v in spec.items())]
     assert len(match) == 1, spec
     fresh = study.run_one(load_params(), spec)

@@ -9,17 +9,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from susp_ros.apps.report import main
 from susp_ros.bag.labels import StateStamps, bag_label, header_stamp_ns, interrupted_status, seconds_text
 from susp_ros.bag.reader import read_bag
 from susp_ros.bag.recover import recover_bag
-from susp_ros.interface import topics as tp
-from susp_ros.report.command import main
-from susp_ros.ros import cdr
+from susp_ros.ros.runtime import cdr
+from susp_ros.wire import topics as tp
 
 RESOURCES = Path(__file__).with_name("resources")
 EXPECTED = json.loads((RESOURCES / "frozen_bag.json").read_text())
 REPORTS = {"plant": {"mode": "lockstep", "duration": "2", "control_rate": "1000", "topology": "connected"},
-           "road": {"scenario": "same_time"}, "controller": {"controller_type": "passive"}}  # fmt: skip
+           "road": {"scenario": "same_time"}, "controller": {"controller_type": "passive"}}
 
 
 def test_the_stamp_of_a_serialized_state_is_read_without_decoding():
@@ -39,11 +39,11 @@ def test_the_label_is_what_was_recorded_not_what_was_asked():
     assert label == {"operator": "me", "scenario": "same_time", "controller": "passive", "mode": "lockstep",
                      "duration_requested": "2", "control_rate": "1000", "topology": "connected",
                      "periods": "5661", "first_stamp": "0", "last_stamp": "5.66", "recorded_s": "5.66",
-                     "duplicate_stamps": "2", "status": "interrupted at t=5.66"}  # fmt: skip
+                     "duplicate_stamps": "2", "status": "interrupted at t=5.66"}
     assert any("status='complete'" in n and "replaced" in n for n in notes)
     assert any("duration_requested='30' disagrees" in n for n in notes)  # the plant ran 2 s
     assert bag_label(REPORTS, None, StateStamps(), interrupted_status(None))[0]["status"] == \
-        "interrupted at t=none (no state recorded)"  # fmt: skip
+        "interrupted at t=none (no state recorded)"
 
 
 @pytest.mark.parametrize("metadata_kept", [False, True])
@@ -60,7 +60,7 @@ def test_recover_writes_what_it_recovered(tmp_path, capsys, metadata_kept):
     last = seconds_text((states - 1) * 1_000_000)  # the frozen run: 1 kHz from t = 0
     assert label["status"] == "recovered, 1 chunk lost"
     assert (label["periods"], label["first_stamp"], label["last_stamp"], label["recorded_s"]) == (
-        str(states), "0", last, last)  # fmt: skip
+        str(states), "0", last, last)
     rec = EXPECTED["recorded"]
     assert (label["scenario"], label["controller"], label["mode"]) == (rec["scenario"], rec["controller"], rec["mode"])
     assert label["duration_requested"] == f"{rec['duration_s']:g}" and "duration" not in label

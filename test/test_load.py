@@ -40,7 +40,7 @@ def _children(pid: int) -> dict[int, str]:
     for line in out.splitlines():
         p, _, args = line.strip().partition(" ")
         for node in ("plant", "controller", "road", "recorder"):
-            if f"susp_ros.ros.{node}_node" in args:
+            if f"susp_ros.ros.nodes.{node}" in args:
                 found[int(p)] = node
     return found
 
@@ -56,7 +56,7 @@ def test_long_run_no_drops_flat_memory_no_nan(tmp_path, mode, duration):
     bag = tmp_path / mode
     cmd = [sys.executable, "-m", "susp_ros.run", "--scenario", "iso8608:D:1", "--controller", "fl_lqr",
            "--bag", str(bag), "--mode", mode, "--duration", str(duration),
-           "--domain-id", str(next_domain())]  # fmt: skip
+           "--domain-id", str(next_domain())]
     proc = subprocess.Popen(cmd, cwd=ROOT, env=cli_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     samples: dict[str, list[tuple[float, int]]] = {}
 

@@ -7,9 +7,9 @@ import pytest
 
 from susp_ros.control import kernels as ck
 from susp_ros.control import make_controller
-from susp_ros.core import hydraulics as hy
-from susp_ros.core.params import load_params, with_overrides
-from susp_ros.core.plant import Plant, strut_kinematics
+from susp_ros.model import hydraulics as hy
+from susp_ros.model.params import load_params, with_overrides
+from susp_ros.model.plant import Plant, strut_kinematics
 
 
 def _cost(f_l, f_r, t_l, t_r, m_b, j, a, p):
@@ -74,13 +74,13 @@ def test_saturated_fraction_counts_the_demands_outside_the_box(plant):
     params = load_params()
     ctl = make_controller("fl_lqr", params, plant)
     k = ctl.kernel
-    from susp_ros.core.plant import STATE_NAMES
     from susp_ros.engine.experiment import run
+    from susp_ros.model.plant import STATE_NAMES
 
     result, metrics = run(params, "different_time", "fl_lqr")
     every = np.column_stack([result.columns[n] for n in STATE_NAMES])[:-1]
     assert metrics["saturated_fraction"] == ck.saturated_fraction(k.kind, np.ascontiguousarray(every), ctl.c,
-                                                                   k.kp, k.gain)  # fmt: skip
+                                                                   k.kp, k.gain)
     states = np.ascontiguousarray(every[::10])  # the states of a real run: some inside the box
     by_hand = 0
     for x in states:
@@ -108,5 +108,5 @@ def test_force_interval_and_the_clip_follow_the_damping_law(plant):
         assert (lo, hi) == pytest.approx((min(soft, hard), max(soft, hard)), rel=1e-12)
         assert abs(hard) > abs(soft)  # the small orifice damps harder, either way
         for f, want in ((1.5 * hard, va.orifice_area_min), (0.5 * soft, va.orifice_area_max),
-                        (-hard, va.orifice_area_max)):  # fmt: skip
+                        (-hard, va.orifice_area_max)):
             assert ck.area_for_force(f, sd, c, kp) == pytest.approx(want, rel=1e-12)

@@ -2,7 +2,7 @@
 
 The expected poses are computed here from the bag's own state messages (joint_states, body
 odom, applied orifice, road preview) and the drawing offsets the topic table states, never by
-calling :func:`susp_ros.interface.markers.vehicle_shapes`: the body's heave and roll to 1e-9,
+calling :func:`susp_ros.wire.markers.vehicle_shapes`: the body's heave and roll to 1e-9,
 the wheels at their heights, the struts' colour from the applied area, the road line at the
 road heights under the tires.
 """
@@ -21,11 +21,11 @@ from rosbags.highlevel import AnyReader
 from susp_ros.bag.labels import recorded_label
 from susp_ros.bag.reader import read_bag
 from susp_ros.bag.series import bag_columns
-from susp_ros.core.params import load_params
 from susp_ros.engine.experiment import run
 from susp_ros.engine.period import CSV_COLUMNS
-from susp_ros.interface import markers as mk
-from susp_ros.interface import topics as tp
+from susp_ros.model.params import load_params
+from susp_ros.wire import markers as mk
+from susp_ros.wire import topics as tp
 
 DURATION_S = 1.0  # different_time: the left wheel meets the bump at 0.5 s, so the body heaves and rolls
 DISPLAY_EVERY = 20  # 1 kHz control rate, display_rate 50 Hz (the default)
@@ -40,7 +40,7 @@ def _ns(stamp) -> int:
 def bag(tmp_path_factory):
     bag = tmp_path_factory.mktemp("markers") / "bag"
     args = [sys.executable, "-m", "susp_ros.run", "--scenario", "different_time", "--controller", "skyhook",
-            "--bag", str(bag), "--duration", str(DURATION_S), "--domain-id", str(next_domain())]  # fmt: skip
+            "--bag", str(bag), "--duration", str(DURATION_S), "--domain-id", str(next_domain())]
     proc = subprocess.run(args, cwd=ROOT, env=cli_env(), capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     return bag

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from susp_ros.core.metrics import (
+from susp_ros.model.metrics import (
     SERIES_KEYS,
     compute_metrics,
     max_mean_of_impacts,
@@ -21,7 +21,7 @@ ISO2631_WK_TABLE = {
     2.5: 631, 3.15: 804, 4.0: 967, 5.0: 1039, 6.3: 1054, 8.0: 1036, 10.0: 988,
     12.5: 902, 16.0: 768, 20.0: 636, 25.0: 513, 31.5: 405, 40.0: 314,
     50.0: 246, 63.0: 186, 80.0: 132,
-}  # fmt: skip
+}
 
 
 def test_rms_of_sinusoid_is_amplitude_over_sqrt2():
@@ -192,9 +192,9 @@ def test_compute_metrics_missing_key_and_length_mismatch():
         compute_metrics(
             _series(), dt_s=DT, impact_starts_s=(), static_tire_load_n=STATIC,
             tire_stiffness_n_per_m=KT, stroke_limit_m=0.0,
-        )  # fmt: skip
+        )
     with pytest.raises(ValueError, match="dt_s"):
         compute_metrics(
             _series(), dt_s=2 * DT, impact_starts_s=(), static_tire_load_n=STATIC,
             tire_stiffness_n_per_m=KT, stroke_limit_m=STROKE,
-        )  # fmt: skip
+        )

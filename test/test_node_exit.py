@@ -14,7 +14,7 @@ import sys
 import pytest
 from helpers import ROOT, cli_env, next_domain
 
-from susp_ros.ros.env import ros_env
+from susp_ros.ros.runtime.env import ros_env
 
 pytest.importorskip("rclpy")
 pytestmark = pytest.mark.ros
@@ -24,7 +24,7 @@ pytestmark = pytest.mark.ros
 NODE = '''
 import sys, time
 from rclpy.node import Node
-from susp_ros.ros.node_main import finish_run, run_node
+from susp_ros.ros.runtime.node_main import finish_run, run_node
 
 class Finishing(Node):
     def __init__(self):
@@ -50,7 +50,7 @@ def test_sigint_while_closing_and_while_exiting_keeps_exit_status_0(tmp_path):
     script = tmp_path / "finishing_node.py"
     script.write_text(NODE)
     proc = subprocess.Popen([sys.executable, str(script)], cwd=ROOT, env=cli_env(ros_env(next_domain())),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     seen = []
     try:
         for line in proc.stdout:

@@ -13,8 +13,8 @@ import sys
 import numpy as np
 from helpers import ROOT, cli_env
 
-from susp_ros.core.params import load_params
 from susp_ros.engine.experiment import run
+from susp_ros.model.params import load_params
 
 EXAMPLE = ROOT / "examples" / "offline_law.py"
 SCENARIO, DURATION_S = "different_time", 1.0
@@ -39,7 +39,7 @@ def _table(stdout: str) -> dict[str, list[float]]:
 
 def test_the_example_prints_the_engine_metrics_of_each_law(tmp_path):
     proc = subprocess.run([sys.executable, str(EXAMPLE), "--scenario", SCENARIO, "--duration", str(DURATION_S)],
-                          cwd=tmp_path, env=cli_env(), capture_output=True, text=True, timeout=300)  # fmt: skip
+                          cwd=tmp_path, env=cli_env(), capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     rows = _table(proc.stdout)
     assert list(rows) == ["passive", "skyhook", "on_off_skyhook"], proc.stdout

@@ -1,11 +1,11 @@
-"""The paper's data (susp_ros.paper): its tables as printed, the intervals their digits allow, and
+"""The paper's data (susp_ros.analysis.paper): its tables as printed, the intervals their digits allow, and
 the distance of a value from such an interval (reporting.interval_log_error)."""
 
 import numpy as np
 import pytest
 
-from susp_ros.paper import PAPER_INTERVALS, PAPER_METRICS, PAPER_PRINTED, TABLE_METRICS, printed_interval
-from susp_ros.reporting import interval_log_error
+from susp_ros.analysis.paper import PAPER_INTERVALS, PAPER_METRICS, PAPER_PRINTED, TABLE_METRICS, printed_interval
+from susp_ros.analysis.tables import interval_log_error
 
 
 def test_paper_table_constants_match_model_md():
@@ -22,7 +22,7 @@ def test_paper_table_constants_match_model_md():
     "text, lo, hi",
     [("0.001", 0.0005, 0.0015), ("0.0030", 0.00295, 0.00305), ("0.010", 0.0095, 0.0105), ("18.649", 18.6485, 18.6495),
      ("10.44", 10.435, 10.445), ("0.5790", 0.57895, 0.57905)],
-)  # fmt: skip
+)
 def test_printed_interval_is_half_a_unit_of_the_last_digit(text, lo, hi):
     got = printed_interval(text)
     assert got == pytest.approx((lo, hi), rel=1e-12, abs=0.0)

@@ -10,9 +10,9 @@ import pytest
 import yaml
 from helpers import assert_one_line_error, run_cli
 
-from susp_ros.config_edit import update_params_file
-from susp_ros.core.params import ConfigError, default_config_path, load_params, params_to_dict, with_overrides
+from susp_ros.apps.config_edit import update_params_file
 from susp_ros.errors import InputError
+from susp_ros.model.params import ConfigError, default_config_path, load_params, params_to_dict, with_overrides
 
 MODEL_DOC_KEYS = [  # docs/model.md section 7, first column, as grouped in config/params.yaml
     "vehicle.half_track",
@@ -142,7 +142,7 @@ def test_cli_writes_csv_and_metrics(tmp_path):
     proc = run_cli(
         "susp_ros.sim", "--scenario", "different_time", "--controller", "passive", "--duration", "2",
         "--csv", str(csv), "--metrics-json", str(js),
-    )  # fmt: skip
+    )
     assert proc.returncode == 0, proc.stderr
     header = csv.read_text().splitlines()[0]
     assert header == (
@@ -173,7 +173,7 @@ def test_update_params_file_keeps_comments_and_validates(tmp_path):
 
 
 def test_rule_says_the_same_rule_as_message_descriptor_and_table():
-    from susp_ros.core.rules import Rule
+    from susp_ros.model.rules import Rule
 
     cases = [  # rule, accepted, refused, message text, descriptor constraint, table cell
         (Rule.positive(), [1e-9, 3], [0, 0.0, -1.0, True, "1", math.inf, 10**400],
@@ -188,7 +188,7 @@ def test_rule_says_the_same_rule_as_message_descriptor_and_table():
          "must be one of none, zstd", "one of: none, zstd", "one of `none`, `zstd`"),
         (Rule.list_of(2, Rule.positive()), [[1.0, 2.0], (3, 4)], [[1.0], [1.0, 0.0], "ab", [1.0, "2"]],
          "must be a list of 2 numbers, each a number > 0", "2 numbers, each > 0", "2 numbers, each > 0"),
-    ]  # fmt: skip
+    ]
     for rule, good, bad, text, constraint, cell in cases:
         assert (rule.text, rule.constraint, rule.markdown) == (text, constraint, cell)
         for value in good:
@@ -207,8 +207,8 @@ def test_rule_says_the_same_rule_as_message_descriptor_and_table():
 
 
 def test_ros_descriptor_is_built_from_the_rule():
-    from susp_ros.core.rules import Rule
-    from susp_ros.ros.parameters import descriptor
+    from susp_ros.model.rules import Rule
+    from susp_ros.ros.runtime.parameters import descriptor
 
     d = descriptor("run length [s]", Rule.between(0.0, 1e7), read_only=True)
     assert d.description == "run length [s]" and d.read_only
@@ -226,7 +226,7 @@ def test_ros_descriptor_is_built_from_the_rule():
 
 
 def test_every_model_parameter_has_a_rule_that_takes_the_shipped_value():
-    from susp_ros.core.params import GROUP_NAMES, group_fields, markdown_table
+    from susp_ros.model.params import GROUP_NAMES, group_fields, markdown_table
 
     flat = {f"{g}.{k}": v for g, kv in params_to_dict(load_params()).items() for k, v in kv.items()}
     table = markdown_table()
@@ -243,8 +243,9 @@ def test_every_model_parameter_has_a_rule_that_takes_the_shipped_value():
 
 
 def test_node_parameter_table_lists_every_node_parameter_with_its_rule():
-    from susp_ros.ros import plant_node, road_node
-    from susp_ros.ros.parameters import node_markdown_table
+    from susp_ros.ros.nodes import plant as plant_node
+    from susp_ros.ros.nodes import road as road_node
+    from susp_ros.ros.runtime.parameters import node_markdown_table
 
     table = node_markdown_table()
     assert "| plant | `mode` | `'lockstep'` | read-only |" in table and "(one of `lockstep`, `realtime`)" in table
@@ -258,12 +259,12 @@ def test_node_parameter_table_lists_every_node_parameter_with_its_rule():
 def _node_modules():
     import importlib
 
-    return [importlib.import_module(f"susp_ros.ros.{n}_node") for n in ("plant", "controller", "road", "recorder",
-                                                                          "player")]  # fmt: skip
+    return [importlib.import_module(f"susp_ros.ros.nodes.{n}") for n in ("plant", "controller", "road", "recorder",
+                                                                          "player")]
 
 
 def test_duration_rule():
-    from susp_ros.core.rules import check_duration
+    from susp_ros.model.rules import check_duration
 
     assert check_duration(2, "--duration") == 2.0 and check_duration("0.5") == 0.5
     for bad in (0, 0.0, -1.0, math.nan, math.inf, "soon", None, 10**400, [1.0]):
@@ -277,7 +278,7 @@ def test_duration_rule():
 def test_messages_show_plain_numbers():
     import numpy as np
 
-    from susp_ros.core.rules import plain, short_repr
+    from susp_ros.model.rules import plain, short_repr
 
     assert short_repr([np.float64(0.0), np.float64(1.5)]) == "[0.0, 1.5]"
     assert short_repr(np.array([1.0, 2.0])) == "[1.0, 2.0]" and short_repr((np.int64(3),)) == "(3,)"
@@ -288,7 +289,7 @@ def test_messages_show_plain_numbers():
     for q, r, shown in (([0.0] * 5, [1.0, 1.0], "q=[0.0, 0.0, 0.0, 0.0, 0.0]"),
                         (np.ones(4), np.ones(2), "q=[1.0, 1.0, 1.0, 1.0], r=[1.0, 1.0]"),
                         (np.array([-1.0, 1, 1, 1, 1]), [1, 1], "q=[-1.0, 1.0, 1.0, 1.0, 1.0], r=[1.0, 1.0]"),
-                        ([np.float64(1.0)] * 5, [np.float64(1.0), np.nan], "r=[1.0, nan]")):  # fmt: skip
+                        ([np.float64(1.0)] * 5, [np.float64(1.0), np.nan], "r=[1.0, nan]")):
         with pytest.raises(WeightError) as err:
             check_weights(q, r)
         assert shown in str(err.value) and "np." not in str(err.value), str(err.value)
@@ -302,9 +303,9 @@ import json, sys
 import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from susp_ros.core.params import ConfigError
-from susp_ros.ros.parameters import declare_model_parameters, declare_node_parameters
-from susp_ros.ros.plant_node import NODE_PARAMS
+from susp_ros.model.params import ConfigError
+from susp_ros.ros.runtime.parameters import declare_model_parameters, declare_node_parameters
+from susp_ros.ros.nodes.plant import NODE_PARAMS
 
 results = []
 for overrides in json.loads(sys.argv[2]):
@@ -338,10 +339,10 @@ def _declared(*cases: list[str]) -> list[dict]:
 
     from helpers import cli_env, next_domain
 
-    from susp_ros.ros.env import ros_env
+    from susp_ros.ros.runtime.env import ros_env
 
     proc = subprocess.run([sys.executable, "-c", _DECLARE, str(default_config_path()), json.dumps(cases)],
-                          env=cli_env(ros_env(next_domain())), capture_output=True, text=True, timeout=60)  # fmt: skip
+                          env=cli_env(ros_env(next_domain())), capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
@@ -356,7 +357,7 @@ def test_node_declares_given_values_with_their_declared_type_and_rule():
         "vehicle.body_mass:=-3.0": "vehicle.body_mass: must be a number > 0 (got -3.0)",
     }
     given = ["-p", "duration:=2", "-p", "control.q:=[1, 2, 3, 4, 5]", "-p", "mode:=realtime", "-p",
-             "vehicle.body_mass:=9000"]  # fmt: skip
+             "vehicle.body_mass:=9000"]
     got, *errors = _declared(given, *(["-p", override] for override in refused))
     # integers given for floating-point parameters: the same numbers, kept as floats; types fixed, read-only
     assert got["duration"] == [2.0, "DOUBLE", False, True] and got["values_duration"] == 2.0
@@ -409,7 +410,7 @@ def test_params_file_faults_are_one_line_and_exit_2_before_any_work(tmp_path):
 
     from helpers import cli_env, next_domain
 
-    from susp_ros.ros.env import ros_env
+    from susp_ros.ros.runtime.env import ros_env
 
     files = _bad_params_files(tmp_path)
     assert set(files) == set(CASES)
@@ -422,8 +423,8 @@ def test_params_file_faults_are_one_line_and_exit_2_before_any_work(tmp_path):
             assert words in str(err.value) and path in str(err.value), (case, str(err.value))
         # a node started with the file: one line, exit 2, before rcl or the node start (no log line)
         started = time.monotonic()
-        node = subprocess.run([sys.executable, "-m", "susp_ros.ros.plant_node", "--ros-args", "--params-file", path],
-                              env=env, capture_output=True, text=True, timeout=60)  # fmt: skip
+        node = subprocess.run([sys.executable, "-m", "susp_ros.ros.nodes.plant", "--ros-args", "--params-file", path],
+                              env=env, capture_output=True, text=True, timeout=60)
         assert node.returncode == 2, (case, node.stderr)
         assert_one_line_error(node, words, path)
         assert time.monotonic() - started < 30, case  # /dev/zero and the FIFO are not read
@@ -434,7 +435,7 @@ def test_params_file_faults_are_one_line_and_exit_2_before_any_work(tmp_path):
         assert_one_line_error(out, words)
         if case != "rcl_cannot_parse":
             out = run_cli("susp_ros.sim", "--scenario", "same_time", "--controller", "passive", "--config", path,
-                          "--duration", "0.01")  # fmt: skip
+                          "--duration", "0.01")
             assert out.returncode == 2, (case, out.stderr)
             assert_one_line_error(out, words)
 
@@ -448,16 +449,16 @@ def test_a_typed_override_rcl_drops_is_refused():
 
     from helpers import cli_env, next_domain
 
-    from susp_ros.ros.env import ros_env
+    from susp_ros.ros.runtime.env import ros_env
 
     env = cli_env(ros_env(next_domain()))
     cases = (("sim.substeps:=2.0", ("-p sim.substeps:=2.0", "not taken", "an integer")),
              ("sim.substep:=2", ("-p sim.substep:=2", "no parameter sim.substep")),
-             ("control.q:=[1, 2.5, 3, 4, 5]", ("ROS refused the command line", "same type")))  # fmt: skip
+             ("control.q:=[1, 2.5, 3, 4, 5]", ("ROS refused the command line", "same type")))
     for override, words in cases:
-        node = subprocess.run([sys.executable, "-m", "susp_ros.ros.plant_node", "--ros-args", "--params-file",
+        node = subprocess.run([sys.executable, "-m", "susp_ros.ros.nodes.plant", "--ros-args", "--params-file",
                                str(default_config_path()), "-p", override, "-p", "startup_timeout:=0.1"],
-                              env=env, capture_output=True, text=True, timeout=60)  # fmt: skip
+                              env=env, capture_output=True, text=True, timeout=60)
         assert node.returncode == 2, node.stderr
         assert_one_line_error(node, *words)
 
@@ -469,7 +470,7 @@ import json, sys
 import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from susp_ros.ros.parameters import declare_model_parameters, install_validation
+from susp_ros.ros.runtime.parameters import declare_model_parameters, install_validation
 
 rclpy.init(args=["probe", "--ros-args", "--params-file", sys.argv[1]])
 node = Node("controller")
@@ -490,10 +491,10 @@ def test_a_float_written_as_text_is_refused_saying_how_to_write_it():
 
     from helpers import cli_env, next_domain
 
-    from susp_ros.ros.env import ros_env
+    from susp_ros.ros.runtime.env import ros_env
 
     proc = subprocess.run([sys.executable, "-c", _SET, str(default_config_path())],
-                          env=cli_env(ros_env(next_domain())), capture_output=True, text=True, timeout=60)  # fmt: skip
+                          env=cli_env(ros_env(next_domain())), capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     text, number, word, texts = json.loads(proc.stdout.strip().splitlines()[-1])
     assert text[0] is False and "wrong type" in text[1] and "3.0e+5" in text[1] and "300000.0" in text[1], text

@@ -9,12 +9,12 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from susp_ros.control import make_controller
-from susp_ros.core import hydraulics as hy
-from susp_ros.core.params import with_overrides
-from susp_ros.core.plant import Plant, roll_stiffness, static_equilibrium
-from susp_ros.core.scenarios import make_road
 from susp_ros.engine.experiment import run
 from susp_ros.engine.simulate import simulate
+from susp_ros.model import hydraulics as hy
+from susp_ros.model.params import with_overrides
+from susp_ros.model.plant import Plant, roll_stiffness, static_equilibrium
+from susp_ros.model.scenarios import make_road
 
 
 @pytest.mark.parametrize("topology", ["connected", "independent"])
@@ -166,7 +166,7 @@ def test_unloaded_start_drops_about_20_mm(params):
 
 
 def test_parameters_without_a_finite_equilibrium_are_a_config_error(params):
-    from susp_ros.core.params import ConfigError
+    from susp_ros.model.params import ConfigError
 
     # a rod so thin next to the bore that the net piston area rounds to 0
     with pytest.raises(ConfigError, match="static equilibrium"):

@@ -21,23 +21,23 @@ from helpers import Graph, next_domain
 from susp_ros.bag.reader import read_bag
 from susp_ros.bag.series import bag_columns
 from susp_ros.control import make_controller
-from susp_ros.core.layout import N_STATE, ROW_COLUMNS
-from susp_ros.core.params import default_config_path, load_params
-from susp_ros.core.plant import Plant
-from susp_ros.core.scenarios import make_road
 from susp_ros.engine.simulate import simulate
 from susp_ros.engine.stepper import DivergedError
-from susp_ros.graph import graph_spec
-from susp_ros.interface import topics as tp
-from susp_ros.interface.decode import stamp_ns
+from susp_ros.model.layout import N_STATE, ROW_COLUMNS
+from susp_ros.model.params import default_config_path, load_params
+from susp_ros.model.plant import Plant
+from susp_ros.model.scenarios import make_road
+from susp_ros.ros.spec import graph_spec
+from susp_ros.wire import topics as tp
+from susp_ros.wire.decode import stamp_ns
 
 rclpy = pytest.importorskip("rclpy")
 from rclpy.serialization import deserialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from susp_ros.ros import cdr, node_main  # noqa: E402  (needs rclpy)
-from susp_ros.ros.env import ros_env  # noqa: E402
-from susp_ros.ros.plant_node import PlantNode  # noqa: E402
+from susp_ros.ros.nodes.plant import PlantNode  # noqa: E402
+from susp_ros.ros.runtime import cdr, node_main  # noqa: E402  (needs rclpy)
+from susp_ros.ros.runtime.env import ros_env  # noqa: E402
 
 pytestmark = pytest.mark.ros
 DURATION_S = 1.0
@@ -119,7 +119,7 @@ def _lockstep(node, road, controller) -> dict:
         k = node.k
         ks = [k, k + 1] if k < n else [k]
         node._on_road(cdr.road([i * period_ns for i in ks], [(zl[i], zr[i]) for i in ks], distance[ks],
-                               p.vehicle.half_track))  # fmt: skip
+                               p.vehicle.half_track))
         cmd = controller.command(sent["states"][-1])
         node._on_command(cdr.orifice(k * period_ns, cmd.areas_m2, (0.0, 0.0), cmd.u))
         assert node.k == k + 1 or node.done, f"period {k} did not run"
@@ -154,7 +154,7 @@ def test_a_state_the_plant_must_hold_is_an_error_and_the_run_equals_offline(plan
     sent = _lockstep(node, make_road(params, "different_time"), make_controller("skyhook", params, plant))
 
     offline = simulate(plant, make_controller("skyhook", params, plant), _NanAt(make_road(params, "different_time"),
-                       SPIKE_AT_S), DURATION_S)  # fmt: skip
+                       SPIKE_AT_S), DURATION_S)
     rows = np.array(sent["rows"])
     assert rows.shape == (len(offline["t"]), len(ROW_COLUMNS))
     for i, name in enumerate(ROW_COLUMNS):
@@ -188,9 +188,9 @@ def test_a_clean_run_ends_without_an_error(plant_node):
     plant = Plant(params)
     sent = _lockstep(plant_node, make_road(params, "different_time"), make_controller("skyhook", params, plant))
     offline = simulate(plant, make_controller("skyhook", params, plant), make_road(params, "different_time"),
-                       DURATION_S)  # fmt: skip
+                       DURATION_S)
     np.testing.assert_array_equal(np.array(sent["rows"])[:, 1:], np.column_stack(
-        [offline[name] for name in ROW_COLUMNS[1:]]))  # fmt: skip
+        [offline[name] for name in ROW_COLUMNS[1:]]))
     (final,) = [_status(m) for m in sent["diagnostics"] if _status(m)["message"] == "run complete"]
     assert final["level"] == b"\x00" and "error" not in final
     assert node_main._OUTCOME.done and node_main._OUTCOME.error is None
@@ -248,7 +248,7 @@ def _realtime(node, commands_at, road_at) -> tuple[list[dict], _Log]:
 
     def send_road(ks):
         node._on_road(cdr.road([i * period_ns for i in ks], [(zl[i], zr[i]) for i in ks], times[ks] * p.road.speed,
-                               p.vehicle.half_track))  # fmt: skip
+                               p.vehicle.half_track))
 
     send_road([0])
     node.started = True

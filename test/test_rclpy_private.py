@@ -1,4 +1,4 @@
-"""The package's uses of rclpy's private API (susp_ros.ros.rclpy_private: take, unlisted): if an rclpy
+"""The package's uses of rclpy's private API (susp_ros.ros.runtime.rclpy_private: take, unlisted): if an rclpy
 upgrade changes it, this test says so first, by name, instead of a node failing mid-run."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ import sys
 
 from helpers import cli_env, next_domain
 
-from susp_ros.ros.env import ros_env
+from susp_ros.ros.runtime.env import ros_env
 
 # Both probe scripts: the three messages published on ``sub``, taken one by one (``taken``).
 _TAKE_THREE = r"""taken = []
@@ -28,7 +28,7 @@ import sys, time
 import rclpy
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
-from susp_ros.ros.rclpy_private import take
+from susp_ros.ros.runtime.rclpy_private import take
 
 rclpy.init()
 node = rclpy.create_node("take_probe")
@@ -50,13 +50,13 @@ rclpy.shutdown()
 
 def _probe(script: str, function: str) -> subprocess.CompletedProcess:
     """Run a probe script on a domain of its own; it must exit 0 (an AttributeError or TypeError
-    there: rclpy changed the private API ``susp_ros.ros.rclpy_private.<function>`` uses)."""
+    there: rclpy changed the private API ``susp_ros.ros.runtime.rclpy_private.<function>`` uses)."""
     from importlib.metadata import version
 
     proc = subprocess.run(
         [sys.executable, "-c", script], env=cli_env(ros_env(next_domain())), capture_output=True, text=True, timeout=60
     )
-    private = f"susp_ros.ros.rclpy_private.{function}"
+    private = f"susp_ros.ros.runtime.rclpy_private.{function}"
     assert proc.returncode == 0, f"{private} fails with rclpy {version('rclpy')}:\n{proc.stderr}"
     return proc
 
@@ -73,7 +73,7 @@ import rclpy
 from rclpy.experimental import EventsExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
-from susp_ros.ros.rclpy_private import take, unlisted
+from susp_ros.ros.runtime.rclpy_private import take, unlisted
 
 rclpy.init()
 node = rclpy.create_node("unlisted_probe")

@@ -28,12 +28,12 @@ from PIL import Image
 from susp_ros.bag.labels import recorded_label
 from susp_ros.bag.reader import read_bag
 from susp_ros.bag.series import bag_columns
-from susp_ros.core.params import load_params
 from susp_ros.engine.experiment import run
 from susp_ros.engine.period import CSV_COLUMNS
-from susp_ros.interface import topics as tp
-from susp_ros.interface.graph import DEFAULT_DOMAIN_ID
-from susp_ros.ros.env import ros_env
+from susp_ros.model.params import load_params
+from susp_ros.ros.runtime.env import ros_env
+from susp_ros.wire import topics as tp
+from susp_ros.wire.conventions import DEFAULT_DOMAIN_ID
 
 README = ROOT / "README.md"
 # Commands the suite cannot run inside itself, with the reason (CI runs the second; the first is
@@ -186,9 +186,9 @@ def test_readme_external_controller_quick_start(tmp_path):
     assert readme_profile.resolve() == Path(node_env["FASTDDS_DEFAULT_PROFILES_FILE"]).resolve()
     opts = dict(zip(shlex.split(run_cmd)[3::2], shlex.split(run_cmd)[4::2], strict=False))
     graph = subprocess.Popen(_words(run_cmd), cwd=tmp_path, env=cli_env({"ROS_DOMAIN_ID": str(domain)}),
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     node = subprocess.Popen(_words(shlex.join(words)), cwd=ROOT, env=node_env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)  # fmt: skip
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         _, err = graph.communicate(timeout=300)
         node_out, _ = node.communicate(timeout=60)  # it leaves by itself once the plant has left
@@ -205,7 +205,7 @@ def test_readme_external_controller_quick_start(tmp_path):
     bag = read_bag(bag_dir)
     label = recorded_label(bag)
     assert (label["scenario"], label["controller"], label["controller_node"]) == (
-        opts["--scenario"], "external", "/skyhook_example"), label  # fmt: skip
+        opts["--scenario"], "external", "/skyhook_example"), label
     periods = round(duration * 1000) + 1  # 1 kHz
     assert label["status"] == "complete" and int(label["periods"]) == periods == bag.counts[tp.JOINT_STATES.name]
     assert bag.counts[tp.MARKERS.name] == round(duration * 50) + 1  # the picture at 50 Hz of sim time
@@ -216,7 +216,7 @@ def test_readme_external_controller_quick_start(tmp_path):
         np.testing.assert_allclose(cols[name], builtin[name], rtol=0, atol=1e-9 * scale, err_msg=name)
 
     done = subprocess.run(_words(animate_cmd), cwd=tmp_path, env=cli_env(), capture_output=True,
-                          text=True, timeout=300)  # fmt: skip
+                          text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-3000:]
     argv = shlex.split(animate_cmd)
     assert argv[argv.index("--animate") + 1] == opts["--bag"]

@@ -9,7 +9,7 @@ from __future__ import annotations
 import pytest
 from helpers import PLANT, Graph, next_domain
 
-from susp_ros.graph import graph_spec
+from susp_ros.ros.spec import graph_spec
 
 pytestmark = pytest.mark.ros
 

@@ -69,7 +69,7 @@ CHILD = textwrap.dedent('''
 
 def report_cli(capsys, *args: str) -> tuple[int, str]:
     """``python -m susp_ros.report ARGS`` in this process: (exit status, stderr)."""
-    from susp_ros.report.command import main
+    from susp_ros.apps.report import main
 
     capsys.readouterr()
     try:

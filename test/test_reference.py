@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from helpers import ROOT
 
-from susp_ros import reference as rf
+from susp_ros.apps import reference as rf
 
 COMMITTED = ROOT / "report"
 

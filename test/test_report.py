@@ -10,15 +10,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from susp_ros.analysis.runs import bag_run, read_run
+from susp_ros.apps.report import main
 from susp_ros.bag.labels import recorded_label
 from susp_ros.bag.reader import BagError, read_bag
 from susp_ros.bag.writer import BagWriter
-from susp_ros.core.params import load_params, with_overrides
 from susp_ros.engine.experiment import run
-from susp_ros.interface import topics as tp
-from susp_ros.report.command import main
-from susp_ros.report.runs import bag_run, read_run
-from susp_ros.ros import cdr
+from susp_ros.model.params import load_params, with_overrides
+from susp_ros.ros.runtime import cdr
+from susp_ros.wire import topics as tp
 
 RATE_HZ = 500.0  # the runs' rate; config/params.yaml says 1000 Hz
 DURATION_S = 1.0
@@ -36,14 +36,14 @@ def write_run_bag(bag_dir, params, scenario: str, controller: str, label: dict[s
     return write_bag(bag_dir, params, scenario, controller, label)[1]
 
 
-# the view number of each per-quantity topic (susp_ros.ros.views.PlantViews): in realtime it goes out
+# the view number of each per-quantity topic (susp_ros.ros.runtime.views.PlantViews): in realtime it goes out
 # in the periods k with k % every == view % every, and in the last period
 VIEW = {tp.ACCUMULATOR_LEFT.name: 2, tp.ACCUMULATOR_RIGHT.name: 3, tp.BODY_ACCEL.name: 4, tp.STRUTS.name: 5,
-        tp.ORIFICE_APPLIED.name: 6}  # fmt: skip
+        tp.ORIFICE_APPLIED.name: 6}
 
 
 def write_bag(bag_dir, params, scenario: str, controller: str, label: dict[str, str] | None, *,
-              duration_s: float = DURATION_S, every: int = 1, periods=None, second_plant: bool = False):  # fmt: skip
+              duration_s: float = DURATION_S, every: int = 1, periods=None, second_plant: bool = False):
     """:func:`write_run_bag` with the faults a recording can have; returns (offline result, metrics).
 
     ``every``: the views at every n-th period as a realtime plant at a telemetry rate sends them;
@@ -55,7 +55,7 @@ def write_bag(bag_dir, params, scenario: str, controller: str, label: dict[str, 
     states = np.column_stack([c[n] for n in ("z_lw", "dz_lw", "z_rw", "dz_rw", "z_b", "dz_b", "theta", "dtheta")])
     writer = BagWriter(bag_dir)
     for topic in (tp.JOINT_STATES, tp.BODY_ACCEL, tp.STRUTS, tp.ORIFICE_APPLIED, tp.ACCUMULATOR_LEFT,
-                  tp.ACCUMULATOR_RIGHT, tp.ROAD):  # fmt: skip
+                  tp.ACCUMULATOR_RIGHT, tp.ROAD):
         writer.add_topic(topic.name, topic.type)
     last = len(c["t"]) - 1
     for k in range(len(c["t"])) if periods is None else periods:
@@ -87,7 +87,7 @@ def write_bag(bag_dir, params, scenario: str, controller: str, label: dict[str, 
 
 def _label(scenario: str, controller: str) -> dict[str, str]:
     return {"scenario": scenario, "controller": controller, "mode": "lockstep", "duration": f"{DURATION_S:g}",
-            "control_rate": f"{RATE_HZ:g}", "topology": "connected"}  # fmt: skip
+            "control_rate": f"{RATE_HZ:g}", "topology": "connected"}
 
 
 def test_bag_metrics_are_taken_at_the_recorded_rate(tmp_path, params_500):
@@ -98,7 +98,7 @@ def test_bag_metrics_are_taken_at_the_recorded_rate(tmp_path, params_500):
     for controller in ("passive", "fl_lqr"):
         bag = tmp_path / f"different_time_{controller}"
         offline[controller] = write_run_bag(bag, params_500, "different_time", controller,
-                                            _label("different_time", controller))  # fmt: skip
+                                            _label("different_time", controller))
         bags.append(bag)
     recorded = read_run(bags[0])
     assert recorded.period_s == 1.0 / RATE_HZ and len(recorded.columns["t"]) == int(DURATION_S * RATE_HZ) + 1
@@ -108,7 +108,7 @@ def test_bag_metrics_are_taken_at_the_recorded_rate(tmp_path, params_500):
         for kind in ("rms", "max", "max_mean_of_impacts"):
             assert metrics[name][kind] == pytest.approx(offline["fl_lqr"][name][kind], rel=1e-12), (name, kind)
     assert metrics["wk_rms_body_acceleration"] == pytest.approx(offline["fl_lqr"]["wk_rms_body_acceleration"],
-                                                                rel=1e-12)  # fmt: skip
+                                                                rel=1e-12)
     # the command, with the default config: metrics.json holds the offline metrics of the 500 Hz runs
     out = tmp_path / "report"
     assert main([*map(str, bags), "--out", str(out)]) == 0
@@ -141,13 +141,13 @@ def test_a_bag_that_does_not_say_its_rate_is_refused_in_one_line(tmp_path, param
 def test_the_label_falls_back_to_the_nodes_configuration_reports(tmp_path, params_500):
     """A bag without custom_data (recorded by another tool) is labelled from the latched reports."""
     serialization = pytest.importorskip("rclpy.serialization")
-    from susp_ros.ros import convert as cv
+    from susp_ros.ros.runtime import convert as cv
 
     bag = tmp_path / "unlabelled"
     write_run_bag(bag, params_500, "same_time", "passive", None)
     reports = {"plant": {"mode": "lockstep", "duration": "1", "control_rate": "500", "topology": "connected"},
                "road": {"scenario": "same_time", "speed": "10"},
-               "controller": {"controller_type": "passive"}}  # fmt: skip
+               "controller": {"controller_type": "passive"}}
     # append the three reports to a copy of the bag, as a recorder of another tool would hold them
     relabelled = tmp_path / "relabelled"
     source = read_bag(bag)
@@ -164,7 +164,7 @@ def test_the_label_falls_back_to_the_nodes_configuration_reports(tmp_path, param
     assert read_bag(relabelled).metadata.get("custom_data") in (None, {})
     assert recorded_label(read_bag(relabelled)) == {"scenario": "same_time", "controller": "passive",
                                                     "mode": "lockstep", "duration_requested": "1",
-                                                    "control_rate": "500", "topology": "connected"}  # fmt: skip
+                                                    "control_rate": "500", "topology": "connected"}
     assert read_run(relabelled).period_s == 1.0 / RATE_HZ
     # a label a bag does carry is kept as it is: the reports only fill what it lacks
     assert recorded_label(read_bag(bag)) == {}
@@ -182,7 +182,7 @@ def _complete(scenario: str, controller: str, duration_s: float = DURATION_S) ->
     periods = int(round(duration_s * RATE_HZ)) + 1
     return {**_label(scenario, controller), "duration": f"{duration_s:g}", "status": "complete",
             "periods": str(periods), "first_stamp": "0", "last_stamp": f"{duration_s:g}",
-            "recorded_s": f"{duration_s:g}"}  # fmt: skip
+            "recorded_s": f"{duration_s:g}"}
 
 
 def _refused(capsys, argv, *needles) -> str:
@@ -209,7 +209,7 @@ def test_a_truncated_mcap_with_its_metadata_kept_is_refused_or_reported_with_a_w
     assert held < listed
     out = tmp_path / "r"
     line = _refused(capsys, [str(bag), "--out", str(out)], str(bag), f"holds {held} messages",
-                    f"metadata.yaml counts {listed}", "--allow-incomplete")  # fmt: skip
+                    f"metadata.yaml counts {listed}", "--allow-incomplete")
     assert "state ends at t=" in line
     assert not out.exists()
     assert main([str(bag), "--out", str(out), "--allow-incomplete"]) == 0
@@ -223,7 +223,7 @@ def test_a_bag_with_two_plants_is_refused_naming_the_duplicate_stamps(tmp_path, 
     write_bag(bag, params_500, "same_time", "passive", _complete("same_time", "passive"), second_plant=True)
     periods = int(DURATION_S * RATE_HZ) + 1
     _refused(capsys, [str(bag), "--out", str(tmp_path / "r")], str(bag), f"{periods} duplicate state stamps",
-             "two plants")  # fmt: skip
+             "two plants")
     assert not (tmp_path / "r").exists()
 
 
@@ -232,12 +232,12 @@ def test_gaps_an_interrupted_status_and_a_short_run_are_refused(tmp_path, params
     kept = [k for k in range(int(DURATION_S * RATE_HZ) + 1) if not 100 <= k < 110]  # 10 periods lost after 0.198 s
     write_bag(gap, params_500, "same_time", "passive", _complete("same_time", "passive"), periods=kept)
     _refused(capsys, [str(gap), "--out", str(tmp_path / "r")], "10 periods missing from the state in 1 gap,",
-             "after t=0.198 s", "the label says periods=501, the bag holds 491")  # fmt: skip
+             "after t=0.198 s", "the label says periods=501, the bag holds 491")
     stopped = tmp_path / "stopped"
     write_bag(stopped, params_500, "same_time", "passive",
               {**_complete("same_time", "passive"), "status": "interrupted at t=0.5"}, periods=range(251))
     _refused(capsys, [str(stopped), "--out", str(tmp_path / "r")], "status 'interrupted at t=0.5'",
-             "the state ends at t=0.5 s of the 1 s requested")  # fmt: skip
+             "the state ends at t=0.5 s of the 1 s requested")
     assert not (tmp_path / "r").exists()
 
 
@@ -251,7 +251,7 @@ def test_a_realtime_bag_is_reported_from_each_topic_at_its_rate(tmp_path, params
         bags[controller] = tmp_path / f"rt_{controller}"
         result, offline[controller] = write_bag(bags[controller], params_500, "different_time", controller,
                                                 {**_complete("different_time", controller), "mode": "realtime"},
-                                                every=every)  # fmt: skip
+                                                every=every)
     c = result.columns  # fl_lqr's
     k = np.arange(len(c["t"]))
     accel_k = (k % every == 4 % every) | (k == k[-1])
@@ -292,10 +292,10 @@ def test_any_set_of_bags_is_reported_and_different_runs_are_never_compared(tmp_p
     assert "| Variable | kind | fl_lqr |" in text
     mixed = [lone]
     for scenario, controller, duration in (("different_time", "passive", DURATION_S),
-                                           ("same_time", "passive", 0.5)):  # fmt: skip
+                                           ("same_time", "passive", 0.5)):
         bag = tmp_path / f"{scenario}_{controller}_{duration:g}"
         write_bag(bag, params_500, scenario, controller, _complete(scenario, controller, duration),
-                  duration_s=duration)  # fmt: skip
+                  duration_s=duration)
         mixed.append(bag)
     out = tmp_path / "mixed"
     assert main([*map(str, mixed), "--out", str(out)]) == 0
@@ -313,7 +313,7 @@ def test_any_set_of_bags_is_reported_and_different_runs_are_never_compared(tmp_p
     shutil.copytree(lone, twin)
     capsys.readouterr()
     _refused(capsys, [str(lone), str(twin), "--out", str(tmp_path / "r")], str(twin), "same_time/fl_lqr",
-             str(lone))  # fmt: skip
+             str(lone))
 
 
 @pytest.mark.parametrize("where", ["/proc/x", "file"])
@@ -339,7 +339,7 @@ def test_report_runs_from_any_directory_with_the_venvs_python(tmp_path):
 
     def python(*args: str, extra: dict[str, str] | None = None) -> subprocess.CompletedProcess:
         return subprocess.run([sys.executable, *args], cwd=tmp_path, env={**env, **(extra or {})},
-                              capture_output=True, text=True, timeout=300)  # fmt: skip
+                              capture_output=True, text=True, timeout=300)
 
     where = python("-c", "import susp_ros; print(susp_ros.__file__)")
     assert where.returncode == 0, f"{where.stderr.strip()[-300:]} (source scripts/setup_venv.sh once)"

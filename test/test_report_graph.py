@@ -12,11 +12,11 @@ from helpers import Graph, next_domain, run_cli
 
 from susp_ros.bag.labels import seconds_text
 from susp_ros.bag.reader import read_bag
-from susp_ros.core.metrics import WK_MIN_FS_HZ
-from susp_ros.core.params import load_params
-from susp_ros.graph import TELEMETRY_RATE_HZ, graph_spec
-from susp_ros.interface import topics as tp
-from susp_ros.interface.decode import stamp_ns
+from susp_ros.model.metrics import WK_MIN_FS_HZ
+from susp_ros.model.params import load_params
+from susp_ros.ros.spec import TELEMETRY_RATE_HZ, graph_spec
+from susp_ros.wire import topics as tp
+from susp_ros.wire.decode import stamp_ns
 
 pytestmark = pytest.mark.ros
 RATE_HZ = load_params().sim.control_rate
@@ -46,7 +46,7 @@ def test_a_realtime_bag_is_reported_at_the_rates_it_holds(tmp_path, attempt):
     label = read_bag(bag).metadata["custom_data"]
     assert (label["mode"], label["status"], label["periods"], label["first_stamp"], label["last_stamp"],
             label["recorded_s"], label["duration_requested"]) == (
-        "realtime", "complete", str(periods), "0", f"{duration:g}", f"{duration:g}", f"{duration:g}")  # fmt: skip
+        "realtime", "complete", str(periods), "0", f"{duration:g}", f"{duration:g}", f"{duration:g}")
     out = tmp_path / "report"
     proc = run_cli("susp_ros.report", str(bag), "--out", str(out))
     assert proc.returncode == 0, proc.stderr
@@ -82,7 +82,7 @@ def test_an_interrupted_recording_says_so_and_report_refuses_it(tmp_path, stoppe
     label = read_bag(bag).metadata["custom_data"]
     assert label["status"] == f"interrupted at t={seconds_text(last)}"
     assert (label["periods"], label["first_stamp"], label["last_stamp"], label["recorded_s"]) == (
-        str(len(set(states))), "0", seconds_text(last), seconds_text(last))  # fmt: skip
+        str(len(set(states))), "0", seconds_text(last), seconds_text(last))
     assert label["duration_requested"] == "600" and "duration" not in label
     assert 1.0 <= last / 1e9 < 600.0
     out = tmp_path / "report"

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from susp_ros.core.road import (
+from susp_ros.errors import InputError
+from susp_ros.model.road import (
     MAX_OBSTACLE_HEIGHT_M,
     MAX_SEED,
     MAX_SPEED_MPS,
@@ -17,7 +18,6 @@ from susp_ros.core.road import (
     parse_scenario,
     sine_bump,
 )
-from susp_ros.errors import InputError
 
 H, L, V = 0.04, 0.4, 10.0
 BUMP = {"speed_mps": V, "bump_height_m": H, "bump_length_m": L}

@@ -13,7 +13,7 @@ import pytest
 
 pytest.importorskip("pyarrow.parquet")
 
-from susp_ros.sweep.store import read_sweep, write_parquet  # noqa: E402
+from susp_ros.studies.store import read_sweep, write_parquet  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 INPUTS = ["scenario", "controller", "road.speed", "valve.time_constant"]
@@ -29,13 +29,13 @@ def _env() -> dict[str, str]:
 
 def _report(parquet: Path, out: Path) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "susp_ros.sweep", "report", str(parquet), "--out", str(out)],
-                          cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=180)  # fmt: skip
+                          cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=180)
 
 
 def _road(ctl: str, speed: float, tau: float, wk: float, tire: float, travel: float, lifts: int) -> dict:
     return {"scenario": ROAD, "controller": ctl, "road.speed": speed, "valve.time_constant": tau,
             "wk_rms_body_acceleration": wk, "dynamic_tire_load_rms_ratio.max": tire,
-            "peak_strut_travel_ratio": travel, "wheel_lift_off_count": float(lifts), "error": None}  # fmt: skip
+            "peak_strut_travel_ratio": travel, "wheel_lift_off_count": float(lifts), "error": None}
 
 
 ENTRIES = [(m, k) for m in ("body_displacement", "body_acceleration", "suspension_deflection") for k in ("rms", "max")]
@@ -110,7 +110,7 @@ def test_hand_made_rows_give_the_hand_worked_changes(tmp_path):
     assert s["controllers"]["hybrid"]["bump_worst_margin_pct"] == pytest.approx(-38.5)
     md = (tmp_path / "rep" / "robustness.md").read_text()
     assert "| `skyhook` | 3 | -12.5 % / -5.0 % | +7.5 % / +25.0 % | -5.0 % / +0.0 % | +0.50 / +1.00 | - / - " \
-           "| 1/3 | 1/3 | 2/3 | 1/3 | 1/3 |" in md  # fmt: skip
+           "| 1/3 | 1/3 | 2/3 | 1/3 | 1/3 |" in md
     assert "| `skyhook` | +3.3 % (5/6) | -38.5 % (6/6) | +3.3 % |" in md
     for ctl in ("skyhook", "hybrid"):
         assert (tmp_path / "rep" / f"robustness_{ctl}.png").stat().st_size > 5000
@@ -142,11 +142,11 @@ def test_a_small_real_study_end_to_end(tmp_path):
     study = tmp_path / "tiny.yaml"
     study.write_text("controllers: [passive, skyhook]\ngrids:\n  roads:\n    roads: {classes: [D], seeds: [4]}\n"
                      "    set:\n      road.duration: 2.0\n      vehicle.tire_contact: unilateral\n"
-                     "      road.speed: [10.0, 25.0]\n  bumps:\n    scenarios: [same_time]\n")  # fmt: skip
+                     "      road.speed: [10.0, 25.0]\n  bumps:\n    scenarios: [same_time]\n")
     parquet = tmp_path / "tiny.parquet"
     done = subprocess.run([sys.executable, "-m", "susp_ros.sweep", "--study", str(study), "--out", str(parquet),
                            "--workers", "1"], cwd=ROOT, env=_env(), capture_output=True, text=True,
-                          timeout=300)  # fmt: skip
+                          timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
     rows, _ = read_sweep(parquet)
     assert len(rows) == 6 and all(r["error"] is None for r in rows)
@@ -159,24 +159,24 @@ def test_a_small_real_study_end_to_end(tmp_path):
     assert s["road_tire_contact"] == ["unilateral"] and list(s["controllers"]) == ["skyhook"]
     sky = s["controllers"]["skyhook"]
     for key, col in (("wk", "wk_rms_body_acceleration"), ("tire_load", "dynamic_tire_load_rms_ratio.max"),
-                     ("travel", "peak_strut_travel_ratio")):  # fmt: skip
+                     ("travel", "peak_strut_travel_ratio")):
         changes = [100 * (road[("skyhook", v)][col] / road[("passive", v)][col] - 1) for v in (10.0, 25.0)]
         assert sky["roads"][key]["mean"] == pytest.approx(sum(changes) / 2, rel=1e-12)
         assert sky["roads"][key]["worst"] == pytest.approx(max(changes), rel=1e-12)
     lifts = [road[("skyhook", v)]["wheel_lift_off_count"] - road[("passive", v)]["wheel_lift_off_count"]
-             for v in (10.0, 25.0)]  # fmt: skip
+             for v in (10.0, 25.0)]
     assert sky["roads"]["lift_offs"]["worst"] == max(lifts)
     off = [sum(road[("skyhook", v)][f"lift_off_time_s.{w}"] - road[("passive", v)][f"lift_off_time_s.{w}"]
-               for w in ("left", "right")) for v in (10.0, 25.0)]  # fmt: skip
+               for w in ("left", "right")) for v in (10.0, 25.0)]
     assert sky["roads"]["lift_off_time_s"]["mean"] == pytest.approx(sum(off) / 2, rel=1e-12, abs=1e-12)
     wk_met = sum(road[("skyhook", v)]["wk_rms_body_acceleration"] <= 0.85 * road[("passive", v)][
-        "wk_rms_body_acceleration"] for v in (10.0, 25.0))  # fmt: skip
+        "wk_rms_body_acceleration"] for v in (10.0, 25.0))
     assert sky["roads"]["meets"]["wk"] == wk_met
     bump = {r["controller"]: r for r in rows if r["scenario"] == "same_time"}
     need = {("body_displacement", "rms"): 8.3, ("suspension_deflection", "rms"): 11.5,  # the paper's text
-            ("body_acceleration", "max"): 7.7}  # fmt: skip
+            ("body_acceleration", "max"): 7.7}
     margin = max(100 * (bump["skyhook"][f"{m}.{k}"] / bump["passive"][f"{m}.{k}"] - 1) + need.get((m, k), 0.0)
-                 for m, k in ENTRIES)  # fmt: skip
+                 for m, k in ENTRIES)
     assert sky["bump_worst_margin_pct"] == pytest.approx(margin, rel=1e-12)
     assert list(sky["bumps_per_tau"]) == ["config"] and sky["bumps_per_tau"]["config"]["entries"] == 6
     assert (tmp_path / "rep" / "robustness_skyhook.png").stat().st_size > 5000
@@ -186,19 +186,19 @@ def test_a_small_real_study_end_to_end(tmp_path):
 def test_the_script_refuses_an_existing_folder_and_replaces_it_only_when_done(tmp_path):
     study = tmp_path / "tiny.yaml"
     study.write_text("controllers: [passive, hybrid]\ngrids:\n  roads:\n    roads: {classes: [C], seeds: [1]}\n"
-                     "    set: {road.duration: 1.0, road.speed: [10.0, 20.0]}\n")  # fmt: skip
+                     "    set: {road.duration: 1.0, road.speed: [10.0, 20.0]}\n")
     out = tmp_path / "rob"
     out.mkdir()
     (out / "old.txt").write_text("kept")
 
     def script(*args: str) -> subprocess.CompletedProcess:
         return subprocess.run(["bash", str(ROOT / "scripts" / "robustness.sh"), "--out", str(out), *args],
-                              cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=300)  # fmt: skip
+                              cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=300)
 
     done = script("--study", str(study))
     assert done.returncode == 2
     assert done.stderr.strip().splitlines() == [f"error: --out {out}: exists (nothing is overwritten; --replace "
-                                                "to regenerate it)"]  # fmt: skip
+                                                "to regenerate it)"]
     bad = tmp_path / "bad.yaml"
     bad.write_text("controllers: [nope]\ngrids: {a: {scenarios: [same_time]}}\n")
     done = script("--replace", "--study", str(bad))
@@ -209,7 +209,7 @@ def test_the_script_refuses_an_existing_folder_and_replaces_it_only_when_done(tm
     assert done.returncode == 0, done.stderr[-2000:]
     assert not (out / "old.txt").exists()
     assert {"robustness.md", "summary.json", "robustness.parquet", "robustness_hybrid.png"} <= {
-        p.name for p in out.iterdir()}  # fmt: skip
+        p.name for p in out.iterdir()}
     rows, _ = read_sweep(out / "robustness.parquet")
     assert len(rows) == 4 and "updated README.md" not in done.stdout
 
@@ -217,9 +217,9 @@ def test_the_script_refuses_an_existing_folder_and_replaces_it_only_when_done(tm
 def test_the_committed_report_is_the_report_of_its_rows():
     """report/robustness/summary.json is what the report makes of the committed rows
     (robustness.parquet), and the rows are the study file's grid."""
-    from susp_ros.core.params import load_params
     from susp_ros.engine.study import load_study
-    from susp_ros.sweep.robustness import _json_safe, markdown, summarize
+    from susp_ros.model.params import load_params
+    from susp_ros.studies.robustness import _json_safe, markdown, summarize
 
     folder = ROOT / "report" / "robustness"
     rows, meta = read_sweep(folder / "robustness.parquet")

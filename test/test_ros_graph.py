@@ -13,17 +13,17 @@ import numpy as np
 import pytest
 from helpers import Graph, cli_env, next_domain, probe, run_cli, wait_for
 
+from susp_ros.apps.run import node_command
 from susp_ros.bag.reader import read_bag
 from susp_ros.bag.series import bag_columns
 from susp_ros.control import make_controller
-from susp_ros.core.params import default_config_path, load_params, with_overrides
 from susp_ros.engine.experiment import run
 from susp_ros.engine.period import CSV_COLUMNS
-from susp_ros.graph import graph_spec
-from susp_ros.interface import topics as tp
-from susp_ros.interface.decode import joint_state_to_state, orifice_from_msg, stamp_ns
-from susp_ros.ros.env import ros_env
-from susp_ros.run import node_command
+from susp_ros.model.params import default_config_path, load_params, with_overrides
+from susp_ros.ros.runtime.env import ros_env
+from susp_ros.ros.spec import graph_spec
+from susp_ros.wire import topics as tp
+from susp_ros.wire.decode import joint_state_to_state, orifice_from_msg, stamp_ns
 
 pytestmark = pytest.mark.ros
 LONG_RUN = {"duration": 600.0}
@@ -33,8 +33,8 @@ CONFIG = str(default_config_path())
 def test_p_overrides_win_over_the_shipped_params_file_and_read_only_is_refused():
     """`ros2 run susp_ros plant --ros-args --params-file config/params.yaml -p mode:=realtime -p duration:=1.5`."""
     env = cli_env(ros_env(next_domain()))
-    cmd = [sys.executable, "-m", "susp_ros.ros.plant_node", "--ros-args", "--params-file", CONFIG,
-           "-p", "mode:=realtime", "-p", "duration:=1.5", "-p", "startup_timeout:=0.0"]  # fmt: skip
+    cmd = [sys.executable, "-m", "susp_ros.ros.nodes.plant", "--ros-args", "--params-file", CONFIG,
+           "-p", "mode:=realtime", "-p", "duration:=1.5", "-p", "startup_timeout:=0.0"]
     plant = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
     try:
         assert probe(env, "get-param", "/plant", "mode") == "realtime"
@@ -62,8 +62,8 @@ def test_cpu_affinity_pins_every_thread_of_the_node():
     """`ros2 run susp_ros road --ros-args -p cpu:=<n>`: all its threads (DDS's too) on that CPU."""
     cpu = max(os.sched_getaffinity(0))
     env = cli_env(ros_env(next_domain()))
-    cmd = [sys.executable, "-m", "susp_ros.ros.road_node", "--ros-args", "--params-file", CONFIG,
-           "-p", f"cpu:={cpu}", "-p", "startup_timeout:=0.0"]  # fmt: skip
+    cmd = [sys.executable, "-m", "susp_ros.ros.nodes.road", "--ros-args", "--params-file", CONFIG,
+           "-p", f"cpu:={cpu}", "-p", "startup_timeout:=0.0"]
     road = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
         # the parameter service answers once the node spins, and it pins itself before that
@@ -81,11 +81,11 @@ def test_bad_override_at_start_is_one_line_naming_the_parameter():
     env = cli_env(ros_env(next_domain()))
     for arg, needle in (("mode:=fast", "mode"), ("duration:=soon", "duration"), ("vehicle.body_mass:=-3.0",
                         "vehicle.body_mass"), ("min_subscribers:=1000", "min_subscribers"),
-                        ("cpu:=4095", "cpu"), ("cpu:=first", "cpu")):  # fmt: skip
+                        ("cpu:=4095", "cpu"), ("cpu:=first", "cpu")):
         proc = subprocess.run(
-            [sys.executable, "-m", "susp_ros.ros.plant_node", "--ros-args", "--params-file", CONFIG, "-p", arg],
+            [sys.executable, "-m", "susp_ros.ros.nodes.plant", "--ros-args", "--params-file", CONFIG, "-p", arg],
             env=env, capture_output=True, text=True, timeout=60,
-        )  # fmt: skip
+        )
         assert proc.returncode == 2, (arg, proc.stdout, proc.stderr)
         lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
         assert len(lines) == 1 and needle in lines[0] and "Traceback" not in proc.stderr, (arg, proc.stderr)
@@ -142,7 +142,7 @@ def test_runtime_gain_change_is_used_from_the_next_state(tmp_path):
         ok = g.probe("set-param", "/controller", "control.skyhook_gain", "300000")
         assert ok["successful"], ok
         g.wait_event(lambda e: e["name"] == "susp_ros: controller configuration" and "skyhook_gain" in e
-                     and float(e["skyhook_gain"]) == 3e5)  # fmt: skip
+                     and float(e["skyhook_gain"]) == 3e5)
         # the weights stay a valid LQR design whichever law runs
         zero = g.probe("set-param", "/controller", "control.q", json.dumps([0.0] * 5))
         assert not zero["successful"] and "q" in zero["reason"]
@@ -172,7 +172,7 @@ def test_runtime_gain_change_is_used_from_the_next_state(tmp_path):
 def _run_graph_cli(tmp_path, scenario, controller, duration, **extra):
     bag = tmp_path / f"{scenario}_{controller}"
     args = ["susp_ros.run", "--scenario", scenario, "--controller", controller, "--bag", str(bag),
-            "--duration", str(duration), "--domain-id", str(next_domain())]  # fmt: skip
+            "--duration", str(duration), "--domain-id", str(next_domain())]
     for k, v in extra.items():
         args += [f"--{k}", str(v)]
     proc = run_cli(*args, timeout=300)
@@ -230,7 +230,7 @@ def test_run_cli_bag_names_what_ran_and_data_agree(tmp_path):
     bag = _run_graph_cli(tmp_path, "different_time", "passive", 1.7)
     info = read_bag(bag).metadata["custom_data"]
     assert (info["scenario"], info["controller"], info["mode"], info["duration_requested"]) == (
-        "different_time", "passive", "lockstep", "1.7")  # fmt: skip
+        "different_time", "passive", "lockstep", "1.7")
     _check_passive_different_time(bag, 1.7)
 
 
@@ -277,7 +277,7 @@ def test_run_refuses_existing_bag_and_bad_scenario(tmp_path):
     assert proc.returncode != 0 and "nowhere" in proc.stderr
     assert not (tmp_path / "a").exists()  # nothing created before every check passed
     proc = run_cli("susp_ros.run", "--scenario", "same_time", "--bag", str(tmp_path / "a" / "b"), "--duration", "1e9",
-                   "--domain-id", domain)  # fmt: skip
+                   "--domain-id", domain)
     assert proc.returncode == 2 and "GiB" in proc.stderr and "--duration" in proc.stderr, proc.stderr
     assert not (tmp_path / "a").exists()
 
@@ -302,14 +302,14 @@ def _record_replay(source, replay, player: dict, before_play=None) -> None:
     rec = subprocess.Popen(
         node_command("recorder", default_config_path(), {"bag": str(replay)}),
         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True,
-    )  # fmt: skip
+    )
     try:
         if before_play is not None:
             before_play(env)
         play = subprocess.run(
             node_command("player", default_config_path(), {"bag": str(source), **player}),
             env=env, capture_output=True, text=True, timeout=120,
-        )  # fmt: skip
+        )
         assert play.returncode == 0, play.stdout + play.stderr
         assert rec.wait(timeout=60) == 0
     finally:
@@ -350,7 +350,7 @@ def test_player_without_subscribers_gives_up_with_a_clear_error(tmp_path):
         node_command("player", default_config_path(),
                      {"bag": str(source), "min_subscribers": 1, "startup_timeout": 3.0}),
         env=env, capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
+    )
     assert play.returncode == 2, play.stdout + play.stderr
     errors = [ln for ln in play.stderr.splitlines() if ln.startswith("error:")]
     assert len(errors) == 1 and "gave up" in errors[0] and tp.CLOCK.name in errors[0], play.stderr
@@ -361,10 +361,10 @@ def test_player_without_subscribers_gives_up_with_a_clear_error(tmp_path):
 def test_plant_without_a_graph_says_what_it_waits_for_and_gives_up():
     env = cli_env(ros_env(next_domain()))
     proc = subprocess.run(
-        [sys.executable, "-m", "susp_ros.ros.plant_node", "--ros-args", "--params-file", CONFIG,
+        [sys.executable, "-m", "susp_ros.ros.nodes.plant", "--ros-args", "--params-file", CONFIG,
          "-p", "startup_timeout:=3.0"],
         env=env, capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
+    )
     assert proc.returncode == 2, proc.stdout + proc.stderr
     err = [ln for ln in proc.stderr.splitlines() if ln.startswith("error:")]
     assert len(err) == 1 and "gave up" in err[0] and "controller" in err[0] and "road" in err[0], proc.stderr

@@ -9,11 +9,11 @@ import sys
 import pytest
 from helpers import ROOT, Graph, next_domain, wait_for
 
+from susp_ros.apps.run import node_command
 from susp_ros.bag.reader import read_bag
-from susp_ros.core.params import default_config_path
-from susp_ros.graph import graph_spec
-from susp_ros.interface import topics as tp
-from susp_ros.run import node_command
+from susp_ros.model.params import default_config_path
+from susp_ros.ros.spec import graph_spec
+from susp_ros.wire import topics as tp
 
 pytestmark = pytest.mark.ros
 OTHER_RUN = "other0run0id"  # the intruder's run id (letters and digits, as a run id)
@@ -37,7 +37,7 @@ def test_nodes_without_a_run_id_take_the_plants():
     with Graph(nodes, next_domain()) as g:
         assert wait_for(lambda: len(set(_reported_run_ids(g).values()) - {""}) == 1
                         and len(_reported_run_ids(g)) == 3 and "" not in _reported_run_ids(g).values(), 60), \
-            _reported_run_ids(g)  # fmt: skip
+            _reported_run_ids(g)
         (run_id,) = set(_reported_run_ids(g).values())
         assert run_id.isalnum() and len(run_id) == 12
 
@@ -57,13 +57,13 @@ def test_second_plant_of_another_run_is_reported_and_not_recorded(tmp_path):
         intruder = subprocess.Popen(
             node_command("plant", default_config_path(), intruder_params),
             env=g.env, cwd=ROOT, stdout=intruder_log, stderr=subprocess.STDOUT, start_new_session=True,
-        )  # fmt: skip
+        )
         try:
             # the run's plant, controller, road and recorder each say so on /diagnostics (ERROR) ...
             for name in ("plant", "controller", "road", "recorder"):
                 # (the intruder, a plant too, reports the run's plant as well: take the run's own node's report)
                 e = g.wait_event(lambda e, name=name: e["name"] == f"susp_ros: {name}" and e["message"] == ANOTHER
-                                 and e.get("run_id") == run_id, 60)  # fmt: skip
+                                 and e.get("run_id") == run_id, 60)
                 assert e["other_run_id"] == OTHER_RUN and e["run_id"] == run_id and e["other_node"] == "plant"
             # ... the recorder stops at once with one line, exit status 2
             assert g.procs["recorder"].wait(timeout=60) == 2

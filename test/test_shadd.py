@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from susp_ros.control import make_controller
-from susp_ros.core.layout import DTHETA, DZ_B, DZ_LW, DZ_RW, N_STATE, STATE_NAMES, Z_B
-from susp_ros.core.scenarios import make_road
 from susp_ros.engine.simulate import simulate
+from susp_ros.model.layout import DTHETA, DZ_B, DZ_LW, DZ_RW, N_STATE, STATE_NAMES, Z_B
+from susp_ros.model.scenarios import make_road
 
 
 def _state(z_b: float, dz_b: float, dz_w: tuple[float, float], dtheta: float = 0.0) -> np.ndarray:

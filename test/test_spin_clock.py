@@ -1,4 +1,4 @@
-"""The realtime plant's ``clock:=spin``: :class:`~susp_ros.ros.node_main.SpinClock` keeps the rcl
+"""The realtime plant's ``clock:=spin``: :class:`~susp_ros.ros.runtime.node_main.SpinClock` keeps the rcl
 timer's schedule (missed periods skipped, the grid kept), and a composed realtime run on it answers
 every state within its period."""
 
@@ -11,9 +11,9 @@ import pytest
 from helpers import ROOT, cli_env, next_domain
 
 from susp_ros.bag.reader import read_bag
-from susp_ros.interface import topics as tp
-from susp_ros.ros import node_main
-from susp_ros.ros.node_main import SpinClock
+from susp_ros.ros.runtime import node_main
+from susp_ros.ros.runtime.node_main import SpinClock
+from susp_ros.wire import topics as tp
 
 
 @pytest.fixture
@@ -61,7 +61,7 @@ def test_realtime_run_on_the_spin_clock_is_complete(tmp_path, composed):
     bag = tmp_path / "bag"
     args = [sys.executable, "-m", "susp_ros.run", "--scenario", "different_time", "--mode", "realtime",
             "--duration", "1.0", "--clock", "spin", "--bag", str(bag), "--domain-id", str(next_domain()),
-            *(["--composed"] if composed else [])]  # fmt: skip
+            *(["--composed"] if composed else [])]
     out = subprocess.run(args, cwd=ROOT, env=cli_env(), capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     meta = read_bag(bag)

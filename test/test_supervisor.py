@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from susp_ros.core.supervisor import Supervisor, SupervisorLimits
+from susp_ros.model.supervisor import Supervisor, SupervisorLimits
 
 MS = 1_000_000  # ns
 A_MIN, A_MAX, A_NOM = 2.0e-6, 4.0e-5, 1.4e-5
@@ -21,7 +21,7 @@ def make(realtime: bool = False, n_steps: int = 1000) -> Supervisor:
     return Supervisor(SupervisorLimits(
         period_ns=MS, n_steps=n_steps, area_min_m2=A_MIN, area_max_m2=A_MAX, area_nominal_m2=A_NOM,
         static_tire_load_n=60000.0, tire_stiffness_n_per_m=3.0e6, command_timeout_s=0.02,
-        max_command_age_s=0.005, realtime=realtime))  # fmt: skip
+        max_command_age_s=0.005, realtime=realtime))
 
 
 def feed_road(sup: Supervisor, k0: int, k1: int) -> None:

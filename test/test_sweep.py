@@ -18,16 +18,16 @@ import pytest
 distributed = pytest.importorskip("distributed")
 pq = pytest.importorskip("pyarrow.parquet")
 
-from susp_ros.core.params import load_params  # noqa: E402
 from susp_ros.engine import study  # noqa: E402
 from susp_ros.errors import InputError  # noqa: E402
-from susp_ros.sweep.cluster import local_cluster, map_runs  # noqa: E402
-from susp_ros.sweep.store import read_sweep  # noqa: E402
+from susp_ros.model.params import load_params  # noqa: E402
+from susp_ros.studies.cluster import local_cluster, map_runs  # noqa: E402
+from susp_ros.studies.store import read_sweep  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 DASK = Path(sys.executable).with_name("dask")
 GRID = ["--scenarios", "same_time,different_time", "--controllers", "passive,fl_lqr",
-        "--set", "road.speed=10,15", "--duration", "1.5"]  # fmt: skip
+        "--set", "road.speed=10,15", "--duration", "1.5"]
 
 
 @pytest.fixture(scope="module")
@@ -66,12 +66,12 @@ def _same(a: list[dict], b: list[dict], rel: float = 1e-12) -> None:
 
 def test_parse_sets_checks_every_value_like_the_config(params):
     sets = study.parse_sets(["road.speed=10,12.5", "gas.topology=connected,independent", "control.r=[1, 2],[1, 3]"],
-                            params)  # fmt: skip
+                            params)
     assert sets == {"road.speed": [10, 12.5], "gas.topology": ["connected", "independent"],
-                    "control.r": [[1, 2], [1, 3]]}  # fmt: skip
+                    "control.r": [[1, 2], [1, 3]]}
     for bad, match in (("road.sped=1", "road.sped: unknown parameter"), ("road.speed=99", "road.speed: must be"),
                        ("road.speed", "KEY=VALUE"), ("road.speed=", "KEY=VALUE"), ("road.speed=1,,2", "empty"),
-                       ("gas.topology=star", "gas.topology")):  # fmt: skip
+                       ("gas.topology=star", "gas.topology")):
         with pytest.raises(InputError, match=match):
             study.parse_sets([bad], params)
     with pytest.raises(InputError, match="given twice"):
@@ -81,12 +81,12 @@ def test_parse_sets_checks_every_value_like_the_config(params):
 
 def test_grid_is_the_product_in_order_and_rows_flatten_the_metrics(params):
     specs = study.grid(["same_time", "different_time"], ["passive"], {"road.speed": [10, 15], "vehicle.roll_inertia":
-                       [5000.0, 9000.0, 12000.0]})  # fmt: skip
+                       [5000.0, 9000.0, 12000.0]})
     assert len(specs) == 12 and specs[0] == {"scenario": "same_time", "controller": "passive", "road.speed": 10,
-                                             "vehicle.roll_inertia": 5000.0}  # fmt: skip
+                                             "vehicle.roll_inertia": 5000.0}
     assert specs[-1]["scenario"] == "different_time" and specs[-1]["vehicle.roll_inertia"] == 12000.0
     assert study.flatten({"a": {"rms": 1.0, "max": 2}, "b": 3, "c": [4, 5]}) == {"a.rms": 1.0, "a.max": 2, "b": 3,
-                                                                                 "c.0": 4, "c.1": 5}  # fmt: skip
+                                                                                 "c.0": 4, "c.1": 5}
     row = study.run_one(params, {"scenario": "step:0.7", "controller": "passive"}, 0.5)
     assert row["error"] and "0.5 m" in row["error"] and row["wall_s"] >= 0  # a refused run is a row with its error
     assert study.batches(list(range(7)), 3) == [[0, 1, 2], [3, 4, 5], [6]]
@@ -129,12 +129,12 @@ def _dask_processes(log_path: Path, n_workers: int, scheduler_env: dict, worker_
     address = f"tcp://127.0.0.1:{port}"
     log = log_path.open("w")
     procs = [subprocess.Popen([*_dask(scheduler_env), "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                               "--no-dashboard"], env=scheduler_env, cwd=cwd, stdout=log, stderr=log)]  # fmt: skip
+                               "--no-dashboard"], env=scheduler_env, cwd=cwd, stdout=log, stderr=log)]
     try:
         for _ in range(n_workers):
             procs.append(subprocess.Popen(
                 [*_dask(worker_env), "worker", address, "--host", "127.0.0.1", "--nthreads", "1", "--no-dashboard",
-                 "--no-nanny", "--death-timeout", "60"], env=worker_env, cwd=cwd, stdout=log, stderr=log))  # fmt: skip
+                 "--no-nanny", "--death-timeout", "60"], env=worker_env, cwd=cwd, stdout=log, stderr=log))
         with distributed.Client(address, timeout="60s") as client:
             client.wait_for_workers(n_workers, timeout=60)
         yield address, procs
@@ -162,7 +162,7 @@ def test_scheduler_option_gives_the_local_rows_and_sim(dask_cluster, tmp_path, p
     remote, local = tmp_path / "remote.parquet", tmp_path / "local.parquet"
     for out, where in ((remote, ["--scheduler", address]), (local, ["--workers", "2"])):
         done = subprocess.run([sys.executable, "-m", "susp_ros.sweep", *GRID, "--out", str(out), *where],
-                              cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=300)  # fmt: skip
+                              cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=300)
         assert done.returncode == 0, done.stderr[-2000:]
     rows, meta = read_sweep(remote)
     local_rows, _ = read_sweep(local)
@@ -171,11 +171,11 @@ def test_scheduler_option_gives_the_local_rows_and_sim(dask_cluster, tmp_path, p
     _same(rows, local_rows, rel=1e-12)
     # one row against `sim --set`, the same inputs on the command line
     r = next(r for r in rows if r["scenario"] == "different_time" and r["controller"] == "fl_lqr"
-             and r["road.speed"] == 15)  # fmt: skip
+             and r["road.speed"] == 15)
     metrics = tmp_path / "sim.json"
     done = subprocess.run([sys.executable, "-m", "susp_ros.sim", "--scenario", "different_time", "--controller",
                            "fl_lqr", "--duration", "1.5", "--set", "road.speed=15", "--metrics-json", str(metrics)],
-                          cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=120)  # fmt: skip
+                          cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     flat = study.flatten(json.loads(metrics.read_text()))
     compared = 0
@@ -230,14 +230,14 @@ def test_a_cluster_without_the_package_is_refused_in_one_line(tmp_path, lacking)
     # the premise: from tmp_path with that environment, the venv's Python cannot find the package
     probe = subprocess.run([sys.executable, "-S", "-c", "import importlib.util, sys; import distributed; "
                             "sys.exit(importlib.util.find_spec('susp_ros') is not None)"],
-                           cwd=tmp_path, env=bare, capture_output=True, text=True, timeout=60)  # fmt: skip
+                           cwd=tmp_path, env=bare, capture_output=True, text=True, timeout=60)
     assert probe.returncode == 0, "susp_ros is importable without PYTHONPATH: this test cannot hide it"
     scheduler_env, worker_env = (bare, _env()) if lacking == "scheduler" else (_env(), bare)
     out = tmp_path / "s.parquet"
     with _dask_processes(tmp_path / "dask.log", 1, scheduler_env, worker_env, cwd=tmp_path) as (address, _):
         done = subprocess.run([sys.executable, "-m", "susp_ros.sweep", "--scenarios", "same_time", "--controllers",
                                "passive", "--duration", "0.5", "--out", str(out), "--scheduler", address],
-                              cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=120)  # fmt: skip
+                              cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=120)
     assert done.returncode == 2, done.stderr[-2000:]
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"error: --scheduler {address}: "), done.stderr[-2000:]
@@ -260,12 +260,12 @@ def test_a_cluster_without_the_package_is_refused_in_one_line(tmp_path, lacking)
     (["--scenarios", "moon"], "moon"),
     (["--workers", "0"], "--workers 0"),
     (["--scheduler", "localhost:1"], "--scheduler"),
-])  # fmt: skip
+])
 def test_cli_refuses_before_any_work(tmp_path, extra, match):
     out = tmp_path / "x.parquet"
     args = ["--scenarios", "same_time", "--controllers", "passive", "--duration", "0.5", "--out", str(out), *extra]
     done = subprocess.run([sys.executable, "-m", "susp_ros.sweep", *args], cwd=ROOT, env=_env(), capture_output=True,
-                          text=True, timeout=60)  # fmt: skip
+                          text=True, timeout=60)
     assert done.returncode == 2
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error:") and match in lines[0], done.stderr
@@ -275,23 +275,23 @@ def test_cli_refuses_before_any_work(tmp_path, extra, match):
 def test_existing_output_is_not_overwritten_and_report_reads_a_sweep(tmp_path):
     out = tmp_path / "s.parquet"
     args = ["--scenarios", "same_time", "--controllers", "passive,bounded_hybrid", "--set", "road.speed=9,12",
-            "--duration", "1.0", "--out", str(out), "--workers", "1"]  # fmt: skip
+            "--duration", "1.0", "--out", str(out), "--workers", "1"]
     done = subprocess.run([sys.executable, "-m", "susp_ros.sweep", *args], cwd=ROOT, env=_env(), capture_output=True,
-                          text=True, timeout=180)  # fmt: skip
+                          text=True, timeout=180)
     assert done.returncode == 0, done.stderr[-2000:]
     before = out.read_bytes()
     again = subprocess.run([sys.executable, "-m", "susp_ros.sweep", "--scenarios", "same_time", "--controllers",
                             "passive", "--out", str(out)], cwd=ROOT, env=_env(), capture_output=True, text=True,
-                           timeout=60)  # fmt: skip
+                           timeout=60)
     assert again.returncode == 2 and "exists" in again.stderr and out.read_bytes() == before
     rep = subprocess.run([sys.executable, "-m", "susp_ros.sweep", "report", str(out), "--out", str(tmp_path / "rep")],
-                         cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=120)  # fmt: skip
+                         cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=120)
     assert rep.returncode == 0, rep.stderr
     md = (tmp_path / "rep" / "sweep.md").read_text()
     assert "## Against `road.speed`" in md and "| bounded_hybrid | 12 |" in md
     assert (tmp_path / "rep" / "sweep_road_speed.png").stat().st_size > 1000
     bad = subprocess.run([sys.executable, "-m", "susp_ros.sweep", "report", str(tmp_path / "rep" / "sweep.md")],
-                         cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=60)  # fmt: skip
+                         cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and bad.stderr.startswith("error:") and len(bad.stderr.strip().splitlines()) == 1
 
 
@@ -303,7 +303,7 @@ def test_ctrl_c_cancels_and_writes_nothing(dask_cluster, tmp_path):
                              "--duration", "20", "--out", str(out), "--scheduler", address, "--batch", "1"],
                             cwd=ROOT, env=_env(), stderr=subprocess.PIPE,
                             # a shell's background job inherits SIGINT ignored: Ctrl-C must reach the sweep
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # fmt: skip
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
     def states(dask_scheduler) -> list[str]:  # runs on the scheduler: the state of every task it holds
         return [ts.state for ts in dask_scheduler.tasks.values()]
@@ -336,18 +336,18 @@ def test_ctrl_c_cancels_and_writes_nothing(dask_cluster, tmp_path):
 def test_the_robustness_study_expands_to_its_grid(params):
     specs, inputs = study.load_study(ROOT / "config" / "studies" / "robustness.yaml", params)
     controllers = ["passive", "skyhook", "groundhook", "hybrid", "shadd", "clipped_lqr", "bounded_hybrid", "fl_lqr",
-                   "knee_hybrid"]  # fmt: skip
+                   "knee_hybrid"]
     roads = [f"iso8608:{c}:{s}" for c in "BCD" for s in (1, 2, 3)]
     speeds, masses, taus = [5.0, 10.0, 15.0, 20.0, 25.0], [9000.0, 12000.0, 15000.0], [0.0, 0.01, 0.02]
     expect = [{"scenario": r, "controller": c, "road.duration": 20.0, "vehicle.tire_contact": "unilateral",
                "road.speed": v, "vehicle.body_mass": m, "valve.time_constant": t}
-              for r in roads for c in controllers for v in speeds for m in masses for t in taus]  # fmt: skip
+              for r in roads for c in controllers for v in speeds for m in masses for t in taus]
     expect += [{"scenario": b, "controller": c, "valve.time_constant": t}
-               for b in ("same_time", "different_time") for c in controllers for t in taus]  # fmt: skip
+               for b in ("same_time", "different_time") for c in controllers for t in taus]
     assert len(specs) == 9 * 9 * 5 * 3 * 3 + 2 * 9 * 3 == 3699
     assert specs == expect
     assert inputs == ["scenario", "controller", "road.duration", "vehicle.tire_contact", "road.speed",
-                      "vehicle.body_mass", "valve.time_constant"]  # fmt: skip
+                      "vehicle.body_mass", "valve.time_constant"]
 
 
 def test_a_study_run_equals_sim_set_for_its_case(tmp_path):
@@ -357,7 +357,7 @@ def test_a_study_run_equals_sim_set_for_its_case(tmp_path):
     out = tmp_path / "s.parquet"
     args = ["--study", str(path), "--out", str(out), "--workers", "1"]
     done = subprocess.run([sys.executable, "-m", "susp_ros.sweep", *args], cwd=ROOT, env=_env(), capture_output=True,
-                          text=True, timeout=300)  # fmt: skip
+                          text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
     rows, meta = read_sweep(out)
     assert len(rows) == 1 and rows[0]["error"] is None and meta["study"] == str(path)
@@ -369,7 +369,7 @@ def test_a_study_run_equals_sim_set_for_its_case(tmp_path):
     done = subprocess.run([sys.executable, "-m", "susp_ros.sim", "--scenario", "iso8608:C:2", "--controller", "shadd",
                            "--set", "road.duration=1.5", "--set", "road.speed=15", "--set", "valve.time_constant=0.01",
                            "--metrics-json", str(metrics)], cwd=ROOT, env=_env(), capture_output=True, text=True,
-                          timeout=120)  # fmt: skip
+                          timeout=120)
     assert done.returncode == 0, done.stderr
     compared = 0
     for k, v in study.flatten(json.loads(metrics.read_text())).items():
@@ -388,13 +388,13 @@ def test_a_study_run_equals_sim_set_for_its_case(tmp_path):
      "grids.a.set.road.speed: must be at most 50"),
     ("controllers: [passive]\ngrids: {a: {scenarios: [same_time], set: {nope.x: 1}}}\n", "nope.x: unknown parameter"),
     ("controllers: [passive\n", "not YAML"),
-])  # fmt: skip
+])
 def test_a_bad_study_file_is_one_line_naming_the_file_and_key(tmp_path, text, match):
     path = tmp_path / "bad.yaml"
     path.write_text(text)
     out = tmp_path / "x.parquet"
     done = subprocess.run([sys.executable, "-m", "susp_ros.sweep", "--study", str(path), "--out", str(out)],
-                          cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=60)  # fmt: skip
+                          cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=60)
     assert done.returncode == 2
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"error: --study {path}: ") and match in lines[0], done.stderr
@@ -405,8 +405,8 @@ def test_study_and_grid_options_do_not_mix(tmp_path):
     out = tmp_path / "x.parquet"
     done = subprocess.run([sys.executable, "-m", "susp_ros.sweep", "--study", str(ROOT / "config" / "studies" /
                            "robustness.yaml"), "--controllers", "passive", "--out", str(out)], cwd=ROOT, env=_env(),
-                          capture_output=True, text=True, timeout=60)  # fmt: skip
+                          capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and "--controllers goes with it" in done.stderr and not out.exists()
     done = subprocess.run([sys.executable, "-m", "susp_ros.sweep", "--controllers", "passive", "--out", str(out)],
-                          cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=60)  # fmt: skip
+                          cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and "--scenarios: required (or --study FILE)" in done.stderr

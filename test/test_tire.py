@@ -13,11 +13,11 @@ import pytest
 from test_metrics import DT, KT, STATIC, _series
 
 from susp_ros.control import make_controller
-from susp_ros.core.metrics import compute_metrics
-from susp_ros.core.params import ConfigError, load_params, with_overrides
-from susp_ros.core.plant import Plant
 from susp_ros.engine.experiment import run
 from susp_ros.engine.simulate import simulate
+from susp_ros.model.metrics import compute_metrics
+from susp_ros.model.params import ConfigError, load_params, with_overrides
+from susp_ros.model.plant import Plant
 
 LIFT_M = 0.05  # the drop start: wheels this far above the unloaded tire, struts at equilibrium
 
@@ -52,7 +52,7 @@ def _wheel_accelerations_expected(plant: Plant, result, unilateral: bool) -> lis
     v = plant.params.vehicle
     out = []
     for z_w, z_r, f in zip(_absolute_wheels(plant, result), (result["z_lr"], result["z_rr"]),
-                           (result["f_l"], result["f_r"]), strict=True):  # fmt: skip
+                           (result["f_l"], result["f_r"]), strict=True):
         tire = v.tire_stiffness * (z_r - z_w)
         if unilateral:
             tire = np.where(z_w > z_r, 0.0, tire)
@@ -77,13 +77,13 @@ def test_a_dropped_wheel_flies_ballistically_until_it_lands():
     assert result["ddz_lw"][0] == pytest.approx(-v.gravity * (1.0 + v.body_mass / (2.0 * v.wheel_mass)), rel=1e-9)
     # the whole run, in the air and on the road, both wheels
     for got, expect in zip((result["ddz_lw"], result["ddz_rw"]),
-                           _wheel_accelerations_expected(plant, result, True), strict=True):  # fmt: skip
+                           _wheel_accelerations_expected(plant, result, True), strict=True):
         np.testing.assert_allclose(got, expect, rtol=1e-12, atol=1e-6)
     # the flight time of the metrics is the time the state was above the road
     metrics = compute_metrics(result.columns, dt_s=plant.period_s, impact_starts_s=(),
                               static_tire_load_n=plant.params.static_tire_load_n,
                               tire_stiffness_n_per_m=v.tire_stiffness, stroke_limit_m=plant.params.strut.stroke_limit,
-                              tire_contact="unilateral")  # fmt: skip
+                              tire_contact="unilateral")
     assert metrics["lift_off_time_s"]["left"] == pytest.approx(landed * plant.period_s)
     assert metrics["lift_off_time_s"]["right"] == pytest.approx(np.count_nonzero(z_rw > 0.0) * plant.period_s)
     assert metrics["min_tire_load_n"] >= 0.0 and metrics["wheel_lift_off_count"] >= 2
@@ -94,7 +94,7 @@ def test_the_linear_tire_pulls_the_lifted_wheel_down():
     plant = _plant("linear")
     result = _drop(plant)
     for got, expect in zip((result["ddz_lw"], result["ddz_rw"]),
-                           _wheel_accelerations_expected(plant, result, False), strict=True):  # fmt: skip
+                           _wheel_accelerations_expected(plant, result, False), strict=True):
         np.testing.assert_allclose(got, expect, rtol=1e-12, atol=1e-6)
     v = plant.params.vehicle
     ballistic0 = -v.gravity - result["f_l"][0] / v.wheel_mass
@@ -124,7 +124,7 @@ def test_iso_e_at_30_mps_the_unilateral_tire_never_pulls(controller):
         assert metrics["lift_off_time_s"][side] == pytest.approx(np.count_nonzero(airborne) * plant.period_s)
         assert metrics["lift_off_time_s"][side] > 0.1
     for got, expect in zip((result["ddz_lw"], result["ddz_rw"]),
-                           _wheel_accelerations_expected(plant, result, True), strict=True):  # fmt: skip
+                           _wheel_accelerations_expected(plant, result, True), strict=True):
         np.testing.assert_allclose(got, expect, rtol=1e-12, atol=1e-6)
 
 
@@ -133,7 +133,7 @@ def test_unilateral_metrics_clip_the_tire_load_at_zero():
     s = _series()
     s["z_lw"][100:110] = 2 * STATIC / KT
     kwargs = {"dt_s": DT, "impact_starts_s": (), "static_tire_load_n": STATIC, "tire_stiffness_n_per_m": KT,
-              "stroke_limit_m": 0.05}  # fmt: skip
+              "stroke_limit_m": 0.05}
     linear = compute_metrics(s, **kwargs)
     m = compute_metrics(s, **kwargs, tire_contact="unilateral")
     assert linear["min_tire_load_n"] == pytest.approx(-STATIC) and m["min_tire_load_n"] == 0.0

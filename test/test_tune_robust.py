@@ -7,10 +7,10 @@ import json
 
 import pytest
 
-from susp_ros import tune
-from susp_ros.core.params import load_params
+from susp_ros.analysis.tables import target_verdicts
+from susp_ros.apps import tune
 from susp_ros.engine import study
-from susp_ros.reporting import target_verdicts
+from susp_ros.model.params import load_params
 
 DESIGN = """\
 controllers: [passive]
@@ -35,7 +35,7 @@ def test_the_score_is_the_worst_target_margin_of_the_design_runs(tmp_path, contr
     design.write_text(DESIGN)
     out = tmp_path / "out"
     args = ["--controller", controller, "--objective", objective, "--design", str(design), "--samples", "0",
-            "--refine", "0", "--workers", "1", "--out", str(out)]  # fmt: skip
+            "--refine", "0", "--workers", "1", "--out", str(out)]
     assert tune.main(args) == 0
     doc = json.loads((out / f"tuning_{controller}_{objective}.json").read_text())
     p = load_params()
@@ -50,7 +50,7 @@ def test_the_score_is_the_worst_target_margin_of_the_design_runs(tmp_path, contr
     margins, wk = [], []
     for speed in (10.0, 20.0):
         spec = {"scenario": "iso8608:C:1", "road.duration": 2.0, "road.speed": speed,
-                "vehicle.tire_contact": "unilateral"}  # fmt: skip
+                "vehicle.tire_contact": "unilateral"}
         law, base = _row({**spec, "controller": controller, **values}), _row({**spec, "controller": "passive"})
         cols = ("wk_rms_body_acceleration", "dynamic_tire_load_rms_ratio.max", "peak_strut_travel_ratio")
         m = [100 * (law[c] / base[c]) - 100 * lim for c, lim in zip(cols, limit, strict=True)]

@@ -16,12 +16,12 @@ from scipy.integrate import solve_ivp
 
 from susp_ros.control import make_controller
 from susp_ros.control.base import Controller
-from susp_ros.core.layout import STATE_NAMES
-from susp_ros.core.params import ConfigError, with_overrides
-from susp_ros.core.plant import Plant
-from susp_ros.core.scenarios import make_road
 from susp_ros.engine.simulate import simulate
 from susp_ros.engine.stepper import APPLIED_L, APPLIED_R, N_CARRIED, PeriodStepper
+from susp_ros.model.layout import STATE_NAMES
+from susp_ros.model.params import ConfigError, with_overrides
+from susp_ros.model.plant import Plant
+from susp_ros.model.scenarios import make_road
 
 TAU = 0.01  # [s], the middle of a real proportional valve's 5-20 ms
 

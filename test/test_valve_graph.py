@@ -12,12 +12,12 @@ from helpers import Graph, next_domain
 
 from susp_ros.bag.reader import read_bag
 from susp_ros.bag.series import bag_columns
-from susp_ros.core.params import load_params, with_overrides
 from susp_ros.engine.experiment import run
 from susp_ros.engine.period import CSV_COLUMNS
-from susp_ros.graph import graph_spec
-from susp_ros.interface import topics as tp
-from susp_ros.interface.decode import orifice_from_msg, stamp_ns
+from susp_ros.model.params import load_params, with_overrides
+from susp_ros.ros.spec import graph_spec
+from susp_ros.wire import topics as tp
+from susp_ros.wire.decode import orifice_from_msg, stamp_ns
 
 pytestmark = pytest.mark.ros
 TAU = 0.01  # [s]

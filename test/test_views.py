@@ -1,16 +1,16 @@
-"""The plant's per-period messages (ros/views.py), without processes: which go out when, and what they hold."""
+"""The plant's per-period messages (ros/runtime/views.py), without processes: which go out when, and what they hold."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from susp_ros.core.params import load_params
-from susp_ros.core.plant import Plant, strut_forces
 from susp_ros.engine.period import COLUMN, N_COLUMNS, period_outputs
-from susp_ros.interface import topics as tp
-from susp_ros.ros import cdr
-from susp_ros.ros.views import PlantViews
+from susp_ros.model.params import load_params
+from susp_ros.model.plant import Plant, strut_forces
+from susp_ros.ros.runtime import cdr
+from susp_ros.ros.runtime.views import PlantViews
+from susp_ros.wire import topics as tp
 
 STATE_VIEWS = (tp.CLOCK, tp.BODY_ODOM, tp.ACCUMULATOR_LEFT, tp.ACCUMULATOR_RIGHT)
 APPLIED_VIEWS = (tp.BODY_ACCEL, tp.STRUTS, tp.ORIFICE_APPLIED)

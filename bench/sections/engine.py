@@ -19,11 +19,11 @@ import tempfile
 import numpy as np
 
 from susp_ros.control import make_controller
-from susp_ros.core.params import load_params
-from susp_ros.core.plant import Plant
-from susp_ros.core.road import Iso8608Road, road_on_grid
-from susp_ros.core.scenarios import make_road
 from susp_ros.engine.simulate import simulate
+from susp_ros.model.params import load_params
+from susp_ros.model.plant import Plant
+from susp_ros.model.road import Iso8608Road, road_on_grid
+from susp_ros.model.scenarios import make_road
 
 from .common import ROOT, Output, best_of
 
@@ -33,9 +33,9 @@ FIGURES = ("engine_rtf",)
 _FIRST_CALL_SNIPPET = """
 import time, json
 t0 = time.perf_counter()
-from susp_ros.core.params import load_params
-from susp_ros.core.plant import Plant
-from susp_ros.core.scenarios import make_road
+from susp_ros.model.params import load_params
+from susp_ros.model.plant import Plant
+from susp_ros.model.scenarios import make_road
 from susp_ros.engine.simulate import simulate
 from susp_ros.control import make_controller
 p = load_params(); plant = Plant(p); ctl = make_controller('fl_lqr', p, plant)
@@ -67,7 +67,7 @@ def _profile_compiled_loop(plant: Plant, ctl, n_periods: int) -> dict:
     from numba import njit
 
     from susp_ros.control import kernels as ck
-    from susp_ros.core.plant import derivative_into, rk4_period
+    from susp_ros.model.plant import derivative_into, rk4_period
 
     @njit
     def steps(x, c, n, area, substeps):

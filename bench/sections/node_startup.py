@@ -1,7 +1,7 @@
 """node_startup: how long each node takes to appear in the graph, and its memory once idle.
 
 For each executable (plant, controller, road, recorder, player), started alone as
-:func:`susp_ros.run.node_command` starts it in a graph run (the package's params file plus the
+:func:`susp_ros.apps.run.node_command` starts it in a graph run (the package's params file plus the
 node parameters it needs: the recorder a fresh bag directory, the player a 0.1 s bag recorded
 first by a lock-step graph run):
 
@@ -51,7 +51,7 @@ import threading
 import time
 from pathlib import Path
 
-from susp_ros.core.params import default_config_path
+from susp_ros.model.params import default_config_path
 from susp_ros.testing.domains import DomainLease
 
 from .common import ROOT, Output
@@ -87,7 +87,7 @@ class Observer:
             [sys.executable, str(ROOT / "bench" / "observe.py"), str(lifetime_s)], env=env,
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
             preexec_fn=_die_with_parent,
-        )  # fmt: skip
+        )
         threading.Thread(target=self._read, daemon=True).start()
 
     def _read(self) -> None:
@@ -183,7 +183,7 @@ def _node_parameters(node: str, tmp: Path, player_bag: Path, rep: int) -> dict[s
 
 
 def _measure(node: str, params: dict, env: dict[str, str], observer: Observer, log: Path) -> dict:
-    from susp_ros.run import node_command
+    from susp_ros.apps.run import node_command
 
     cmd = node_command(node, default_config_path(), params)
     with open(log, "w") as fh:
@@ -193,7 +193,7 @@ def _measure(node: str, params: dict, env: dict[str, str], observer: Observer, l
         t_up = observer.wait_event("up", node, t0, DISCOVERY_TIMEOUT_S, alive=lambda: proc.poll() is None)
         if t_up is None:
             raise RuntimeError(f"{node}: not in the graph after {DISCOVERY_TIMEOUT_S:g} s (exit {proc.poll()}): "
-                               + log.read_text()[-500:])  # fmt: skip
+                               + log.read_text()[-500:])
         time.sleep(max(0.0, t_up + IDLE_S - time.monotonic()))
         if proc.poll() is not None:
             raise RuntimeError(f"{node}: exited with {proc.returncode} while idle: " + log.read_text()[-500:])
@@ -205,7 +205,7 @@ def _measure(node: str, params: dict, env: dict[str, str], observer: Observer, l
         t_stop = time.monotonic()
         code = _stop(proc)
     gone = observer.wait_event("down", node, t_stop, 10.0)  # a clean graph for the next node
-    if f"susp_ros.ros.{node}_node".encode() not in cmdline:
+    if f"susp_ros.ros.nodes.{node}".encode() not in cmdline:
         raise RuntimeError(f"{node}: pid {proc.pid} runs {cmdline!r}, not the node")
     if not any(v.startswith(BOOTSTRAP_GUARD.encode() + b"=") for v in environ):
         raise RuntimeError(f"{node}: pid {proc.pid} has not been through the ROS wheels' bootstrapper")

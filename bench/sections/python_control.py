@@ -12,8 +12,8 @@ import time
 import numpy as np
 
 from susp_ros.control import make_controller
-from susp_ros.core.params import load_params
-from susp_ros.core.plant import Plant
+from susp_ros.model.params import load_params
+from susp_ros.model.plant import Plant
 
 from .common import Output
 from .reference import engine_time, ladder, one_shot_solve, reference_window

@@ -17,9 +17,9 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from susp_ros.config_edit import update_params_file
-from susp_ros.core.params import default_config_path
+from susp_ros.apps.config_edit import update_params_file
 from susp_ros.errors import SuspRosError
+from susp_ros.model.params import default_config_path
 
 from .common import Output
 from .rosgraph import drops, graph_run

@@ -14,7 +14,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from susp_ros.core.params import default_config_path
+from susp_ros.model.params import default_config_path
 from susp_ros.testing.domains import DomainLease
 
 from .common import ROOT, Output
@@ -25,8 +25,8 @@ FIGURES = ("recorder_max_msgs_per_s",)
 
 
 def run(quick: bool, out: Output) -> dict:
+    from susp_ros.apps.run import node_command
     from susp_ros.bag.reader import read_bag
-    from susp_ros.run import node_command
 
     seconds = 2.0 if quick else 10.0
     keep = kept_bag("recorder_flood")
@@ -34,10 +34,10 @@ def run(quick: bool, out: Output) -> dict:
     with DomainLease() as lease:  # held until both processes are gone
         env = node_env(lease.domain_id)
         rec = subprocess.Popen(node_command("recorder", default_config_path(), {"bag": str(bag)}), env=env,
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         try:
             flood = subprocess.run([sys.executable, str(ROOT / "bench" / "flood.py"), str(seconds)], env=env,
-                                   capture_output=True, text=True, timeout=120)  # fmt: skip
+                                   capture_output=True, text=True, timeout=120)
             if flood.returncode != 0:
                 raise RuntimeError(flood.stderr[-500:])
             sent = json.loads(flood.stdout)
@@ -59,7 +59,7 @@ def run(quick: bool, out: Output) -> dict:
     out.row("dropped in the flood", sent["sent"] - recorded)
     details = {"sent": sent["sent"], "recorded": recorded, "seconds": sent["seconds"], "mb": size_mb,
                "msgs_per_s": rate, "mb_per_s": size_mb / sent["seconds"],
-               "dropped": sent["sent"] - recorded}  # fmt: skip
+               "dropped": sent["sent"] - recorded}
     if keep is not None:
         details["bag"] = str(keep)
     return details

@@ -19,8 +19,8 @@ import statistics
 import tempfile
 from pathlib import Path
 
-from susp_ros.config_edit import update_params_file
-from susp_ros.core.params import default_config_path
+from susp_ros.apps.config_edit import update_params_file
+from susp_ros.model.params import default_config_path
 
 from .common import Output
 from .rosgraph import GraphRss, drops, graph_run, kept_bag
@@ -58,7 +58,7 @@ def _lockstep(duration: float, repeats: int) -> dict:
                 diag, counts = graph_run("lockstep", duration, keep_bag=bag, composed=mode == "composed")
             wall = float(diag["wall_s"])
             entry = {"wall_s": wall, "rtf": duration / wall, "drops": drops(diag, counts), "rss_mb": rss.peak_mb,
-                     "processes": rss.processes, "diagnostic": diag}  # fmt: skip
+                     "processes": rss.processes, "diagnostic": diag}
             if bag is not None:
                 entry["bag"] = str(bag)
             runs[mode].append(entry)
@@ -71,7 +71,7 @@ def _realtime(rate: float, duration: float, tmp: Path, name: str, clock: str = "
     update_params_file(config, {"sim.control_rate": rate})
     bag = kept_bag(name)
     diag, counts = graph_run("realtime", duration, config=config, keep_bag=bag, composed=True, clock=clock,
-                             timeout_s=90.0 + 3.0 * duration)  # fmt: skip
+                             timeout_s=90.0 + 3.0 * duration)
     entry = {
         "rate_hz": rate, "clock": clock, "duration_s": duration,
         "steps": int(diag["steps"]), "wall_s": float(diag["wall_s"]),
@@ -80,7 +80,7 @@ def _realtime(rate: float, duration: float, tmp: Path, name: str, clock: str = "
         "latency_p99_ms": float(diag.get("latency_p99_ms", "nan")),
         "latency_max_ms": float(diag.get("latency_max_ms", "nan")),
         "missed_ticks": int(diag["missed_ticks"]), "drops": drops(diag, counts), "diagnostic": diag,
-    }  # fmt: skip
+    }
     if bag is not None:
         entry["bag"] = str(bag)
     return entry
@@ -97,13 +97,13 @@ def run(quick: bool, out: Output) -> dict:
     out.figure("composed_rss_mb", rss["composed"])
     out.figure("separate_rss_mb", rss["separate"])
     out.row(f"lock-step RTF, {duration:g} s fl_lqr + recorder, separate / composed (median of {repeats})",
-            f"{rtf['separate']:.3f} / {rtf['composed']:.3f}", "x")  # fmt: skip
+            f"{rtf['separate']:.3f} / {rtf['composed']:.3f}", "x")
     for mode in MODES:
         out.row(f"  {mode}: RTF of each run", " / ".join(f"{r['rtf']:.3f}" for r in runs[mode]), "x")
     out.row("composed / separate (lock-step RTF)", speedup, "x")
     out.row("graph RSS, all its processes: separate / composed",
             f"{rss['separate']:.0f} ({runs['separate'][0]['processes']} processes) / {rss['composed']:.0f} "
-            f"({runs['composed'][0]['processes']})", "MB")  # fmt: skip
+            f"({runs['composed'][0]['processes']})", "MB")
     lockstep_drops = sum(r["drops"] for mode in MODES for r in runs[mode])
     out.row("messages missing from the lock-step bags", lockstep_drops)
 
@@ -117,7 +117,7 @@ def run(quick: bool, out: Output) -> dict:
         out.figure("composed_realtime_missed_steps", realtime["missed_ticks"])
         out.row(f"composed realtime 1 kHz, spin clock, {realtime['duration_s']:g} s: in time / p99 / missed ticks",
                 f"{realtime['in_time_fraction']:.4f} / {realtime['latency_p99_ms']:.3g} ms / "
-                f"{realtime['missed_ticks']}")  # fmt: skip
+                f"{realtime['missed_ticks']}")
         timer = _realtime(1000.0, 3.0 if quick else 20.0, tmp, "ros_composed_realtime_timer", clock="timer")
         out.row(f"  the same on the timer clock, {timer['duration_s']:g} s: in time / p99 / missed ticks",
                 f"{timer['in_time_fraction']:.4f} / {timer['latency_p99_ms']:.3g} ms / {timer['missed_ticks']}")
@@ -137,11 +137,11 @@ def run(quick: bool, out: Output) -> dict:
     best = max((r["rate_hz"] for r in rates if held(r)), default=0.0)
     out.figure("composed_max_rate_hz_995", best)
     out.row(f"composed: highest rate with >= {100 * IN_TIME_TARGET:g} % of commands in time and of ticks on time",
-            best, "Hz")  # fmt: skip
+            best, "Hz")
     realtime_drops = sum(r["drops"] for r in rates) + timer["drops"]
     out.row("messages missing from the realtime bags", realtime_drops)
     return {
         "duration_s": duration, "repeats": repeats, "runs": runs, "rtf": rtf, "speedup": speedup, "rss_mb": rss,
         "drops": lockstep_drops + realtime_drops, "in_time_target": IN_TIME_TARGET, "realtime": rates,
         "max_rate_hz_995": best, "realtime_timer": timer,
-    }  # fmt: skip
+    }

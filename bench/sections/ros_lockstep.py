@@ -35,4 +35,4 @@ def run(quick: bool, out: Output) -> dict:
     out.row("state -> command latency p50", p50, "ms")
     out.row("messages missing from the bags", lost)
     return {"duration_s": duration, "repeats": repeats, "rtf": rtf, "drops": lost, "runs": runs,
-            "wall_s": statistics.median(r["wall_s"] for r in runs), "diagnostic": runs[-1]["diagnostic"]}  # fmt: skip
+            "wall_s": statistics.median(r["wall_s"] for r in runs), "diagnostic": runs[-1]["diagnostic"]}

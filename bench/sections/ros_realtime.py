@@ -37,7 +37,7 @@ def run(quick: bool, out: Output) -> dict:
     out.figure("recorder_drops_1khz", lost)
     out.row(f"commands in time, {duration:g} s at 1 kHz", fraction)
     out.row("latency p50 / p99 / max", f"{diag.get('latency_p50_ms')} / {p99} / "
-            f"{diag.get('latency_max_ms')}", "ms")  # fmt: skip
+            f"{diag.get('latency_max_ms')}", "ms")
     out.row("missed plant ticks", missed)
     out.row("recorder drops at 1 kHz (all topics)", lost)
     details = {"duration_s": duration, "diagnostic": diag, "drops": lost}

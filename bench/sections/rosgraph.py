@@ -3,7 +3,7 @@ diagnostic, messages missing from its bag, and the environment of a lone ROS pro
 
 Every graph (and every ROS process a section starts) runs on a ROS_DOMAIN_ID leased from
 :mod:`susp_ros.testing.domains` for that graph alone, with the loopback-only DDS environment of
-:func:`susp_ros.ros.env.ros_env`; the benchmark process itself never initializes rclpy.
+:func:`susp_ros.ros.runtime.env.ros_env`; the benchmark process itself never initializes rclpy.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import tempfile
 import threading
 from pathlib import Path
 
-from susp_ros.ros.env import ros_env
+from susp_ros.ros.runtime.env import ros_env
 from susp_ros.testing.domains import DomainLease
 
 from .common import ROOT
@@ -59,19 +59,19 @@ def graph_run(
     """One recorded ``different_time`` / ``fl_lqr`` graph run; (final plant diagnostic, counts per topic).
 
     ``config`` is the params file (default: the package's), ``timeout_s`` the bound of
-    :func:`susp_ros.run.run_graph` (default: its own), ``composed``: every node in one process
+    :func:`susp_ros.apps.run.run_graph` (default: its own), ``composed``: every node in one process
     (``run --composed``), else one process each; ``clock``: the realtime plant's. The bag is
     deleted once read, unless ``keep_bag`` names where it goes (it must not exist yet); a failed
     run keeps it, with the node logs, for a look.
     """
+    from susp_ros.apps.run import run_graph
     from susp_ros.bag.reader import read_bag
-    from susp_ros.run import run_graph
 
     bag = keep_bag or Path(tempfile.mkdtemp(prefix="bench_ros_")) / f"{mode}"
     with DomainLease() as lease:  # a domain of its own for this one graph
         status = run_graph("different_time", "fl_lqr", bag, mode=mode, duration_s=duration, config=config,
                            domain_id=lease.domain_id, timeout_s=timeout_s, quiet=True, composed=composed,
-                           clock=clock)  # fmt: skip
+                           clock=clock)
     if status != 0:
         raise RuntimeError(f"graph run ({mode}) failed; bag in {bag}")
     diag, counts = final_diag(bag), read_bag(bag).counts
@@ -93,7 +93,7 @@ def _rss_mb(pid: int) -> float:
 
 def _graph_children() -> list[int]:
     """The ROS processes this one started (``python -m susp_ros.ros.<node>``: the graph's, as
-    :func:`susp_ros.run.run_graph` runs in-process; not, say, multiprocessing's resource tracker)."""
+    :func:`susp_ros.apps.run.run_graph` runs in-process; not, say, multiprocessing's resource tracker)."""
     me, out = os.getpid(), []
     for entry in Path("/proc").iterdir():
         if entry.name.isdigit():

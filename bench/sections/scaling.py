@@ -14,11 +14,11 @@ import time
 import numpy as np
 
 from susp_ros.control import make_controller
-from susp_ros.core.params import load_params
-from susp_ros.core.plant import Plant
-from susp_ros.core.road import road_on_grid
-from susp_ros.core.scenarios import make_road
 from susp_ros.engine.simulate import simulate
+from susp_ros.model.params import load_params
+from susp_ros.model.plant import Plant
+from susp_ros.model.road import road_on_grid
+from susp_ros.model.scenarios import make_road
 
 from .common import Output, best_of
 

@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from susp_ros.core.plant import Plant
+from susp_ros.model.plant import Plant
 
 from .common import Output
 from .reference import ACCURACY_M, ATOL_PER_RTOL, engine_time, ladder, one_shot_solve, reference_window

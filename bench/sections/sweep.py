@@ -2,7 +2,7 @@
 
 The same runs (class C roads, seeds 0..n/2-1, passive and fl_lqr: 200 runs of 20 s; 20 of 5 s
 with --quick) through :func:`susp_ros.engine.study.run_one` one after the other, then through
-:func:`susp_ros.sweep.cluster.map_runs` on a local cluster of 2 worker processes (127.0.0.1, one thread
+:func:`susp_ros.studies.cluster.map_runs` on a local cluster of 2 worker processes (127.0.0.1, one thread
 each), started and warmed up (both laws once on every worker: numba's cache) before the clock starts;
 the start-up is reported apart. Headline: the sweep's speed-up (ideal 2x on two cores). The two
 sets of rows must be equal.
@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import time
 
-from susp_ros.core.params import load_params
 from susp_ros.engine import study
+from susp_ros.model.params import load_params
 
 from .common import Output
 
@@ -25,7 +25,7 @@ WORKERS = 2
 def run(quick: bool, out: Output) -> dict:
     from distributed import Client
 
-    from susp_ros.sweep.cluster import local_cluster, map_runs
+    from susp_ros.studies.cluster import local_cluster, map_runs
 
     n_runs, duration = (20, 5.0) if quick else (200, 20.0)
     params = load_params()
@@ -65,4 +65,4 @@ def run(quick: bool, out: Output) -> dict:
     per_task_ms = 1e3 * max(0.0, t_sweep - t_serial / WORKERS) / max(1, -(-len(specs) // batch))
     out.row("overhead per task (sweep - serial/workers, per task)", per_task_ms, "ms")
     return {"runs": len(specs), "duration_s": duration, "workers": WORKERS, "batch": batch, "serial_s": t_serial,
-            "sweep_s": t_sweep, "speedup": speedup, "cluster_start_s": t_start, "same_results": same}  # fmt: skip
+            "sweep_s": t_sweep, "speedup": speedup, "cluster_start_s": t_start, "same_results": same}

@@ -20,8 +20,8 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..interface.graph import EXTERNAL, EXTERNAL_NODE_KEY
-from ..interface.topics import CONFIG, JOINT_STATES
+from susp_ros.wire.conventions import EXTERNAL, EXTERNAL_NODE_KEY
+from susp_ros.wire.topics import CONFIG, JOINT_STATES
 
 CONFIG_TOPIC = CONFIG.name
 STATE_TOPIC = JOINT_STATES.name
@@ -153,7 +153,7 @@ def with_external_controller(
     (fully qualified node names, as the graph lists the command topic's publishers).
 
     A run without the package's controller has no ``controller`` report: its controller is then
-    :data:`~susp_ros.interface.graph.EXTERNAL`, and :data:`~susp_ros.interface.graph.EXTERNAL_NODE_KEY`
+    :data:`~susp_ros.wire.conventions.EXTERNAL`, and :data:`~susp_ros.wire.conventions.EXTERNAL_NODE_KEY`
     names the node(s) that commanded. With a controller report (or no commander heard) nothing changes.
     """
     out = {node: dict(values) for node, values in reports.items()}

@@ -29,7 +29,7 @@ from mcap.records import Channel, Chunk, Footer, Header, McapRecord, Message, Me
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap_ros2.decoder import DecoderFactory
 
-from ..errors import InputError
+from susp_ros.errors import InputError
 
 METADATA_FILE = 'metadata.yaml'
 ROOT_KEY = 'rosbag2_bagfile_information'

@@ -51,7 +51,7 @@ from mcap.reader import SeekingReader
 from mcap.records import Attachment, Channel, Chunk, DataEnd, Header, Message, Metadata, Schema
 from mcap.writer import CompressionType, Writer
 
-from .labels import (
+from susp_ros.bag.labels import (
     CONFIG_TOPIC,
     STATE_TOPIC,
     StateStamps,
@@ -61,7 +61,7 @@ from .labels import (
     reports_from_statuses,
     reports_in_mcap,
 )
-from .reader import (
+from susp_ros.bag.reader import (
     MCAP_MAGIC,
     METADATA_FILE,
     ROOT_KEY,
@@ -71,7 +71,7 @@ from .reader import (
     _open_mcap,
     iter_complete_records,
 )
-from .writer import NS_MAX, build_metadata, dump_yaml, write_metadata_yaml
+from susp_ros.bag.writer import NS_MAX, build_metadata, dump_yaml, write_metadata_yaml
 
 ORIG_SUFFIX = '.orig'  # the damaged original is kept as <file>.orig beside the repaired file
 _TMP_SUFFIX = '.recover.tmp'

@@ -13,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.layout import ROW_COLUMNS, STATE_NAMES
-from ..interface import topics as tp
-from ..interface.decode import road_from_msg, stamp_ns
-from .reader import Bag, BagError, read_bag
+from susp_ros.bag.reader import Bag, BagError, read_bag
+from susp_ros.model.layout import ROW_COLUMNS, STATE_NAMES
+from susp_ros.wire import topics as tp
+from susp_ros.wire.decode import road_from_msg, stamp_ns
 
 
 def run_info(bag: Bag) -> dict[str, str]:
@@ -98,7 +98,7 @@ class RecordedSeries:
         telemetry_rate 0): each one's median spacing is the state's. A bag cut short may lack
         the views of its last period and still be one."""
         spacing = {topic: np.median(np.diff(self.stamps(topic))) if len(self.values[topic]) > 1 else None
-                   for topic in _REQUIRED}  # fmt: skip
+                   for topic in _REQUIRED}
         return len(set(spacing.values())) == 1
 
     def columns(self) -> Columns:

@@ -2,20 +2,20 @@
 
 from __future__ import annotations
 
-from ..core.params import Params
-from ..core.plant import Plant
-from ..errors import InputError
-from .base import Command, Controller, PassiveController
-from .baselines import (
+from susp_ros.control.base import Command, Controller, PassiveController
+from susp_ros.control.baselines import (
     ClippedLqrController,
     GroundhookController,
     HybridController,
     MixedShAddController,
     SkyhookController,
 )
-from .bounded_hybrid import BoundedHybridController
-from .fl_lqr import FlLqrController
-from .knee_hybrid import KneeHybridController
+from susp_ros.control.bounded_hybrid import BoundedHybridController
+from susp_ros.control.fl_lqr import FlLqrController
+from susp_ros.control.knee_hybrid import KneeHybridController
+from susp_ros.errors import InputError
+from susp_ros.model.params import Params
+from susp_ros.model.plant import Plant
 
 CONTROLLERS: dict[str, type[Controller]] = {
     "passive": PassiveController,

@@ -13,10 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.layout import N_STATE
-from ..core.params import Params
-from ..core.plant import Plant, u_pair
-from . import kernels
+from susp_ros.control import kernels
+from susp_ros.model.layout import N_STATE
+from susp_ros.model.params import Params
+from susp_ros.model.plant import Plant, u_pair
 
 
 @dataclass(frozen=True)

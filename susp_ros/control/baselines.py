@@ -16,11 +16,11 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-from ..core.params import Params
-from ..core.plant import N_STATE, Plant, static_forces
-from . import kernels
-from .base import Controller
-from .lqr import WeightError
+from susp_ros.control import kernels
+from susp_ros.control.base import Controller
+from susp_ros.control.lqr import WeightError
+from susp_ros.model.params import Params
+from susp_ros.model.plant import N_STATE, Plant, static_forces
 
 
 class SkyhookController(Controller):

@@ -38,8 +38,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import kernels
-from .base import Controller
+from susp_ros.control import kernels
+from susp_ros.control.base import Controller
 
 #: Search space of ``python -m susp_ros.tune --controller bounded_hybrid``: (config key, low, high), linear.
 TUNING_SPACE: tuple[tuple[str, float, float], ...] = (

@@ -21,11 +21,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.params import Params
-from ..core.plant import Plant
-from . import kernels
-from .base import Controller
-from .lqr import lqr_gain
+from susp_ros.control import kernels
+from susp_ros.control.base import Controller
+from susp_ros.control.lqr import lqr_gain
+from susp_ros.model.params import Params
+from susp_ros.model.plant import Plant
 
 
 class FlLqrController(Controller):

@@ -8,7 +8,7 @@ so every path gives the same numbers by construction.
 Arguments shared by the kernels:
 
 ``x``     state in equilibrium coordinates (docs/model.md 1), shape (8,).
-``c``     plant constant vector (:func:`susp_ros.core.hydraulics.pack_constants`).
+``c``     plant constant vector (:func:`susp_ros.model.hydraulics.pack_constants`).
 ``kp``    controller constant vector, slots :data:`AREA_MIN` ... :data:`BH_ROLL_REL`,
           built by :func:`pack_controller_constants`.
 ``gain``  state-feedback gain, shape (2, 8), C-contiguous (zeros when unused).
@@ -26,11 +26,11 @@ import math
 import numpy as np
 from numba import njit
 
-from ..core import hydraulics as hy
-from ..core.hydraulics import A_HALF, J_ROLL, M_B, G
-from ..core.layout import DTHETA, DZ_B, DZ_LW, DZ_RW, N_STATE
-from ..core.params import Params
-from ..core.plant import static_forces, strut_forces, strut_kinematics, u_pair
+from susp_ros.model import hydraulics as hy
+from susp_ros.model.hydraulics import A_HALF, J_ROLL, M_B, G
+from susp_ros.model.layout import DTHETA, DZ_B, DZ_LW, DZ_RW, N_STATE
+from susp_ros.model.params import Params
+from susp_ros.model.plant import static_forces, strut_forces, strut_kinematics, u_pair
 
 # Index of each constant in ``kp``.
 AREA_MIN, AREA_MAX, AREA_NOMINAL, VELOCITY_THRESHOLD = 0, 1, 2, 3
@@ -195,7 +195,7 @@ def _clip(v: float, lo: float, hi: float) -> float:
 
 @njit(cache=True, error_model="numpy")
 def least_squares_forces(t_l: float, t_r: float, lo_l: float, hi_l: float, lo_r: float, hi_r: float,
-                         c: np.ndarray, heave_priority: float) -> tuple:  # fmt: skip
+                         c: np.ndarray, heave_priority: float) -> tuple:
     """The feasible damping forces (F_l, F_r) in [lo_l, hi_l] x [lo_r, hi_r] that best realize the
     demand (t_l, t_r): least squares of the body accelerations they miss by,
     p (e_heave / m_b)^2 + (1 - p) (a e_roll / J)^2, with e_heave = (F_l + F_r) - (t_l + t_r) [N] and

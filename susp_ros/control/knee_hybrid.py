@@ -34,8 +34,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import kernels
-from .bounded_hybrid import BoundedHybridController
+from susp_ros.control import kernels
+from susp_ros.control.bounded_hybrid import BoundedHybridController
 
 #: Search space of ``python -m susp_ros.tune --controller knee_hybrid``: (config key, low, high), linear.
 TUNING_SPACE: tuple[tuple[str, float, float], ...] = (

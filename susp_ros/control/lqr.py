@@ -14,9 +14,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..core.params import Params
-from ..core.rules import plain, short_repr
-from ..errors import InputError
+from susp_ros.errors import InputError
+from susp_ros.model.params import Params
+from susp_ros.model.rules import plain, short_repr
 
 
 class WeightError(InputError):

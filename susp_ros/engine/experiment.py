@@ -11,15 +11,15 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..control import kernels, make_controller
-from ..core.layout import STATE_NAMES
-from ..core.metrics import compute_metrics
-from ..core.params import Params
-from ..core.plant import Plant
-from ..core.scenarios import make_road
-from .period import RunResult
-from .simulate import simulate
-from .stepper import DivergedError
+from susp_ros.control import kernels, make_controller
+from susp_ros.engine.period import RunResult
+from susp_ros.engine.simulate import simulate
+from susp_ros.engine.stepper import DivergedError
+from susp_ros.model.layout import STATE_NAMES
+from susp_ros.model.metrics import compute_metrics
+from susp_ros.model.params import Params
+from susp_ros.model.plant import Plant
+from susp_ros.model.scenarios import make_road
 
 __all__ = ["DivergedError", "check_finite_run", "run", "run_metrics"]
 

@@ -20,10 +20,10 @@ from collections.abc import Callable
 import numpy as np
 from numba import njit
 
-from ..control import kernels as ck
-from ..core.plant import Plant
-from .period import RunResult, check_duration_s
-from .stepper import measured, plant_period, run_result, start_run
+from susp_ros.control import kernels as ck
+from susp_ros.engine.period import RunResult, check_duration_s
+from susp_ros.engine.stepper import measured, plant_period, run_result, start_run
+from susp_ros.model.plant import Plant
 
 __all__ = ["run_periods", "simulate_fast", "supports"]
 
@@ -58,7 +58,7 @@ def run_periods(
         s, _ = plant_period(
             s, area_l, area_r, False, zl[k], zr[k], zl[j], zr[j], k, times[k], k == last, period, substeps, c,
             area_nominal, data[k], counts,
-        )  # fmt: skip
+        )
     return s
 
 
@@ -98,7 +98,7 @@ def simulate_fast(
     for k0 in range(0, n_rows, chunk):
         k1 = min(k0 + chunk, n_rows)
         s = run_periods(spec.kind, spec.kp, spec.gain, stepper.c, s, times, zl, zr, stepper.period_s, stepper.substeps,
-                        stepper.area_nominal_m2, k0, k1, data, stepper.counts)  # fmt: skip
+                        stepper.area_nominal_m2, k0, k1, data, stepper.counts)
         if progress is not None:
             progress(min(k1, n_steps) / n_steps if n_steps else 1.0)
     return run_result(data, stepper, plant, controller, road, scenario)

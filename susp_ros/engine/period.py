@@ -1,7 +1,7 @@
 """The row of a control period, compiled, and the result of a run.
 
 :func:`period_outputs` writes the row of t_k (:data:`ROW_COLUMNS`, indices of
-:mod:`susp_ros.core.layout`): x_k, the accelerations and strut quantities the areas held over
+:mod:`susp_ros.model.layout`): x_k, the accelerations and strut quantities the areas held over
 [t_k, t_k+1) produce at t_k, the road at t_k, the command and the fallback flag. When each
 row is written and what comes next is the period stepper's business
 (:mod:`susp_ros.engine.stepper`). :data:`CSV_COLUMNS` is the subset (and order) of the CSV
@@ -15,10 +15,10 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ..core import layout as L
-from ..core.layout import COLUMN, CSV_COLUMNS, N_COLUMNS, N_STATE, ROW_COLUMNS
-from ..core.plant import dynamics_into, strut_forces, strut_kinematics
-from ..core.rules import check_duration as check_duration_s
+from susp_ros.model import layout as L
+from susp_ros.model.layout import COLUMN, CSV_COLUMNS, N_COLUMNS, N_STATE, ROW_COLUMNS
+from susp_ros.model.plant import dynamics_into, strut_forces, strut_kinematics
+from susp_ros.model.rules import check_duration as check_duration_s
 
 __all__ = [
     "COLUMN",

@@ -14,10 +14,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..core.plant import Plant
-from .fastloop import simulate_fast, supports
-from .period import RunResult, check_duration_s
-from .stepper import measured, run_result, start_run
+from susp_ros.engine.fastloop import simulate_fast, supports
+from susp_ros.engine.period import RunResult, check_duration_s
+from susp_ros.engine.stepper import measured, run_result, start_run
+from susp_ros.model.plant import Plant
 
 ENGINES = ("auto", "python", "compiled")
 

@@ -11,7 +11,7 @@ Every closed loop — the offline Python loop (:mod:`.simulate`), the compiled l
    (:func:`susp_ros.control.kernels.command_areas`) directly: rule 3 never lets it see a
    state that is not finite.
 2. **Period** (the plant's half, :func:`plant_period`). The row of t_k
-   (:mod:`susp_ros.core.layout`): x_k, what the areas the plant has at t_k produce there, the
+   (:mod:`susp_ros.model.layout`): x_k, what the areas the plant has at t_k produce there, the
    road at t_k, u = what those areas amount to (docs/model.md 6) and the fallback flag. On the
    last row that is all; otherwise RK4 (docs/model.md 10) takes x_k to x_k+1 with the road
    interpolated linearly from t_k to t_k+1. The valve: with ``valve.time_constant`` tau = 0
@@ -42,12 +42,12 @@ import math
 import numpy as np
 from numba import njit
 
-from ..core.hydraulics import TAU_VALVE
-from ..core.layout import N_COLUMNS, N_STATE, ROW_COLUMNS, STATE_NAMES
-from ..core.plant import Plant, lagged_area, rk4_into, static_forces, strut_forces, u_pair
-from ..core.road import road_on_grid
-from ..errors import InputError, SuspRosError
-from .period import RunResult, period_outputs
+from susp_ros.engine.period import RunResult, period_outputs
+from susp_ros.errors import InputError, SuspRosError
+from susp_ros.model.hydraulics import TAU_VALVE
+from susp_ros.model.layout import N_COLUMNS, N_STATE, ROW_COLUMNS, STATE_NAMES
+from susp_ros.model.plant import Plant, lagged_area, rk4_into, static_forces, strut_forces, u_pair
+from susp_ros.model.road import road_on_grid
 
 __all__ = [
     "APPLIED_L",
@@ -125,7 +125,7 @@ def _step(
     tau = c[TAU_VALVE]
     y = s.copy()
     rk4_into(y, area_l, area_r, s[APPLIED_L], s[APPLIED_R], tau, road0_l, road0_r, road1_l, road1_r, period,
-             substeps, c)  # fmt: skip
+             substeps, c)
     if tau > 0.0:
         decay = math.exp(-period / tau)
         y[APPLIED_L] = lagged_area(area_l, s[APPLIED_L], decay)
@@ -166,9 +166,9 @@ def plant_period(
     road0_l, road0_r, road1_l, road1_r : road heights [m, absolute] at t_k and t_k+1.
     k, t : the period's index and its time t_k [s]; last : the last row (no step).
     period : the control period [s]; substeps : RK4 steps per period.
-    c : the plant's packed constants (:attr:`susp_ros.core.plant.Plant.c`), the valve's tau among them.
+    c : the plant's packed constants (:attr:`susp_ros.model.plant.Plant.c`), the valve's tau among them.
     area_nominal : the passive (nominal) orifice area [m^2] of the redo.
-    row : :data:`susp_ros.core.layout.N_COLUMNS` floats, written.
+    row : :data:`susp_ros.model.layout.N_COLUMNS` floats, written.
     counts : the counts vector of a :class:`PeriodStepper`, updated.
 
     Returns
@@ -264,7 +264,7 @@ class PeriodStepper:
             s, float(areas_m2[0]), float(areas_m2[1]), bool(fallback), float(road_start_m[0]),
             float(road_start_m[1]), float(road_end_m[0]), float(road_end_m[1]), k, t, last, self.period_s,
             self.substeps, self.c, self.area_nominal_m2, row, self.counts,
-        )  # fmt: skip
+        )
 
     @property
     def redone_periods(self) -> int:
@@ -311,7 +311,7 @@ def start_run(plant: Plant, road, duration_s: float, x0: np.ndarray | None) -> t
 
 def run_result(data: np.ndarray, stepper: PeriodStepper, plant: Plant, controller, road, scenario: str) -> RunResult:
     """The :class:`~susp_ros.engine.period.RunResult` of a finished loop; its columns are views
-    of ``data`` (rows x :data:`~susp_ros.core.layout.ROW_COLUMNS`), its counts the stepper's."""
+    of ``data`` (rows x :data:`~susp_ros.model.layout.ROW_COLUMNS`), its counts the stepper's."""
     return RunResult(
         columns={name: data[:, i] for i, name in enumerate(ROW_COLUMNS)},
         scenario=scenario,

@@ -22,11 +22,11 @@ from typing import Any
 
 import yaml
 
-from ..control import CONTROLLERS
-from ..core.params import Params, with_overrides
-from ..core.scenarios import make_road
-from ..errors import InputError, SuspRosError
-from .experiment import run
+from susp_ros.control import CONTROLLERS
+from susp_ros.engine.experiment import run
+from susp_ros.errors import InputError, SuspRosError
+from susp_ros.model.params import Params, with_overrides
+from susp_ros.model.scenarios import make_road
 
 INPUT_COLUMNS = ("scenario", "controller")
 

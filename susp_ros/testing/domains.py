@@ -8,7 +8,7 @@ the holding process dies (even by SIGKILL), so a crashed process never leaves a 
 Range: the allocator hands out ``ALLOC_MIN..ALLOC_MAX`` = 1..232, the whole range rcl /
 rmw_fastrtps accept (the RTPS port formula 7400 + 250 * id must stay below 65536), except the
 ids in :data:`RESERVED`: 0 (the ROS default, where any stray ``ros2`` command lands) and 77
-(``susp_ros.interface.graph.DEFAULT_DOMAIN_ID``, the domain ``python -m susp_ros.run`` and the README's
+(``susp_ros.wire.conventions.DEFAULT_DOMAIN_ID``, the domain ``python -m susp_ros.run`` and the README's
 ``ros2 topic echo`` instructions use).  Those two are never leased, so a graph a user starts by
 hand on them cannot meet a leased one.  ``SUSP_ROS_DOMAIN_RANGE=LO-HI`` narrows the default
 range (for a machine where other software owns some ids); explicit ``lo``/``hi`` arguments win.
@@ -43,8 +43,8 @@ import stat
 import threading
 from pathlib import Path
 
-from ..interface.graph import DEFAULT_DOMAIN_ID
-from ..ros.env import DOMAIN_ID_MAX, DOMAIN_ID_MIN
+from susp_ros.ros.runtime.env import DOMAIN_ID_MAX, DOMAIN_ID_MIN
+from susp_ros.wire.conventions import DEFAULT_DOMAIN_ID
 
 ALLOC_MIN = 1
 ALLOC_MAX = DOMAIN_ID_MAX

@@ -34,10 +34,10 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 sys.path.insert(0, str(ROOT))
 
-from susp_ros.core.params import default_config_path  # noqa: E402
-from susp_ros.graph import graph_spec  # noqa: E402
-from susp_ros.ros.env import ros_env  # noqa: E402
-from susp_ros.run import node_command  # noqa: E402
+from susp_ros.apps.run import node_command  # noqa: E402
+from susp_ros.model.params import default_config_path  # noqa: E402
+from susp_ros.ros.runtime.env import ros_env  # noqa: E402
+from susp_ros.ros.spec import graph_spec  # noqa: E402
 from susp_ros.testing.domains import DomainLease  # noqa: E402
 
 SCENARIO, CONTROLLER, DURATION_S = "iso8608:C:1", "fl_lqr", 0.05
@@ -48,7 +48,7 @@ SAMPLES = (
     ("/clock", 0), ("/clock", 30), ("/suspension/joint_states", 0), ("/suspension/joint_states", 30),
     ("/suspension/joint_states", -1), ("/suspension/orifice/command", 0), ("/suspension/orifice/command", 30),
     ("/suspension/road", 1), ("/suspension/body/odom", 30),
-)  # fmt: skip
+)
 
 
 def record(bag: Path) -> None:
@@ -139,7 +139,7 @@ def truncate(src: Path, dst: Path) -> dict:
     except (McapError, EOFError, ValueError):
         pass
     return {"bytes": cut, "of_bytes": len(data), "complete_chunks": middle,
-            "counts": dict(sorted(counts.items()))}  # fmt: skip
+            "counts": dict(sorted(counts.items()))}
 
 
 def main() -> int:
@@ -153,7 +153,7 @@ def main() -> int:
     TRUNCATED.mkdir()
     doc = {
         "recorded": {"scenario": SCENARIO, "controller": CONTROLLER, "mode": "lockstep", "duration_s": DURATION_S,
-                     "chunk_bytes": CHUNK_BYTES},  # fmt: skip
+                     "chunk_bytes": CHUNK_BYTES},
         "whole": expected_whole(WHOLE),
         "truncated": truncate(mcap, TRUNCATED / mcap.name),
     }

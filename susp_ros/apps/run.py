@@ -1,0 +1,308 @@
+"""The main job on the ROS graph: one run as separate processes, recorded to a bag.
+
+    python -m susp_ros.run --scenario S --controller C --bag bags/NAME|none
+                           [--mode lockstep|realtime] [--duration SECONDS] [--config FILE]
+                           [--cpus auto|off] [--composed] [--clock timer|spin]
+
+Checks the request (params file, controller, scenario, mode, duration, bag target:
+:func:`susp_ros.ros.spec.check_request`), then starts recorder, road, controller and plant (the same
+executables ``ros2 run susp_ros <node>`` runs, with one run id) on one ROS domain with the
+loopback-only DDS profile, waits for the plant to finish and the recorder to close the bag,
+stops every process cleanly and exits non-zero if any node failed, naming the node that failed
+first. ``--bag none`` runs without a recorder. ``--controller external`` starts no controller: the
+user's own node, on the same domain, is the controller (docs/controller.md). ``--composed`` runs
+the same nodes in one process and one executor (``ros2 run susp_ros graph``,
+:mod:`susp_ros.ros.nodes.composed`) instead of one process each.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from susp_ros.apps.cli import ArgumentParser, user_errors
+from susp_ros.control import CONTROLLERS
+from susp_ros.model.params import default_config_path, load_params
+from susp_ros.model.rules import check_duration
+from susp_ros.ros.runtime.cpus import CPU_MODES
+from susp_ros.ros.runtime.env import ros_env
+from susp_ros.ros.runtime.node_main import SHUTDOWN_ACK_WAIT_S
+from susp_ros.ros.runtime.parameters import check_params_files
+from susp_ros.ros.spec import (
+    NODE_ORDER,
+    ProcessSpec,
+    check_bag_target,
+    check_request,
+    graph_processes,
+    graph_spec,
+    ros_args,
+)
+from susp_ros.wire.conventions import CLOCKS, DEFAULT_DOMAIN_ID, EXTERNAL, MODES, NO_BAG
+
+NODES = NODE_ORDER
+__all__ = ["NODES", "STOP_GRACE_S", "check_bag_target", "main", "node_command", "process_command", "run_graph",
+           "stop_all"]
+
+
+@dataclass
+class GraphRun:
+    """Processes of one run (by executable: a node's name, or ``graph``), the nodes each runs, and
+    where their logs go."""
+
+    procs: dict[str, subprocess.Popen] = field(default_factory=dict)
+    logs: dict[str, Path] = field(default_factory=dict)
+    nodes: dict[str, tuple[str, ...]] = field(default_factory=dict)
+
+    def what(self, process: str) -> str:
+        """A process as the run's messages name it: ``node road``, ``process graph (road, plant)``."""
+        nodes = self.nodes[process]
+        return f"node {process}" if nodes == (process,) else f"process {process} ({', '.join(nodes)})"
+
+    def process_of(self, node: str) -> str:
+        """The process that runs ``node``."""
+        return next(name for name, nodes in self.nodes.items() if node in nodes)
+
+
+def node_command(node: str, config: Path, parameters: dict[str, object]) -> list[str]:
+    """Command line of one node: the module ``ros2 run susp_ros <node>`` runs, with the shared
+    params file and the node's parameters as ``-p name:=value`` (after the file, so they win)."""
+    return [
+        sys.executable, "-m", f"susp_ros.ros.nodes.{node}",
+        "--ros-args", "--params-file", str(config), *ros_args(parameters), "--log-level", "info",
+    ]
+
+
+def process_command(process: ProcessSpec, config: Path) -> list[str]:
+    """Command line of one process of a run: :func:`node_command` for a node alone; the composed
+    ``graph`` with its ``--nodes`` and every node's parameters as ``-p node:name:=value``."""
+    if not process.composed:
+        return node_command(process.name, config, process.nodes[0].parameters)
+    return [
+        sys.executable, "-m", process.module, *process.arguments(),
+        "--ros-args", "--params-file", str(config), *process.ros_arguments(), "--log-level", "info",
+    ]
+
+
+def _follow(proc: subprocess.Popen, log: Path, on_line) -> threading.Thread:
+    def pump():
+        with open(log, "w") as fh:
+            for line in proc.stdout:
+                fh.write(line)
+                fh.flush()
+                on_line(line)
+
+    th = threading.Thread(target=pump, daemon=True)
+    th.start()
+    return th
+
+
+def run_graph(
+    scenario: str,
+    controller: str,
+    bag: Path | str | None,
+    *,
+    mode: str = "lockstep",
+    duration_s: float | None = None,
+    config: Path | None = None,
+    domain_id: int | None = None,
+    timeout_s: float | None = None,
+    quiet: bool = False,
+    cpus: str = "auto",
+    composed: bool = False,
+    clock: str = "timer",
+) -> int:
+    """Run one graph; returns 0 when every node ended cleanly and the bag is complete. ``bag``: the
+    bag folder, or None / ``"none"`` for no recorder. ``cpus``: see :func:`susp_ros.ros.spec.graph_spec`
+    (``auto`` pins the control loop and the recording to CPUs of their own). ``composed``: every
+    node in one process (:func:`susp_ros.ros.spec.graph_processes`), else one process per node. ``clock``:
+    the realtime plant's (``timer`` or ``spin``, see :func:`susp_ros.ros.spec.graph_spec`).
+
+    Everything is checked before any node starts (:func:`susp_ros.ros.spec.check_request`, and the
+    params file as the nodes will read it: :func:`susp_ros.ros.runtime.parameters.check_params_files`).
+    """
+    config = Path(config or default_config_path())
+    check_params_files([str(config)])  # as rcl will read it in every node
+    params = load_params(config)
+    config = config.resolve()
+    if duration_s is not None:  # (0 is no length here: the params file's is asked by leaving it out)
+        check_duration(duration_s, "--duration")
+    duration, bag = check_request(params, scenario, controller, mode, duration_s, bag, cpus=cpus, clock=clock,
+                                 prefix="--")
+    recorded = bag is not None
+    name = bag.name if recorded else f"{scenario}_{controller}"
+    if domain_id is None:
+        domain_id = int(os.environ.get("ROS_DOMAIN_ID", DEFAULT_DOMAIN_ID))
+    env = ros_env(domain_id)
+    env["PYTHONPATH"] = str(Path(__file__).resolve().parents[2]) + os.pathsep + env.get("PYTHONPATH", "")
+    if timeout_s is None:
+        timeout_s = 120.0 + 30.0 * duration * (2.0 if mode == "lockstep" else 1.5)
+    nodes = graph_spec(scenario, controller, mode, duration, bag.resolve() if recorded else None, cpus=cpus,
+                       clock=clock)
+    processes = graph_processes(nodes, composed=composed)
+    run = GraphRun()
+    logdir = Path(tempfile.mkdtemp(prefix=f"susp_ros_{name}_"))  # node logs, kept for a failed run
+    progress = {"t": 0.0}
+
+    def on_plant_line(line: str) -> None:
+        if "progress t=" in line:
+            try:
+                progress["t"] = float(line.split("progress t=")[1].split()[0])
+            except (IndexError, ValueError):
+                pass
+
+    if controller == EXTERNAL and not quiet:  # the user's node must find the graph: say where it is
+        print(f"[run] controller external: start your controller on ROS_DOMAIN_ID={domain_id} with "
+              f"FASTDDS_DEFAULT_PROFILES_FILE={env['FASTDDS_DEFAULT_PROFILES_FILE']} (the plant waits for a "
+              "publisher of /suspension/orifice/command; docs/controller.md)", file=sys.stderr)
+    started = time.monotonic()
+    status = 0
+    first: tuple[str, int] | None = None  # the node that failed first, and its exit code
+    try:
+        for process in processes:
+            proc = subprocess.Popen(
+                process_command(process, config),
+                env=env,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.STDOUT,
+                text=True,
+                start_new_session=True,
+            )
+            pname = process.name
+            run.procs[pname], run.nodes[pname], run.logs[pname] = proc, process.node_names, logdir / f"{pname}.log"
+            _follow(proc, run.logs[pname], on_plant_line if "plant" in process.node_names else (lambda _line: None))
+        plant = run.procs[run.process_of("plant")]
+        last = run.procs[run.process_of("recorder" if recorded else "plant")]  # the run is over when it has ended
+        last_shown = -1.0
+        while True:
+            if plant.poll() is not None and last.poll() is not None:
+                break
+            failed = [n for n, p in run.procs.items() if p.poll() not in (None, 0)]
+            if failed:
+                first = (failed[0], run.procs[failed[0]].returncode)
+                status = 1
+                break
+            if time.monotonic() - started > timeout_s:
+                print(f"[run] timeout after {timeout_s:.0f} s", file=sys.stderr)
+                status = 1
+                break
+            if not quiet and sys.stderr.isatty() and progress["t"] != last_shown:
+                last_shown = progress["t"]
+                sys.stderr.write(f"\r[run] {name}: t = {last_shown:6.2f} / {duration:g} s")
+                sys.stderr.flush()
+            time.sleep(0.05)
+        if not quiet and sys.stderr.isatty():
+            sys.stderr.write("\n")
+    finally:
+        codes = stop_all(run)
+    bad = [n for n, code in codes.items() if code not in (0, -signal.SIGINT)]
+    if first is not None:  # the node that failed first, then the others, each with its log
+        bad = [first[0], *(n for n in bad if n != first[0])]
+    for node in bad:
+        status = 1
+        print(f"[run] {run.what(node)} exited with {_exit_text(codes[node])}; its log:", file=sys.stderr)
+        print(run.logs[node].read_text()[-4000:], file=sys.stderr)
+    if first is not None:
+        others = [n for n in bad if n != first[0]]
+        print(f"[run] {run.what(first[0])} failed first (exit {_exit_text(first[1])})"
+              + (f"; then {', '.join(others)}" if others else ""), file=sys.stderr)
+    if recorded and not (bag / "metadata.yaml").is_file():
+        status = 1
+        print(f"[run] {bag}: no metadata.yaml written", file=sys.stderr)
+    if status == 0:
+        shutil.rmtree(logdir, ignore_errors=True)
+    else:
+        print(f"[run] node logs kept in {logdir}", file=sys.stderr)
+    if not quiet:
+        print(
+            f"[run] {name}: {scenario}/{controller} {mode}{', composed' if composed else ''}, {duration:g} s sim in "
+            f"{time.monotonic() - started:.1f} s wall, status {'ok' if status == 0 else 'FAILED'}",
+            file=sys.stderr,
+        )
+    return status
+
+
+def _exit_text(code: int) -> str:
+    """An exit code as a user reads it: ``2``, ``-9 (SIGKILL)``."""
+    if code < 0:
+        try:
+            return f"{code} ({signal.Signals(-code).name})"
+        except ValueError:
+            return str(code)
+    return str(code)
+
+
+#: Wall time [s] a node has to end after SIGINT before it is killed: a node's shutdown waits up to
+#: :data:`~susp_ros.ros.runtime.node_main.SHUTDOWN_ACK_WAIT_S` for its subscribers' acknowledgements (a dead
+#: subscriber never sends them), plus the time to close and exit.
+STOP_GRACE_S = SHUTDOWN_ACK_WAIT_S + 10.0
+
+
+def stop_all(run: GraphRun, grace_s: float = STOP_GRACE_S) -> dict[str, int]:
+    """SIGINT every process still running (the recorder's last), then SIGKILL stragglers; exit codes
+    by process."""
+    # The sources first, then the recorder, so that it still takes what they sent last.
+    recording = [n for n, nodes in run.nodes.items() if "recorder" in nodes]
+    for group in ([n for n in run.procs if n not in recording], recording):
+        procs = [run.procs[n] for n in group if run.procs[n].poll() is None]
+        for proc in procs:
+            proc.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + grace_s
+        for proc in procs:
+            try:
+                proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+    return {n: p.returncode for n, p in run.procs.items()}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = ArgumentParser(prog="python -m susp_ros.run", description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", required=True)
+    ap.add_argument("--controller", default="fl_lqr", choices=[*sorted(CONTROLLERS), EXTERNAL],
+                    help=f"control law of the package's controller node; {EXTERNAL}: none, your own node "
+                         "publishes /suspension/orifice/command (docs/controller.md)")
+    ap.add_argument("--bag", required=True, help=f"bag directory to create, e.g. bags/same_time_fl_lqr; "
+                    f"{NO_BAG!r}: no recorder")
+    ap.add_argument("--mode", default="lockstep", choices=MODES)
+    ap.add_argument("--duration", type=float)
+    ap.add_argument("--config", help="params file (default: config/params.yaml)")
+    ap.add_argument("--domain-id", type=int, help=f"ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID or {DEFAULT_DOMAIN_ID})")
+    ap.add_argument("--timeout", type=float, help="wall-clock limit [s] for the whole run")
+    ap.add_argument("--cpus", default="auto", choices=CPU_MODES,
+                    help="auto: plant and controller on one CPU, recorder and road on another (2 or more "
+                         "CPUs); off: the OS places the nodes")
+    ap.add_argument("--clock", default="timer", choices=CLOCKS,
+                    help="realtime: how the plant waits for its next period; spin: its process never sleeps "
+                         "(one CPU at 100 %%), so no tick is lost to a CPU that comes back late from sleep "
+                         "(virtual machines); timer: an executor timer")
+    ap.add_argument("--composed", action="store_true",
+                    help="the nodes in one process and one executor (ros2 run susp_ros graph) instead of "
+                         "one process each")
+    args = ap.parse_args(argv)
+    with user_errors():
+        return run_graph(
+            args.scenario,
+            args.controller,
+            args.bag,
+            mode=args.mode,
+            duration_s=args.duration,
+            config=Path(args.config) if args.config else None,
+            domain_id=args.domain_id,
+            timeout_s=args.timeout,
+            cpus=args.cpus,
+            composed=args.composed,
+            clock=args.clock,
+        )
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

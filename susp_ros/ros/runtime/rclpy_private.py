@@ -1,0 +1,44 @@
+"""The one use of rclpy's private API in the package, kept here so that an rclpy upgrade that
+changes it breaks one function (and ``test/test_rclpy_private.py``), not the nodes.
+
+rclpy (Jazzy) has no public call that takes one waiting message from a subscription: its
+executors do it through the subscription's C handle (``Executor._take_subscription``). The
+nodes' :func:`~susp_ros.ros.runtime.node_main.drain` does the same to take every queued message
+without rebuilding a wait set per message (see there why).
+
+A subscription that no executor should run (the recorder's: it takes its messages in batches
+from a timer) is taken off its node's list of subscriptions by :func:`unlisted`, which is what
+every rclpy executor, the EventsExecutor included, builds its set of entities from.
+
+rclpy exports no public name for the error rcl raises when it refuses a command line (a params
+file it cannot parse): :data:`RCLError` is the extension's class, which ``rclpy.init`` raises.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rclpy._rclpy_pybind11 import RCLError
+
+__all__ = ["RCLError", "take", "unlisted"]
+
+
+def take(subscription: Any) -> Any | None:
+    """The next message waiting on ``subscription`` (a ``rclpy.subscription.Subscription``), or None.
+
+    What the rclpy executor does before it calls the subscription's callback: the handle's
+    ``take_message(msg_type, raw)`` under the handle's lock; its result is ``(message, info)``.
+    """
+    with subscription.handle:
+        taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
+    return None if taken is None else taken[0]
+
+
+def unlisted(node: Any, subscription: Any) -> Any:
+    """``subscription``, just made by ``node``, taken off the node's list: no executor waits on it
+    or calls its callback, :func:`take` reads its messages, and ``subscription.destroy()`` ends it
+    (``node.destroy_node()`` no longer does). Returns it. Call it right after making it, before
+    an executor next collects the node's entities (it does so between callbacks: made inside a
+    callback, as the recorder's joint_states subscription is, is in time)."""
+    node._subscriptions.remove(subscription)
+    return subscription
