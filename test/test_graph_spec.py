@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 from pathlib import Path
 
@@ -231,7 +232,7 @@ def _children(pid: int) -> dict[str, int]:
             continue
         if ppid == pid and b"-m" in cmd:
             module = cmd[cmd.index(b"-m") + 1].decode()
-            out[module.removeprefix("susp_ros.ros.").removesuffix("_node")] = int(entry.name)
+            out[module.removeprefix("susp_ros.ros.nodes.")] = int(entry.name)
     return out
 
 
@@ -261,8 +262,12 @@ def test_run_names_the_node_that_died_first(tmp_path):
         _, err = run.communicate(timeout=STOP_GRACE_S * 3 + 60)
     finally:
         if run.poll() is None:
+            children = _children(run.pid)
             run.kill()
             run.wait()
+            for pid in children.values():  # no node outlives a failed test
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGKILL)
     assert run.returncode == 1, err
     assert "[run] node road failed first (exit -9 (SIGKILL))" in err, err
     assert "node plant exited" not in err, err
