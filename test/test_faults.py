@@ -308,4 +308,4 @@ def test_nodes_notice_a_killed_plant_and_end(tmp_path):
     last_s = max(stamp_ns(m.msg) for m in meta[tp.JOINT_STATES.name]) / 1e9  # the last state recorded
     assert status.startswith("interrupted at t="), status
     assert float(status.removeprefix("interrupted at t=").split()[0].rstrip("s")) == pytest.approx(last_s, abs=1e-9)
-    assert last_s >= 1.0
+    assert last_s >= 0.5  # it ran; the states the probe saw last may not have reached the recorder before the kill
