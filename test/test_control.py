@@ -8,10 +8,20 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from susp_ros.control import CONTROLLERS, make_controller
+from susp_ros.control import CONTROLLERS, kernels, make_controller
 from susp_ros.control.fl_lqr import FlLqrController
-from susp_ros.control.lqr import WeightError, cost_matrices, is_stabilizing, linear_model, lqr_gain
+from susp_ros.control.lqr import (
+    INPUT_NAMES,
+    OUTPUT_NAMES,
+    WeightError,
+    cost_matrices,
+    is_stabilizing,
+    linear_model,
+    lqr_gain,
+)
 from susp_ros.model import hydraulics as hy
+from susp_ros.model.layout import slots
+from susp_ros.model.params import HYBRID_LAWS, HYBRID_TERMS, KNEES_OFF, with_overrides
 from susp_ros.model.plant import strut_kinematics
 
 
@@ -125,6 +135,20 @@ def test_linear_model_is_the_decoupled_plant(params, plant):
         np.testing.assert_allclose(nonlinear, A @ x + B @ nu, rtol=1e-6, atol=1e-9)
 
 
+def test_linear_model_outputs_are_the_named_quantities(params, plant):
+    """C x + D nu is (z_b, theta, mean deflection, wheel accelerations) of OUTPUT_NAMES, the wheel
+    accelerations those of the nonlinear plant under the decoupling, for small states."""
+    A, B, C, D = linear_model(params)
+    assert C.shape == (len(OUTPUT_NAMES), 8) and B.shape == (8, len(INPUT_NAMES)) and D.shape == (5, 2)
+    ctl = FlLqrController(params, plant)
+    for x in _random_states(10, seed=6) * 1e-3:
+        nu = ctl.virtual_inputs(x)
+        xdot = plant.derivative_with_damping(x, ctl.force_demand(x), (0.0, 0.0))
+        z_lw, z_rw, z_b, theta = x[0], x[2], x[4], x[6]
+        want = (z_b, theta, 0.5 * (z_lw + z_rw) - z_b, xdot[1], xdot[3])
+        np.testing.assert_allclose(C @ x + D @ nu, want, rtol=1e-6, atol=1e-12)
+
+
 @pytest.mark.parametrize(
     "q,r",
     [
@@ -205,3 +229,40 @@ def test_set_weights_keeps_old_gain_on_error(params, plant):
     np.testing.assert_array_equal(ctl.gain, before)
     ctl.set_weights([2e6, 1e6, 1e5, 1.0, 1.0], [1.0, 1.0])
     assert not np.array_equal(ctl.gain, before)
+
+
+def test_slots_number_a_names_tuple_and_refuse_a_name_given_twice():
+    assert slots(("a", "b", "c")) == {"a": 0, "b": 1, "c": 2}
+    with pytest.raises(ValueError, match="given twice: b"):
+        slots(("a", "b", "c", "b"))
+
+
+@pytest.mark.parametrize("name", list(CONTROLLERS))
+def test_each_law_runs_the_kernel_kind_of_its_name(params, plant, name):
+    kernel = make_controller(name, params, plant).kernel
+    assert kernel is not None and kernels.KIND_NAMES[kernel.kind] == name
+
+
+def test_controller_constants_hold_the_named_parameters(params):
+    """Every slot of kp holds the value of its name; changing one hybrid law key moves its slot alone."""
+    kp = kernels.pack_controller_constants(params)
+    va, ctl = params.valve, params.control
+    assert kp.shape == (len(kernels.KP_NAMES),)
+    assert (kp[kernels.AREA_MIN], kp[kernels.AREA_MAX], kp[kernels.AREA_NOMINAL]) == (
+        va.orifice_area_min, va.orifice_area_max, va.nominal_orifice_area)
+    assert (kp[kernels.SKYHOOK_GAIN], kp[kernels.SHADD_ALPHA], kp[kernels.HEAVE_PRIORITY]) == (
+        ctl.skyhook_gain, ctl.shadd_alpha, ctl.heave_priority)
+    assert kp[kernels.K_HARD_OPEN] == pytest.approx(
+        0.5 * va.oil_density * params.annulus_area**3
+        / (va.orifice_cd * va.orifice_area_min + va.check_valve_cd * va.check_valve_area) ** 2, rel=1e-12)
+    for law, prefix in HYBRID_LAWS.items():
+        for term in HYBRID_TERMS:
+            key = f"{prefix}_{term}"
+            slot = kernels.KP[key]
+            if hasattr(ctl, key):
+                assert kp[slot] == getattr(ctl, key), key
+                moved = kernels.pack_controller_constants(
+                    with_overrides(params, {f"control.{key}": getattr(ctl, key) * 1.25 + 0.01}))
+                assert np.flatnonzero(moved != kp).tolist() == [slot], key
+            else:  # bounded_hybrid: the knee law with its knees off, mu = 1
+                assert law == "bounded_hybrid" and kp[slot] == KNEES_OFF[term], key

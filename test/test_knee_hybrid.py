@@ -20,7 +20,7 @@ from susp_ros.control import CONTROLLERS, make_controller
 from susp_ros.control.bounded_hybrid import BoundedHybridController
 from susp_ros.control.knee_hybrid import TUNING_SPACE, KneeHybridController
 from susp_ros.model import hydraulics as hy
-from susp_ros.model.params import ConfigError, load_params, with_overrides
+from susp_ros.model.params import HYBRID_TERMS, ConfigError, hybrid_law_terms, load_params, with_overrides
 from susp_ros.model.plant import Plant, static_forces, strut_kinematics
 from susp_ros.ros.spec import graph_spec
 from susp_ros.wire import topics as tp
@@ -102,8 +102,10 @@ def test_kernel_matches_the_documented_law(params, knees, m_ref, power):
 
 
 def test_with_both_knees_at_zero_it_is_bounded_hybrid(params, plant):
-    """The same gains in both laws' keys and no knees: the same demand and the same command."""
+    """The same gains in both laws' keys and no knees: the same demand and the same command (the one
+    kernel on bounded_hybrid's block of kp, whose knees pack_controller_constants fills as off)."""
     shared = [k for k in KH_KEYS if "knee" not in k and "mass" not in k]
+    assert hybrid_law_terms("bounded_hybrid") == tuple(k for k in HYBRID_TERMS if k in shared)
     values = {f"control.bh_{k}": getattr(params.control, f"kh_{k}") for k in shared}
     p = with_overrides(_with_knees(params, 0.0, 0.0), {**values, "control.kh_reference_mass": params.vehicle.body_mass})
     kh, bh = KneeHybridController(p, plant), BoundedHybridController(p, plant)

@@ -12,7 +12,19 @@ from helpers import assert_one_line_error, run_cli
 
 from susp_ros.apps.config_edit import update_params_file
 from susp_ros.errors import InputError
-from susp_ros.model.params import ConfigError, default_config_path, load_params, params_to_dict, with_overrides
+from susp_ros.model.params import (
+    HYBRID_LAWS,
+    HYBRID_TERMS,
+    KNEES_OFF,
+    ConfigError,
+    default_config_path,
+    group_fields,
+    hybrid_law_terms,
+    hybrid_law_values,
+    load_params,
+    params_to_dict,
+    with_overrides,
+)
 
 MODEL_DOC_KEYS = [  # docs/model.md section 7, first column, as grouped in config/params.yaml
     "vehicle.half_track",
@@ -501,3 +513,23 @@ def test_a_float_written_as_text_is_refused_saying_how_to_write_it():
     assert number == [True, "", True]
     assert word[0] is False and "wrong type" in word[1] and "e+" not in word[1], word  # no hint for a word
     assert texts[0] is False and "1e+5" in texts[1], texts
+
+
+def test_both_hybrid_laws_take_their_keys_and_rules_from_one_schema():
+    """knee_hybrid has a key per term of HYBRID_TERMS, bounded_hybrid one per term but the knees'
+    (its knees off, mu = 1: no key to set them); each key's rule is the term's."""
+    fields = {f.name: f for f in group_fields("control")}
+    for law, prefix in HYBRID_LAWS.items():
+        keys = {k for k in fields if k.startswith(f"{prefix}_")}
+        want = set(HYBRID_TERMS) - (set(KNEES_OFF) if law == "bounded_hybrid" else set())
+        assert keys == {f"{prefix}_{t}" for t in want} and set(hybrid_law_terms(law)) == want
+        for term in want:
+            f = fields[f"{prefix}_{term}"]
+            assert f.metadata["rule"] is HYBRID_TERMS[term][0] and f.metadata["description"].startswith(law)
+    params = load_params()
+    assert hybrid_law_values(params.control, "bounded_hybrid")["passive_knee"] == 0.0
+    assert hybrid_law_values(params.control, "knee_hybrid")["passive_knee"] == params.control.kh_passive_knee
+    with pytest.raises(ConfigError, match=r"^control\.bh_passive_knee: unknown parameter$"):
+        with_overrides(params, {"control.bh_passive_knee": 0.1})
+    with pytest.raises(ConfigError, match=r"control\.bh_force_rebound: must be a number > 0"):
+        with_overrides(params, {"control.bh_force_rebound": -1.0})

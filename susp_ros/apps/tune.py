@@ -345,11 +345,7 @@ def tune_controller(args, name: str, space: tuple, started: float) -> int:
         "stopped_by_budget": stopped_early,
     }
     if robust:
-        doc.update(design=_design_name(args.design), bump_margin=best["margin"],
-                   road_worst_margin=best["road_worst"], road_shortfall=best["road_shortfall"],
-                   mean_wk_change_pct=best["mean_wk_change_pct"],
-                   road_cases=best["roads"],
-                   front=pareto_front(evals))
+        doc.update(robust_summary(args, best, evals))
     suffix = f"_{args.objective}" if robust else ""
     write_atomic(out / f"tuning_{name}{suffix}.json", json.dumps(doc, indent=2) + "\n")
     plot_tradeoff(evals, _STATE["passive"], best, out / f"tradeoff_{name}{suffix}.png", label=name)
@@ -361,10 +357,29 @@ def tune_controller(args, name: str, space: tuple, started: float) -> int:
     if robust:
         keys += ("bump_margin", "road_worst_margin", "mean_wk_change_pct")
     print(json.dumps({k: doc[k] for k in keys}))
+    print_entries(best)
+    return 0
+
+
+def robust_summary(args, best: dict, evals: list[dict]) -> dict:
+    """The fields a robust design adds to its tuning JSON: the design, the best point's bump margin,
+    its roads' worst margin, shortfall and mean Wk change, its road cases and the Pareto front."""
+    return {
+        "design": _design_name(args.design),
+        "bump_margin": best["margin"],
+        "road_worst_margin": best["road_worst"],
+        "road_shortfall": best["road_shortfall"],
+        "mean_wk_change_pct": best["mean_wk_change_pct"],
+        "road_cases": best["roads"],
+        "front": pareto_front(evals),
+    }
+
+
+def print_entries(best: dict) -> None:
+    """One line per target entry of the best point: change, requirement, verdict."""
     for e in best["entries"]:
         print(f"  {e['scenario']:14s} {e['metric']:22s} {e['kind']}  {e['change_pct']:+7.1f} %  "
               f"(required {e['required_pct']:+.1f} %) {'ok' if e['met'] else 'NOT MET'}")
-    return 0
 
 
 def plot_tradeoff(evals: list[dict], passive: dict, best: dict, path: Path, label: str = "fl_lqr") -> None:
@@ -583,10 +598,7 @@ def main(argv: list[str] | None = None) -> int:
             "stopped_by_budget": stopped_early,
         }
         if robust:
-            doc.update(design=_design_name(args.design), bump_margin=best["margin"],
-                       road_worst_margin=best["road_worst"], road_shortfall=best["road_shortfall"],
-                       mean_wk_change_pct=best["mean_wk_change_pct"],
-                       road_cases=best["roads"], front=pareto_front(evals))
+            doc.update(robust_summary(args, best, evals))
             write_atomic(out / f"tuning_fl_lqr_{args.objective}.json", json.dumps(doc, indent=2) + "\n")
             plot_front(evals, best, out / "front_fl_lqr.png", label="fl_lqr")
         else:
@@ -602,9 +614,7 @@ def main(argv: list[str] | None = None) -> int:
             )
         print(json.dumps({k: doc[k] for k in ("objective", "margin", "pattern_error_pp", "all_targets_met", "q", "r",
                                               "evaluations", "elapsed_s")}))
-        for e in best["entries"]:
-            print(f"  {e['scenario']:14s} {e['metric']:22s} {e['kind']}  {e['change_pct']:+7.1f} %  "
-                  f"(required {e['required_pct']:+.1f} %) {'ok' if e['met'] else 'NOT MET'}")
+        print_entries(best)
     return 0
 
 

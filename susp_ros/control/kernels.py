@@ -9,7 +9,7 @@ Arguments shared by the kernels:
 
 ``x``     state in equilibrium coordinates (docs/model.md 1), shape (8,).
 ``c``     plant constant vector (:func:`susp_ros.model.hydraulics.pack_constants`).
-``kp``    controller constant vector, slots :data:`AREA_MIN` ... :data:`BH_ROLL_REL`,
+``kp``    controller constant vector, slots named by :data:`KP_NAMES`,
           built by :func:`pack_controller_constants`.
 ``gain``  state-feedback gain, shape (2, 8), C-contiguous (zeros when unused).
 ``kind``  which control law, one of the ``KIND_*`` codes.
@@ -28,34 +28,50 @@ from numba import njit
 
 from susp_ros.model import hydraulics as hy
 from susp_ros.model.hydraulics import A_HALF, J_ROLL, M_B, G
-from susp_ros.model.layout import DTHETA, DZ_B, DZ_LW, DZ_RW, N_STATE
-from susp_ros.model.params import Params
+from susp_ros.model.layout import DTHETA, DZ_B, DZ_LW, DZ_RW, N_STATE, slots
+from susp_ros.model.params import HYBRID_LAWS, HYBRID_TERMS, Params, hybrid_law_values
 from susp_ros.model.plant import static_forces, strut_forces, strut_kinematics, u_pair
 
-# Index of each constant in ``kp``.
-AREA_MIN, AREA_MAX, AREA_NOMINAL, VELOCITY_THRESHOLD = 0, 1, 2, 3
-SKYHOOK_GAIN, GROUNDHOOK_GAIN, HYBRID_ALPHA = 4, 5, 6
-# Force-bounded hybrid law (:mod:`.bounded_hybrid`), slots 7 .. 15.
-BH_PASSIVE_SCALE, BH_REL_DAMPING, BH_HEAVE_SKY, BH_ROLL_SKY, BH_GROUND = 7, 8, 9, 10, 11
-BH_STIFFNESS, BH_FORCE_COMP, BH_FORCE_REB, BH_ROLL_REL = 12, 13, 14, 15
-# The inverter of fl_lqr and bounded_hybrid: 1.0 = least squares over the feasible forces, 0.0 =
-# per strut (the paper's); and the weight of the heave error in that fit (1 - it: the roll error's).
-LS_INVERTER, HEAVE_PRIORITY = 16, 17
-# The orifice's part of k at A_max (soft) and A_min (hard), check valve open (s_dot > 0) or shut:
-# the bounds of what a damper can produce, without a division per period.
-K_SOFT_OPEN, K_SOFT_SHUT, K_HARD_OPEN, K_HARD_SHUT = 18, 19, 20, 21
-# Mixed SH-ADD (:func:`shadd_areas`): the switching frequency alpha [rad/s].
-SHADD_ALPHA = 22
-# Knee hybrid law (:func:`knee_hybrid_forces`), slots 23 .. 33: the bounded_hybrid terms with a
-# velocity knee on the passive-like term and a deflection knee on the stiffening term.
-KH_PASSIVE_SCALE, KH_PASSIVE_KNEE, KH_REL_DAMPING, KH_ROLL_REL, KH_HEAVE_SKY, KH_ROLL_SKY = 23, 24, 25, 26, 27, 28
-KH_GROUND, KH_STIFFNESS, KH_STROKE_KNEE, KH_FORCE_COMP, KH_FORCE_REB, KH_REFERENCE_MASS = 29, 30, 31, 32, 33, 34
-KH_MASS_EXPONENT = 35
-N_KP = 36
+#: The controller constants of ``kp`` ahead of the hybrid laws' blocks: orifice limits, the
+#: inverter's velocity threshold, the baselines' gains; the inverter of fl_lqr, bounded_hybrid and
+#: knee_hybrid (1.0 = least squares over the feasible forces, 0.0 = per strut, the paper's) and the
+#: weight of the heave error in its fit (1 - it: the roll error's); the orifice's part of k at A_max
+#: (soft) and A_min (hard), check valve open (s_dot > 0) or shut (the bounds of what a damper can
+#: produce, without a division per period); Mixed SH-ADD's switching frequency alpha [rad/s].
+BASE_NAMES = (
+    "area_min", "area_max", "area_nominal", "velocity_threshold",
+    "skyhook_gain", "groundhook_gain", "hybrid_alpha",
+    "ls_inverter", "heave_priority",
+    "k_soft_open", "k_soft_shut", "k_hard_open", "k_hard_shut",
+    "shadd_alpha",
+)
+#: Every slot of ``kp``: :data:`BASE_NAMES`, then one block per law of :func:`knee_hybrid_forces`
+#: (:data:`~susp_ros.model.params.HYBRID_LAWS`), the terms of
+#: :data:`~susp_ros.model.params.HYBRID_TERMS` in order, named ``<prefix>_<term>`` like the law's keys.
+KP_NAMES = (*BASE_NAMES, *(f"{prefix}_{term}" for prefix in HYBRID_LAWS.values() for term in HYBRID_TERMS))
+N_KP = len(KP_NAMES)
+KP = slots(KP_NAMES)
+AREA_MIN, AREA_MAX, AREA_NOMINAL, VELOCITY_THRESHOLD = (
+    KP["area_min"], KP["area_max"], KP["area_nominal"], KP["velocity_threshold"]
+)
+SKYHOOK_GAIN, GROUNDHOOK_GAIN, HYBRID_ALPHA = KP["skyhook_gain"], KP["groundhook_gain"], KP["hybrid_alpha"]
+LS_INVERTER, HEAVE_PRIORITY = KP["ls_inverter"], KP["heave_priority"]
+K_SOFT_OPEN, K_SOFT_SHUT = KP["k_soft_open"], KP["k_soft_shut"]
+K_HARD_OPEN, K_HARD_SHUT = KP["k_hard_open"], KP["k_hard_shut"]
+SHADD_ALPHA = KP["shadd_alpha"]
+#: First slot of each hybrid law's block (the ``law`` argument of :func:`knee_hybrid_forces`).
+BH = KP[f"{HYBRID_LAWS['bounded_hybrid']}_{next(iter(HYBRID_TERMS))}"]
+KH = KP[f"{HYBRID_LAWS['knee_hybrid']}_{next(iter(HYBRID_TERMS))}"]
+# A term's offset in a block.
+_TERM = slots(tuple(HYBRID_TERMS))
+PASSIVE_SCALE, PASSIVE_KNEE = _TERM["passive_scale"], _TERM["passive_knee"]
+REL_DAMPING, ROLL_REL = _TERM["relative_damping"], _TERM["roll_relative_damping"]
+HEAVE_SKY, ROLL_SKY, GROUND = _TERM["heave_skyhook"], _TERM["roll_skyhook"], _TERM["groundhook"]
+STIFFNESS, STROKE_KNEE = _TERM["deflection_stiffness"], _TERM["stroke_knee"]
+FORCE_COMP, FORCE_REB = _TERM["force_compression"], _TERM["force_rebound"]
+REFERENCE_MASS, MASS_EXPONENT = _TERM["reference_mass"], _TERM["mass_exponent"]
 
-# Control laws with a kernel.
-KIND_PASSIVE, KIND_FL_LQR, KIND_SKYHOOK, KIND_GROUNDHOOK, KIND_HYBRID, KIND_CLIPPED_LQR = 0, 1, 2, 3, 4, 5
-KIND_BOUNDED_HYBRID, KIND_SHADD, KIND_KNEE_HYBRID = 6, 7, 8
+#: The control laws with a kernel; a law's ``KIND_*`` code is its index here.
 KIND_NAMES = (
     "passive",
     "fl_lqr",
@@ -67,38 +83,35 @@ KIND_NAMES = (
     "shadd",
     "knee_hybrid",
 )
+KIND = slots(KIND_NAMES)
+KIND_PASSIVE, KIND_FL_LQR, KIND_SKYHOOK = KIND["passive"], KIND["fl_lqr"], KIND["skyhook"]
+KIND_GROUNDHOOK, KIND_HYBRID, KIND_CLIPPED_LQR = KIND["groundhook"], KIND["hybrid"], KIND["clipped_lqr"]
+KIND_BOUNDED_HYBRID, KIND_SHADD, KIND_KNEE_HYBRID = KIND["bounded_hybrid"], KIND["shadd"], KIND["knee_hybrid"]
 
 
 def pack_controller_constants(params: Params) -> np.ndarray:
-    """Controller constant vector ``kp`` for the kernels (orifice limits, thresholds, gains)."""
+    """Controller constant vector ``kp`` for the kernels (orifice limits, thresholds, gains), by slot name."""
     va, ctl = params.valve, params.control
-    kp = np.zeros(N_KP)
-    kp[AREA_MIN], kp[AREA_MAX], kp[AREA_NOMINAL] = va.orifice_area_min, va.orifice_area_max, va.nominal_orifice_area
-    kp[VELOCITY_THRESHOLD] = ctl.velocity_threshold
-    kp[SKYHOOK_GAIN], kp[GROUNDHOOK_GAIN], kp[HYBRID_ALPHA] = ctl.skyhook_gain, ctl.groundhook_gain, ctl.hybrid_alpha
-    kp[BH_PASSIVE_SCALE], kp[BH_REL_DAMPING] = ctl.bh_passive_scale, ctl.bh_relative_damping
-    kp[BH_HEAVE_SKY], kp[BH_ROLL_SKY], kp[BH_GROUND] = ctl.bh_heave_skyhook, ctl.bh_roll_skyhook, ctl.bh_groundhook
-    kp[BH_STIFFNESS], kp[BH_ROLL_REL] = ctl.bh_deflection_stiffness, ctl.bh_roll_relative_damping
-    kp[BH_FORCE_COMP], kp[BH_FORCE_REB] = ctl.bh_force_compression, ctl.bh_force_rebound
-    kp[LS_INVERTER] = 1.0 if ctl.inverter == "least_squares" else 0.0
-    kp[HEAVE_PRIORITY] = ctl.heave_priority
-    kp[SHADD_ALPHA] = ctl.shadd_alpha
-    kp[KH_PASSIVE_SCALE], kp[KH_PASSIVE_KNEE] = ctl.kh_passive_scale, ctl.kh_passive_knee
-    kp[KH_REL_DAMPING], kp[KH_ROLL_REL] = ctl.kh_relative_damping, ctl.kh_roll_relative_damping
-    kp[KH_HEAVE_SKY], kp[KH_ROLL_SKY], kp[KH_GROUND] = ctl.kh_heave_skyhook, ctl.kh_roll_skyhook, ctl.kh_groundhook
-    kp[KH_STIFFNESS], kp[KH_STROKE_KNEE] = ctl.kh_deflection_stiffness, ctl.kh_stroke_knee
-    kp[KH_FORCE_COMP], kp[KH_FORCE_REB] = ctl.kh_force_compression, ctl.kh_force_rebound
-    kp[KH_REFERENCE_MASS], kp[KH_MASS_EXPONENT] = ctl.kh_reference_mass, ctl.kh_mass_exponent
     c = hy.pack_constants(params)  # (the same compiled arithmetic as damping_coefficient's)
-    kp[K_SOFT_OPEN], kp[K_SOFT_SHUT] = (
-        hy.orifice_coefficient(va.orifice_area_max, 1.0, c),
-        hy.orifice_coefficient(va.orifice_area_max, -1.0, c),
-    )
-    kp[K_HARD_OPEN], kp[K_HARD_SHUT] = (
-        hy.orifice_coefficient(va.orifice_area_min, 1.0, c),
-        hy.orifice_coefficient(va.orifice_area_min, -1.0, c),
-    )
-    return kp
+    values = {
+        "area_min": va.orifice_area_min,
+        "area_max": va.orifice_area_max,
+        "area_nominal": va.nominal_orifice_area,
+        "velocity_threshold": ctl.velocity_threshold,
+        "skyhook_gain": ctl.skyhook_gain,
+        "groundhook_gain": ctl.groundhook_gain,
+        "hybrid_alpha": ctl.hybrid_alpha,
+        "ls_inverter": 1.0 if ctl.inverter == "least_squares" else 0.0,
+        "heave_priority": ctl.heave_priority,
+        "k_soft_open": hy.orifice_coefficient(va.orifice_area_max, 1.0, c),
+        "k_soft_shut": hy.orifice_coefficient(va.orifice_area_max, -1.0, c),
+        "k_hard_open": hy.orifice_coefficient(va.orifice_area_min, 1.0, c),
+        "k_hard_shut": hy.orifice_coefficient(va.orifice_area_min, -1.0, c),
+        "shadd_alpha": ctl.shadd_alpha,
+    }
+    for law, prefix in HYBRID_LAWS.items():
+        values.update({f"{prefix}_{term}": v for term, v in hybrid_law_values(ctl, law).items()})
+    return np.array([values[name] for name in KP_NAMES], dtype=float)
 
 
 @njit(cache=True, error_model="numpy")
@@ -293,48 +306,6 @@ def hybrid_forces(x: np.ndarray, c: np.ndarray, kp: np.ndarray) -> tuple:
 
 
 @njit(cache=True, error_model="numpy")
-def bounded_hybrid_forces(x: np.ndarray, c: np.ndarray, kp: np.ndarray) -> tuple:
-    """Force-bounded hybrid demand (Fd_l*, Fd_r*) [N] (:mod:`.bounded_hybrid`).
-
-    Per strut (sigma = +1 left, -1 right; e, s_dot its compression from equilibrium and rate;
-    v_b = z_b' + sigma a theta' the body velocity and v_w the wheel velocity at the strut;
-    s_dot_roll = (s_dot_l - s_dot_r) / 2 the anti-symmetric strut rate)::
-
-        F_lin = beta k(A_nominal, s_dot) s_dot |s_dot| + c_rel s_dot + sigma c_rr s_dot_roll
-                - c_h z_b' - sigma c_r a theta' + c_g v_w + k_e e
-        Fd*   = clip(dFs + F_lin, -F_reb, F_comp) - dFs
-
-    with dFs = Fs - m_b g / 2 the change of the strut's spring (and end-stop) force from
-    equilibrium: the bound holds the strut's total dynamic force, which is what
-    accelerates the body, within [-F_reb, F_comp].
-    """
-    a = c[A_HALF]
-    e_l, e_r, sd_l, sd_r = strut_kinematics(x, c)
-    fs_l, fs_r = static_forces(x, c)
-    f0 = 0.5 * c[M_B] * c[G]
-    beta = kp[BH_PASSIVE_SCALE]
-    c_rel = kp[BH_REL_DAMPING]
-    c_rr = kp[BH_ROLL_REL]
-    sd_roll = 0.5 * (sd_l - sd_r)
-    heave = -kp[BH_HEAVE_SKY] * x[DZ_B]
-    roll = -kp[BH_ROLL_SKY] * a * x[DTHETA]
-    f_hi = kp[BH_FORCE_COMP]
-    f_lo = -kp[BH_FORCE_REB]
-    k_e = kp[BH_STIFFNESS]
-    c_g = kp[BH_GROUND]
-    nominal = kp[AREA_NOMINAL]
-    lin_l = beta * hy.damping_force(nominal, sd_l, c) + c_rel * sd_l + c_rr * sd_roll + heave + roll
-    lin_l += c_g * x[DZ_LW] + k_e * e_l
-    lin_r = beta * hy.damping_force(nominal, sd_r, c) + c_rel * sd_r - c_rr * sd_roll + heave - roll
-    lin_r += c_g * x[DZ_RW] + k_e * e_r
-    dfs_l = fs_l - f0
-    dfs_r = fs_r - f0
-    fd_l = min(max(dfs_l + lin_l, f_lo), f_hi) - dfs_l
-    fd_r = min(max(dfs_r + lin_r, f_lo), f_hi) - dfs_r
-    return fd_l, fd_r
-
-
-@njit(cache=True, error_model="numpy")
 def _above_knee(value: float, knee: float) -> float:
     """sign(value) max(0, |value| - knee): zero inside the knee, linear beyond it."""
     excess = abs(value) - knee
@@ -344,37 +315,44 @@ def _above_knee(value: float, knee: float) -> float:
 
 
 @njit(cache=True, error_model="numpy")
-def knee_hybrid_forces(x: np.ndarray, c: np.ndarray, kp: np.ndarray) -> tuple:
-    """Knee hybrid demand (Fd_l*, Fd_r*) [N] (:mod:`.knee_hybrid`).
+def knee_hybrid_forces(x: np.ndarray, c: np.ndarray, kp: np.ndarray, law: int) -> tuple:
+    """Knee hybrid demand (Fd_l*, Fd_r*) [N] of the law whose block of ``kp`` starts at ``law``
+    (:data:`KH`: knee_hybrid, :mod:`.knee_hybrid`; :data:`BH`: bounded_hybrid, :mod:`.bounded_hybrid`).
 
-    Per strut (notation of :func:`bounded_hybrid_forces`; v_k the passive knee, e_k the stroke knee;
-    mu = (m_b / m_ref)^p the load scale of the gains: body mass over their reference mass, to the power p)::
+    Per strut (sigma = +1 left, -1 right; e, s_dot its compression from equilibrium and rate;
+    v_b = z_b' + sigma a theta' the body velocity and v_w the wheel velocity at the strut;
+    s_dot_roll = (s_dot_l - s_dot_r) / 2 the anti-symmetric strut rate; v_k the passive knee, e_k the
+    stroke knee; mu = (m_b / m_ref)^p the load scale of the gains: body mass over their reference
+    mass, to the power p)::
 
         F_lin = beta k(A_nominal, s_dot) w |w|,  w = sign(s_dot) max(0, |s_dot| - v_k)
                 + mu (c_rel s_dot + sigma c_rr s_dot_roll - c_h z_b' - sigma c_r a theta' + c_g v_w
                       + k_e sign(e) max(0, |e| - e_k))
         Fd*   = clip(dFs + F_lin, -mu F_reb, mu F_comp) - dFs
 
-    With both knees at 0 and mu = 1 (m_b = m_ref, or p = 0) it is :func:`bounded_hybrid_forces`.
-    The knees keep the passive-like and the stiffening terms silent at the small strut rates and
-    strokes of a road's ride and let them act on the large ones of an impact or a deep pothole.
+    with dFs = Fs - m_b g / 2 the change of the strut's spring (and end-stop) force from
+    equilibrium: the bound holds the strut's total dynamic force, which is what accelerates the
+    body, within [-mu F_reb, mu F_comp]. bounded_hybrid is this law with both knees at 0 and
+    mu = 1 (:data:`~susp_ros.model.params.KNEES_OFF`). The knees keep the passive-like and the
+    stiffening terms silent at the small strut rates and strokes of a road's ride and let them act
+    on the large ones of an impact or a deep pothole.
     """
     a = c[A_HALF]
     e_l, e_r, sd_l, sd_r = strut_kinematics(x, c)
     fs_l, fs_r = static_forces(x, c)
     f0 = 0.5 * c[M_B] * c[G]
-    beta = kp[KH_PASSIVE_SCALE]
-    v_k = kp[KH_PASSIVE_KNEE]
-    c_rel = kp[KH_REL_DAMPING]
-    c_rr = kp[KH_ROLL_REL]
+    beta = kp[law + PASSIVE_SCALE]
+    v_k = kp[law + PASSIVE_KNEE]
+    c_rel = kp[law + REL_DAMPING]
+    c_rr = kp[law + ROLL_REL]
     sd_roll = 0.5 * (sd_l - sd_r)
-    heave = -kp[KH_HEAVE_SKY] * x[DZ_B]
-    roll = -kp[KH_ROLL_SKY] * a * x[DTHETA]
-    k_e = kp[KH_STIFFNESS]
-    e_k = kp[KH_STROKE_KNEE]
-    c_g = kp[KH_GROUND]
+    heave = -kp[law + HEAVE_SKY] * x[DZ_B]
+    roll = -kp[law + ROLL_SKY] * a * x[DTHETA]
+    k_e = kp[law + STIFFNESS]
+    e_k = kp[law + STROKE_KNEE]
+    c_g = kp[law + GROUND]
     nominal = kp[AREA_NOMINAL]
-    mu = (c[M_B] / kp[KH_REFERENCE_MASS]) ** kp[KH_MASS_EXPONENT]
+    mu = (c[M_B] / kp[law + REFERENCE_MASS]) ** kp[law + MASS_EXPONENT]
     w_l = _above_knee(sd_l, v_k)
     w_r = _above_knee(sd_r, v_k)
     # k(A_nominal, s_dot) w |w|: the passive coefficient at the strut's own rate (check valve state)
@@ -384,8 +362,8 @@ def knee_hybrid_forces(x: np.ndarray, c: np.ndarray, kp: np.ndarray) -> tuple:
     lin_r = beta * hy.damping_coefficient(nominal, sd_r, c) * w_r * abs(w_r) + mu * lin_r
     dfs_l = fs_l - f0
     dfs_r = fs_r - f0
-    f_lo = -mu * kp[KH_FORCE_REB]
-    f_hi = mu * kp[KH_FORCE_COMP]
+    f_lo = -mu * kp[law + FORCE_REB]
+    f_hi = mu * kp[law + FORCE_COMP]
     fd_l = min(max(dfs_l + lin_l, f_lo), f_hi) - dfs_l
     fd_r = min(max(dfs_r + lin_r, f_lo), f_hi) - dfs_r
     return fd_l, fd_r
@@ -456,9 +434,9 @@ def desired_forces(kind: int, x: np.ndarray, c: np.ndarray, kp: np.ndarray, gain
     elif kind == KIND_CLIPPED_LQR:
         fd_l, fd_r = state_feedback(x, gain)
     elif kind == KIND_BOUNDED_HYBRID:
-        fd_l, fd_r = bounded_hybrid_forces(x, c, kp)
+        fd_l, fd_r = knee_hybrid_forces(x, c, kp, BH)
     elif kind == KIND_KNEE_HYBRID:
-        fd_l, fd_r = knee_hybrid_forces(x, c, kp)
+        fd_l, fd_r = knee_hybrid_forces(x, c, kp, KH)
     elif kind == KIND_SHADD:  # the damping forces its two-state areas give
         area_l, area_r = shadd_areas(x, c, kp)
         _, _, _, _, fd_l, fd_r = strut_forces(x, area_l, area_r, c)

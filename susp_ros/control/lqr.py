@@ -15,6 +15,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from susp_ros.errors import InputError
+from susp_ros.model.layout import DTHETA, DZ_B, DZ_LW, DZ_RW, N_STATE, THETA, Z_B, Z_LW, Z_RW, slots
 from susp_ros.model.params import Params
 from susp_ros.model.rules import plain, short_repr
 
@@ -23,27 +24,39 @@ class WeightError(InputError):
     """LQR weights rejected; the message names the weights."""
 
 
+#: The outputs Y of the cost, in order: body heave and roll, the mean strut deflection
+#: (z_lw + z_rw) / 2 - z_b, the wheel accelerations (left, right) [m, rad, m, m/s^2].
+OUTPUT_NAMES = ("z_b", "theta", "mean_deflection", "ddz_lw", "ddz_rw")
+#: The virtual inputs nu, in order: body heave and roll accelerations [m/s^2, rad/s^2].
+INPUT_NAMES = ("nu1", "nu2")
+_Y, _NU = slots(OUTPUT_NAMES), slots(INPUT_NAMES)
+NU1, NU2 = _NU["nu1"], _NU["nu2"]
+
+
 def linear_model(params: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(A, B, C, D) of docs/model.md 5 (0-based indices, corrected signs)."""
+    """(A, B, C, D) of docs/model.md 5 (corrected signs): states :data:`~susp_ros.model.layout.STATE_NAMES`,
+    inputs :data:`INPUT_NAMES`, outputs :data:`OUTPUT_NAMES`."""
     v = params.vehicle
     mb, j, mw, kt, a = v.body_mass, v.roll_inertia, v.wheel_mass, v.tire_stiffness, v.half_track
-    A = np.zeros((8, 8))
-    A[0, 1] = A[2, 3] = A[4, 5] = A[6, 7] = 1.0
-    A[1, 0] = A[3, 2] = -kt / mw
-    B = np.zeros((8, 2))
-    B[1] = [-mb / (2 * mw), -j / (2 * a * mw)]
-    B[3] = [-mb / (2 * mw), +j / (2 * a * mw)]
-    B[5] = [1.0, 0.0]
-    B[7] = [0.0, 1.0]
-    C = np.zeros((5, 8))
-    C[0, 4] = 1.0
-    C[1, 6] = 1.0
-    C[2, [0, 2, 4]] = [0.5, 0.5, -1.0]
-    C[3, 0] = -kt / mw
-    C[4, 2] = -kt / mw
-    D = np.zeros((5, 2))
-    D[3] = B[1]
-    D[4] = B[3]
+    A = np.zeros((N_STATE, N_STATE))
+    for pos, rate in ((Z_LW, DZ_LW), (Z_RW, DZ_RW), (Z_B, DZ_B), (THETA, DTHETA)):
+        A[pos, rate] = 1.0
+    A[DZ_LW, Z_LW] = A[DZ_RW, Z_RW] = -kt / mw
+    B = np.zeros((N_STATE, len(INPUT_NAMES)))
+    # each wheel carries half the decoupling's heave force and its share of the roll moment, reversed
+    B[DZ_LW, NU1], B[DZ_LW, NU2] = -mb / (2 * mw), -j / (2 * a * mw)
+    B[DZ_RW, NU1], B[DZ_RW, NU2] = -mb / (2 * mw), +j / (2 * a * mw)
+    B[DZ_B, NU1] = 1.0
+    B[DTHETA, NU2] = 1.0
+    C = np.zeros((len(OUTPUT_NAMES), N_STATE))
+    C[_Y["z_b"], Z_B] = 1.0
+    C[_Y["theta"], THETA] = 1.0
+    C[_Y["mean_deflection"], [Z_LW, Z_RW, Z_B]] = [0.5, 0.5, -1.0]
+    C[_Y["ddz_lw"], Z_LW] = -kt / mw
+    C[_Y["ddz_rw"], Z_RW] = -kt / mw
+    D = np.zeros((len(OUTPUT_NAMES), len(INPUT_NAMES)))
+    D[_Y["ddz_lw"]] = B[DZ_LW]
+    D[_Y["ddz_rw"]] = B[DZ_RW]
     return A, B, C, D
 
 
@@ -58,8 +71,10 @@ def check_weights(q: Sequence[float], r: Sequence[float]) -> tuple[np.ndarray, n
         ra = np.asarray(r, dtype=float).reshape(-1)
     except (TypeError, ValueError):
         raise WeightError(f"weights q={short_repr(q)}, r={short_repr(r)}: must be lists of numbers") from None
-    if qa.size != 5 or ra.size != 2:
-        raise WeightError(f"weights q={qa.tolist()}, r={ra.tolist()}: q needs 5 entries and r 2")
+    if qa.size != len(OUTPUT_NAMES) or ra.size != len(INPUT_NAMES):
+        raise WeightError(
+            f"weights q={qa.tolist()}, r={ra.tolist()}: q needs {len(OUTPUT_NAMES)} entries and r {len(INPUT_NAMES)}"
+        )
     if not (np.all(np.isfinite(qa)) and np.all(np.isfinite(ra))):
         raise WeightError(f"weights q={qa.tolist()}, r={ra.tolist()}: must be finite")
     if np.any(qa < 0) or np.any(ra <= 0):
@@ -75,7 +90,7 @@ def cost_matrices(params: Params, q: Sequence[float], r: Sequence[float], epsilo
     qa, ra = check_weights(q, r)
     A, B, C, D = linear_model(params)
     qm = np.diag(qa)
-    Q = _symmetric(C.T @ qm @ C + epsilon * np.eye(8))
+    Q = _symmetric(C.T @ qm @ C + epsilon * np.eye(N_STATE))
     R = _symmetric(np.diag(ra) + D.T @ qm @ D)
     N = C.T @ qm @ D
     return A, B, Q, R, N
@@ -131,10 +146,11 @@ def lqr_gain(params: Params, q: Sequence[float], r: Sequence[float], epsilon: fl
 
 
 # Left-right mirror: wheels swap, roll changes sign (states); nu2 changes sign (inputs).
-_MIRROR_X = np.zeros((8, 8))
-for _i, _j, _sign in ((0, 2, 1), (1, 3, 1), (2, 0, 1), (3, 1, 1), (4, 4, 1), (5, 5, 1), (6, 6, -1), (7, 7, -1)):
+_MIRROR_X = np.zeros((N_STATE, N_STATE))
+for _i, _j, _sign in ((Z_LW, Z_RW, 1), (DZ_LW, DZ_RW, 1), (Z_RW, Z_LW, 1), (DZ_RW, DZ_LW, 1), (Z_B, Z_B, 1),
+                      (DZ_B, DZ_B, 1), (THETA, THETA, -1), (DTHETA, DTHETA, -1)):
     _MIRROR_X[_i, _j] = _sign
-_MIRROR_U = np.diag([1.0, -1.0])
+_MIRROR_U = np.diag([1.0 if name != "nu2" else -1.0 for name in INPUT_NAMES])
 
 
 def _mirror_symmetric(K: np.ndarray, Q: np.ndarray, R: np.ndarray, N: np.ndarray) -> np.ndarray:

@@ -16,16 +16,34 @@ import math
 import numpy as np
 from numba import njit
 
+from susp_ros.model.layout import slots
 from susp_ros.model.params import Params
 
-# Index of each constant in the packed vector ``c``.
-A_HALF, M_B, J_ROLL, M_W, K_T, G = 0, 1, 2, 3, 4, 5
-A1, A2, P0, V0, N_POLY, CONNECTED = 6, 7, 8, 9, 10, 11
-RHO, C_Z, C_D, A_D = 12, 13, 14, 15
-PIPE1, PIPE2, LAMBDA, REYNOLDS, NU, D_G, C1, C2 = 16, 17, 18, 19, 20, 21, 22, 23
-STROKE, K_STOP, S_EQ, V_FLOOR, ZW_EQ, ZB_EQ = 24, 25, 26, 27, 28, 29
-TAU_VALVE, TIRE_UNILATERAL = 30, 31
-N_CONST = 32
+#: The constants of the packed vector ``c``, in order: vehicle (half track, body mass, roll
+#: inertia, wheel mass, tire stiffness, gravity); bore and annulus areas, gas (precharge pressure,
+#: volume, polytropic exponent, 1.0 when connected); oil and valves (density, orifice and check-valve
+#: discharge coefficients, check-valve area); pipes (the two runs' loss factors of k_pipe, constant
+#: friction factor, 1.0 for the Reynolds model, viscosity, diameter, the bore and annulus velocity
+#: ratios); strut (stroke limit, end-stop stiffness); the equilibrium compression (filled by the
+#: plant), floor volume of the gas law, equilibrium wheel and body heights (the plant's); valve
+#: time constant, 1.0 for a unilateral tire.
+CONST_NAMES = (
+    "a_half", "m_b", "j_roll", "m_w", "k_t", "g",
+    "a1", "a2", "p0", "v0", "n_poly", "connected",
+    "rho", "c_z", "c_d", "a_d",
+    "pipe1", "pipe2", "lambda", "reynolds", "nu", "d_g", "c1", "c2",
+    "stroke", "k_stop", "s_eq", "v_floor", "zw_eq", "zb_eq",
+    "tau_valve", "tire_unilateral",
+)
+N_CONST = len(CONST_NAMES)
+_C = slots(CONST_NAMES)
+A_HALF, M_B, J_ROLL, M_W, K_T, G = _C["a_half"], _C["m_b"], _C["j_roll"], _C["m_w"], _C["k_t"], _C["g"]
+A1, A2, P0, V0, N_POLY, CONNECTED = _C["a1"], _C["a2"], _C["p0"], _C["v0"], _C["n_poly"], _C["connected"]
+RHO, C_Z, C_D, A_D = _C["rho"], _C["c_z"], _C["c_d"], _C["a_d"]
+PIPE1, PIPE2, LAMBDA, REYNOLDS = _C["pipe1"], _C["pipe2"], _C["lambda"], _C["reynolds"]
+NU, D_G, C1, C2 = _C["nu"], _C["d_g"], _C["c1"], _C["c2"]
+STROKE, K_STOP, S_EQ, V_FLOOR = _C["stroke"], _C["k_stop"], _C["s_eq"], _C["v_floor"]
+ZW_EQ, ZB_EQ, TAU_VALVE, TIRE_UNILATERAL = _C["zw_eq"], _C["zb_eq"], _C["tau_valve"], _C["tire_unilateral"]
 
 # Below this fraction of V0 the gas law is continued linearly, so a road that
 # would crush an accumulator meets a finite, steep spring (and the end stops)

@@ -3,7 +3,9 @@
 Every kernel, loop, node and reader indexes the state and the row through these names.
 They are module-level ints, so the compiled kernels take them as constants (numba freezes
 a global's value when it compiles, at no cost per call); each one is derived from the
-tuple of names, so a reordered tuple moves every index with it.
+tuple of names by :func:`slots`, so a reordered tuple moves every index with it. The other
+packed vectors (the plant's constants, :mod:`susp_ros.model.hydraulics`; the controller's,
+:mod:`susp_ros.control.kernels`) derive theirs the same way.
 
 State (docs/model.md 1, paper eq. 11), in equilibrium coordinates::
 
@@ -16,18 +18,36 @@ t, the state x_k, the accelerations and strut quantities under the areas held ov
 
 from __future__ import annotations
 
+
+def slots(names: tuple[str, ...]) -> dict[str, int]:
+    """The index of each name of a packed vector, in the order of ``names``.
+
+    Raises
+    ------
+    ValueError
+        A name given twice (two quantities would share one slot).
+    """
+    index = {name: i for i, name in enumerate(names)}
+    if len(index) != len(names):
+        twice = sorted({n for n in names if names.count(n) > 1})
+        raise ValueError(f"packed vector names given twice: {', '.join(twice)}")
+    return index
+
+
 #: The state's entries, in order: wheel heights and rates (left, right), body heave and rate,
 #: roll angle and rate [m, m/s, rad, rad/s].
 STATE_NAMES = ("z_lw", "dz_lw", "z_rw", "dz_rw", "z_b", "dz_b", "theta", "dtheta")
 N_STATE = len(STATE_NAMES)
-Z_LW = STATE_NAMES.index("z_lw")
-DZ_LW = STATE_NAMES.index("dz_lw")
-Z_RW = STATE_NAMES.index("z_rw")
-DZ_RW = STATE_NAMES.index("dz_rw")
-Z_B = STATE_NAMES.index("z_b")
-DZ_B = STATE_NAMES.index("dz_b")
-THETA = STATE_NAMES.index("theta")
-DTHETA = STATE_NAMES.index("dtheta")
+#: State entry index by name.
+STATE = slots(STATE_NAMES)
+Z_LW = STATE["z_lw"]
+DZ_LW = STATE["dz_lw"]
+Z_RW = STATE["z_rw"]
+DZ_RW = STATE["dz_rw"]
+Z_B = STATE["z_b"]
+DZ_B = STATE["dz_b"]
+THETA = STATE["theta"]
+DTHETA = STATE["dtheta"]
 
 #: One row of a run (units: s; the state's; m/s^2 and rad/s^2; compressions s from equilibrium
 #: [m] and their rates [m/s]; absolute gas pressures [Pa]; total strut forces and their damping
@@ -60,7 +80,7 @@ ROW_COLUMNS = (
 )
 N_COLUMNS = len(ROW_COLUMNS)
 #: Column index by name.
-COLUMN = {name: i for i, name in enumerate(ROW_COLUMNS)}
+COLUMN = slots(ROW_COLUMNS)
 ROW_T = COLUMN["t"]
 #: State entry i is column ROW_STATE + i.
 ROW_STATE = COLUMN[STATE_NAMES[0]]

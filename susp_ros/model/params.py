@@ -38,6 +38,11 @@ __all__ = [
     "RoadParams",
     "SimParams",
     "ControlParams",
+    "HYBRID_LAWS",
+    "HYBRID_TERMS",
+    "KNEES_OFF",
+    "hybrid_law_terms",
+    "hybrid_law_values",
     "Params",
     "default_config_path",
     "markdown_table",
@@ -206,9 +211,74 @@ class SimParams(_Group):
             raise ConfigError(f"sim.substeps: must be an integer in 1..{MAX_SUBSTEPS} (got {self.substeps})")
 
 
+#: The parameters of the knee hybrid force law (:func:`susp_ros.control.kernels.knee_hybrid_forces`),
+#: written once for both laws that run it: term -> (rule, symbol and meaning, unit).
+HYBRID_TERMS: dict[str, tuple[Rule, str, str]] = {
+    "passive_scale": (
+        Rule.between(0.0, 25.0), "beta: multiple of the passive force k(A_nominal) w |w|, w the strut rate beyond the "
+        "rate knee (0 in bounded_hybrid)", ""
+    ),
+    "passive_knee": (Rule.between(0.0, 5.0), "v_k: strut rate below which the passive-like term is silent", "m/s"),
+    "relative_damping": (Rule.between(-1.0e7, 1.0e7), "c_rel: linear damping on the strut rate", "N s/m"),
+    "roll_relative_damping": (
+        Rule.between(-1.0e7, 1.0e7), "c_rr: damping on the anti-symmetric strut rate", "N s/m"
+    ),
+    "heave_skyhook": (_NONNEG, "c_h: skyhook on the body heave velocity", "N s/m"),
+    "roll_skyhook": (_NONNEG, "c_r: skyhook on a times the roll rate", "N s/m"),
+    "groundhook": (_NONNEG, "c_g: groundhook on the wheel velocity", "N s/m"),
+    "deflection_stiffness": (
+        Rule.between(-1.0e9, 1.0e9),
+        "k_e: force per metre of strut compression beyond the stroke knee (0 in bounded_hybrid)",
+        "N/m",
+    ),
+    "stroke_knee": (Rule.between(0.0, 1.0), "e_k: strut compression below which the stiffening is silent", "m"),
+    "force_compression": (_POS, "F_comp: bound on the total dynamic strut force, upward on the body", "N"),
+    "force_rebound": (_POS, "F_reb: bound on the total dynamic strut force, downward on the body", "N"),
+    "reference_mass": (_POS, "m_ref: body mass the gains and bounds hold for", "kg"),
+    "mass_exponent": (
+        Rule.between(-3.0, 3.0), "p: the gains and bounds scale with (vehicle.body_mass / m_ref)^p", ""
+    ),
+}
+#: The laws of that kernel and the prefix of their keys, ``control.<prefix>_<term>``: bounded_hybrid
+#: (susp_ros/control/bounded_hybrid.py, set by ``python -m susp_ros.tune --controller bounded_hybrid``)
+#: and knee_hybrid (susp_ros/control/knee_hybrid.py, designed by ``python -m susp_ros.tune --controller
+#: knee_hybrid --objective robust``).
+HYBRID_LAWS: dict[str, str] = {"bounded_hybrid": "bh", "knee_hybrid": "kh"}
+#: bounded_hybrid is the knee law with its knees off and mu = (m_b / m_ref)^p = 1: these terms are
+#: fixed for it (no key); knee_hybrid has a key for every term.
+KNEES_OFF: dict[str, float] = {"passive_knee": 0.0, "stroke_knee": 0.0, "reference_mass": 1.0, "mass_exponent": 0.0}
+
+
+def hybrid_law_terms(law: str) -> tuple[str, ...]:
+    """The terms of :data:`HYBRID_TERMS` that ``law`` (a key of :data:`HYBRID_LAWS`) has keys for."""
+    fixed = KNEES_OFF if law == "bounded_hybrid" else {}
+    return tuple(t for t in HYBRID_TERMS if t not in fixed)
+
+
+def hybrid_law_values(control: ControlParams, law: str) -> dict[str, float]:
+    """Every term of :data:`HYBRID_TERMS` for ``law``: its keys' values, :data:`KNEES_OFF` for the rest."""
+    prefix = HYBRID_LAWS[law]
+    keyed = {t: getattr(control, f"{prefix}_{t}") for t in hybrid_law_terms(law)}
+    return {t: keyed[t] if t in keyed else KNEES_OFF[t] for t in HYBRID_TERMS}
+
+
+def _with_hybrid_law_keys(cls: type) -> type:
+    """Add the float fields ``<prefix>_<term>`` of every law of :data:`HYBRID_LAWS` to ``cls``
+    (before :func:`dataclasses.dataclass` sees it), rule, description and unit from :data:`HYBRID_TERMS`."""
+    for law, prefix in HYBRID_LAWS.items():
+        for term in hybrid_law_terms(law):
+            rule, text, unit = HYBRID_TERMS[term]
+            name = f"{prefix}_{term}"
+            cls.__dict__["__annotations__"][name] = "float"
+            setattr(cls, name, _f(rule, f"{law} {text}", unit))
+    return cls
+
+
 @dataclass(frozen=True)
+@_with_hybrid_law_keys
 class ControlParams(_Group):
-    """Controller weights and gains (docs/model.md sections 5 and 6)."""
+    """Controller weights and gains (docs/model.md sections 5 and 6); the keys of the hybrid laws,
+    ``bh_*`` and ``kh_*``, come from :data:`HYBRID_TERMS` (:func:`_with_hybrid_law_keys`)."""
 
     GROUP = "control"
     q: tuple = _f(Rule.list_of(5, _NONNEG), "LQR output weights (z_b, theta, mean deflection, wheel acc l, r)", "")
@@ -233,66 +303,6 @@ class ControlParams(_Group):
     hybrid_alpha: float = _f(Rule.between(0.0, 1.0), "hybrid blend, 1 = skyhook, 0 = groundhook", "")
     shadd_alpha: float = _f(
         _POS, "Mixed SH-ADD switching frequency alpha: skyhook where |z''| <= alpha |z'|, ADD above", "rad/s"
-    )
-    # bounded_hybrid (susp_ros/control/bounded_hybrid.py): per-strut force law, then a bound on the
-    # strut's total dynamic force; set by python -m susp_ros.tune --controller bounded_hybrid.
-    bh_passive_scale: float = _f(
-        Rule.between(0.0, 25.0), "bounded_hybrid beta: multiple of the passive force k(A_nominal) s_dot |s_dot|", ""
-    )
-    bh_relative_damping: float = _f(
-        Rule.between(-1.0e7, 1.0e7), "bounded_hybrid c_rel: linear damping on the strut rate", "N s/m"
-    )
-    bh_roll_relative_damping: float = _f(
-        Rule.between(-1.0e7, 1.0e7), "bounded_hybrid c_rr: damping on the anti-symmetric strut rate", "N s/m"
-    )
-    bh_heave_skyhook: float = _f(_NONNEG, "bounded_hybrid c_h: skyhook on the body heave velocity", "N s/m")
-    bh_roll_skyhook: float = _f(_NONNEG, "bounded_hybrid c_r: skyhook on a times the roll rate", "N s/m")
-    bh_groundhook: float = _f(_NONNEG, "bounded_hybrid c_g: groundhook on the wheel velocity", "N s/m")
-    bh_deflection_stiffness: float = _f(
-        Rule.between(-1.0e9, 1.0e9), "bounded_hybrid k_e: force per metre of strut compression", "N/m"
-    )
-    bh_force_compression: float = _f(
-        _POS, "bounded_hybrid F_comp: bound on the total dynamic strut force, upward on the body", "N"
-    )
-    bh_force_rebound: float = _f(
-        _POS, "bounded_hybrid F_reb: bound on the total dynamic strut force, downward on the body", "N"
-    )
-    # knee_hybrid (susp_ros/control/knee_hybrid.py): bounded_hybrid's terms with knees, designed for
-    # the bumps and the roads together by python -m susp_ros.tune --controller knee_hybrid --objective robust.
-    kh_passive_scale: float = _f(
-        Rule.between(0.0, 25.0), "knee_hybrid beta: multiple of the passive force beyond the rate knee", ""
-    )
-    kh_passive_knee: float = _f(
-        Rule.between(0.0, 5.0), "knee_hybrid v_k: strut rate below which the passive-like term is silent", "m/s"
-    )
-    kh_relative_damping: float = _f(
-        Rule.between(-1.0e7, 1.0e7), "knee_hybrid c_rel: linear damping on the strut rate", "N s/m"
-    )
-    kh_roll_relative_damping: float = _f(
-        Rule.between(-1.0e7, 1.0e7), "knee_hybrid c_rr: damping on the anti-symmetric strut rate", "N s/m"
-    )
-    kh_heave_skyhook: float = _f(_NONNEG, "knee_hybrid c_h: skyhook on the body heave velocity", "N s/m")
-    kh_roll_skyhook: float = _f(_NONNEG, "knee_hybrid c_r: skyhook on a times the roll rate", "N s/m")
-    kh_groundhook: float = _f(_NONNEG, "knee_hybrid c_g: groundhook on the wheel velocity", "N s/m")
-    kh_deflection_stiffness: float = _f(
-        Rule.between(-1.0e9, 1.0e9),
-        "knee_hybrid k_e: force per metre of strut compression beyond the stroke knee",
-        "N/m",
-    )
-    kh_stroke_knee: float = _f(
-        Rule.between(0.0, 1.0), "knee_hybrid e_k: strut compression below which the stiffening is silent", "m"
-    )
-    kh_force_compression: float = _f(
-        _POS, "knee_hybrid F_comp: bound on the total dynamic strut force, upward on the body", "N"
-    )
-    kh_force_rebound: float = _f(
-        _POS, "knee_hybrid F_reb: bound on the total dynamic strut force, downward on the body", "N"
-    )
-    kh_reference_mass: float = _f(
-        _POS, "knee_hybrid m_ref: body mass the gains and bounds hold for", "kg"
-    )
-    kh_mass_exponent: float = _f(
-        Rule.between(-3.0, 3.0), "knee_hybrid p: the gains and bounds scale with (vehicle.body_mass / m_ref)^p", ""
     )
 
 
