@@ -18,7 +18,8 @@ import scipy.linalg
 
 from susp_ros.control import kernels
 from susp_ros.control.base import Controller
-from susp_ros.control.lqr import WeightError
+from susp_ros.control.lqr import WeightError, position_outputs
+from susp_ros.model.layout import DTHETA, DZ_B, DZ_LW, DZ_RW, POSITION_RATES, Z_LW, Z_RW, slots
 from susp_ros.model.params import Params
 from susp_ros.model.plant import N_STATE, Plant, static_forces
 
@@ -89,34 +90,40 @@ class MixedShAddController(Controller):
         return kernels.shadd_areas(np.asarray(x, dtype=float), self.c, self.kp)
 
 
+#: The inputs of :func:`physical_linear_model`: the damping forces, left and right [N].
+FORCE_INPUTS = ("fd_l", "fd_r")
+_F = slots(FORCE_INPUTS)
+
+
 def physical_linear_model(plant: Plant) -> tuple[np.ndarray, np.ndarray]:
-    """(A, B) of the plant linearized at equilibrium with the damping forces as inputs.
+    """(A, B) of the plant linearized at equilibrium with the damping forces as inputs
+    (states :data:`~susp_ros.model.layout.STATE_NAMES`, inputs :data:`FORCE_INPUTS`).
 
     Spring stiffness from a central difference of the spring forces (connection
     included); no damping in A: the damper force is the input (Fd_l, Fd_r).
     """
     p = plant.params.vehicle
     A = np.zeros((N_STATE, N_STATE))
-    for i in (0, 2, 4, 6):
-        A[i, i + 1] = 1.0
+    for pos, rate in POSITION_RATES:
+        A[pos, rate] = 1.0
     h = 1e-6
-    for j in (0, 2, 4, 6):  # position states only: spring forces depend on them
+    for j, _ in POSITION_RATES:  # position states only: spring forces depend on them
         xp = np.zeros(N_STATE)
         xm = np.zeros(N_STATE)
         xp[j], xm[j] = h, -h
         dfl = (static_forces(xp, plant.c)[0] - static_forces(xm, plant.c)[0]) / (2 * h)
         dfr = (static_forces(xp, plant.c)[1] - static_forces(xm, plant.c)[1]) / (2 * h)
-        A[1, j] += -dfl / p.wheel_mass
-        A[3, j] += -dfr / p.wheel_mass
-        A[5, j] += (dfl + dfr) / p.body_mass
-        A[7, j] += p.half_track * (dfl - dfr) / p.roll_inertia
-    A[1, 0] -= p.tire_stiffness / p.wheel_mass
-    A[3, 2] -= p.tire_stiffness / p.wheel_mass
-    B = np.zeros((N_STATE, 2))
-    B[1, 0] = -1.0 / p.wheel_mass
-    B[3, 1] = -1.0 / p.wheel_mass
-    B[5] = [1.0 / p.body_mass, 1.0 / p.body_mass]
-    B[7] = [p.half_track / p.roll_inertia, -p.half_track / p.roll_inertia]
+        A[DZ_LW, j] += -dfl / p.wheel_mass
+        A[DZ_RW, j] += -dfr / p.wheel_mass
+        A[DZ_B, j] += (dfl + dfr) / p.body_mass
+        A[DTHETA, j] += p.half_track * (dfl - dfr) / p.roll_inertia
+    A[DZ_LW, Z_LW] -= p.tire_stiffness / p.wheel_mass
+    A[DZ_RW, Z_RW] -= p.tire_stiffness / p.wheel_mass
+    B = np.zeros((N_STATE, len(FORCE_INPUTS)))
+    B[DZ_LW, _F["fd_l"]] = -1.0 / p.wheel_mass
+    B[DZ_RW, _F["fd_r"]] = -1.0 / p.wheel_mass
+    B[DZ_B, _F["fd_l"]] = B[DZ_B, _F["fd_r"]] = 1.0 / p.body_mass
+    B[DTHETA, _F["fd_l"]], B[DTHETA, _F["fd_r"]] = p.half_track / p.roll_inertia, -p.half_track / p.roll_inertia
     return A, B
 
 
@@ -135,16 +142,9 @@ class ClippedLqrController(Controller):
         super().__init__(params, plant)
         A, B = physical_linear_model(self.plant)
         v = params.vehicle
-        # Outputs y = Cx + Du: z_b, theta, mean deflection, z_b'', theta''.
-        C = np.zeros((5, N_STATE))
-        C[0, 4] = 1.0
-        C[1, 6] = 1.0
-        C[2, [0, 2, 4]] = [0.5, 0.5, -1.0]
-        C[3] = A[5]
-        C[4] = A[7]
-        D = np.zeros((5, 2))
-        D[3] = B[5]
-        D[4] = B[7]
+        # Outputs y = Cx + Du: z_b, theta, mean deflection (the paper's LQR's), then z_b'', theta''.
+        C = np.vstack([position_outputs(), A[DZ_B], A[DTHETA]])
+        D = np.vstack([np.zeros((3, len(FORCE_INPUTS))), B[DZ_B], B[DTHETA]])
         q = np.diag(params.control.q)
         # r weighs nu (accelerations) in the paper; here it weighs forces: scale by 1/m_b^2.
         r = np.diag(params.control.r) / v.body_mass**2

@@ -15,7 +15,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from susp_ros.errors import InputError
-from susp_ros.model.layout import DTHETA, DZ_B, DZ_LW, DZ_RW, N_STATE, THETA, Z_B, Z_LW, Z_RW, slots
+from susp_ros.model.layout import DTHETA, DZ_B, DZ_LW, DZ_RW, N_STATE, POSITION_RATES, THETA, Z_B, Z_LW, Z_RW, slots
 from susp_ros.model.params import Params
 from susp_ros.model.rules import plain, short_repr
 
@@ -33,13 +33,23 @@ _Y, _NU = slots(OUTPUT_NAMES), slots(INPUT_NAMES)
 NU1, NU2 = _NU["nu1"], _NU["nu2"]
 
 
+def position_outputs() -> np.ndarray:
+    """The rows of C that read positions, (z_b, theta, mean deflection) of the state: the first three
+    outputs of this LQR and of clipped_lqr's (:mod:`.baselines`)."""
+    C = np.zeros((3, N_STATE))
+    C[_Y["z_b"], Z_B] = 1.0
+    C[_Y["theta"], THETA] = 1.0
+    C[_Y["mean_deflection"], [Z_LW, Z_RW, Z_B]] = [0.5, 0.5, -1.0]
+    return C
+
+
 def linear_model(params: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(A, B, C, D) of docs/model.md 5 (corrected signs): states :data:`~susp_ros.model.layout.STATE_NAMES`,
     inputs :data:`INPUT_NAMES`, outputs :data:`OUTPUT_NAMES`."""
     v = params.vehicle
     mb, j, mw, kt, a = v.body_mass, v.roll_inertia, v.wheel_mass, v.tire_stiffness, v.half_track
     A = np.zeros((N_STATE, N_STATE))
-    for pos, rate in ((Z_LW, DZ_LW), (Z_RW, DZ_RW), (Z_B, DZ_B), (THETA, DTHETA)):
+    for pos, rate in POSITION_RATES:
         A[pos, rate] = 1.0
     A[DZ_LW, Z_LW] = A[DZ_RW, Z_RW] = -kt / mw
     B = np.zeros((N_STATE, len(INPUT_NAMES)))
@@ -49,9 +59,7 @@ def linear_model(params: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray, np
     B[DZ_B, NU1] = 1.0
     B[DTHETA, NU2] = 1.0
     C = np.zeros((len(OUTPUT_NAMES), N_STATE))
-    C[_Y["z_b"], Z_B] = 1.0
-    C[_Y["theta"], THETA] = 1.0
-    C[_Y["mean_deflection"], [Z_LW, Z_RW, Z_B]] = [0.5, 0.5, -1.0]
+    C[: _Y["ddz_lw"]] = position_outputs()
     C[_Y["ddz_lw"], Z_LW] = -kt / mw
     C[_Y["ddz_rw"], Z_RW] = -kt / mw
     D = np.zeros((len(OUTPUT_NAMES), len(INPUT_NAMES)))

@@ -48,6 +48,8 @@ Z_B = STATE["z_b"]
 DZ_B = STATE["dz_b"]
 THETA = STATE["theta"]
 DTHETA = STATE["dtheta"]
+#: Each position entry of the state with its rate (d/dt of the first is the second).
+POSITION_RATES = ((Z_LW, DZ_LW), (Z_RW, DZ_RW), (Z_B, DZ_B), (THETA, DTHETA))
 
 #: One row of a run (units: s; the state's; m/s^2 and rad/s^2; compressions s from equilibrium
 #: [m] and their rates [m/s]; absolute gas pressures [Pa]; total strut forces and their damping
