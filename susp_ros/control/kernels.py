@@ -1,6 +1,6 @@
 """Compiled controller math: the one implementation behind every controller class.
 
-The Python classes (:mod:`.base`, :mod:`.fl_lqr`, :mod:`.baselines`) call these
+The Python classes (:mod:`.base`, :mod:`.fl_lqr`, :mod:`.baselines`, :mod:`.knee_hybrid`) call these
 kernels for their numbers (``Controller.command`` of a built-in law is :func:`command`), and
 the compiled closed loop (:mod:`susp_ros.engine.fastloop`) calls them per control period,
 so every path gives the same numbers by construction.
@@ -12,7 +12,11 @@ Arguments shared by the kernels:
 ``kp``    controller constant vector, slots named by :data:`KP_NAMES`,
           built by :func:`pack_controller_constants`.
 ``gain``  state-feedback gain, shape (2, 8), C-contiguous (zeros when unused).
-``kind``  which control law, one of the ``KIND_*`` codes.
+``kind``  which control law, one of the ``KIND_*`` codes (its index in :data:`KIND_NAMES`).
+``law``   first slot of a hybrid law's block of ``kp`` (:data:`BH`, :data:`KH`).
+
+Every slot of a packed vector is derived from its tuple of names
+(:func:`susp_ros.model.layout.slots`), never numbered by hand.
 
 Compiled with ``error_model="numpy"``: no divisor here can be zero (the inverter
 divides by s_dot |s_dot| only above the velocity threshold), and numba's default
