@@ -4,7 +4,9 @@ The compiled kernels are cached on disk by numba. Numba invalidates a cached fun
 when its own source file changes, but not when a function it calls (in another file)
 changes, so an edit of ``plant.py`` could silently keep running the old closed loop of
 ``fastloop.py``. The cache therefore lives in a folder named after a hash of every
-compiled source file: any edit starts a fresh cache. ``NUMBA_CACHE_DIR`` set by the user wins.
+compiled source file and of every file whose constants they freeze (the slot names of
+``layout.py``, the hybrid laws' terms of ``params.py``): any edit starts a fresh cache.
+``NUMBA_CACHE_DIR`` set by the user wins.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from pathlib import Path
 _COMPILED_SOURCES = (
     "model/hydraulics.py",
     "model/layout.py",
+    "model/params.py",  # HYBRID_TERMS: the order of the hybrid laws' slots in control/kernels.py
     "model/plant.py",
     "engine/period.py",
     "engine/stepper.py",
