@@ -11,12 +11,15 @@ import math
 import os
 import shutil
 
+import numpy as np
 import pytest
 from helpers import ROOT, assert_one_line_error, run_cli
 from PIL import Image
 
+from susp_ros.analysis import animate
 from susp_ros.bag.reader import read_bag
 from susp_ros.bag.series import bag_columns
+from susp_ros.model.params import load_params
 from susp_ros.wire import topics as tp
 
 FROZEN = ROOT / "test" / "resources" / "frozen_bag"
@@ -44,7 +47,7 @@ def test_frame_count_is_duration_times_fps_and_the_gif_decodes(tmp_path, fps):
             im.convert("RGB").load()  # every frame decodes
             durations.append(im.info["duration"])
     assert all(abs(d - 1000 / fps) <= 10 for d in durations), durations  # GIF delays are in 10 ms steps
-    assert f"({expected} frames at {fps} fps)" in proc.stderr
+    assert f"({expected} frames at {fps} fps, motion x " in proc.stderr
     assert not [p for p in tmp_path.iterdir() if p.name != "run.gif"]  # no temporary file left
 
 
@@ -98,3 +101,37 @@ def test_one_frame_as_a_small_png(tmp_path):
     umask = os.umask(0)
     os.umask(umask)
     assert out.stat().st_mode & 0o777 == 0o666 & ~umask  # a new file's mode, not the temporary file's 0600
+
+
+def test_the_auto_motion_scale_is_the_smallest_1_2_5_step_that_shows_the_motion():
+    series = [s * 10.0**k for k in range(5) for s in (1, 2, 5)]
+    for x in (2e-5, 4e-4, 3e-3, 7.5e-3, 0.02, 0.149):
+        want = min(n for n in series if n * x >= animate.AUTO_MOTION_M)
+        assert animate.auto_motion_scale(x) == want, x
+        assert animate.AUTO_MOTION_M <= want * x <= 2.5 * animate.AUTO_MOTION_M
+    assert animate.auto_motion_scale(0.15) == animate.auto_motion_scale(0.3) == 1.0  # already visible
+    assert animate.auto_motion_scale(0.0) == animate.auto_motion_scale(math.nan) == 1.0
+    assert animate.auto_motion_scale(1e-12) == animate.MAX_MOTION_SCALE
+
+
+def test_the_animation_draws_the_bags_motion_scaled_and_says_by_how_much(tmp_path):
+    cols = bag_columns(FROZEN)
+    a = load_params().vehicle.half_track
+    body = np.abs(cols["z_b"]) + a * np.abs(cols["theta"])
+    excursion = max(float(np.max(v)) for v in (body, np.abs(cols["z_lw"]), np.abs(cols["z_rw"]),
+                                                 np.abs(cols["z_lr"]), np.abs(cols["z_rr"])))
+    want = animate.auto_motion_scale(excursion)
+    assert want > 1.0  # millimetres: true scale would show nothing
+    out = tmp_path / "run.gif"
+    proc = run_cli("susp_ros.report", "--animate", str(FROZEN), "--out", str(out), "--fps", "100")
+    assert proc.returncode == 0 and f"motion x {want:g})" in proc.stderr, proc.stderr
+    proc = run_cli("susp_ros.report", "--animate", str(FROZEN), "--out", str(out), "--motion-scale", "1")
+    assert proc.returncode == 0 and "motion x 1)" in proc.stderr, proc.stderr
+
+
+def test_a_bad_motion_scale_is_refused(tmp_path):
+    out = str(tmp_path / "x.gif")
+    for bad in ("0.5", "abc", "inf", "20000"):
+        _refused(tmp_path, "--animate", str(FROZEN), "--out", out, "--motion-scale", bad, needles=("--motion-scale",))
+    _refused(tmp_path, str(FROZEN), "--out", str(tmp_path / "r"), "--motion-scale", "5",
+             needles=("--motion-scale", "--animate"))

@@ -18,6 +18,15 @@ GIF through matplotlib's PillowWriter; MP4 through FFMpegWriter when ffmpeg is i
 ``--out`` is the one frame nearest ``--at`` (a picture for a document, 64 colours). The
 file is written to a temporary file beside ``--out`` and moved into place at the end, so a
 failure leaves no partial file and an existing one unchanged.
+
+Motion scale: the body heaves millimetres and rolls milliradians under a body metres wide, which at
+true scale no frame shows. Every position drawn (z_b, theta, z_lw, z_rw and the road heights) is
+multiplied by one factor N, the same for the whole run and printed on every frame ("motion x N");
+N = 1 is true scale. ``auto`` (the default) takes the smallest N of the series 1, 2, 5, 10, 20, 50,
+... with which the run's largest excursion (the largest |z| of a body corner, |z_b| + a |theta|, of a
+wheel or of the road) is drawn at least :data:`AUTO_MOTION_M` tall (so at most 2.5 times that: the
+steps grow by at most 2.5), capped at :data:`MAX_MOTION_SCALE`; a run that already moves that much is
+drawn at true scale. The strip below the picture always shows the true values.
 """
 
 from __future__ import annotations
@@ -41,6 +50,12 @@ from susp_ros.wire import markers as mk
 SUFFIXES = (".gif", ".mp4", ".png")  # .png: one frame (``--at``)
 DEFAULT_FPS = 20
 MAX_FPS = 100
+#: ``auto`` motion scale: the run's largest excursion is drawn at least this tall [m].
+AUTO_MOTION_M = 0.15
+#: The largest motion scale accepted.
+MAX_MOTION_SCALE = 10_000.0
+#: The positions the motion scale multiplies.
+SCALED = ("z_b", "theta", "z_lw", "z_rw", "z_lr", "z_rr")
 #: The columns a frame is drawn from.
 COLUMNS = ("z_b", "theta", "z_lw", "z_rw", "z_lr", "z_rr", "area_l", "area_r", "ddz_b", "s_l", "s_r")
 
@@ -48,6 +63,40 @@ COLUMNS = ("z_b", "theta", "z_lw", "z_rw", "z_lr", "z_rr", "area_l", "area_r", "
 def frame_count(duration_s: float, fps: int) -> int:
     """Frames of a run of ``duration_s`` at ``fps``: t_i = i / fps for t_i <= duration, both ends in."""
     return int(math.floor(duration_s * fps + 1e-9)) + 1
+
+
+def auto_motion_scale(largest_excursion_m: float) -> float:
+    """The ``auto`` motion scale for a run whose largest excursion is ``largest_excursion_m`` [m]
+    (the module docstring gives the rule): 1, 2, 5, 10, 20, 50, ..."""
+    x = float(largest_excursion_m)
+    if not math.isfinite(x) or x <= 0.0 or x >= AUTO_MOTION_M:
+        return 1.0
+    decade = 1.0
+    while True:
+        for step in (1.0, 2.0, 5.0):
+            n = step * decade
+            if n * x >= AUTO_MOTION_M or n >= MAX_MOTION_SCALE:
+                return n
+        decade *= 10.0
+
+
+def parse_motion_scale(text: str) -> float | None:
+    """``--motion-scale``: ``auto`` (None) or a number in [1, MAX_MOTION_SCALE].
+
+    Raises
+    ------
+    UserError
+        One line naming the option and the rule.
+    """
+    if text.strip().lower() == "auto":
+        return None
+    try:
+        n = float(text)
+    except ValueError:
+        n = math.nan
+    if not (math.isfinite(n) and 1.0 <= n <= MAX_MOTION_SCALE):
+        raise UserError(f"--motion-scale: 'auto' or a number in [1, {MAX_MOTION_SCALE:g}] (got {text!r})")
+    return n
 
 
 def check_animation_options(out: str | os.PathLike, fps: int) -> Path:
@@ -139,11 +188,22 @@ def _line(shape: mk.Shape) -> tuple[list[float], list[float]]:
     return [-p[1] for p in shape.points], [p[2] for p in shape.points]
 
 
-def _frame_text(tl: Timeline, i: int) -> str:
+def largest_excursion(tl: Timeline, half_track_m: float) -> float:
+    """The run's largest excursion drawn [m]: the largest |z| of a body corner (|z_b| + a |theta|), a
+    wheel or the road under a tire, over the frames."""
+    v = tl.values
+    body = np.abs(v["z_b"]) + abs(float(half_track_m)) * np.abs(v["theta"])
+    parts = [body, np.abs(v["z_lw"]), np.abs(v["z_rw"]), np.abs(v["z_lr"]), np.abs(v["z_rr"])]
+    finite = [p[np.isfinite(p)] for p in parts]
+    return max((float(p.max()) for p in finite if p.size), default=0.0)
+
+
+def _frame_text(tl: Timeline, i: int, scale: float = 1.0) -> str:
     rms, stroke = tl.rms_accel[i], tl.max_stroke[i]
     rms_text = f"{rms:.3f} m/s²" if math.isfinite(rms) else "n/a"
     stroke_text = f"{1e3 * stroke:.1f} mm" if math.isfinite(stroke) else "n/a"
-    return f"t = {tl.t[i]:.3f} s   RMS body acc. so far {rms_text}   max |s| so far {stroke_text}"
+    motion = "true scale" if scale == 1.0 else f"motion x {scale:g}"
+    return f"t = {tl.t[i]:.3f} s   RMS body acc. so far {rms_text}   max |s| so far {stroke_text}   ({motion})"
 
 
 def _read(bag: str | os.PathLike, allow_incomplete: bool) -> RecordedRun:
@@ -154,8 +214,8 @@ def _read(bag: str | os.PathLike, allow_incomplete: bool) -> RecordedRun:
     return run
 
 
-def _picture(run: RecordedRun, tl: Timeline, params: Params, fps: int):
-    """The figure of ``run`` and ``draw(i)``, which sets it to frame i."""
+def _picture(run: RecordedRun, tl: Timeline, params: Params, fps: int, motion_scale: float | None = None):
+    """The figure of ``run``, ``draw(i)``, which sets it to frame i, and the motion scale drawn."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -163,9 +223,10 @@ def _picture(run: RecordedRun, tl: Timeline, params: Params, fps: int):
     from matplotlib.patches import Polygon
 
     a, lo, hi = params.vehicle.half_track, params.valve.orifice_area_min, params.valve.orifice_area_max
+    scale = auto_motion_scale(largest_excursion(tl, a)) if motion_scale is None else float(motion_scale)
 
     def shapes(i: int) -> list[mk.Shape]:
-        v = {name: float(tl.values[name][i]) for name in COLUMNS}
+        v = {name: float(tl.values[name][i]) * (scale if name in SCALED else 1.0) for name in COLUMNS}
         frame = mk.VehicleFrame(z_b=v["z_b"], theta=v["theta"], z_lw=v["z_lw"], z_rw=v["z_rw"], z_lr=v["z_lr"],
                                 z_rr=v["z_rr"], area_l=v["area_l"], area_r=v["area_r"])
         return mk.vehicle_shapes(frame, a, lo, hi)
@@ -185,7 +246,7 @@ def _picture(run: RecordedRun, tl: Timeline, params: Params, fps: int):
     ax.set_xlabel("lateral position [m] (the vehicle's left on the left)", fontsize=8)
     ax.set_ylabel("height [m]", fontsize=8)
     ax.tick_params(labelsize=7)
-    text = ax.text(0.0, 1.03, _frame_text(tl, 0), transform=ax.transAxes, fontsize=8)
+    text = ax.text(0.0, 1.03, _frame_text(tl, 0, scale), transform=ax.transAxes, fontsize=7)
     ax.text(1.02, 0.02, "strut colour:\nred = A_min\nblue = A_max", transform=ax.transAxes, fontsize=7)
     cols = run.columns  # the strip at the recorded rate, the cursor at the frame's time
     strip.plot(cols.time_of("z_b"), 1e3 * cols["z_b"], color="tab:blue", lw=1)
@@ -206,10 +267,10 @@ def _picture(run: RecordedRun, tl: Timeline, params: Params, fps: int):
                 lines[s.id].set_color(s.colour[:3])
             else:
                 patches[s.id].set_xy(_box(s))
-        text.set_text(_frame_text(tl, i))
+        text.set_text(_frame_text(tl, i, scale))
         cursor.set_xdata([tl.t[i], tl.t[i]])
 
-    return fig, draw
+    return fig, draw, scale
 
 
 def _replace_at_end(out: Path, write) -> None:
@@ -229,8 +290,10 @@ def _replace_at_end(out: Path, write) -> None:
 
 
 def write_animation(bag: str | os.PathLike, out: str | os.PathLike, params: Params, *, fps: int = DEFAULT_FPS,
-                    allow_incomplete: bool = False, dpi: int = 80) -> tuple[Path, int]:
-    """Write the animation of ``bag`` to ``out`` (.gif or .mp4); returns (out, frames written).
+                    allow_incomplete: bool = False, dpi: int = 80,
+                    motion_scale: float | None = None) -> tuple[Path, int, float]:
+    """Write the animation of ``bag`` to ``out`` (.gif or .mp4); returns (out, frames written, the
+    motion scale drawn). ``motion_scale`` None: ``auto`` (the module docstring).
 
     Raises
     ------
@@ -244,7 +307,7 @@ def write_animation(bag: str | os.PathLike, out: str | os.PathLike, params: Para
     out = Path(out)
     run = _read(bag, allow_incomplete)
     tl = timeline(run, fps)
-    fig, draw = _picture(run, tl, params, fps)
+    fig, draw, scale = _picture(run, tl, params, fps, motion_scale)
     writer = PillowWriter(fps=fps) if out.suffix.lower() == ".gif" else FFMpegWriter(fps=fps)
 
     def write(tmp: str) -> None:
@@ -257,11 +320,11 @@ def write_animation(bag: str | os.PathLike, out: str | os.PathLike, params: Para
         _replace_at_end(out, write)
     finally:
         plt.close(fig)
-    return out, len(tl.t)
+    return out, len(tl.t), scale
 
 
 def write_frame(bag: str | os.PathLike, out: str | os.PathLike, params: Params, t_s: float, *,
-                fps: int = DEFAULT_FPS, dpi: int = 80) -> Path:
+                fps: int = DEFAULT_FPS, dpi: int = 80, motion_scale: float | None = None) -> Path:
     """The animation's frame nearest ``t_s`` as a PNG of 64 colours (the README's picture)."""
     import matplotlib.pyplot as plt
     from PIL import Image
@@ -269,7 +332,7 @@ def write_frame(bag: str | os.PathLike, out: str | os.PathLike, params: Params, 
     out = Path(out)
     run = _read(bag, False)
     tl = timeline(run, fps)
-    fig, draw = _picture(run, tl, params, fps)
+    fig, draw, _ = _picture(run, tl, params, fps, motion_scale)
     draw(int(np.argmin(np.abs(tl.t - t_s))))
 
     def write(tmp: str) -> None:

@@ -28,7 +28,13 @@ import re
 import sys
 from pathlib import Path
 
-from susp_ros.analysis.animate import DEFAULT_FPS, check_animation_options, write_animation, write_frame
+from susp_ros.analysis.animate import (
+    DEFAULT_FPS,
+    check_animation_options,
+    parse_motion_scale,
+    write_animation,
+    write_frame,
+)
 from susp_ros.analysis.checks import bag_problems, problem_line
 from susp_ros.analysis.runs import RecordedRun, read_run, run_metrics_of
 from susp_ros.analysis.tables import write_report
@@ -58,6 +64,9 @@ def build_parser() -> ArgumentParser:
                     "(default 0)")
     ap.add_argument("--fps", type=int, help=f"with --animate: frames per second of sim time "
                     f"(default {DEFAULT_FPS}); a run of T s gives floor(T * fps) + 1 frames")
+    ap.add_argument("--motion-scale", help="with --animate: the factor every position drawn is multiplied by "
+                    "(heave, roll, wheels, road; the strip below shows true values): a number in [1, 10000] or 'auto' "
+                    "(default: the smallest of 1, 2, 5, 10, ... that draws the run's largest excursion >= 0.15 m)")
     ap.add_argument("--config", help="params file of the model the runs used (default: config/params.yaml); "
                     "the control rate is the one each bag recorded")
     ap.add_argument(
@@ -196,19 +205,21 @@ def main(argv: list[str] | None = None) -> int:
                 raise UserError(f"--animate: one bag (got {len(args.bags)})")
             fps = DEFAULT_FPS if args.fps is None else args.fps
             out = check_animation_options(args.out or DEFAULT_ANIMATION, fps)  # before any work
+            scale = parse_motion_scale("auto" if args.motion_scale is None else args.motion_scale)
             if out.suffix.lower() == ".png":
                 t_s = check_duration(0.0 if args.at is None else args.at, "--at", zero_means="the run's start")
-                write_frame(args.bags[0], out, load_params(args.config), t_s, fps=fps)
+                write_frame(args.bags[0], out, load_params(args.config), t_s, fps=fps, motion_scale=scale)
                 print(f"[report] wrote {out} (the frame at t = {t_s:g} s)", file=sys.stderr)
                 return 0
             if args.at is not None:
                 raise UserError("--at: only with a .png --out (one frame)")
-            out, frames = write_animation(args.bags[0], out, load_params(args.config), fps=fps,
-                                          allow_incomplete=args.allow_incomplete)
-            print(f"[report] wrote {out} ({frames} frames at {fps} fps)", file=sys.stderr)
+            out, frames, drawn = write_animation(args.bags[0], out, load_params(args.config), fps=fps,
+                                                 allow_incomplete=args.allow_incomplete, motion_scale=scale)
+            print(f"[report] wrote {out} ({frames} frames at {fps} fps, motion x {drawn:g})", file=sys.stderr)
             return 0
-        if args.fps is not None or args.at is not None:
-            raise UserError(f"{'--fps' if args.fps is not None else '--at'}: only with --animate")
+        for option, value in (("--fps", args.fps), ("--at", args.at), ("--motion-scale", args.motion_scale)):
+            if value is not None:
+                raise UserError(f"{option}: only with --animate")
         out = args.out or DEFAULT_OUT
         check_output_dir(out, "--out")  # before any work
         md = report_bags(args.bags, out, args.config, allow_incomplete=args.allow_incomplete)
