@@ -18,7 +18,7 @@ from helpers import wait_for
 from mcap.data_stream import ReadDataStream
 from mcap.reader import make_reader
 from mcap.records import Chunk, Message
-from mcap.stream_reader import breakup_chunk
+from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap_ros2.decoder import DecoderFactory
 from mcap_ros2.reader import read_ros2_messages
 
@@ -206,6 +206,31 @@ def test_metadata_yaml_has_every_jazzy_field(tmp_path):
         assert t['message_count'] == 5
 
 
+def test_rosbags_reads_the_metadata_yaml_pyyaml_wrote(tmp_path):
+    """metadata.yaml (PyYAML's block style) as rosbags' rosbag2 reader parses it: counts, times, QoS,
+    distro; custom_data values that look like numbers stay strings."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.interfaces import QosHistory, QosReliability
+
+    msgs = make_messages(5)
+    w = BagWriter(tmp_path / 'meta')
+    for topic, typ, *_ in msgs:
+        w.add_topic(topic, typ)
+    for topic, _typ, data, log_ns, pub_ns, _m in msgs:
+        w.write(topic, data, log_ns, pub_ns)
+    w.custom_data = {'status': 'complete', 'first_stamp': '0', 'recorded_s': '1.5', 'note': 'a: b # c'}
+    w.close()
+    with Reader(tmp_path / 'meta') as reader:
+        assert reader.message_count == 25 and reader.ros_distro == 'jazzy'
+        assert reader.start_time == T0 + 17 and reader.duration == 4 * 1_000_000 + 1
+        for conn in reader.connections:
+            assert conn.msgcount == 5
+            (qos,) = conn.ext.offered_qos_profiles
+            assert (qos.history, qos.depth, qos.reliability) == (QosHistory.UNKNOWN, 0, QosReliability.RELIABLE)
+    custom = yaml.safe_load((tmp_path / 'meta' / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert custom['custom_data'] == w.custom_data
+
+
 def test_mcap_records_match_rosbag2_layout(tmp_path):
     bag = write_bag(tmp_path / 'rec', make_messages(3))
     with (bag / 'rec_0.mcap').open('rb') as fh:
@@ -235,11 +260,10 @@ def test_mcap_records_match_rosbag2_layout(tmp_path):
 
 
 @pytest.mark.parametrize('compression', ['zstd', 'none'])
-def test_bag_records_equal_the_mcap_writers_own(tmp_path, compression):
-    """The writer's own chunk builder (``_Chunk``) against mcap's Writer fed the same schemas,
-    channels, messages and metadata: every record of the two files is the same, chunk bytes and
-    message indexes included (several chunks: a small chunk size)."""
-    from mcap.stream_reader import StreamReader
+def test_bag_bytes_equal_the_mcap_writers_own(tmp_path, compression):
+    """The project's MCAP writer against mcap's ``Writer`` (its public API, CRCs of the chunks, the
+    data section and the summary on) fed the same schemas, channels, messages and metadata: the two
+    files are the same bytes (several chunks: a small chunk size)."""
     from mcap.writer import CompressionType, Writer
 
     msgs = make_messages(60)
@@ -251,13 +275,15 @@ def test_bag_records_equal_the_mcap_writers_own(tmp_path, compression):
         (meta,) = list(reader.iter_metadata())
     theirs = tmp_path / 'theirs.mcap'
     with theirs.open('wb') as fh:
-        w = Writer(fh, chunk_size=2048,
+        w = Writer(fh, chunk_size=2048, enable_crcs=True, enable_data_crcs=True,
                    compression=CompressionType.ZSTD if compression == 'zstd' else CompressionType.NONE)
         w.start(profile=header.profile, library=header.library)
+        registered: set[int] = set()
         for ch in summary.channels.values():  # as add_topic registers: a type's schema with its first topic
             schema = summary.schemas[ch.schema_id]
-            if schema.id not in w._Writer__schemas:
+            if schema.id not in registered:
                 assert w.register_schema(schema.name, schema.encoding, schema.data) == schema.id
+                registered.add(schema.id)
             assert w.register_channel(ch.topic, ch.message_encoding, ch.schema_id, ch.metadata) == ch.id
         by_topic = {ch.topic: ch.id for ch in summary.channels.values()}
         sequence: dict[str, int] = {}
@@ -266,16 +292,40 @@ def test_bag_records_equal_the_mcap_writers_own(tmp_path, compression):
             w.add_message(by_topic[topic], log_ns, data, pub_ns, sequence[topic])
         w.add_metadata(meta.name, meta.metadata)
         w.finish()
+    with ours.open('rb') as fh:
+        assert sum(isinstance(r, Chunk) for r in StreamReader(fh, emit_chunks=True).records) >= 3
+    assert ours.read_bytes() == theirs.read_bytes()
 
-    def records(path):
-        with path.open('rb') as fh:
-            return list(StreamReader(fh, skip_magic=False, emit_chunks=True).records)
 
-    a, b = records(ours), records(theirs)
-    assert sum(isinstance(r, Chunk) for r in a) >= 3
-    assert len(a) == len(b)
-    for x, y in zip(a, b, strict=True):
-        assert x == y, (type(x).__name__, type(y).__name__)
+def test_mcap_writer_bytes_equal_the_mcap_writers_own_with_attachments_and_lz4(tmp_path):
+    """Records BagWriter never writes, which the recovery carries over: attachments, other metadata,
+    lz4 chunks, a channel registered between messages, a flush."""
+    from mcap.writer import CompressionType, Writer
+
+    from susp_ros.bag.mcap_writer import McapWriter
+
+    def feed(w):
+        w.start(profile='ros2', library='x')
+        sid = w.register_schema('std_msgs/msg/Header', 'ros2msg', b'builtin_interfaces/Time stamp\nstring frame_id\n')
+        a = w.register_channel('/a', 'cdr', sid, {'k': 'v'})
+        for i in range(40):
+            w.add_message(a, T0 + 40 - i, bytes(range(i % 50)), T0, i)  # log times out of order
+            if i == 10:
+                w.add_attachment(1, 2, 'notes.txt', 'text/plain', b'kept')
+                w.register_channel('/b', 'cdr', 0)
+            if i == 20:
+                w.add_metadata('site', {'road': 'A1'})
+                w.flush()
+            if i > 10:
+                w.add_message(2, T0 + i, b'\x00' * 12, T0, i)
+        w.finish()
+
+    for compression, theirs_c in (('lz4', CompressionType.LZ4), ('', CompressionType.NONE)):
+        with (tmp_path / 'ours.mcap').open('wb') as fh:
+            feed(McapWriter(fh, chunk_size=300, compression=compression))
+        with (tmp_path / 'theirs.mcap').open('wb') as fh:
+            feed(Writer(fh, chunk_size=300, compression=theirs_c, enable_crcs=True, enable_data_crcs=True))
+        assert (tmp_path / 'ours.mcap').read_bytes() == (tmp_path / 'theirs.mcap').read_bytes(), compression
 
 
 def test_message_definition_order_matches_rosbag2():

@@ -9,14 +9,15 @@ is missing too.  Readers that seek to the footer (``rosbags.highlevel.AnyReader`
    file if it is not MCAP) and leaves complete ones (end magic, footer, summary) alone;
 2. streams each damaged file with :func:`~susp_ros.bag.reader.iter_complete_records` (every
    complete, CRC-valid chunk and every complete record outside chunks; the first torn or
-   invalid record ends it) and replays the records into a new file with the ``mcap``
-   library's writer, configured as ``BagWriter`` configures it: same header (profile
+   invalid record ends it) and replays the records into a new file with the MCAP writer
+   ``BagWriter`` writes with (:class:`~susp_ros.bag.mcap_writer.McapWriter`): same header (profile
    ``ros2``, library), schemas and channels in their original order (names, encodings,
    ``ros2msg`` text, channel metadata ``offered_qos_profiles`` / ``topic_type_hash``),
    messages with their data bytes, log/publish times and sequence numbers, one new chunk per
    original chunk (same records, same compression), message indexes, the ``rosbag2``
    metadata record, and the summary (schemas, channels, statistics, chunk/metadata indexes,
-   summary offsets), footer and end magic;
+   summary offsets), footer and end magic, with the CRCs of the chunks, the data section and
+   the summary;
 3. writes that file to a temporary name beside the original, re-reads it with
    ``SeekingReader`` to check its summary, keeps the original as ``<file>.orig`` (a hard
    link, else a copy: byte-identical) and only then renames the repaired file into place,
@@ -49,7 +50,6 @@ from typing import Any
 import yaml
 from mcap.reader import SeekingReader
 from mcap.records import Attachment, Channel, Chunk, DataEnd, Header, Message, Metadata, Schema
-from mcap.writer import CompressionType, Writer
 
 from susp_ros.bag.labels import (
     CONFIG_TOPIC,
@@ -61,6 +61,7 @@ from susp_ros.bag.labels import (
     reports_from_statuses,
     reports_in_mcap,
 )
+from susp_ros.bag.mcap_writer import McapWriter
 from susp_ros.bag.reader import (
     MCAP_MAGIC,
     METADATA_FILE,
@@ -77,7 +78,7 @@ ORIG_SUFFIX = '.orig'  # the damaged original is kept as <file>.orig beside the 
 _TMP_SUFFIX = '.recover.tmp'
 _NO_AUTO_CHUNK = 1 << 62  # chunk boundaries come from the original file, not from a size
 _UNCHUNKED_FLUSH = 1 << 20  # messages found outside chunks: one new chunk per MiB
-_COMPRESSION = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4, '': CompressionType.NONE}
+_COMPRESSIONS = ('zstd', 'lz4', '')
 
 
 @dataclass
@@ -252,7 +253,7 @@ def _rewrite(src: Path, dst: Path, custom_data: dict[str, str] | None) -> tuple[
     reports: dict[str, dict[str, str]] = {}  # the nodes' configuration reports it holds
     decode_config = None
     header: Header | None = None
-    writer: Writer | None = None
+    writer: McapWriter | None = None
     data_done = False  # DataEnd seen: the rest is the old summary, regenerated here
     unchunked = 0
     try:
@@ -272,7 +273,7 @@ def _rewrite(src: Path, dst: Path, custom_data: dict[str, str] | None) -> tuple[
                 data_done = True
                 continue
             if writer is None:
-                writer = Writer(out, chunk_size=_NO_AUTO_CHUNK, compression=_compression(src))
+                writer = McapWriter(out, chunk_size=_NO_AUTO_CHUNK, compression=_compression(src))
                 writer.start(profile=header.profile, library=header.library)
             for r in inner:
                 if isinstance(r, Schema):
@@ -347,14 +348,14 @@ def _decoder(channel: Channel, schemas: dict[int, Schema]):
     return None if schema is None else DecoderFactory().decoder_for(channel.message_encoding, schema)
 
 
-def _compression(path: Path) -> CompressionType:
+def _compression(path: Path) -> str:
     """Compression of the file's first complete chunk (zstd, as BagWriter's default, if none)."""
     for rec, _inner in iter_complete_records(path):
         if isinstance(rec, Chunk):
-            return _COMPRESSION.get(rec.compression, CompressionType.ZSTD)
+            return rec.compression if rec.compression in _COMPRESSIONS else 'zstd'
         if isinstance(rec, (Message, DataEnd)):  # an unchunked file: no need to read on
             break
-    return CompressionType.ZSTD
+    return 'zstd'
 
 
 def _verify(path: Path, expected: int) -> None:

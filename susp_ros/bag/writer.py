@@ -1,7 +1,7 @@
 """Write ROS 2 bags in the layout ``ros2 bag record -s mcap`` produces on Jazzy.
 
-Pure Python (``mcap`` + PyYAML); no rclpy.  Messages are handed in already CDR-serialized
-(e.g. by ``rclpy.serialization.serialize_message`` or a raw subscription).
+Pure Python (the MCAP records of :mod:`susp_ros.bag.mcap_writer`, YAML by PyYAML); no rclpy.
+Messages are handed in already CDR-serialized (e.g. by ``rclpy.serialization.serialize_message`` or a raw subscription).
 
 Layout (rosbag2 Jazzy, see ``ros2/rosbag2``):
 
@@ -17,6 +17,8 @@ Layout (rosbag2 Jazzy, see ``ros2/rosbag2``):
 * Message log_time = receive time, publish_time = send time, sequence = per-topic counter.
 * On close an MCAP metadata record ``rosbag2`` with key ``serialized_metadata`` holding the
   bag metadata YAML (``MCAPStorage::update_metadata``), then the MCAP summary/footer.
+* Every chunk carries the CRC-32 of its records, the Data End record the CRC-32 of the data
+  section, the Footer the CRC-32 of the summary: the bag's readers check all three.
 * Every finished chunk is flushed to the OS at once, so a killed writer leaves a file whose
   complete chunks :mod:`susp_ros.bag.recover` rewrites into a complete one.
 """
@@ -26,26 +28,21 @@ from __future__ import annotations
 import json
 import os
 import re
-import struct
 import sys
 from collections.abc import Iterable
 from dataclasses import dataclass
-from itertools import chain
 from pathlib import Path
 from typing import Any
 
 import yaml
-from mcap import __version__ as _MCAP_VERSION
-from mcap.data_stream import RecordBuilder
-from mcap.opcode import Opcode
-from mcap.records import MessageIndex
-from mcap.writer import CompressionType, Writer
+
+from susp_ros.bag.mcap_writer import McapWriter
 
 METADATA_VERSION = 9
 STORAGE_IDENTIFIER = 'mcap'
 ROS_DISTRO = 'jazzy'
 MCAP_PROFILE = 'ros2'
-LIBRARY = f'susp_ros BagWriter (mcap-python {_MCAP_VERSION})'
+LIBRARY = 'susp_ros BagWriter'
 SCHEMA_ENCODING_MSG = 'ros2msg'
 SCHEMA_ENCODING_IDL = 'ros2idl'
 MESSAGE_ENCODING = 'cdr'
@@ -183,86 +180,13 @@ def type_description_hash(type_name: str) -> str:
 
 
 # ---------------------------------------------------------------------------------------------
-# YAML in the shape yaml-cpp emits it (block style, sequences indented under their key)
+# YAML (metadata.yaml, the rosbag2 metadata record, the channels' offered_qos_profiles)
 # ---------------------------------------------------------------------------------------------
 
-_PLAIN_RE = re.compile(r'^[A-Za-z0-9_/.][A-Za-z0-9_/.:\-+ ]*$')
-_YAML_SPECIAL = frozenset({
-    '~', 'null', 'Null', 'NULL', 'true', 'True', 'TRUE', 'false', 'False', 'FALSE', 'yes',
-    'Yes', 'YES', 'no', 'No', 'NO', 'on', 'On', 'ON', 'off', 'Off', 'OFF', 'y', 'Y', 'n', 'N'})
-
-
-def _scalar(value: Any) -> str:
-    if value is None:
-        return '~'
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        return repr(value)
-    text = str(value)
-    if (text and _PLAIN_RE.match(text) and text not in _YAML_SPECIAL
-            and not text.endswith(' ') and ': ' not in text
-            and not re.match(r'^[-+]?(\d|\.\d)', text)):
-        return text
-    return json.dumps(text, ensure_ascii=False)
-
-
-def _emit(value: Any, indent: int, lines: list[str], first_prefix: str | None = None) -> None:
-    """Append block YAML for ``value``; ``first_prefix`` replaces the first line's indent."""
-    pad = ' ' * indent
-
-    def lead() -> str:
-        nonlocal first_prefix
-        if first_prefix is not None:
-            p, first_prefix = first_prefix, None
-            return p
-        return pad
-
-    if isinstance(value, dict):
-        if not value:
-            lines.append(lead() + '{}')
-            return
-        for key, item in value.items():
-            k = _scalar(key)
-            if isinstance(item, dict) and item:
-                lines.append(f'{lead()}{k}:')
-                _emit(item, indent + 2, lines)
-            elif isinstance(item, list) and item:
-                lines.append(f'{lead()}{k}:')
-                _emit(item, indent + 2, lines)
-            else:
-                lines.append(f'{lead()}{k}: {_inline(item)}')
-    elif isinstance(value, list):
-        if not value:
-            lines.append(lead() + '[]')
-            return
-        for item in value:
-            if isinstance(item, (dict, list)) and item:
-                _emit(item, indent + 2, lines, first_prefix=lead() + '- ')
-            else:
-                lines.append(f'{lead()}- {_inline(item)}')
-    else:
-        lines.append(lead() + _scalar(value))
-
-
-def _inline(value: Any) -> str:
-    if isinstance(value, dict):
-        return '{}'
-    if isinstance(value, list):
-        return '[]'
-    return _scalar(value)
-
-
 def dump_yaml(value: Any) -> str:
-    """Dump like ``YAML::Dump`` (no trailing newline); verified by a PyYAML round trip."""
-    lines: list[str] = []
-    _emit(value, 0, lines)
-    text = '\n'.join(lines)
-    if yaml.safe_load(text) != value:  # pragma: no cover - guards the tiny emitter
-        raise AssertionError('internal YAML emitter produced text that does not round-trip')
-    return text
+    """``value`` as block-style YAML by PyYAML (keys in their order, no trailing newline)."""
+    return yaml.safe_dump(value, default_flow_style=False, sort_keys=False, allow_unicode=True,
+                          width=1 << 16).rstrip('\n')
 
 
 def qos_profile(*, history: str = 'unknown', depth: int = 0, reliability: str = 'reliable',
@@ -320,113 +244,6 @@ class _Topic:
     sequence: int = 0
 
 
-class _PushingFile:
-    """The bag file as the mcap writer sees it: whatever it writes goes to the OS at once.
-
-    The writer hands over data only when a chunk is finished (and at start and finish), so a
-    SIGKILLed recorder leaves every finished chunk on disk for
-    :func:`susp_ros.bag.recover.recover_bag`, at no cost per message (checking the file
-    position after every message cost a fifth of the recorder's time at 1 kHz).
-    """
-
-    def __init__(self, fh) -> None:
-        self._fh = fh
-
-    def write(self, data) -> int:
-        if not data:  # mcap writes its (empty) record buffer after every message
-            return 0
-        n = self._fh.write(data)
-        self._fh.flush()
-        return n
-
-    def tell(self) -> int:
-        return self._fh.tell()
-
-    def flush(self) -> None:
-        self._fh.flush()
-
-    def fileno(self) -> int:
-        return self._fh.fileno()
-
-    def close(self) -> None:
-        self._fh.close()
-
-
-class _Index(MessageIndex):
-    """mcap's ``MessageIndex`` of one channel of a chunk, its records packed in one call when the
-    chunk is finished (mcap's ``write`` packs two integers per message: at 1 kHz a chunk's
-    indexes took about a millisecond, a missed period of a realtime run in the recorder's process)."""
-
-    def write(self, stream: RecordBuilder) -> None:
-        n = len(self.records)
-        stream.write(_INDEX_HEADER.pack(Opcode.MESSAGE_INDEX, 2 + 4 + 16 * n, self.channel_id, 16 * n))
-        stream.write(struct.pack(f'<{2 * n}Q', *chain.from_iterable(self.records)))
-
-
-_INDEX_HEADER = struct.Struct('<BQHI')  # opcode, record length, channel, records' byte length
-_MESSAGE_HEADER = struct.Struct('<BQHIQQ')  # opcode, record length, channel, sequence, log, publish time
-_MESSAGE_BODY = 2 + 4 + 8 + 8  # the record's fields before its data
-
-
-class _Chunk:
-    """The chunk in progress, in place of mcap's ChunkBuilder (the interface ``Writer`` uses to
-    register schemas and channels and to finish a chunk; messages come in by :meth:`add`, from
-    :meth:`BagWriter.write` only, never by ``Writer.add_message``).
-
-    mcap's builder makes a ``Message`` record object and five small writes per message (4.5 µs
-    a message, the recorder's largest cost at 1 kHz); this one appends the packed record header
-    and the data to a list, which the writer joins once per chunk. The bytes are the same.
-    """
-
-    def __init__(self) -> None:
-        self.parts: list[bytes] = []
-        self.count = 0  # bytes of the chunk so far
-        self.message_indices: dict[int, MessageIndex] = {}
-        self.message_start_time = 0
-        self.message_end_time = 0
-        self.num_messages = 0
-
-    def end(self) -> bytes:
-        data = b''.join(self.parts)
-        self.parts, self.count = [], 0
-        return data
-
-    def _record(self, record) -> None:
-        builder = RecordBuilder()
-        record.write(builder)
-        data = builder.end()
-        self.parts.append(data)
-        self.count += len(data)
-
-    def add_channel(self, channel) -> None:
-        self._record(channel)
-
-    def add_schema(self, schema) -> None:
-        self._record(schema)
-
-    def add(self, channel_id: int, sequence: int, log_time: int, publish_time: int, data: bytes) -> None:
-        """One message record (the fields of mcap's ``Message``)."""
-        if self.num_messages == 0 or log_time < self.message_start_time:
-            self.message_start_time = log_time
-        if log_time > self.message_end_time:
-            self.message_end_time = log_time
-        index = self.message_indices.get(channel_id)
-        if index is None:
-            index = self.message_indices[channel_id] = _Index(channel_id=channel_id, records=[])
-        index.records.append((log_time, self.count))
-        self.parts.append(_MESSAGE_HEADER.pack(5, _MESSAGE_BODY + len(data), channel_id, sequence, log_time,
-                                               publish_time))
-        self.parts.append(data)
-        self.count += 9 + _MESSAGE_BODY + len(data)
-        self.num_messages += 1
-
-    def reset(self) -> None:
-        self.parts, self.count = [], 0
-        self.message_indices = {}
-        self.message_start_time = self.message_end_time = 0
-        self.num_messages = 0
-
-
 class BagWriter:
     """Single-file rosbag2 (MCAP) writer; see the module docstring for the layout."""
 
@@ -441,23 +258,15 @@ class BagWriter:
         self.mcap_path = self.bag_dir / f'{self.bag_dir.name}_0.mcap'
         self.metadata_path = self.bag_dir / 'metadata.yaml'
         try:
-            self._fh = _PushingFile(open(self.mcap_path, 'xb'))  # noqa: SIM115 - closed in close()
+            self._fh = open(self.mcap_path, 'xb')  # noqa: SIM115 - closed in close()
         except OSError as exc:
             raise OSError(f'cannot create {self.mcap_path}: {exc.strerror or exc}') from None
-        self._writer = Writer(
-            self._fh, chunk_size=int(chunk_size),
-            compression=CompressionType.ZSTD if compression == 'zstd' else CompressionType.NONE)
-        # mcap 1.6's private names (requirements.txt pins it; test_bag reads the bags back):
-        # its chunk builder replaced, its chunk finished from write(), its statistics set at close.
-        self._chunk = self._writer._Writer__chunk_builder = _Chunk()
-        self._finish_chunk = self._writer._Writer__finalize_chunk
-        self._chunk_size = int(chunk_size)
-        self._writer.start(profile=MCAP_PROFILE, library=LIBRARY)
+        self._mcap = McapWriter(self._fh, chunk_size=int(chunk_size),
+                                compression='zstd' if compression == 'zstd' else '')
+        self._add = self._mcap.add_message
+        self._mcap.start(profile=MCAP_PROFILE, library=LIBRARY)
         self._topics: dict[str, _Topic] = {}
         self._schemas: dict[str, int] = {}
-        self._start_ns = NS_MAX
-        self._end_ns: int | None = None
-        self._count = 0
         self._closed = False
         self.custom_data: dict[str, str] = {}  # written to metadata.yaml custom_data on close
 
@@ -503,10 +312,10 @@ class BagWriter:
         schema_id = self._schemas.get(full_type)
         if schema_id is None:
             encoding, text = message_definition_with_encoding(full_type)
-            schema_id = self._writer.register_schema(full_type, encoding, text.encode('utf-8'))
+            schema_id = self._mcap.register_schema(full_type, encoding, text.encode('utf-8'))
             self._schemas[full_type] = schema_id
         type_hash = type_description_hash(full_type)
-        channel_id = self._writer.register_channel(
+        channel_id = self._mcap.register_channel(
             topic=name, message_encoding=MESSAGE_ENCODING, schema_id=schema_id,
             metadata={'offered_qos_profiles': qos_text, 'topic_type_hash': type_hash})
         self._topics[name] = _Topic(name, full_type, channel_id, qos, qos_text, type_hash)
@@ -524,50 +333,31 @@ class BagWriter:
         log_time_ns = int(log_time_ns)
         if log_time_ns < 0:
             raise ValueError(f'log_time_ns must be >= 0, got {log_time_ns}')
-        pub = log_time_ns if publish_time_ns is None else int(publish_time_ns)
         t.sequence += 1
-        chunk = self._chunk
-        chunk.add(t.channel_id, t.sequence, log_time_ns, pub, bytes(data))
         t.count += 1
-        self._count += 1
-        if log_time_ns < self._start_ns:
-            self._start_ns = log_time_ns
-        if self._end_ns is None or log_time_ns > self._end_ns:
-            self._end_ns = log_time_ns
-        if chunk.count > self._chunk_size:
-            self._finish_chunk()
-
-    def _set_statistics(self) -> None:
-        """The mcap writer's message statistics, from this writer's counts (written by finish())."""
-        st = self._writer._Writer__statistics
-        st.message_count = self._count
-        if self._count:
-            st.message_start_time, st.message_end_time = self._start_ns, self._end_ns
-        for t in self._topics.values():
-            if t.count:
-                st.channel_message_counts[t.channel_id] = t.count
+        self._add(t.channel_id, log_time_ns, bytes(data),
+                  log_time_ns if publish_time_ns is None else int(publish_time_ns), t.sequence)
 
     def flush(self) -> None:
         """Finish the current chunk and push everything written so far to the OS."""
         self._check_open()
-        self._writer.flush()
-        self._fh.flush()
+        self._mcap.flush()
 
     # -- metadata ----------------------------------------------------------------------------
 
     @property
     def message_count(self) -> int:
-        return self._count
+        return sum(t.count for t in self._topics.values())
 
     def metadata(self) -> dict[str, Any]:
         """``rosbag2_bagfile_information`` content (field order as rosbag2 Jazzy yaml.hpp)."""
-        duration = 0 if self._end_ns is None else self._end_ns - self._start_ns
+        count, start, end = self._mcap.statistics()
         fname = self.mcap_path.name
         return build_metadata(
             topics=[{'name': t.name, 'type': t.type, 'qos': t.qos, 'type_hash': t.type_hash,
                      'count': t.count} for t in self._topics.values()],
-            file_name=fname, starting_ns=self._start_ns, duration_ns=duration,
-            message_count=self._count, custom_data=self.custom_data)
+            file_name=fname, starting_ns=start if count else NS_MAX, duration_ns=end - start if count else 0,
+            message_count=count, custom_data=self.custom_data)
 
     def close(self) -> Path:
         """Write the ``rosbag2`` metadata record, MCAP summary/footer and ``metadata.yaml``.
@@ -579,10 +369,8 @@ class BagWriter:
         self._closed = True
         try:
             info = self.metadata()
-            self._writer.add_metadata('rosbag2', {'serialized_metadata': dump_yaml(info)})
-            self._set_statistics()
-            self._writer.finish()
-            self._fh.flush()
+            self._mcap.add_metadata('rosbag2', {'serialized_metadata': dump_yaml(info)})
+            self._mcap.finish()
             os.fsync(self._fh.fileno())
         finally:
             self._fh.close()
