@@ -209,8 +209,8 @@ def test_metadata_yaml_has_every_jazzy_field(tmp_path):
 def test_rosbags_reads_the_metadata_yaml_pyyaml_wrote(tmp_path):
     """metadata.yaml (PyYAML's block style) as rosbags' rosbag2 reader parses it: counts, times, QoS,
     distro; custom_data values that look like numbers stay strings."""
-    from rosbags.rosbag2 import Reader
     from rosbags.interfaces import QosHistory, QosReliability
+    from rosbags.rosbag2 import Reader
 
     msgs = make_messages(5)
     w = BagWriter(tmp_path / 'meta')

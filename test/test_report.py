@@ -14,6 +14,7 @@ from susp_ros.analysis.runs import bag_run, read_run
 from susp_ros.apps.report import main
 from susp_ros.bag.labels import recorded_label
 from susp_ros.bag.reader import BagError, read_bag
+from susp_ros.bag.recover import recover_bag
 from susp_ros.bag.writer import BagWriter
 from susp_ros.engine.experiment import run
 from susp_ros.model.params import load_params, with_overrides
@@ -43,17 +44,18 @@ VIEW = {tp.ACCUMULATOR_LEFT.name: 2, tp.ACCUMULATOR_RIGHT.name: 3, tp.BODY_ACCEL
 
 
 def write_bag(bag_dir, params, scenario: str, controller: str, label: dict[str, str] | None, *,
-              duration_s: float = DURATION_S, every: int = 1, periods=None, second_plant: bool = False):
+              duration_s: float = DURATION_S, every: int = 1, periods=None, second_plant: bool = False,
+              **writer_options):
     """:func:`write_run_bag` with the faults a recording can have; returns (offline result, metrics).
 
     ``every``: the views at every n-th period as a realtime plant at a telemetry rate sends them;
     ``periods``: the periods k written (default all); ``second_plant``: each state written twice,
-    the second from another plant (the state scaled by 2)."""
+    the second from another plant (the state scaled by 2); ``writer_options``: BagWriter's."""
     result, metrics = run(params, scenario, controller, duration_s=duration_s)
     c = result.columns
     period_ns = int(round(1e9 / params.sim.control_rate))
     states = np.column_stack([c[n] for n in ("z_lw", "dz_lw", "z_rw", "dz_rw", "z_b", "dz_b", "theta", "dtheta")])
-    writer = BagWriter(bag_dir)
+    writer = BagWriter(bag_dir, **writer_options)
     for topic in (tp.JOINT_STATES, tp.BODY_ACCEL, tp.STRUTS, tp.ORIFICE_APPLIED, tp.ACCUMULATOR_LEFT,
                   tp.ACCUMULATOR_RIGHT, tp.ROAD):
         writer.add_topic(topic.name, topic.type)
@@ -352,3 +354,122 @@ def test_report_runs_from_any_directory_with_the_venvs_python(tmp_path):
     proc = python("-m", "susp_ros.report", "frozen_bag", "--out", "out")
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "out" / "report.md").is_file() and (tmp_path / "out" / "metrics.json").is_file()
+
+
+# ---------------------------------------------------------------------------------------------
+# A damaged bag: refused by every reader, recovered from the chunks whose CRCs hold
+# ---------------------------------------------------------------------------------------------
+
+FLIPPED_K = 250  # the period whose state gets a flipped bit (t = 0.5 s at 500 Hz)
+
+
+def _flip_z_b(bag: Path, params, *, byte: int, mask: int) -> tuple[int, int, int]:
+    """XOR ``mask`` into byte ``byte`` of z_b in the joint_states message of period FLIPPED_K of an
+    uncompressed bag; returns the number, the file offset and the log-time range of the chunk that
+    holds it, as mcap's own reader lists the chunks."""
+    from mcap.reader import make_reader
+
+    result, _ = run(params, "same_time", "passive", duration_s=DURATION_S)
+    c = result.columns
+    state = [float(c[n][FLIPPED_K]) for n in ("z_lw", "dz_lw", "z_rw", "dz_rw", "z_b", "dz_b", "theta", "dtheta")]
+    message = cdr.joint_states(FLIPPED_K * 2_000_000, state, (0.0, 0.0, 0.0, 0.0))
+    path = next(bag.glob("*.mcap"))
+    data = bytearray(path.read_bytes())
+    at = data.find(message)
+    assert at > 0 and data.find(message, at + 1) < 0
+    z_b = message.find(np.float64(state[4]).tobytes())
+    assert z_b > 0
+    data[at + z_b + byte] ^= mask
+    with path.open("rb") as fh:
+        chunks = make_reader(fh).get_summary().chunk_indexes
+    path.write_bytes(bytes(data))
+    (n, chunk), = [(i + 1, ch) for i, ch in enumerate(chunks)
+                   if ch.chunk_start_offset <= at < ch.chunk_start_offset + ch.chunk_length]
+    return n, chunk.chunk_start_offset, (chunk.message_start_time, chunk.message_end_time)
+
+
+@pytest.mark.parametrize(("byte", "mask"), [(2, 0x08), (7, 0x20)], ids=["mantissa", "exponent"])
+def test_a_flipped_bit_is_refused_by_every_reader_and_recovered_without_its_chunk(tmp_path, params_500, capsys, byte,
+                                                                                   mask):
+    from rosbags.highlevel import AnyReader
+
+    from susp_ros.bag.series import bag_columns
+
+    bag = tmp_path / "flipped"
+    write_bag(bag, params_500, "same_time", "passive", _complete("same_time", "passive"), compression="none",
+              chunk_size=16 * 1024)
+    number, offset, (first_ns, last_ns) = _flip_z_b(bag, params_500, byte=byte, mask=mask)
+    assert first_ns <= FLIPPED_K * 2_000_000 <= last_ns
+    mcap = next(bag.glob("*.mcap"))
+    where = f"chunk {number} (byte {offset}, log time "
+    span = f"{first_ns / 1e9:.3f}-{last_ns / 1e9:.3f} s into the recording"  # the bag's log times start at 0
+    line = _refused(capsys, [str(bag), "--out", str(tmp_path / "r")], str(mcap), where, span, "CRC", "--recover")
+    assert "--allow-incomplete" not in line  # damaged is not incomplete: no flag reports it
+    _refused(capsys, [str(bag), "--out", str(tmp_path / "r"), "--allow-incomplete"], where)
+    assert not (tmp_path / "r").exists()
+    for reader in (read_bag, bag_columns, read_run):
+        with pytest.raises(BagError, match=f"damaged: chunk {number} "):
+            reader(bag)
+    with pytest.raises(Exception, match="(?i)checksum"), AnyReader([bag]) as other:  # rosbags agrees
+        sum(1 for _ in other.messages())
+
+    assert main(["--recover", str(bag)]) == 0
+    said = capsys.readouterr().err
+    assert f"dropped chunk {number} (byte {offset}" in said and "CRC stored 0x" in said, said
+    assert (mcap.parent / (mcap.name + ".orig")).exists()
+    recovered = read_bag(bag)
+    label = recorded_label(recovered)
+    assert label["status"] == "recovered, 1 chunk lost"
+    assert label["lost_chunks"].startswith(f"chunk {number} (byte {offset}")
+    # the state periods the chunk held are the ones now missing, and the only ones
+    stamps = sorted({m.log_time_ns for m in recovered.messages([tp.JOINT_STATES.name])})
+    held = set(range(0, int(DURATION_S * RATE_HZ) + 1)) - {ns // 2_000_000 for ns in stamps}
+    assert FLIPPED_K in held and max(held) - min(held) == len(held) - 1  # one gap, around the flipped period
+    assert label["lost_sim_time"] == f"{min(held) * 0.002:g}-{max(held) * 0.002:g} s"
+    line = _refused(capsys, [str(bag), "--out", str(tmp_path / "r")], "status 'recovered, 1 chunk lost'",
+                    f"{len(held)} periods missing")
+    assert main([str(bag), "--out", str(tmp_path / "r"), "--allow-incomplete"]) == 0
+    capsys.readouterr()
+    metrics = json.loads((tmp_path / "r" / "metrics.json").read_text())["same_time/passive"]
+    assert metrics["status"] == "recovered, 1 chunk lost"
+    assert metrics["coverage"]["missing_s"] == [[min(held) * 0.002, max(held) * 0.002]]
+
+
+def test_damage_outside_the_chunks_and_in_the_summary_is_refused(tmp_path, params_500):
+    """A flipped byte in a message index (the data section's CRC) or in the summary (the footer's)."""
+    from mcap.reader import make_reader
+
+    for part in ("message index", "summary"):
+        bag = tmp_path / part.replace(" ", "_")
+        write_bag(bag, params_500, "same_time", "passive", _complete("same_time", "passive"), chunk_size=16 * 1024)
+        path = next(bag.glob("*.mcap"))
+        with path.open("rb") as fh:
+            summary = make_reader(fh).get_summary()
+        data = bytearray(path.read_bytes())
+        summary_start = int.from_bytes(data[-8 - 20:-8 - 12], "little")  # the footer's first field
+        assert data[summary_start] == 0x03  # a schema record
+        # a message index entry's log time, or a byte of the name of the summary's first schema
+        at = (min(summary.chunk_indexes[1].message_index_offsets.values()) + 9 + 2 + 4 + 3
+              if part == "message index" else summary_start + 9 + 2 + 4 + 1)
+        data[at] ^= 0x01
+        path.write_bytes(bytes(data))
+        want = "the data section fails its CRC" if part == "message index" else "the summary fails its CRC"
+        with pytest.raises(BagError, match=want):
+            read_bag(bag)
+        recover_bag(bag)
+        assert read_bag(bag).message_count == sum(summary.statistics.channel_message_counts.values())
+        assert recorded_label(read_bag(bag))["status"] == "recovered"
+
+
+def test_a_damaged_zstd_chunk_is_refused(tmp_path, params_500, capsys):
+    from mcap.reader import make_reader
+
+    bag = tmp_path / "zstd"
+    write_bag(bag, params_500, "same_time", "passive", _complete("same_time", "passive"), chunk_size=16 * 1024)
+    path = next(bag.glob("*.mcap"))
+    with path.open("rb") as fh:
+        chunk = make_reader(fh).get_summary().chunk_indexes[2]
+    data = bytearray(path.read_bytes())
+    data[chunk.chunk_start_offset + chunk.chunk_length // 2] ^= 0x10
+    path.write_bytes(bytes(data))
+    _refused(capsys, [str(bag), "--out", str(tmp_path / "r")], str(path), f"chunk 3 (byte {chunk.chunk_start_offset}")

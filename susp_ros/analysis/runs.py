@@ -11,18 +11,25 @@ and the other views at the plant's telemetry rate: each metric is computed from 
 holds its quantity, at the rate that topic was recorded at (:func:`metrics_at_their_rates`),
 and a metric that needs a higher rate than the bag holds is unavailable (``None``, the reason
 in ``metrics["unavailable"]``).
+
+Every run's metrics carry what its bag holds: ``status`` (the label's: ``complete``,
+``interrupted at t=...``, ``recovered, <n> chunks lost``) and ``coverage`` (:class:`Coverage`:
+the sim time the state covers, the periods, the ranges it lacks up to the requested duration).
+A bag that does not hold its whole run (reported with ``--allow-incomplete``) gives the metrics of
+the periods it holds, and a metric that needs what is missing is unavailable: the mean of the
+impacts' maxima when an impact's window is not held whole, the Wk-weighted RMS across a gap.
 """
 
 from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from susp_ros.bag.labels import recorded_label
+from susp_ros.bag.labels import COMPLETE, recorded_label, seconds_text
 from susp_ros.bag.reader import Bag, BagError, read_bag
 from susp_ros.bag.series import Columns, RecordedSeries, read_series
 from susp_ros.engine.experiment import run_metrics
@@ -30,6 +37,81 @@ from susp_ros.engine.period import RunResult
 from susp_ros.model.metrics import WK_MIN_FS_HZ, max_mean_of_impacts, peak, rms, wk_weighted_rms
 from susp_ros.model.params import Params
 from susp_ros.model.scenarios import make_road
+
+
+@dataclass(frozen=True)
+class Coverage:
+    """What a bag's state holds of its run: the sim time [s] of its first and last period, the
+    periods, the duration asked (None when the label does not say it) and the sim-time ranges
+    [s] (first and last missing period) it lacks, between its first and last stamp and after
+    its last one up to the duration asked."""
+
+    status: str
+    first_s: float | None
+    last_s: float | None
+    periods: int
+    requested_s: float | None
+    missing_s: list[tuple[float, float]] = field(default_factory=list)
+
+    @property
+    def whole(self) -> bool:
+        """Every period of the run asked for, from t = 0, and the status complete."""
+        return self.status == COMPLETE and not self.missing_s and self.first_s == 0.0
+
+    @property
+    def gaps(self) -> list[tuple[float, float]]:
+        """The missing ranges between the first and the last period held."""
+        return [(a, b) for a, b in self.missing_s if self.last_s is not None and b < self.last_s]
+
+    def holds(self, start_s: float, stop_s: float) -> bool:
+        """Whether every period of [start_s, stop_s) is held."""
+        if self.first_s is None or self.last_s is None or start_s < self.first_s - 1e-12:
+            return False
+        if stop_s > self.last_s + 1e-12 and (self.requested_s is None or self.last_s < self.requested_s - 1e-12):
+            return False
+        return not any(a < stop_s and b >= start_s for a, b in self.missing_s)
+
+    def as_json(self) -> dict:
+        return {"first_s": self.first_s, "last_s": self.last_s, "periods": self.periods,
+                "requested_s": self.requested_s, "missing_s": [[a, b] for a, b in self.missing_s]}
+
+    def describe(self) -> str:
+        """``status complete: sim time 0-12 s (12001 periods) of the 12 s requested``, and what it lacks."""
+        if self.first_s is None:
+            return f"status {self.status}: no state recorded"
+        text = (f"status {self.status}: sim time {self.first_s:g}-{self.last_s:g} s ({self.periods} periods)"
+                + (f" of the {self.requested_s:g} s requested" if self.requested_s is not None else ""))
+        if self.missing_s:
+            text += "; missing " + ", ".join(f"{a:g}-{b:g} s" for a, b in self.missing_s)
+        return text
+
+
+def coverage_of(label: dict[str, str], stamps: list[int], period_ns: int) -> Coverage:
+    """The :class:`Coverage` of a state with header stamps ``stamps`` [ns] at the control period
+    ``period_ns``; ``label``: the bag's (its status, its ``duration_requested``). A label without
+    a status (an older recorder, another tool) is ``complete`` when nothing is missing, else
+    ``incomplete``."""
+    distinct = np.unique(np.asarray(stamps, dtype=np.int64))
+    try:
+        requested_s = float(label["duration_requested"])
+        requested_ns = int(round(requested_s * 1e9 / period_ns)) * period_ns
+        if not math.isfinite(requested_s) or requested_s <= 0:
+            raise ValueError
+    except (KeyError, ValueError):
+        requested_s, requested_ns = None, None
+    missing: list[tuple[float, float]] = []
+    if distinct.size:
+        if distinct[0] > 0:
+            missing.append((0.0, (int(distinct[0]) - period_ns) / 1e9))
+        steps = np.diff(distinct)
+        for i in np.flatnonzero(steps > period_ns):
+            missing.append(((int(distinct[i]) + period_ns) / 1e9, (int(distinct[i + 1]) - period_ns) / 1e9))
+        if requested_ns is not None and int(distinct[-1]) < requested_ns:
+            missing.append(((int(distinct[-1]) + period_ns) / 1e9, requested_ns / 1e9))
+    status = label.get("status") or (COMPLETE if distinct.size and not missing else "incomplete")
+    return Coverage(status=status, first_s=float(distinct[0]) / 1e9 if distinct.size else None,
+                    last_s=float(distinct[-1]) / 1e9 if distinct.size else None, periods=int(distinct.size),
+                    requested_s=requested_s, missing_s=missing)
 
 
 @dataclass(frozen=True)
@@ -43,6 +125,7 @@ class RecordedRun:
     columns: Columns
     period_s: float
     series: RecordedSeries | None = None
+    coverage: Coverage | None = None
 
     @property
     def period_ns(self) -> int:
@@ -106,23 +189,58 @@ def read_run(bag_dir: str | os.PathLike[str]) -> RecordedRun:
     period_s = recorded_period_s(label, path)
     series = read_series(bag)
     columns = series.columns() if series.every_period() else series.columns_at_their_rates()
-    return RecordedRun(path=path, bag=bag, label=label, columns=columns, period_s=period_s, series=series)
+    coverage = coverage_of(label, series.state_stamps, int(round(period_s * 1e9)))
+    if not coverage.whole and not columns.times:  # lock-step, cut or with gaps: the periods it holds whole
+        keep = np.logical_and.reduce([np.isfinite(v) for v in columns.values()])
+        if not np.all(keep):
+            columns = Columns({name: v[keep] for name, v in columns.items()})
+    return RecordedRun(path=path, bag=bag, label=label, columns=columns, period_s=period_s, series=series,
+                       coverage=coverage)
 
 
 def run_metrics_of(run: RecordedRun, params: Params) -> dict:
     """The metrics of a recorded run (:func:`susp_ros.engine.experiment.run_metrics`), at its
-    recorded control period, with the model of ``params``."""
+    recorded control period, with the model of ``params``, with the run's ``status`` and
+    ``coverage``; a metric that needs what the bag lacks is unavailable (module docstring)."""
     road = make_road(params, run.scenario)
-    if run.at_their_rates:
-        return metrics_at_their_rates(run.columns, params, tuple(road.impact_starts_s))
-    result = RunResult(
-        columns=run.columns,
-        scenario=run.scenario,
-        controller=run.controller,
-        period_s=run.period_s,
-        impact_starts_s=tuple(road.impact_starts_s),
-    )
-    return run_metrics(result, params)
+    impacts = tuple(road.impact_starts_s)
+    coverage = run.coverage or coverage_of(run.label, run.series.state_stamps if run.series else [], run.period_ns)
+    if run.at_their_rates or coverage.gaps:  # the engine's metrics need one period between all rows
+        metrics = metrics_at_their_rates(run.columns, params, impacts)
+    else:
+        result = RunResult(
+            columns=run.columns,
+            scenario=run.scenario,
+            controller=run.controller,
+            period_s=run.period_s,
+            impact_starts_s=impacts,
+        )
+        metrics = run_metrics(result, params)
+    if not coverage.whole:
+        _mark_missing(metrics, coverage, impacts)
+    return {**metrics, "status": coverage.status, "coverage": coverage.as_json()}
+
+
+def _mark_missing(metrics: dict, coverage: Coverage, impacts: tuple[float, ...]) -> None:
+    """Make unavailable (None, the reason in ``metrics["unavailable"]``) what needs periods the bag lacks."""
+    unavailable = metrics.setdefault("unavailable", {})
+    starts = sorted(set(impacts))
+    end_s = coverage.requested_s if coverage.requested_s is not None else math.inf
+    stops = [*starts[1:], end_s][: len(starts)]
+    lacking = [i for i, (a, b) in enumerate(zip(starts, stops, strict=True)) if not coverage.holds(a, b)]
+    if lacking:
+        i = lacking[0]
+        why = (f"the window of impact {i + 1} of {len(starts)} (from t={seconds_text(round(starts[i] * 1e9))} s) is "
+               "not recorded whole")
+        for name, value in metrics.items():
+            if isinstance(value, dict) and "max_mean_of_impacts" in value:
+                value["max_mean_of_impacts"] = None
+                unavailable[f"{name}.max_mean_of_impacts"] = why
+    gaps = coverage.gaps
+    if gaps and metrics.get("wk_rms_body_acceleration") is not None:
+        metrics["wk_rms_body_acceleration"] = None
+        unavailable["wk_rms_body_acceleration"] = (f"the Wk filter needs the acceleration without gaps; the bag lacks "
+                                                   f"{gaps[0][0]:g}-{gaps[0][1]:g} s")
 
 
 def bag_run(bag_dir: str | os.PathLike[str], params: Params) -> tuple[tuple[str, str], tuple[dict, dict]]:

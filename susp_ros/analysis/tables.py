@@ -50,18 +50,24 @@ def table_entries(scenario: str) -> list[tuple[str, str]]:
     return [(name, kind) for name in TABLE_METRICS.get(scenario, ()) for kind in ("rms", "max")]
 
 
-def entry_value(metrics: Mapping, scenario: str, name: str, kind: str) -> float:
+def entry_value(metrics: Mapping, scenario: str, name: str, kind: str) -> float | None:
+    """A table entry of one run; None when its bag could not give it (the metric is unavailable)."""
+    if metrics.get(name) is None:
+        return None
     return metrics[name]["rms"] if kind == "rms" else table_max(metrics, scenario, name)
 
 
-def relative_change(metrics: Mapping, passive: Mapping, scenario: str, name: str, kind: str) -> float:
-    """Percent change of one table entry versus passive (negative = reduction).
+def relative_change(metrics: Mapping, passive: Mapping, scenario: str, name: str, kind: str) -> float | None:
+    """Percent change of one table entry versus passive (negative = reduction); None when either
+    entry is unavailable.
 
     A passive entry of exactly 0 (roll on a symmetric road) gives 0 % when the entry is 0 too,
     and +inf % otherwise (any amount is an unbounded increase over none).
     """
     base = entry_value(passive, scenario, name, kind)
     value = entry_value(metrics, scenario, name, kind)
+    if base is None or value is None:
+        return None
     if base == 0.0:
         return 0.0 if value == 0.0 else math.copysign(math.inf, value)
     return 100.0 * (value / base - 1.0)
@@ -105,6 +111,8 @@ def target_verdicts(metrics: Mapping, passive: Mapping, scenario: str) -> list[d
     out = []
     for name, kind in table_entries(scenario):
         change = relative_change(metrics, passive, scenario, name, kind)
+        if change is None:  # an entry a bag could not give has no verdict
+            continue
         required = PAPER_REDUCTIONS.get((scenario, name, kind), 0.0)
         met = change < -required if required == 0.0 else change <= -required
         out.append({"metric": name, "kind": kind, "change_pct": change, "required_pct": -required, "met": met})
@@ -115,13 +123,13 @@ def _fmt(value: float | None) -> str:
     return "unavailable" if value is None else f"{value:.4g}"
 
 
-def _pct(value: float) -> str:
-    return f"{value:+.1f} %"
+def _pct(value: float | None) -> str:
+    return "unavailable" if value is None else f"{value:+.1f} %"
 
 
 def _entry(metrics: Mapping, scenario: str, name: str, kind: str) -> float | None:
     """A table entry, None when the run's bag could not give it (its metric is unavailable)."""
-    return None if metrics.get(name) is None else entry_value(metrics, scenario, name, kind)
+    return entry_value(metrics, scenario, name, kind)
 
 
 def column_time(cols: Mapping, name: str) -> np.ndarray:
@@ -156,8 +164,7 @@ def scenario_table(scenario: str, runs: Runs, controllers: list[str]) -> list[st
                 m = runs[(scenario, c)][1]
                 row.append(_fmt(_entry(m, scenario, name, kind)))
                 if passive is not None:
-                    both = m.get(name) is not None and passive.get(name) is not None
-                    row.append(_pct(relative_change(m, passive, scenario, name, kind)) if both else "unavailable")
+                    row.append(_pct(relative_change(m, passive, scenario, name, kind)))
             if paper:
                 pp, ps = paper[name]["passive"][kind], paper[name]["semiactive"][kind]
                 row += [_fmt(pp), _fmt(ps), _pct(paper_change(scenario, name, kind))]
@@ -255,9 +262,13 @@ def paper_fidelity(runs: Runs, scenarios: list[str], controller: str) -> dict | 
         m, base = runs[(s, controller)][1], runs[(s, "passive")][1]
         for name, kind in table_entries(s):
             if controller == "passive":
-                rows.append(passive_fit_error(entry_value(m, s, name, kind), s, name, kind))
+                value = entry_value(m, s, name, kind)
+                if value is not None:
+                    rows.append(passive_fit_error(value, s, name, kind))
             else:
                 change = relative_change(m, base, s, name, kind)
+                if change is None:
+                    continue
                 point = pattern_offset(change, s, name, kind, printed=False)
                 rows.append((pattern_offset(change, s, name, kind), point))
     if not rows:

@@ -6,12 +6,17 @@ the recorded time series at the recorded rate, exactly as the offline engine com
 its own. ``--config`` gives the model the runs used (tire stiffness, static load, stroke limit,
 the road's impacts).
 
+Every bag is verified as it is read (the CRCs of its chunks, data section and summary): a
+damaged one is refused in one line naming the file, the chunk and its time range. The metrics
+of each run carry its status and coverage (:mod:`susp_ros.analysis.runs`).
+
 ``python -m susp_ros.report --recover BAG`` repairs a bag whose recorder was killed
-(SIGKILL): each truncated MCAP file is rewritten from its complete chunks into a complete
-file (summary, footer) that rosbags, mcap's SeekingReader and ``ros2 bag`` open, the
-damaged original is kept beside it as ``<file>.orig``, and metadata.yaml is written for the
-repaired files. One line per bag tells the messages recovered and the bytes dropped from the
-tail; an intact bag is left alone (see :mod:`susp_ros.bag.recover`).
+(SIGKILL), or whose chunks fail their CRCs: each truncated or damaged MCAP file is rewritten
+from its chunks whose CRCs hold into a complete file (summary, footer) that rosbags, mcap's
+SeekingReader and ``ros2 bag`` open, the damaged original is kept beside it as
+``<file>.orig``, and metadata.yaml is written for the repaired files, labelled ``recovered``
+with the chunks lost. One line per bag tells the messages recovered, the chunks dropped and the
+bytes dropped from the tail; an intact bag is left alone (see :mod:`susp_ros.bag.recover`).
 
 ``python -m susp_ros.report --animate BAG [--out FILE.gif] [--fps N]`` draws the half-vehicle over
 the run of one bag, from the bag alone (:mod:`~susp_ros.analysis.animate`).
@@ -108,6 +113,22 @@ def _rate_note(run: RecordedRun, metrics: dict) -> str:
     return text + "."
 
 
+def _holds_note(run: RecordedRun, metrics: dict) -> str:
+    """One line: the bag, its status, the sim time it covers, what it lacks and the metrics that needs."""
+    text = f"- `{run.path}` ({run.scenario}/{run.controller}): "
+    text += run.coverage.describe() if run.coverage is not None else f"status {metrics.get('status', 'unknown')}"
+    lost = run.label.get("lost_chunks")
+    if lost:
+        text += f"; chunks dropped by --recover: {lost}"
+    marked: dict[str, list[str]] = {}  # reason -> the metrics it makes unavailable
+    for name, why in metrics.get("unavailable", {}).items():
+        if "." in name or name == "wk_rms_body_acceleration" and not run.at_their_rates:
+            marked.setdefault(why, []).append(name)
+    if marked:
+        text += "; unavailable: " + "; ".join(f"{', '.join(names)} ({why})" for why, names in marked.items())
+    return text + "."
+
+
 def report_bags(bags: list[Path], out: str | Path, config: str | None = None, *,
                 allow_incomplete: bool = False) -> Path:
     """Write the report of ``bags`` to ``out``; returns the path of its ``report.md``.
@@ -174,7 +195,8 @@ def report_bags(bags: list[Path], out: str | Path, config: str | None = None, *,
 def _write_group(runs: dict[tuple[str, str], RecordedRun], out: Path, params, source: str, notes: list[str],
                  group: tuple[str, str, str]) -> Path:
     metrics = {key: run_metrics_of(run, params) for key, run in runs.items()}
-    group_notes = [f"Runs: {group_title(group)}.", ""]
+    group_notes = [f"Runs: {group_title(group)}.", "", "What the bags hold:", ""]
+    group_notes += [_holds_note(run, metrics[key]) for key, run in runs.items()] + [""]
     rated = [_rate_note(run, metrics[key]) for key, run in runs.items() if run.at_their_rates]
     if rated:
         group_notes += ["Recorded at their rates:", "", *rated, ""]

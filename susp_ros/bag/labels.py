@@ -7,7 +7,8 @@ the duration the plant was asked to run (``duration_requested``), control rate, 
 What the bag holds comes from the per-period state it recorded (``/suspension/joint_states``):
 its first and last stamp, the number of periods, the seconds of sim time between them
 (``recorded_s``) and a ``status`` (``complete``, ``interrupted at t=<s>``, ``incomplete: ...``,
-``recovered`` or ``recovered, <n> chunks lost``); the per-topic message counts are rosbag2's
+``recovered`` or ``recovered, <n> chunks lost``, then with ``lost_chunks`` and ``lost_sim_time``:
+the chunks dropped and the sim time the state lacks); the per-topic message counts are rosbag2's
 own (``topics_with_message_count``). The recorder and ``--recover`` both write the label with
 :func:`bag_label`: a label handed to the recorder may add keys, never contradict what ran or
 what was recorded. No rclpy here.
@@ -39,8 +40,10 @@ FACTS = {
 
 
 # custom_data keys written from the recording itself, never from a label handed in
-RECORDED = ("status", "periods", "first_stamp", "last_stamp", "recorded_s", "duplicate_stamps")
+RECORDED = ("status", "periods", "first_stamp", "last_stamp", "recorded_s", "duplicate_stamps", "lost_chunks",
+            "lost_sim_time")
 COMPLETE = "complete"
+RECOVERED = "recovered"
 LEGACY_DURATION = "duration"  # the key of the asked duration in labels written before duration_requested
 
 
@@ -53,7 +56,7 @@ def recovered_status(chunks_lost: int) -> str:
     """The status of a bag rebuilt by ``--recover``: ``recovered`` or ``recovered, <n> chunks lost``
     (``n``: the chunks found torn at the files' tails)."""
     if chunks_lost <= 0:
-        return "recovered"
+        return RECOVERED
     return f"recovered, {chunks_lost} chunk{'s' if chunks_lost != 1 else ''} lost"
 
 
@@ -97,6 +100,15 @@ class StateStamps:
             return
         self.add(ns)
 
+    def missing(self, period_ns: int, until_ns: int | None = None) -> list[tuple[int, int]]:
+        """The sim-time ranges [ns] (first and last missing stamp) of the periods the state lacks
+        between its first and last stamp, and after its last one up to ``until_ns`` (the end asked)."""
+        stamps = sorted(self._seen)
+        out = [(a + period_ns, b - period_ns) for a, b in zip(stamps, stamps[1:], strict=False) if b - a > period_ns]
+        if stamps and until_ns is not None and until_ns > stamps[-1]:
+            out.append((stamps[-1] + period_ns, until_ns))
+        return out
+
     @property
     def periods(self) -> int:
         """Distinct stamps: one per control period of one plant."""
@@ -123,6 +135,7 @@ def bag_label(
     label: Mapping[str, str] | None,
     stamps: StateStamps,
     status: str,
+    lost: Iterable[str] = (),
 ) -> tuple[dict[str, str], list[str]]:
     """(custom_data, notes): the one place a bag's label is made, by the recorder and by ``--recover``.
 
@@ -131,6 +144,9 @@ def bag_label(
     (``stamps``: periods, first and last stamp, recorded_s) and its ``status``.
     A key of ``label`` that one of those replaces is described in ``notes``. The asked duration
     is ``duration_requested``; a ``duration`` key of an older label is that, and is renamed.
+    ``lost``: the chunks a recovery dropped, described; with them the label also says the sim time
+    the state lacks (``lost_sim_time``: its gaps at the control period, and its end short of the
+    requested duration).
     """
     given = dict(label or {})
     notes = []
@@ -143,7 +159,29 @@ def bag_label(
     data, fact_notes = (given, []) if reports is None else label_from_reports(reports, given)
     data.update(stamps.facts())
     data["status"] = status
+    lost = list(lost)
+    if lost:
+        data["lost_chunks"] = "; ".join(lost)
+    if status.startswith(RECOVERED):
+        ranges = _missing_text(stamps, data)
+        if ranges:
+            data["lost_sim_time"] = ranges
     return data, notes + fact_notes
+
+
+def _missing_text(stamps: StateStamps, data: Mapping[str, str]) -> str:
+    """``lost_sim_time``: the sim-time ranges the state lacks, as ``a-b s`` separated by ``; ``."""
+    try:
+        period_ns = round(1e9 / float(data["control_rate"]))
+    except (KeyError, ValueError, ZeroDivisionError):
+        return ""
+    try:
+        asked = round(float(data["duration_requested"]) * 1e9 / period_ns) * period_ns
+    except (KeyError, ValueError):
+        asked = None
+    if period_ns <= 0:
+        return ""
+    return "; ".join(f"{seconds_text(a)}-{seconds_text(b)} s" for a, b in stamps.missing(period_ns, asked))
 
 
 def with_external_controller(

@@ -6,6 +6,10 @@ bag, so decoded objects have attribute access (``msg.header.stamp.sec``).
 Every failure to read a bag is a :class:`BagError` (a ``ValueError``) with a one-line message
 that names the offending file or directory.
 
+Every MCAP file is checked as the bag is opened (:func:`verify_mcap`): the CRC of every chunk,
+of the data section and of the summary (those the file stores; 0 means "not computed"); a
+damaged file is refused in one line naming it, the chunk and its time range.
+
 A file without footer/summary (a killed recording) is still read, by a file-order scan of its
 complete chunks (:func:`iter_complete_records`, which :mod:`susp_ros.bag.recover` also uses to
 rewrite such a file into a complete one that every MCAP/rosbag2 reader opens).
@@ -16,16 +20,17 @@ from __future__ import annotations
 import io
 import os
 import struct
+import zlib
 from collections import defaultdict
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import yaml
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
-from mcap.records import Channel, Chunk, Footer, Header, McapRecord, Message, Metadata, Schema
+from mcap.records import Channel, Chunk, Header, McapRecord, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap_ros2.decoder import DecoderFactory
 
@@ -35,6 +40,8 @@ METADATA_FILE = 'metadata.yaml'
 ROOT_KEY = 'rosbag2_bagfile_information'
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 CHUNK_OPCODE = 0x06
+FOOTER_OPCODE = 0x02
+DATA_END_OPCODE = 0x0F
 _REQUIRED = ('version', 'storage_identifier', 'duration', 'starting_time', 'message_count',
              'topics_with_message_count', 'relative_file_paths')
 
@@ -187,7 +194,8 @@ def _check_mcap(path: Path) -> None:
 
 
 def read_bag(bag_dir: str | os.PathLike[str]) -> Bag:
-    """Open a bag directory: parse ``metadata.yaml`` and check its MCAP file(s)."""
+    """Open a bag directory: parse ``metadata.yaml`` and check its MCAP file(s), their CRCs
+    included (:func:`verify_mcap`: a damaged file is refused in one line)."""
     d = Path(bag_dir)
     if not d.is_dir():
         raise BagError(f'bag directory not found: {d}')
@@ -195,6 +203,7 @@ def read_bag(bag_dir: str | os.PathLike[str]) -> Bag:
     files = [d / p for p in info['relative_file_paths']]
     for f in files:
         _check_mcap(f)
+        verify_mcap(f)  # the CRCs of its chunks, its data section and its summary
     topics: dict[str, str] = {}
     counts: dict[str, int] = {}
     for t in info['topics_with_message_count']:
@@ -208,15 +217,49 @@ def read_bag(bag_dir: str | os.PathLike[str]) -> Bag:
 # MCAP access
 # ---------------------------------------------------------------------------------------------
 
+@dataclass(frozen=True)
+class DamagedChunk:
+    """A chunk record whose bytes are all in the file but whose records fail their CRC (or do not
+    decompress): its messages cannot be trusted."""
+
+    number: int  # 1-based, in file order
+    offset: int  # byte offset of the chunk record
+    start_ns: int  # log time of its first and last message, as its record says
+    end_ns: int
+    why: str
+
+    def describe(self, first_ns: int | None) -> str:
+        """``chunk N (byte B, log time ... UTC, a-b s into the recording)``."""
+        span = f'log time {_utc(self.start_ns)}-{_utc(self.end_ns, time_only=True)} UTC'
+        if first_ns is not None:
+            span += (f', {max(0, self.start_ns - first_ns) / 1e9:.3f}-{max(0, self.end_ns - first_ns) / 1e9:.3f} s '
+                     'into the recording')
+        return f'chunk {self.number} (byte {self.offset}, {span})'
+
+
+def _utc(ns: int, *, time_only: bool = False) -> str:
+    import datetime as dt
+
+    t = dt.datetime.fromtimestamp(ns / 1e9, tz=dt.UTC)
+    return t.strftime('%H:%M:%S.%f')[:-3] if time_only else t.strftime('%Y-%m-%d %H:%M:%S.%f')[:-3]
+
+
 @dataclass
 class ScanEnd:
-    """Where :func:`iter_complete_records` stopped reading an MCAP file."""
+    """Where :func:`iter_complete_records` (or :func:`check_mcap`) stopped reading an MCAP file,
+    and what it found about the file's CRCs on the way."""
 
     size: int = 0  # bytes in the file
     good_end: int = 0  # offset just past the last complete, valid record
     complete: bool = False  # footer and end magic reached
     reason: str = ''  # why the scan stopped before the end ('' when complete)
     opcode: int | None = None  # the opcode of the torn or invalid record it stopped at, if one
+    chunks: int = 0  # complete chunk records seen (damaged ones included)
+    damaged: list[DamagedChunk] = field(default_factory=list)  # chunks that failed their CRC, skipped
+    first_ns: int | None = None  # the earliest message log time of the chunks seen
+    data_crc: tuple[int, int] | None = None  # (stored, computed) of the Data End record, when it stores one
+    summary_crc: tuple[int, int] | None = None  # (stored, computed) of the Footer, when it stores one
+    ends_with_magic: bool = False  # the file's last bytes are the MCAP magic (it claims to be complete)
 
     @property
     def torn_chunk(self) -> bool:
@@ -227,6 +270,120 @@ class ScanEnd:
     def dropped(self) -> int:
         """Bytes at the tail that are not part of a complete, valid record."""
         return self.size - self.good_end
+
+    def problems(self) -> list[str]:
+        """What fails the file's CRCs or its structure (empty: nothing; a torn tail without end
+        magic, what a killed recorder leaves, is not a problem here)."""
+        out = [f'{d.describe(self.first_ns)}: {d.why}' for d in self.damaged]
+        if self.data_crc is not None and self.data_crc[0] != self.data_crc[1] and not self.damaged:  # else implied
+            out.append(f'the data section fails its CRC (stored 0x{self.data_crc[0]:08x}, '
+                       f'computed 0x{self.data_crc[1]:08x}): a record outside the chunks\' CRCs is damaged')
+        if self.summary_crc is not None and self.summary_crc[0] != self.summary_crc[1]:
+            out.append(f'the summary fails its CRC (stored 0x{self.summary_crc[0]:08x}, '
+                       f'computed 0x{self.summary_crc[1]:08x})')
+        if self.ends_with_magic and not self.complete:
+            out.append(f'the file ends with the MCAP magic but its records break off: {self.reason}')
+        return out
+
+
+_CHUNK_HEAD = struct.Struct('<QQQII')  # start, end, uncompressed size, CRC, compression's length
+_FOOTER_BODY = 8 + 8 + 4
+
+
+def _decompress(compression: str, data: bytes, size: int) -> bytes:
+    if compression == '':
+        return data
+    if compression == 'zstd':
+        import zstandard
+
+        return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+    if compression == 'lz4':
+        import lz4.frame
+
+        return lz4.frame.decompress(data)
+    raise ValueError(f'unknown chunk compression {compression!r}')
+
+
+def _chunk_records(body: bytes) -> tuple[int, int, bytes | None, str]:
+    """(start, end, the chunk's uncompressed records or None, why not) of a chunk record's body."""
+    try:
+        start, end, size, crc, n = _CHUNK_HEAD.unpack_from(body, 0)
+        at = _CHUNK_HEAD.size
+        compression = body[at:at + n].decode('utf-8')
+        (length,) = struct.unpack_from('<Q', body, at + n)
+        data = body[at + n + 8:at + n + 8 + length]
+        if len(data) != length or at + n + 8 + length != len(body):
+            return start, end, None, 'its fields do not add up to its length'
+        records = _decompress(compression, data, size)
+    except Exception as exc:  # noqa: BLE001 - a damaged chunk fails in many ways
+        start, end = struct.unpack_from('<QQ', body, 0) if len(body) >= 16 else (0, 0)
+        return start, end, None, f'does not decompress: {type(exc).__name__}'
+    if len(records) != size:
+        return start, end, None, f'{len(records)} bytes decompressed, {size} declared'
+    if crc != 0:
+        got = zlib.crc32(records)
+        if got != crc:
+            return start, end, None, f'CRC stored 0x{crc:08x}, computed 0x{got:08x}'
+    return start, end, records, ''
+
+
+def _raw_records(fh: io.BufferedReader, end: ScanEnd) -> Iterator[tuple[int, int, bytes, bytes]]:
+    """``(offset, opcode, head, body)`` of every complete record after the magic, in file order,
+    with the data section and summary CRCs accounted in ``end``; stops at the first torn or
+    invalid record header, the Footer, or the end of the file (``end`` says which)."""
+    end.size = os.fstat(fh.fileno()).st_size
+    if end.size >= 2 * len(MCAP_MAGIC):
+        fh.seek(end.size - len(MCAP_MAGIC))
+        end.ends_with_magic = fh.read(len(MCAP_MAGIC)) == MCAP_MAGIC
+    fh.seek(len(MCAP_MAGIC))
+    pos = end.good_end = len(MCAP_MAGIC)
+    data_crc = zlib.crc32(MCAP_MAGIC)
+    summary_crc: int | None = None  # from the Data End record on
+    while True:
+        head = fh.read(9)
+        if not head:
+            end.reason = f'file ends at byte {pos} without a footer'
+            return
+        if len(head) < 9:
+            end.reason = f'torn record header at byte {pos}'
+            return
+        opcode, length = struct.unpack('<BQ', head)
+        if opcode == 0:  # reserved opcode: zero-filled or garbage tail
+            end.reason = f'invalid record (opcode 0x00) at byte {pos}'
+            return
+        if length > end.size - pos - 9:
+            end.opcode = opcode
+            end.reason = (f'torn record (opcode 0x{opcode:02x}, {length} bytes declared, '
+                          f'{end.size - pos - 9} present) at byte {pos}')
+            return
+        body = fh.read(length)
+        if opcode == FOOTER_OPCODE:
+            if length != _FOOTER_BODY:
+                end.opcode = opcode
+                end.reason = f'invalid footer ({length} bytes) at byte {pos}'
+                return
+            stored = struct.unpack_from('<I', body, 16)[0]
+            if stored and summary_crc is not None:
+                end.summary_crc = (stored, zlib.crc32(head + body[:16], summary_crc))
+        elif summary_crc is not None:
+            summary_crc = zlib.crc32(body, zlib.crc32(head, summary_crc))
+        elif opcode == DATA_END_OPCODE:
+            stored = struct.unpack_from('<I', body, 0)[0] if length >= 4 else 0
+            if stored:
+                end.data_crc = (stored, data_crc)
+            summary_crc = 0
+        else:
+            data_crc = zlib.crc32(body, zlib.crc32(head, data_crc))
+        yield pos, opcode, head, body
+        pos += 9 + length
+        end.good_end = pos
+        if opcode == FOOTER_OPCODE:
+            if fh.read(len(MCAP_MAGIC) + 1) == MCAP_MAGIC:
+                end.good_end = end.size
+                end.complete = True
+            else:
+                end.reason = f'no end magic right after the footer at byte {pos}'
+            return
 
 
 def _open_mcap(path: Path) -> io.BufferedReader:
@@ -240,61 +397,89 @@ def _open_mcap(path: Path) -> io.BufferedReader:
     return fh
 
 
-def iter_complete_records(path: str | os.PathLike[str], end: ScanEnd | None = None
-                          ) -> Iterator[tuple[McapRecord, list[McapRecord]]]:
+def check_mcap(path: str | os.PathLike[str]) -> ScanEnd:
+    """One pass over an MCAP file checking its CRCs without parsing its messages: every chunk's
+    (those that store one: 0 means "not computed"), the data section's and the summary's
+    (:meth:`ScanEnd.problems` lists what fails). Raises :class:`BagError` if the file cannot be
+    opened or has no MCAP magic."""
+    end = ScanEnd()
+    with _open_mcap(Path(path)) as fh:
+        for pos, opcode, _head, body in _raw_records(fh, end):
+            if opcode == CHUNK_OPCODE:
+                _note_chunk(end, pos, body)
+    return end
+
+
+def _note_chunk(end: ScanEnd, pos: int, body: bytes) -> bytes | None:
+    """Count the chunk at ``pos`` in ``end``; its records, or None (noted as damaged)."""
+    end.chunks += 1
+    start, stop, records, why = _chunk_records(body)
+    if records is None:
+        end.damaged.append(DamagedChunk(end.chunks, pos, start, stop, why))
+    elif end.first_ns is None or start < end.first_ns:
+        end.first_ns = start
+    return records
+
+
+def verify_mcap(path: str | os.PathLike[str]) -> None:
+    """Refuse a damaged MCAP file: :class:`BagError`, one line naming the file, the first damaged
+    chunk and its time range (and how many more), or the data section or summary whose CRC fails."""
+    end = check_mcap(path)
+    problems = end.problems()
+    if problems:
+        more = f' (and {len(problems) - 1} more problem{"s" if len(problems) > 2 else ""})' if len(problems) > 1 else ''
+        raise BagError(f'{path}: damaged: {problems[0]}{more}; python -m susp_ros.report --recover '
+                       f'{Path(path).parent} keeps the chunks whose CRCs hold')
+
+
+def iter_complete_records(path: str | os.PathLike[str], end: ScanEnd | None = None, *,
+                          skip_damaged: bool = False) -> Iterator[tuple[McapRecord, list[McapRecord]]]:
     """``(record, records inside it)`` for every complete record of an MCAP file, in file order.
 
     Streaming and tolerant of a truncated / torn tail (SIGKILLed writer): a record is used
     only if all the bytes its length field declares are in the file and it parses; a chunk
     only if it also decompresses and its CRC matches.  The first record that fails ends the
-    scan (nothing after it is trusted); ``end`` (if given) tells where and why.  The inner
-    list is the chunk's schemas/channels/messages for a :class:`Chunk`, else ``[record]``.
-    Raises :class:`BagError` if the file cannot be opened or has no MCAP magic.
+    scan (nothing after it is trusted), except, with ``skip_damaged``, a complete chunk that
+    fails its CRC: it is left out (noted in ``end.damaged``) and the scan goes on with the next
+    record.  ``end`` (if given) tells where and why the scan stopped, and the CRCs it checked.
+    The inner list is the chunk's schemas/channels/messages for a :class:`Chunk`, else
+    ``[record]``.  Raises :class:`BagError` if the file cannot be opened or has no MCAP magic.
     """
     end = end if end is not None else ScanEnd()
     with _open_mcap(Path(path)) as fh:
-        end.size = os.fstat(fh.fileno()).st_size
-        pos = end.good_end = len(MCAP_MAGIC)
-        while True:
-            head = fh.read(9)
-            if not head:
-                end.reason = f'file ends at byte {pos} without a footer'
-                return
-            if len(head) < 9:
-                end.reason = f'torn record header at byte {pos}'
-                return
-            opcode, length = struct.unpack('<BQ', head)
-            if opcode == 0:  # reserved opcode: zero-filled or garbage tail
-                end.reason = f'invalid record (opcode 0x00) at byte {pos}'
-                return
-            if length > end.size - pos - 9:
-                end.opcode = opcode
-                end.reason = (f'torn record (opcode 0x{opcode:02x}, {length} bytes declared, '
-                              f'{end.size - pos - 9} present) at byte {pos}')
-                return
-            body = fh.read(length)
+        for pos, opcode, head, body in _raw_records(fh, end):
             try:
                 rec = next(StreamReader(io.BytesIO(head + body), skip_magic=True,
                                         emit_chunks=True).records, None)
-                inner = (breakup_chunk(rec, validate_crc=True) if isinstance(rec, Chunk)
-                         else [rec])
             except Exception as exc:  # noqa: BLE001 - a torn tail can fail in many ways
                 end.opcode = opcode
-                end.reason = (f'invalid record (opcode 0x{opcode:02x}, {type(exc).__name__}) '
-                              f'at byte {pos}')
+                end.reason = f'invalid record (opcode 0x{opcode:02x}, {type(exc).__name__}) at byte {pos}'
+                end.good_end = pos
+                end.complete = False
                 return
-            pos += 9 + length
-            end.good_end = pos
-            if rec is None:  # unknown opcode: skipped, as the MCAP spec asks
+            if isinstance(rec, Chunk):
+                records = _note_chunk(end, pos, body)
+                if records is None:
+                    if skip_damaged:
+                        continue
+                    end.opcode = opcode  # not skipped: the scan ends at it, as at a torn chunk
+                    end.reason = f'chunk at byte {pos} fails its CRC or does not decompress'
+                    end.good_end = pos
+                    end.complete = False
+                    return
+                try:
+                    inner = breakup_chunk(replace(rec, compression='', data=records))  # decompressed once
+                except Exception as exc:  # noqa: BLE001 - records that do not parse (a chunk without CRC)
+                    end.opcode = opcode
+                    end.reason = f'chunk at byte {pos} holds records that do not parse ({type(exc).__name__})'
+                    end.good_end = pos
+                    end.complete = False
+                    return
+            elif rec is None:  # unknown opcode: skipped, as the MCAP spec asks
                 continue
+            else:
+                inner = [rec]
             yield rec, inner
-            if isinstance(rec, Footer):
-                if fh.read(len(MCAP_MAGIC) + 1) == MCAP_MAGIC:
-                    end.good_end = end.size
-                    end.complete = True
-                else:
-                    end.reason = f'no end magic right after the footer at byte {pos}'
-                return
 
 
 @dataclass
@@ -429,4 +614,5 @@ def _iter_file(path: Path, topics: set[str] | None) -> Iterator[BagMessage]:
     yield from found
 
 
-__all__ = ['Bag', 'BagError', 'BagMessage', 'ScanEnd', 'iter_complete_records', 'read_bag']
+__all__ = ['Bag', 'BagError', 'BagMessage', 'DamagedChunk', 'ScanEnd', 'check_mcap', 'iter_complete_records',
+           'read_bag', 'verify_mcap']

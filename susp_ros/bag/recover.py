@@ -1,4 +1,5 @@
-"""Repair a rosbag2 (MCAP) bag whose recorder died before closing it (SIGKILL, power loss).
+"""Repair a rosbag2 (MCAP) bag whose recorder died before closing it (SIGKILL, power loss), or
+whose bytes were damaged (a chunk, an index or the summary failing its CRC).
 
 Such a file has every finished chunk on disk (:class:`~susp_ros.bag.writer.BagWriter`
 flushes each one), then a torn tail, and no summary, footer or end magic; ``metadata.yaml``
@@ -6,10 +7,12 @@ is missing too.  Readers that seek to the footer (``rosbags.highlevel.AnyReader`
 ``mcap.reader.SeekingReader``, ``ros2 bag``) refuse it.  :func:`recover_bag`:
 
 1. checks every ``*.mcap`` file of the bag directory (one-line :class:`BagError` naming the
-   file if it is not MCAP) and leaves complete ones (end magic, footer, summary) alone;
+   file if it is not MCAP) and leaves complete ones (end magic, footer, summary, every CRC
+   holding: :func:`~susp_ros.bag.reader.check_mcap`) alone;
 2. streams each damaged file with :func:`~susp_ros.bag.reader.iter_complete_records` (every
-   complete, CRC-valid chunk and every complete record outside chunks; the first torn or
-   invalid record ends it) and replays the records into a new file with the MCAP writer
+   complete, CRC-valid chunk and every complete record outside chunks; a complete chunk that
+   fails its CRC is dropped and the scan goes on; the first torn or invalid record ends it)
+   and replays the records into a new file with the MCAP writer
    ``BagWriter`` writes with (:class:`~susp_ros.bag.mcap_writer.McapWriter`): same header (profile
    ``ros2``, library), schemas and channels in their original order (names, encodings,
    ``ros2msg`` text, channel metadata ``offered_qos_profiles`` / ``topic_type_hash``),
@@ -28,7 +31,8 @@ is missing too.  Readers that seek to the footer (``rosbags.highlevel.AnyReader`
    own ``rosbag2`` record (else taken from the nodes' recorded configuration reports), and
    what the bag holds is written anew from the messages recovered
    (:func:`~susp_ros.bag.labels.bag_label`: periods, first and last stamp, recorded_s, and
-   the status ``recovered`` or ``recovered, <n> chunks lost``, n the chunks found torn).
+   the status ``recovered`` or ``recovered, <n> chunks lost``, n the chunks dropped or found
+   torn, with ``lost_chunks`` and ``lost_sim_time``).
 
 Schema and channel ids are assigned in order of appearance, as the writer assigned them, so
 for bags written by ``BagWriter`` (and rosbag2) they come out unchanged.  A damaged file with
@@ -70,6 +74,7 @@ from susp_ros.bag.reader import (
     ScanEnd,
     _load_metadata,
     _open_mcap,
+    check_mcap,
     iter_complete_records,
 )
 from susp_ros.bag.writer import NS_MAX, build_metadata, dump_yaml, write_metadata_yaml
@@ -92,14 +97,17 @@ class FileRecovery:
     dropped_bytes: int  # bytes at the original's tail that were no complete record
     reason: str = ''  # why reading the original stopped ('' when it was complete)
     skipped: int = 0  # complete messages left out (their channel record was lost)
-    chunks_lost: int = 0  # chunks found torn at the original's tail
+    chunks_lost: int = 0  # chunks dropped: failing their CRC, or torn at the original's tail
+    lost: list[str] = field(default_factory=list)  # the chunks dropped, described
 
     def describe(self) -> str:
         if self.original is None:
             return f'{self.path.name}: complete, {self.messages} messages, 0 bytes dropped'
         text = (f'{self.path.name}: {self.messages} messages recovered from {self.chunks} '
-                f'complete chunks, {self.dropped_bytes} bytes dropped from the tail '
-                f'({self.reason})')
+                f'complete chunks whose CRCs hold')
+        if self.lost:
+            text += f', dropped {"; ".join(self.lost)}'
+        text += f', {self.dropped_bytes} bytes dropped from the tail ({self.reason})'
         if self.skipped:
             text += f', {self.skipped} messages without a channel record skipped'
         return text + f', original kept as {self.original.name}'
@@ -261,7 +269,7 @@ def _rewrite(src: Path, dst: Path, custom_data: dict[str, str] | None) -> tuple[
     except OSError as exc:
         raise BagError(f'cannot write {dst}: {exc.strerror or exc}') from None
     with out:
-        for rec, inner in iter_complete_records(src, end):
+        for rec, inner in iter_complete_records(src, end, skip_damaged=True):
             if header is None:
                 if not isinstance(rec, Header):
                     raise BagError(f'unreadable MCAP file (no header record): {src}')
@@ -321,7 +329,8 @@ def _rewrite(src: Path, dst: Path, custom_data: dict[str, str] | None) -> tuple[
                 unchunked = 0
         result.reason = end.reason or 'file was complete'
         result.dropped_bytes = end.dropped
-        result.chunks_lost = int(end.torn_chunk)
+        result.lost = _lost_labels(end)
+        result.chunks_lost = len(result.lost)
         label = custom_data or record_custom
         if stats.count == 0:
             why = end.reason or 'no messages'
@@ -330,7 +339,7 @@ def _rewrite(src: Path, dst: Path, custom_data: dict[str, str] | None) -> tuple[
                            f'file left as it is')
         result.messages = stats.count
         stats.custom_data, _ = bag_label(None if label else reports, label, stamps,
-                                         recovered_status(result.chunks_lost))
+                                         recovered_status(result.chunks_lost), _lost_labels(end))
         info = _build_info([stats], stats.custom_data)
         writer.add_metadata('rosbag2', {'serialized_metadata': dump_yaml(info)})
         writer.finish()
@@ -338,6 +347,14 @@ def _rewrite(src: Path, dst: Path, custom_data: dict[str, str] | None) -> tuple[
         os.fsync(out.fileno())
     _verify(dst, stats.count)
     return result, stats
+
+
+def _lost_labels(end: ScanEnd) -> list[str]:
+    """The label's ``lost_chunks`` entries of one file: each dropped chunk and its log-time range."""
+    out = [f'{d.describe(end.first_ns)} ({d.why})' for d in end.damaged]
+    if end.torn_chunk:
+        out.append(f'torn chunk at byte {end.good_end}')
+    return out
 
 
 def _decoder(channel: Channel, schemas: dict[int, Schema]):
@@ -452,7 +469,7 @@ def recover_bag(bag_dir: str | os.PathLike[str], *, force: bool = False) -> Reco
     damaged: list[Path] = []
     for f in files:
         _open_mcap(f).close()  # BagError naming the file if it is not MCAP
-        if _complete_summary(f) is None:
+        if _complete_summary(f) is None or check_mcap(f).problems():  # cut short, or failing a CRC
             damaged.append(f)
             orig = f.with_name(f.name + ORIG_SUFFIX)
             if (orig.exists() or orig.is_symlink()) and not _same_bytes(f, orig):
@@ -505,8 +522,10 @@ def recover_bag(bag_dir: str | os.PathLike[str], *, force: bool = False) -> Reco
             for node, values in reports_in_mcap(f).items():
                 reports[node] = values
     if damaged:  # what the bag holds is what was recovered
+        lost = [f'{r.path.name} {text}' if len(files) > 1 else text
+                for r in results for text in r.lost]
         custom, _ = bag_label(reports, custom, state_stamps(files),
-                              recovered_status(sum(r.chunks_lost for r in results)))
+                              recovered_status(sum(r.chunks_lost for r in results)), lost)
     elif reports:  # every file complete, no label anywhere: the nodes' reports say what ran
         custom = label_from_reports(reports)[0] or None
     if meta_invalid:
