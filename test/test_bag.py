@@ -295,6 +295,15 @@ def test_bag_bytes_equal_the_mcap_writers_own(tmp_path, compression):
     with ours.open('rb') as fh:
         assert sum(isinstance(r, Chunk) for r in StreamReader(fh, emit_chunks=True).records) >= 3
     assert ours.read_bytes() == theirs.read_bytes()
+    # and every CRC is there (0 would mean "not computed"), as an independent reader checks them
+    with ours.open('rb') as fh:
+        records = list(StreamReader(fh, emit_chunks=True).records)
+    crcs = [r.uncompressed_crc for r in records if isinstance(r, Chunk)]
+    crcs += [r.data_section_crc for r in records if type(r).__name__ == 'DataEnd']
+    crcs += [r.summary_crc for r in records if type(r).__name__ == 'Footer']
+    assert len(crcs) >= 5 and all(crcs)
+    with ours.open('rb') as fh:
+        assert sum(1 for _ in make_reader(fh, validate_crcs=True).iter_messages()) == len(msgs)
 
 
 def test_mcap_writer_bytes_equal_the_mcap_writers_own_with_attachments_and_lz4(tmp_path):

@@ -71,3 +71,17 @@ def test_recover_writes_what_it_recovered(tmp_path, capsys, metadata_kept):
     err = capsys.readouterr().err.strip()
     assert "status 'recovered, 1 chunk lost', not 'complete'" in err
     assert f"the state ends at t={last} s of the {rec['duration_s']:g} s requested" in err
+
+
+def test_a_recovered_label_says_the_chunks_and_the_sim_time_lost():
+    stamps = StateStamps()
+    for k in [*range(0, 10), *range(15, 20)]:  # 1 ms periods: 10..14 lost, and the end after 19
+        stamps.add(k * 1_000_000)
+    assert stamps.missing(1_000_000, 25_000_000) == [(10_000_000, 14_000_000), (20_000_000, 25_000_000)]
+    label = {"control_rate": "1000", "duration_requested": "0.025", "lost_chunks": "from an older label"}
+    data, notes = bag_label(None, label, stamps, "recovered, 1 chunk lost", ["chunk 3 (byte 100, ...)"])
+    assert data["lost_chunks"] == "chunk 3 (byte 100, ...)"
+    assert data["lost_sim_time"] == "0.01-0.014 s; 0.02-0.025 s"
+    assert any("lost_chunks" in n for n in notes)
+    complete, _ = bag_label(None, label, stamps, "complete")
+    assert "lost_chunks" not in complete and "lost_sim_time" not in complete

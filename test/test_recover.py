@@ -10,6 +10,7 @@ beside it as ``<file>.orig``. No ROS processes are needed.
 from __future__ import annotations
 
 import hashlib
+import io
 import shutil
 import signal
 import struct
@@ -24,7 +25,7 @@ import yaml
 from helpers import assert_one_line_error, run_cli
 from mcap.reader import SeekingReader, make_reader
 from mcap.records import Channel, Chunk, Message, Schema
-from mcap.stream_reader import StreamReader
+from mcap.stream_reader import StreamReader, breakup_chunk
 
 from susp_ros.bag import recover as rec
 from susp_ros.bag.reader import BagError, ScanEnd, iter_complete_records, read_bag
@@ -468,3 +469,46 @@ def test_records_outside_chunks_and_other_compression_are_kept(tmp_path):
         assert [(a.name, a.data) for a in attachments] == [('notes.txt', b'kept')]
         assert metas['site'] == {'road': 'A1'} and 'rosbag2' in metas
         assert read_bag(bag).message_count == len(msgs)
+
+
+def test_a_killed_file_with_a_damaged_chunk_keeps_every_other_chunk(killed, tmp_path, capsys):
+    """A torn tail and, before it, one chunk whose bytes were flipped: the recovery drops that chunk,
+    keeps the ones after it, and says so (status, lost_chunks, the summary line)."""
+    bag = recovered_copy(killed, tmp_path)
+    path = bag / 'killed_0.mcap'
+    data = bytearray(path.read_bytes())
+    chunks = [(pos, length) for pos, length, _ in _records(bytes(data)) if data[pos] == 0x06]
+    assert len(chunks) >= 4
+    pos, length = chunks[1]
+    data[pos + length // 2] ^= 0x04  # inside the second chunk's compressed records
+    path.write_bytes(bytes(data))
+    per_chunk = []
+    for at, ln in chunks:
+        try:
+            rec = next(StreamReader(io.BytesIO(bytes(data[at:at + ln])), skip_magic=True, emit_chunks=True).records)
+            per_chunk.append(sum(isinstance(r, Message) for r in breakup_chunk(rec, validate_crc=True)))
+        except Exception:  # noqa: BLE001 - the flipped chunk, as mcap's own reader sees it
+            per_chunk.append(None)
+    assert per_chunk[1] is None and None not in per_chunk[:1] + per_chunk[2:]
+    result = recover_bag(bag)
+    (fr,) = result.repaired
+    assert fr.messages == sum(per_chunk[:1] + per_chunk[2:])
+    tail = max(at + ln for at, ln, _ in _records(bytes(data)))
+    torn = tail < len(data) and data[tail] == 0x06  # the kill cut a chunk (else it fell between two)
+    assert fr.chunks_lost == 1 + torn
+    assert f'dropped chunk 2 (byte {pos}' in result.summary()
+    label = read_bag(bag).metadata['custom_data']
+    assert label['status'] == f'recovered, {1 + torn} chunk{"s" if torn else ""} lost'
+    assert label['lost_chunks'].startswith(f'chunk 2 (byte {pos}')
+    assert ('; torn chunk at byte' in label['lost_chunks']) == torn
+
+
+def _records(data: bytes):
+    """(offset, length, opcode) of the top-level records of an MCAP file's bytes, up to a torn tail."""
+    pos = 8
+    while pos + 9 <= len(data):
+        opcode, length = struct.unpack_from('<BQ', data, pos)
+        if pos + 9 + length > len(data):
+            return
+        yield pos, 9 + length, opcode
+        pos += 9 + length

@@ -473,3 +473,46 @@ def test_a_damaged_zstd_chunk_is_refused(tmp_path, params_500, capsys):
     data[chunk.chunk_start_offset + chunk.chunk_length // 2] ^= 0x10
     path.write_bytes(bytes(data))
     _refused(capsys, [str(bag), "--out", str(tmp_path / "r")], str(path), f"chunk 3 (byte {chunk.chunk_start_offset}")
+
+
+def test_metrics_carry_status_and_coverage_and_never_the_mean_of_half_the_impacts(tmp_path, params_500, capsys):
+    """different_time (impacts at 0.5 and 1.5 s) over 2 s: the whole run, and the run cut at t=1.048 s
+    (before the second impact), reported together with --allow-incomplete."""
+    from susp_ros.model.metrics import rms
+
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    n = int(2.0 * RATE_HZ) + 1
+    result, offline = write_bag(whole, params_500, "different_time", "passive",
+                                _complete("different_time", "passive", 2.0), duration_s=2.0)
+    kept = 525  # t = 0 .. 1.048 s
+    write_bag(cut, params_500, "different_time", "fl_lqr",
+              {**_complete("different_time", "fl_lqr", 2.0), "status": "interrupted at t=1.048"}, duration_s=2.0,
+              periods=range(kept))
+    out = tmp_path / "r"
+    assert main([str(whole), str(cut), "--out", str(out), "--allow-incomplete"]) == 0
+    capsys.readouterr()
+    doc = json.loads((out / "metrics.json").read_text())
+    full, half = doc["different_time/passive"], doc["different_time/fl_lqr"]
+    assert full["status"] == "complete"
+    assert full["coverage"] == {"first_s": 0.0, "last_s": 2.0, "periods": n, "requested_s": 2.0, "missing_s": []}
+    for name in TABLE:
+        assert full[name]["max_mean_of_impacts"] == pytest.approx(offline[name]["max_mean_of_impacts"], rel=1e-12)
+    assert "unavailable" not in full
+    assert half["status"] == "interrupted at t=1.048"
+    assert half["coverage"] == {"first_s": 0.0, "last_s": 1.048, "periods": kept, "requested_s": 2.0,
+                                "missing_s": [[1.05, 2.0]]}
+    cut_result, _ = run(params_500, "different_time", "fl_lqr", duration_s=2.0)
+    for name in TABLE:
+        assert half[name]["max_mean_of_impacts"] is None
+        assert half["unavailable"][f"{name}.max_mean_of_impacts"] == (
+            "the windows of impacts 1 (from t=0.5 s), 2 (from t=1.5 s) of 2 are not recorded whole")
+    # what is given is the metric of the periods held, not of the run asked
+    assert half["body_displacement"]["rms"] == pytest.approx(rms(cut_result.columns["z_b"][:kept]), rel=1e-12)
+    md = (out / "report.md").read_text()
+    assert f"`{cut}` (different_time/fl_lqr): status interrupted at t=1.048: sim time 0-1.048 s ({kept} periods) " \
+           "of the 2 s requested; missing 1.05-2 s" in md
+    assert f"`{whole}` (different_time/passive): status complete: sim time 0-2 s ({n} periods) of the 2 s " \
+           "requested." in md
+    table = md[md.index("## Situation 2"):md.index("## Beyond")]
+    row = next(line for line in table.splitlines() if line.startswith("| Body displacement (m) | Maximum"))
+    assert row.split(" | ")[3:5] == ["unavailable", "unavailable"], row  # fl_lqr's entry and its change

@@ -229,9 +229,9 @@ def _mark_missing(metrics: dict, coverage: Coverage, impacts: tuple[float, ...])
     stops = [*starts[1:], end_s][: len(starts)]
     lacking = [i for i, (a, b) in enumerate(zip(starts, stops, strict=True)) if not coverage.holds(a, b)]
     if lacking:
-        i = lacking[0]
-        why = (f"the window of impact {i + 1} of {len(starts)} (from t={seconds_text(round(starts[i] * 1e9))} s) is "
-               "not recorded whole")
+        which = ", ".join(f"{i + 1} (from t={seconds_text(round(starts[i] * 1e9))} s)" for i in lacking)
+        why = (f"the window of impact {which} of {len(starts)} is not recorded whole" if len(lacking) == 1 else
+               f"the windows of impacts {which} of {len(starts)} are not recorded whole")
         for name, value in metrics.items():
             if isinstance(value, dict) and "max_mean_of_impacts" in value:
                 value["max_mean_of_impacts"] = None
