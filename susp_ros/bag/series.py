@@ -3,18 +3,23 @@
 Rows are matched by header stamp (sim time t_k), so the columns line up with
 ``python -m susp_ros.sim`` for the same scenario and controller. No rclpy: the
 messages come decoded from the bag reader.
+
+From a bag to a table: :func:`read_frame` (a ``pandas.DataFrame``, one row per recorded plant
+state, the columns of ``sim --csv`` plus the commanded areas), :func:`export_columns` (the same
+as numpy arrays), :func:`topic_frame` (any topics as a long table: one row per numeric field
+of each message). ``python -m susp_ros.bags export`` writes them as CSV or Parquet.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from susp_ros.bag.reader import Bag, BagError, read_bag
-from susp_ros.model.layout import ROW_COLUMNS, STATE_NAMES
+from susp_ros.model.layout import CSV_COLUMNS, ROW_COLUMNS, STATE_NAMES
 from susp_ros.wire import topics as tp
 from susp_ros.wire.decode import road_from_msg, stamp_ns
 
@@ -52,6 +57,9 @@ _FIELDS = {
     tp.ACCUMULATOR_RIGHT.name: (("p_r",), lambda m: [m.fluid_pressure]),
 }
 _ROAD_FIELDS = ("z_lr", "z_rr")
+_COMMAND_FIELDS = ("area_cmd_l", "area_cmd_r")  # the controller's commanded areas [m^2] (before clamping)
+#: The columns of :func:`export_columns` / :func:`read_frame`: ``sim --csv``'s, then the commanded areas.
+EXPORT_COLUMNS = (*CSV_COLUMNS, *_COMMAND_FIELDS)
 _REQUIRED = (tp.JOINT_STATES.name, tp.BODY_ACCEL.name, tp.STRUTS.name, tp.ORIFICE_APPLIED.name)
 
 
@@ -81,6 +89,7 @@ class RecordedSeries:
     values: dict[str, dict[int, list[float]]]
     state_stamps: list[int]
     road: dict[int, list[float]]
+    commands: dict[int, list[float]] = field(default_factory=dict)  # read only when asked
 
     def stamps(self, topic: str) -> np.ndarray:
         """The distinct stamps [ns] of ``topic``, sorted."""
@@ -88,7 +97,12 @@ class RecordedSeries:
 
     def block(self, topic: str, stamps: np.ndarray) -> dict[str, np.ndarray]:
         """``topic``'s columns at ``stamps`` (NaN where it has no value)."""
-        names, got = (_ROAD_FIELDS, self.road) if topic == tp.ROAD.name else (_FIELDS[topic][0], self.values[topic])
+        if topic == tp.ROAD.name:
+            names, got = _ROAD_FIELDS, self.road
+        elif topic == tp.ORIFICE_COMMAND.name:
+            names, got = _COMMAND_FIELDS, self.commands
+        else:
+            names, got = _FIELDS[topic][0], self.values[topic]
         missing = [math.nan] * len(names)
         block = np.array([got.get(int(s), missing) for s in stamps], dtype=float).reshape(len(stamps), len(names))
         return dict(zip(names, block.T, strict=True))
@@ -129,8 +143,9 @@ class RecordedSeries:
         return Columns({name: cols[name] for name in ROW_COLUMNS if name in cols}, times=times)
 
 
-def read_series(bag: Bag | str | Path) -> RecordedSeries:
-    """One pass over a bag's per-period topics (:class:`RecordedSeries`).
+def read_series(bag: Bag | str | Path, *, commands: bool = False) -> RecordedSeries:
+    """One pass over a bag's per-period topics (:class:`RecordedSeries`); ``commands``: also the
+    orifice commands (by the stamp of the state they answer; the last one of a stamp wins).
 
     Raises
     ------
@@ -146,8 +161,14 @@ def read_series(bag: Bag | str | Path) -> RecordedSeries:
     values: dict[str, dict[int, list[float]]] = {topic: {} for topic in _FIELDS}
     road: dict[int, list[float]] = {}
     state_stamps: list[int] = []
+    commanded: dict[int, list[float]] = {}
+    if commands and tp.ORIFICE_COMMAND.name in bag.topics:
+        topics = (*topics, tp.ORIFICE_COMMAND.name)
     for m in bag.messages(topics):
-        if m.topic == tp.ROAD.name:  # a preview: the samples of several periods
+        if m.topic == tp.ORIFICE_COMMAND.name:
+            areas = [float(a) for a in m.msg.position[:2]]
+            commanded[stamp_ns(m.msg)] = areas + [math.nan] * (2 - len(areas))
+        elif m.topic == tp.ROAD.name:  # a preview: the samples of several periods
             try:
                 samples = road_from_msg(m.msg)
             except ValueError as exc:
@@ -158,7 +179,7 @@ def read_series(bag: Bag | str | Path) -> RecordedSeries:
             values[m.topic][ns] = _FIELDS[m.topic][1](m.msg)
             if m.topic == tp.JOINT_STATES.name:
                 state_stamps.append(ns)
-    return RecordedSeries(path=bag.path, values=values, state_stamps=state_stamps, road=road)
+    return RecordedSeries(path=bag.path, values=values, state_stamps=state_stamps, road=road, commands=commanded)
 
 
 def bag_columns(bag: Bag | str | Path) -> dict[str, np.ndarray]:
@@ -175,3 +196,67 @@ def bag_columns(bag: Bag | str | Path) -> dict[str, np.ndarray]:
         A topic of the graph is missing, or no period is complete.
     """
     return read_series(bag).columns()
+
+
+def export_columns(bag: Bag | str | Path) -> dict[str, np.ndarray]:
+    """:data:`EXPORT_COLUMNS` at every recorded plant state (its distinct stamps, sorted): ``sim --csv``'s
+    columns as the bag holds them (NaN where a view or the road was not recorded at that state: a
+    realtime bag's views at their telemetry rate) and the areas its controller commanded.
+
+    Raises
+    ------
+    BagError
+        A topic of the graph is missing, or no state is recorded.
+    """
+    series = read_series(bag, commands=True)
+    stamps = series.stamps(tp.JOINT_STATES.name)
+    if not stamps.size:
+        raise BagError(f"{series.path}: no state recorded ({tp.JOINT_STATES.name})")
+    cols = {"t": stamps / 1e9}
+    for topic in (*_FIELDS, tp.ROAD.name, tp.ORIFICE_COMMAND.name):
+        cols.update(series.block(topic, stamps))
+    return {name: cols[name] for name in EXPORT_COLUMNS}
+
+
+def read_frame(path: Bag | str | Path):
+    """A recorded run as a ``pandas.DataFrame``: one row per recorded plant state, the columns
+    :data:`EXPORT_COLUMNS` (``t`` [s] of sim time, the state, ``sim --csv``'s other columns, the
+    commanded areas); see :func:`export_columns`. The bag is verified as it is read."""
+    import pandas as pd
+
+    return pd.DataFrame(export_columns(path))
+
+
+def _numbers(value, prefix: str):
+    """(field path, number) of every numeric leaf of a decoded message."""
+    if isinstance(value, bool):
+        yield prefix, float(value)
+    elif isinstance(value, (int, float)):
+        yield prefix, float(value)
+    elif isinstance(value, (list, tuple)):
+        for i, item in enumerate(value):
+            yield from _numbers(item, f"{prefix}[{i}]")
+    elif hasattr(value, "__slots__"):
+        for name in value.__slots__:
+            yield from _numbers(getattr(value, name), f"{prefix}.{name}" if prefix else name)
+
+
+def topic_frame(bag: Bag | str | Path, topics: list[str]):
+    """The messages of ``topics`` as one long ``pandas.DataFrame``: a row per numeric field of each
+    message (columns topic, log_time_ns, sequence, field, value; strings are left out).
+
+    Raises
+    ------
+    BagError
+        A topic the bag does not hold.
+    """
+    import pandas as pd
+
+    if not isinstance(bag, Bag):
+        bag = read_bag(bag)
+    unknown = [t for t in topics if t not in bag.topics]
+    if unknown:
+        raise BagError(f"{bag.path}: no topic {', '.join(unknown)} (it holds {', '.join(bag.topics)})")
+    rows = [(m.topic, m.log_time_ns, m.sequence, name, value)
+            for m in bag.messages(topics) for name, value in _numbers(m.msg, "")]
+    return pd.DataFrame(rows, columns=["topic", "log_time_ns", "sequence", "field", "value"])
