@@ -6,7 +6,8 @@
   Load it with (susp_ros.ros.runtime.env.ros_env() / apply_ros_env() set all of these and first check
   this file with check_loopback_profile()):
     RMW_IMPLEMENTATION=rmw_fastrtps_cpp
-    FASTDDS_DEFAULT_PROFILES_FILE=<this file>   (FASTRTPS_DEFAULT_PROFILES_FILE for older readers)
+    FASTRTPS_DEFAULT_PROFILES_FILE=<this file>   (the name Fast DDS 2.14 of the Jazzy wheels reads)
+    FASTDDS_DEFAULT_PROFILES_FILE=<this file>    (the name newer Fast DDS releases read)
     ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT   (rmw then uses this profile unchanged)
     ROS_DOMAIN_ID=<per-process-group id>
 

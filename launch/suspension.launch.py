@@ -17,8 +17,10 @@ scenario, mode, duration, cpus, bag target; the params file as rcl will read it,
 :func:`susp_ros.ros.runtime.parameters.check_params_files`): a bad one ends the launch with its one line and
 exit status 1. A node that exits with an error, or is killed, while the run goes on ends the launch
 the same way, naming the node (its own line is just above). Every node gets the run's id.
-Export the loopback DDS profile first (FASTDDS_DEFAULT_PROFILES_FILE=$(ros2 pkg prefix
-susp_ros)/share/susp_ros/config/fastdds_loopback.xml) and pick your own ROS_DOMAIN_ID.
+Export the loopback DDS profile first, under both names (the Fast DDS 2.14 of the Jazzy wheels reads
+FASTRTPS_DEFAULT_PROFILES_FILE, newer ones FASTDDS_DEFAULT_PROFILES_FILE):
+``export FASTRTPS_DEFAULT_PROFILES_FILE=$(ros2 pkg prefix susp_ros)/share/susp_ros/config/fastdds_loopback.xml``
+and ``export FASTDDS_DEFAULT_PROFILES_FILE=$FASTRTPS_DEFAULT_PROFILES_FILE``; pick your own ROS_DOMAIN_ID.
 ``ros2 launch susp_ros suspension.launch.py --show-args`` lists the arguments.
 """
 

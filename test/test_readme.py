@@ -182,7 +182,9 @@ def test_readme_external_controller_quick_start(tmp_path):
     domain = next_domain()
     node_env = ros_env(domain)  # the loopback environment; the README's profile must be the one it sets
     readme_profile = Path(assigned["FASTDDS_DEFAULT_PROFILES_FILE"].replace("$PWD", str(ROOT)))
-    assert set(assigned) == {"ROS_DOMAIN_ID", "FASTDDS_DEFAULT_PROFILES_FILE"}, assigned
+    assert set(assigned) == {"ROS_DOMAIN_ID", "FASTDDS_DEFAULT_PROFILES_FILE", "FASTRTPS_DEFAULT_PROFILES_FILE"}, \
+        assigned
+    assert assigned["FASTRTPS_DEFAULT_PROFILES_FILE"] == assigned["FASTDDS_DEFAULT_PROFILES_FILE"]
     assert readme_profile.resolve() == Path(node_env["FASTDDS_DEFAULT_PROFILES_FILE"]).resolve()
     opts = dict(zip(shlex.split(run_cmd)[3::2], shlex.split(run_cmd)[4::2], strict=False))
     graph = subprocess.Popen(_words(run_cmd), cwd=tmp_path, env=cli_env({"ROS_DOMAIN_ID": str(domain)}),

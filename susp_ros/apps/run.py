@@ -160,6 +160,7 @@ def run_graph(
 
     if controller == EXTERNAL and not quiet:  # the user's node must find the graph: say where it is
         print(f"[run] controller external: start your controller on ROS_DOMAIN_ID={domain_id} with "
+              f"FASTRTPS_DEFAULT_PROFILES_FILE={env['FASTRTPS_DEFAULT_PROFILES_FILE']} "
               f"FASTDDS_DEFAULT_PROFILES_FILE={env['FASTDDS_DEFAULT_PROFILES_FILE']} (the plant waits for a "
               "publisher of /suspension/orifice/command; docs/controller.md)", file=sys.stderr)
     started = time.monotonic()
