@@ -1,6 +1,6 @@
 """Refresh the generated tables of README.md and docs/ from what the project measured.
 
-    python scripts/update_readme.py [--report report] [--bench bench/results/latest.json]
+    python scripts/update_readme.py [--report report] [--add-bench bench/results/latest.json]
 
 Replaces the text between ``<!-- NAME:begin -->`` and ``<!-- NAME:end -->``:
 
@@ -8,13 +8,15 @@ Replaces the text between ``<!-- NAME:begin -->`` and ``<!-- NAME:end -->``:
 - ``robustness`` in README.md, from ``report/robustness/summary.json`` (``bash scripts/robustness.sh``);
 - ``model_params`` in docs/model.md, from the model's parameter rules and the shipped values;
 - ``topics`` and ``params`` in docs/ros.md, from the topic table and the nodes' parameter specs;
-- ``bench`` in docs/benchmarks.md, from the benchmark JSON when that file exists (it is
-  git-ignored: a clone without a benchmark run keeps the committed figures).
+- ``bench`` in docs/benchmarks.md, from the committed benchmark runs ``bench/results/<date>.json``:
+  each headline figure from the newest run that holds it. ``--add-bench FILE`` first copies a run of
+  ``bench/run.py`` (its ``bench/results/latest.json``, git-ignored) there as ``<date>.json``.
 """
 
 from __future__ import annotations
 
 import argparse
+import datetime as dt
 import json
 import re
 import sys
@@ -161,35 +163,104 @@ BENCH_TARGETS: dict[str, tuple[str, Callable[[float], bool] | None]] = {
 }
 
 
-def bench_table(doc: dict) -> str:
-    """The benchmark table: every figure of BENCH_TARGETS the JSON holds, its target and whether it
-    is met; a figure the run failed to measure is shown as such, one it skipped is left out."""
-    m = doc.get("machine", {})
-    machine = f"{m.get('cpu_model', '?')}, {m.get('cores', '?')} cores, {m.get('ram_gb', 0):.0f} GB, " \
-        f"Python {m.get('python', '?')}, numba {m.get('numba', '?')}"
-    command = "python bench/run.py" + (" --quick" if doc.get("quick") else "")
-    rows = [f"Measured {doc.get('date', '?')} on {machine} (`{command}`):", ""]
-    if "cpu_capacity_at_start" in m and "cpu_capacity_at_end" in m:
-        start, end = m["cpu_capacity_at_start"], m["cpu_capacity_at_end"]
-        rows[-1:-1] = [f"The host gave this VM {start:.2f} cores' worth of CPU at the start of the run and "
-                       f"{end:.2f} at its end (`cpu_capacity`: {m.get('cores', '?')} processes spinning at once "
-                       "vs one alone)."]
+BENCH_RESULTS = ROOT / "bench" / "results"
+LATEST = "latest.json"  # what bench/run.py writes by default; git-ignored until added with --add-bench
+
+
+def bench_runs(folder: Path = BENCH_RESULTS) -> list[tuple[str, dict]]:
+    """The committed benchmark runs: (file name, JSON) of every ``*.json`` of ``folder`` but
+    latest.json, newest first (by the run's ``date``)."""
+    runs = [(p.name, json.loads(p.read_text())) for p in sorted(folder.glob("*.json")) if p.name != LATEST]
+    return sorted(runs, key=lambda nd: dt.datetime.fromisoformat(nd[1]["date"]), reverse=True)
+
+
+def _sections(doc: dict) -> list[str]:
+    """The sections a run ran: its detail dicts (every JSON object but the machine and unmeasured)."""
+    return [k for k, v in doc.items() if isinstance(v, dict) and k not in ("machine", "unmeasured")]
+
+
+def bench_command(doc: dict) -> str:
+    """The command that made a run: ``command`` when the JSON says it, else from its sections."""
+    if "command" in doc:
+        return doc["command"]
+    quick = " --quick" if doc.get("quick") else ""
+    only = "" if not any(k in BENCH_TARGETS for k in doc.get("skipped", [])) else f" --only {','.join(_sections(doc))}"
+    return f"python bench/run.py{quick}{only}"
+
+
+def _machine(m: dict) -> str:
+    ram = f", {m['ram_gb']:.0f} GB" if m.get("ram_gb") else ""
+    return f"{m.get('cpu_model', '?')}, {m.get('cores', '?')} cores{ram}, Python {m.get('python', '?')}, " \
+        f"numba {m.get('numba', '?')}"
+
+
+def _cpus(m: dict) -> str:
     pinned = m.get("graph_cpus")
-    if pinned is not None:
-        where = ("plant and controller on CPU {plant}, recorder and road on CPU {road}".format(**pinned) if pinned
-                 else "placed by the OS")
-        rows[-1:-1] = [f"ROS graph nodes: {where} (`python -m susp_ros.run --cpus auto`, the default)."]
-    rows += ["| figure | value | target | met |", "|---|---|---|---|"]
-    unmeasured = doc.get("unmeasured", {})
+    if pinned is None:
+        return "?"
+    return ("plant, controller: CPU {plant}; recorder, road: CPU {road}".format(**pinned) if pinned
+            else "placed by the OS")
+
+
+def _capacity(m: dict) -> str:
+    if "cpu_capacity_at_start" in m and "cpu_capacity_at_end" in m:
+        return f"{m['cpu_capacity_at_start']:.2f} / {m['cpu_capacity_at_end']:.2f}"
+    return "?"
+
+
+def bench_table(runs: list[tuple[str, dict]]) -> str:
+    """docs/benchmarks.md's figures: every figure of BENCH_TARGETS from the newest committed run
+    that measured it (or failed to: then "not measured"), its target, whether it is met and the
+    run; above it, the runs the table draws on (date, command, machine, cpu_capacity, where the
+    graph's nodes ran)."""
+    if not runs:
+        raise SystemExit(f"no benchmark JSON in {BENCH_RESULTS} (add one with --add-bench FILE)")
+    rows, used = [], []
     for key, (target, ok) in BENCH_TARGETS.items():
+        found = next(((name, doc) for name, doc in runs if key in doc or key in doc.get("unmeasured", {})), None)
+        if found is None:
+            continue
+        name, doc = found
+        if name not in used:
+            used.append(name)
+        run = f"[{used.index(name) + 1}]"
         v = doc.get(key)
         if v is None:
-            if key in unmeasured:
-                rows.append(f"| `{key}` | not measured | {target} | {'' if ok is None else '**no**'} |")
+            rows.append(f"| `{key}` | not measured | {target} | {'' if ok is None else '**no**'} | {run} |")
             continue
         text = f"{v:.4g}" if isinstance(v, float) else str(v)
-        rows.append(f"| `{key}` | {text} | {target} | {'' if ok is None else ('yes' if ok(v) else '**no**')} |")
-    return "\n".join(rows)
+        rows.append(f"| `{key}` | {text} | {target} | {'' if ok is None else ('yes' if ok(v) else '**no**')} | {run} |")
+    head = ["| run | date (UTC) | command | machine | `cpu_capacity` start / end | graph nodes |",
+            "|---|---|---|---|---|---|"]
+    transcribed: dict[str, list[str]] = {}  # note -> the runs it is about
+    for i, name in enumerate(used, 1):
+        doc = dict(runs)[name]
+        m = doc.get("machine", {})
+        head.append(f"| [{i}] `bench/results/{name}` | {doc['date']} | `{bench_command(doc)}` | {_machine(m)} "
+                    f"| {_capacity(m)} | {_cpus(m)} |")
+        if doc.get("transcribed_from"):
+            transcribed.setdefault(doc["transcribed_from"], []).append(f"[{i}]")
+    notes = [f"{', '.join(ids)}: {note}." for note, ids in transcribed.items()]
+    table = ["| figure | value | target | met | run |", "|---|---|---|---|---|", *rows]
+    return "\n".join([*head, "", *notes, *([""] if notes else []), *table])
+
+
+def add_bench(src: Path, folder: Path = BENCH_RESULTS) -> Path:
+    """Copy a benchmark JSON of ``bench/run.py`` into ``folder`` as ``<date>.json`` (a committed run);
+    a ``--quick`` run, a file without ``date`` or one already there is refused (ValueError, one line)."""
+    try:
+        doc = json.loads(src.read_text())
+        when = dt.datetime.fromisoformat(doc["date"]).astimezone(dt.UTC)
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"--add-bench {src}: not a benchmark JSON with a date ({exc})") from None
+    if doc.get("quick"):
+        raise ValueError(f"--add-bench {src}: a --quick run (CI size) does not give the benchmark's figures")
+    dest = folder / f"{when:%Y-%m-%dT%H%MZ}.json"
+    if dest.exists():
+        raise ValueError(f"--add-bench {src}: {dest} exists (a run of the same minute)")
+    folder.mkdir(parents=True, exist_ok=True)
+    write_atomic(dest, src.read_text())
+    return dest
 
 
 def replace_block(text: str, name: str, body: str, where: str) -> str:
@@ -204,9 +275,16 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--report", default=str(ROOT / "report"),
                     help="folder of metrics.json and robustness/summary.json (default: report)")
-    ap.add_argument("--bench", default=str(ROOT / "bench" / "results" / "latest.json"),
-                    help="benchmark JSON (default: bench/results/latest.json; skipped when absent)")
+    ap.add_argument("--add-bench", type=Path, metavar="FILE",
+                    help="first copy this benchmark JSON (bench/run.py's bench/results/latest.json) into "
+                    "bench/results/ as <date>.json, to be committed")
     args = ap.parse_args()
+    if args.add_bench is not None:
+        try:
+            print(f"added {add_bench(args.add_bench).relative_to(ROOT)}")
+        except ValueError as exc:
+            print(exc, file=sys.stderr)
+            return 2
     blocks: dict[str, dict[str, Callable[[], str]]] = {
         "README.md": {
             "results": lambda: results_table(json.loads((Path(args.report) / "metrics.json").read_text())),
@@ -216,10 +294,8 @@ def main() -> int:
         },
         "docs/model.md": {"model_params": markdown_table},
         "docs/ros.md": {"topics": readme_table, "params": node_markdown_table},
+        "docs/benchmarks.md": {"bench": lambda: bench_table(bench_runs())},
     }
-    bench = Path(args.bench)
-    if bench.is_file():
-        blocks["docs/benchmarks.md"] = {"bench": lambda: bench_table(json.loads(bench.read_text()))}
     for rel, makers in blocks.items():
         path = ROOT / rel
         text = path.read_text(encoding="utf-8")
@@ -227,8 +303,6 @@ def main() -> int:
             text = replace_block(text, name, make(), rel)
         write_atomic(path, text)
         print(f"updated {rel}: {', '.join(makers)}")
-    if not bench.is_file():
-        print(f"no benchmark JSON at {bench}: docs/benchmarks.md left as it is")
     return 0
 
 
