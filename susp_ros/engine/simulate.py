@@ -3,7 +3,7 @@
 Each period follows the rules of :mod:`.stepper` (the ROS plant and controller nodes follow
 them too, so a lock-step graph run equals an offline run). Controllers with a compiled
 kernel (the built-in laws, :func:`.fastloop.supports`) run in the compiled loop of
-:mod:`.fastloop`, about 10x faster with the same numbers; any other controller (one a user
+:mod:`.fastloop`, with the same numbers and no Python call per period; any other controller (one a user
 writes in Python) is asked for its command here, once per period. ``engine="python"``
 runs this loop for every controller.
 """

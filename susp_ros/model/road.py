@@ -429,8 +429,8 @@ class Iso8608Road:
     def _uniform_grid(self, xi: NDArray[np.float64]) -> NDArray[np.float64] | None:
         """Evenly spaced distances (a simulation's time grid): blocks of _BLOCK samples, each
         from one complex exponential per component times precomputed powers e^{j k m dx},
-        instead of one exponential per component and sample (about 5x faster; re-anchored
-        every block, so it agrees with the direct sum to ~1e-14). None if not evenly spaced."""
+        instead of one exponential per component and sample (re-anchored every block, so it
+        agrees with the direct sum to ~1e-14). None if not evenly spaced."""
         n = xi.size
         if n < 2 * _BLOCK:
             return None
