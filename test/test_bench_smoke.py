@@ -42,6 +42,8 @@ from susp_ros.model.plant import Plant
 from susp_ros.model.scenarios import make_road
 from susp_ros.wire import topics as tp
 
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
 # Headline figures --quick must produce (top-level keys of the JSON).
 FIGURES = (
     "engine_rtf", "engine_vs_best_scipy", "engine_vs_python_control", "ros_lockstep_rtf",

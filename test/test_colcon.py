@@ -14,6 +14,8 @@ from helpers import ROOT, next_domain
 
 from susp_ros.ros.runtime.env import ros_env
 
+pytestmark = pytest.mark.slow
+
 EXECUTABLES = ("plant", "controller", "road", "recorder", "player", "graph")
 SKIP = shutil.ignore_patterns(".venv", ".git", "bags", "report", "build", "install", "log", "__pycache__", "*.egg-info")
 
@@ -44,6 +46,7 @@ def test_colcon_installs_executables_index_and_share(install):
         assert (install / "share" / "susp_ros" / rel).is_file(), rel
 
 
+@pytest.mark.ros
 def test_installed_package_is_found_and_its_executable_runs(install):
     env = ros_env(next_domain())
     env["AMENT_PREFIX_PATH"] = f"{install}{os.pathsep}{env['AMENT_PREFIX_PATH']}"

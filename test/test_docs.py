@@ -96,3 +96,32 @@ def test_add_bench_of_a_quick_run_is_one_line_and_exit_2_before_anything_is_writ
     assert not proc.stdout
     after = {p: p.read_bytes() for p in [*(ROOT / "bench" / "results").glob("*"), ROOT / "docs" / "benchmarks.md"]}
     assert after == before
+
+
+def test_where_things_are_names_what_exists_and_every_subpackage():
+    """docs/where.md: every path it names exists (``name.py`` in a folder's parentheses is that
+    folder's module), and every subpackage of susp_ros has a row."""
+    text = (ROOT / "docs" / "where.md").read_text(encoding="utf-8")
+    rows = [line for line in text.splitlines() if line.startswith("| ") and not line.startswith("| concept")]
+    assert len(rows) >= 10, rows
+    named = set()
+    for row in rows:
+        code = row.strip("|").split(" | ")[-1]
+        folder = None
+        for token in re.findall(r"`([^`]+)`", code):
+            if "<" in token or " " in token:  # a pattern (susp_ros/<program>.py) or a command
+                continue
+            if token.endswith("/"):
+                folder = token
+            if "/" in token:
+                path = ROOT / token
+            elif re.fullmatch(r"\w+\.py", token):
+                assert folder is not None, (token, row)
+                path = ROOT / folder / token
+            else:
+                continue
+            assert path.exists(), f"docs/where.md names {token} ({path.relative_to(ROOT)}), which does not exist"
+            named.add(path.relative_to(ROOT).as_posix().rstrip("/"))
+    packages = {p.parent.relative_to(ROOT).as_posix() for p in (ROOT / "susp_ros").glob("*/**/__init__.py")}
+    missing = sorted(p for p in packages if p not in named and not any(n.startswith(p + "/") for n in named))
+    assert not missing, f"docs/where.md has no row for {missing}"

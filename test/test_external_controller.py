@@ -15,6 +15,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 from helpers import ROOT, Graph, cli_env, next_domain
 
 from susp_ros.bag.labels import recorded_label
@@ -63,6 +64,7 @@ def test_example_imports_no_susp_ros():
     assert "rclpy" in modules
 
 
+@pytest.mark.ros
 def test_external_skyhook_example_equals_builtin_skyhook(tmp_path):
     bag, _ = _run_external(tmp_path, 1.0, [str(EXAMPLE), "config/params.yaml"])
     label = recorded_label(read_bag(bag))
@@ -81,6 +83,7 @@ def test_external_skyhook_example_equals_builtin_skyhook(tmp_path):
     assert np.max(np.abs(cols["area_l"] - other["area_l"])) > 1e-6
 
 
+@pytest.mark.ros
 def test_external_controller_that_stops_answering_gets_the_passive_fallback(tmp_path):
     stop_s, duration = 0.2, 0.4
     bag, _ = _run_external(tmp_path, duration, [str(STOPPING), str(stop_s), "config/params.yaml"])
@@ -106,6 +109,7 @@ def test_external_controller_that_stops_answering_gets_the_passive_fallback(tmp_
     assert final["controller_lost"] == "True", final
 
 
+@pytest.mark.ros
 def test_recorder_joins_the_state_only_once_it_hears_a_commander(tmp_path):
     """The plant's t_0 waits for the recorder's joint_states subscription: the recorder makes it
     only once it has matched a command publisher, so an external controller's first command

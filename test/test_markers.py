@@ -27,6 +27,8 @@ from susp_ros.model.params import load_params
 from susp_ros.wire import markers as mk
 from susp_ros.wire import topics as tp
 
+pytestmark = pytest.mark.ros
+
 DURATION_S = 1.0  # different_time: the left wheel meets the bump at 0.5 s, so the body heaves and rolls
 DISPLAY_EVERY = 20  # 1 kHz control rate, display_rate 50 Hz (the default)
 MARKER_TYPE = {"cube": 1, "cylinder": 3, "line_strip": 4}  # visualization_msgs/Marker constants

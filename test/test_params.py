@@ -347,6 +347,7 @@ def _declared(*cases: list[str]) -> list[dict]:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.ros
 def test_node_declares_given_values_with_their_declared_type_and_rule():
     refused = {
         "duration:=soon": "duration: must be a floating-point number (got 'soon')",
@@ -403,6 +404,7 @@ def _bad_params_files(d) -> dict[str, tuple[str, str]]:
 CASES = ("rcl_cannot_parse", "symlink_loop", "no_wildcard_section", "binary", "duplicate_key", "dev_zero", "fifo")
 
 
+@pytest.mark.ros
 def test_params_file_faults_are_one_line_and_exit_2_before_any_work(tmp_path):
     import subprocess
     import sys
@@ -440,6 +442,7 @@ def test_params_file_faults_are_one_line_and_exit_2_before_any_work(tmp_path):
             assert_one_line_error(out, words)
 
 
+@pytest.mark.ros
 def test_a_typed_override_rcl_drops_is_refused():
     """rcl keeps a params file's value when -p gives another type (-p sim.substeps:=2.0 over 4): the
     node reads its own command line, sees the override was not taken and refuses it in one line; a
@@ -485,6 +488,7 @@ print(json.dumps(out))
 """
 
 
+@pytest.mark.ros
 def test_a_float_written_as_text_is_refused_saying_how_to_write_it():
     import subprocess
     import sys

@@ -6,6 +6,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
 from helpers import cli_env, next_domain
 
 from susp_ros.ros.runtime.env import ros_env
@@ -61,6 +62,7 @@ def _probe(script: str, function: str) -> subprocess.CompletedProcess:
     return proc
 
 
+@pytest.mark.ros
 def test_take_reads_waiting_messages_through_the_subscription_handle():
     proc = _probe(_TAKE, "take")
     # in publish order, nothing left after them, and no callback ran (take bypasses the executor)
@@ -99,6 +101,7 @@ rclpy.shutdown()
 """
 
 
+@pytest.mark.ros
 def test_an_unlisted_subscription_is_never_run_by_an_executor_and_is_taken_from():
     proc = _probe(_UNLISTED, "unlisted")
     # the executor ran (its timer did) but never the subscription's callback; take() had every message

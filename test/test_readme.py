@@ -10,7 +10,9 @@ robustness table what it makes from ``report/robustness/summary.json``.
 
 from __future__ import annotations
 
+import ast
 import csv
+import importlib
 import importlib.util
 import json
 import math
@@ -22,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from helpers import ROOT, cli_env, next_domain
 from PIL import Image
 
@@ -31,7 +34,8 @@ from susp_ros.bag.series import bag_columns
 from susp_ros.engine.experiment import run
 from susp_ros.engine.period import CSV_COLUMNS
 from susp_ros.model.params import load_params
-from susp_ros.ros.runtime.env import ros_env
+from susp_ros.ros.runtime.env import LOOPBACK_PROFILE, RMW, ros_env
+from susp_ros.ros.spec import check_request
 from susp_ros.wire import topics as tp
 from susp_ros.wire.conventions import DEFAULT_DOMAIN_ID
 
@@ -41,7 +45,12 @@ README = ROOT / "README.md"
 NOT_RUN_HERE = {
     "bash scripts/main.sh": "the main job (6 graph runs, about 90 s); its parts are tested in test_reference.py",
     "bash scripts/test.sh": "this test suite itself",
+    "bash scripts/test.sh --quick": "a selection of this test suite",
 }
+# The README's ROS way: the ros2 CLI and launch are not on PyPI, so those commands are checked for
+# what they name (test_readme_ros_way_names_what_the_package_installs); test_colcon.py builds the
+# package with colcon and runs an installed executable.
+ROS_WAY = "ros-way"
 
 
 # The README's section on a controller of the user's own: its commands run together, in
@@ -79,8 +88,9 @@ def test_every_readme_command_is_run_here_or_says_why_not():
     commands = _commands()
     assert commands, "the README shows no command"
     external = _commands(_section(EXTERNAL))
+    ros_way = _commands(_section(ROS_WAY))
     for c in commands:
-        assert c in NOT_RUN_HERE or c in external or c.startswith(".venv/bin/python -m susp_ros."), c
+        assert c in NOT_RUN_HERE or c in external or c in ros_way or c.startswith(".venv/bin/python -m susp_ros."), c
     for c in NOT_RUN_HERE:
         assert c in commands, f"NOT_RUN_HERE names {c!r}, which the README no longer shows"
         assert (ROOT / shlex.split(c)[1]).is_file(), c
@@ -100,6 +110,7 @@ def _close(a: float, b: float) -> bool:
     return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
 
 
+@pytest.mark.slow
 @pytest.mark.ros
 def test_readme_single_runs_give_the_reference_results(tmp_path):
     """The README's single offline run and single recorded ROS run, from a directory outside the
@@ -131,6 +142,56 @@ def test_readme_single_runs_give_the_reference_results(tmp_path):
             assert int(label["periods"]) == len(bag["/suspension/joint_states"])
 
 
+def _launch_arguments() -> set[str]:
+    """The argument names the launch file declares (its ARGUMENTS; read without importing launch)."""
+    tree = ast.parse((ROOT / "launch" / "suspension.launch.py").read_text(encoding="utf-8"))
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and any(getattr(n, "id", "") == "ARGUMENTS" for n in node.targets):
+            return {entry.elts[0].value for entry in node.value.elts}
+    raise AssertionError("the launch file has no ARGUMENTS")
+
+
+def test_readme_ros_way_names_what_the_package_installs(tmp_path):
+    """The README's ROS way, checked without a ROS install: the exports give the domain, the RMW and
+    the installed loopback profile under both names; every ``ros2 run`` names an executable of
+    setup.py and parameters that node declares, with values its rules take; ``ros2 launch`` names
+    the launch file and arguments it declares, with values the launch file's own check takes;
+    ``ros2 topic echo`` a topic of the topic table."""
+    commands = _commands(_section(ROS_WAY))
+    assert commands[0] == "colcon build && source install/setup.bash", commands[0]
+    exports = {}
+    for c in (c for c in commands if c.startswith("export ")):
+        exports |= dict(word.split("=", 1) for word in shlex.split(c)[1:])
+    assert (ROOT / "config" / LOOPBACK_PROFILE).is_file()
+    assert exports == {
+        "ROS_DOMAIN_ID": str(DEFAULT_DOMAIN_ID), "RMW_IMPLEMENTATION": RMW,
+        "FASTRTPS_DEFAULT_PROFILES_FILE": f"$PWD/install/susp_ros/share/susp_ros/config/{LOOPBACK_PROFILE}",
+        "FASTDDS_DEFAULT_PROFILES_FILE": "$FASTRTPS_DEFAULT_PROFILES_FILE",
+    }, exports
+    scripts = dict(re.findall(r'f"(\w+) = \{PACKAGE\}\.ros\.nodes\.(\w+):main"', (ROOT / "setup.py").read_text()))
+    runs = [shlex.split(c) for c in commands if c.startswith("ros2 run ")]
+    assert sorted(argv[3] for argv in runs) == ["controller", "plant", "road"]
+    params = load_params()
+    for argv in runs:
+        assert argv[:3] == ["ros2", "run", "susp_ros"] and argv[4] == "--ros-args" and argv[3] in scripts, argv
+        specs = {p.name: p for p in importlib.import_module(f"susp_ros.ros.nodes.{scripts[argv[3]]}").NODE_PARAMS}
+        assert argv[5::2] == ["-p"] * len(argv[6::2]), argv
+        for name, value in (word.split(":=", 1) for word in argv[6::2]):
+            typed = yaml.safe_load(value)  # a -p value as rcl reads it
+            assert name in specs and type(typed) is type(specs[name].default), (argv[3], name, value)
+            assert specs[name].reason(typed) is None, (argv[3], name, specs[name].reason(typed))
+            if name == "scenario":
+                check_request(params, typed, "passive")
+    (launch,) = [shlex.split(c) for c in commands if c.startswith("ros2 launch ")]
+    assert launch[2] == "susp_ros" and (ROOT / "launch" / launch[3]).is_file(), launch
+    args = dict(word.split(":=", 1) for word in launch[4:])
+    assert set(args) <= _launch_arguments(), args
+    check_request(params, args["scenario"], args["controller"], args.get("mode", "lockstep"),
+                  args.get("duration", 0.0), tmp_path / args["bag"])
+    echoes = [shlex.split(c)[3] for c in commands if c.startswith("ros2 topic echo ")]
+    assert echoes and all(t in tp.BY_NAME for t in echoes), echoes
+
+
 def test_readme_results_table_is_the_reference_results():
     """The README's generated results table equals what update_readme.py makes of report/metrics.json."""
     spec = importlib.util.spec_from_file_location("update_readme", ROOT / "scripts" / "update_readme.py")
@@ -160,6 +221,7 @@ def _words(command: str) -> list[str]:
     return [sys.executable, *argv[1:]]
 
 
+@pytest.mark.slow
 @pytest.mark.ros
 def test_readme_external_controller_quick_start(tmp_path):
     """The README's external-controller commands as a user runs them: ``run --controller external``
