@@ -19,7 +19,7 @@ from susp_ros.ros.spec import graph_spec
 from susp_ros.wire import topics as tp
 from susp_ros.wire.decode import stamp_ns
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
 NOMINAL = load_params().valve.nominal_orifice_area
 
 

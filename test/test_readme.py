@@ -3,7 +3,8 @@
 Every command line in the README's shell blocks is either run here, from a fresh directory, with
 the outputs it names checked against values derived independently (the offline engine, the
 committed reference results), or named in ``NOT_RUN_HERE`` with the reason; the commands of the
-external-controller section run together (graph and the user's node at once). The generated
+external-controller section run together (graph and the user's node at once); those of the ROS way
+(a system ROS install) are checked for what they name. The generated
 results table must be what ``scripts/update_readme.py`` makes from ``report/metrics.json``, the
 robustness table what it makes from ``report/robustness/summary.json``.
 """

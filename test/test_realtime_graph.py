@@ -11,7 +11,7 @@ from helpers import PLANT, Graph, next_domain
 
 from susp_ros.ros.spec import graph_spec
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
 def test_realtime_run_starts_with_the_controllers_commands_not_the_fallback():

@@ -18,7 +18,7 @@ from susp_ros.ros.spec import TELEMETRY_RATE_HZ, graph_spec
 from susp_ros.wire import topics as tp
 from susp_ros.wire.decode import stamp_ns
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
 RATE_HZ = load_params().sim.control_rate
 PERIOD_NS = int(round(1e9 / RATE_HZ))
 

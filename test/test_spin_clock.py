@@ -53,6 +53,7 @@ def _final(bag) -> dict[str, str]:
     raise AssertionError(f"{bag}: no run complete")
 
 
+@pytest.mark.slow
 @pytest.mark.ros
 @pytest.mark.parametrize("composed", [True, False], ids=["composed", "separate"])
 def test_realtime_run_on_the_spin_clock_is_complete(tmp_path, composed):
