@@ -219,7 +219,7 @@ def test_run_without_recorder_and_with_a_bad_request(tmp_path):
 
 
 def _children(pid: int) -> dict[str, int]:
-    """{node: pid} of the node processes ``pid`` started (``-m susp_ros.ros.<node>_node``)."""
+    """{node: pid} of the node processes ``pid`` started (``-m susp_ros.ros.nodes.<node>``)."""
     out = {}
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
@@ -231,13 +231,14 @@ def _children(pid: int) -> dict[str, int]:
             continue
         if ppid == pid and b"-m" in cmd:
             module = cmd[cmd.index(b"-m") + 1].decode()
-            out[module.removeprefix("susp_ros.ros.").removesuffix("_node")] = int(entry.name)
+            out[module.removeprefix("susp_ros.ros.nodes.")] = int(entry.name)
     return out
 
 
 def test_run_names_the_node_that_died_first(tmp_path):
     """A road SIGKILLed mid-run: run blames the road, and gives the plant the time its shutdown waits
     for the dead road's acknowledgements (node_main.SHUTDOWN_ACK_WAIT_S), so the plant ends cleanly."""
+    import contextlib
     import os
     import signal
     import subprocess
@@ -261,8 +262,12 @@ def test_run_names_the_node_that_died_first(tmp_path):
         _, err = run.communicate(timeout=STOP_GRACE_S * 3 + 60)
     finally:
         if run.poll() is None:
+            left = _children(run.pid)  # the nodes run in sessions of their own: a kill of run leaves them
             run.kill()
             run.wait()
+            for pid in left.values():
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGKILL)
     assert run.returncode == 1, err
     assert "[run] node road failed first (exit -9 (SIGKILL))" in err, err
     assert "node plant exited" not in err, err

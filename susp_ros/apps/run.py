@@ -2,7 +2,7 @@
 
     python -m susp_ros.run --scenario S --controller C --bag bags/NAME|none
                            [--mode lockstep|realtime] [--duration SECONDS] [--config FILE]
-                           [--cpus auto|off] [--composed] [--clock timer|spin]
+                           [--cpus auto|off] [--composed] [--clock auto|spin|timer]
 
 Checks the request (params file, controller, scenario, mode, duration, bag target:
 :func:`susp_ros.ros.spec.check_request`), then starts recorder, road, controller and plant (the same
@@ -37,15 +37,16 @@ from susp_ros.ros.runtime.env import ros_env
 from susp_ros.ros.runtime.node_main import SHUTDOWN_ACK_WAIT_S
 from susp_ros.ros.runtime.parameters import check_params_files
 from susp_ros.ros.spec import (
+    CLOCK_CHOICES,
     NODE_ORDER,
-    ProcessSpec,
     check_bag_target,
     check_request,
     graph_processes,
     graph_spec,
-    ros_args,
+    node_command,
+    process_command,
 )
-from susp_ros.wire.conventions import CLOCKS, DEFAULT_DOMAIN_ID, EXTERNAL, MODES, NO_BAG
+from susp_ros.wire.conventions import DEFAULT_DOMAIN_ID, EXTERNAL, MODES, NO_BAG
 
 NODES = NODE_ORDER
 __all__ = ["NODES", "STOP_GRACE_S", "check_bag_target", "main", "node_command", "process_command", "run_graph",
@@ -69,26 +70,6 @@ class GraphRun:
     def process_of(self, node: str) -> str:
         """The process that runs ``node``."""
         return next(name for name, nodes in self.nodes.items() if node in nodes)
-
-
-def node_command(node: str, config: Path, parameters: dict[str, object]) -> list[str]:
-    """Command line of one node: the module ``ros2 run susp_ros <node>`` runs, with the shared
-    params file and the node's parameters as ``-p name:=value`` (after the file, so they win)."""
-    return [
-        sys.executable, "-m", f"susp_ros.ros.nodes.{node}",
-        "--ros-args", "--params-file", str(config), *ros_args(parameters), "--log-level", "info",
-    ]
-
-
-def process_command(process: ProcessSpec, config: Path) -> list[str]:
-    """Command line of one process of a run: :func:`node_command` for a node alone; the composed
-    ``graph`` with its ``--nodes`` and every node's parameters as ``-p node:name:=value``."""
-    if not process.composed:
-        return node_command(process.name, config, process.nodes[0].parameters)
-    return [
-        sys.executable, "-m", process.module, *process.arguments(),
-        "--ros-args", "--params-file", str(config), *process.ros_arguments(), "--log-level", "info",
-    ]
 
 
 def _follow(proc: subprocess.Popen, log: Path, on_line) -> threading.Thread:
@@ -117,13 +98,15 @@ def run_graph(
     quiet: bool = False,
     cpus: str = "auto",
     composed: bool = False,
-    clock: str = "timer",
+    clock: str = "auto",
+    python: tuple[str, ...] = (sys.executable, "-m"),
 ) -> int:
     """Run one graph; returns 0 when every node ended cleanly and the bag is complete. ``bag``: the
     bag folder, or None / ``"none"`` for no recorder. ``cpus``: see :func:`susp_ros.ros.spec.graph_spec`
     (``auto`` pins the control loop and the recording to CPUs of their own). ``composed``: every
     node in one process (:func:`susp_ros.ros.spec.graph_processes`), else one process per node. ``clock``:
-    the realtime plant's (``timer`` or ``spin``, see :func:`susp_ros.ros.spec.graph_spec`).
+    the realtime plant's (``timer`` or ``spin``, see :func:`susp_ros.ros.spec.graph_spec`). ``python``: what
+    runs a node's module (``python -m``; the benchmark's probe wraps it to time the nodes' parts).
 
     Everything is checked before any node starts (:func:`susp_ros.ros.spec.check_request`, and the
     params file as the nodes will read it: :func:`susp_ros.ros.runtime.parameters.check_params_files`).
@@ -168,7 +151,7 @@ def run_graph(
     try:
         for process in processes:
             proc = subprocess.Popen(
-                process_command(process, config),
+                process_command(process, config, tuple(python)),
                 env=env,
                 stdout=subprocess.PIPE,
                 stderr=subprocess.STDOUT,
@@ -280,10 +263,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cpus", default="auto", choices=CPU_MODES,
                     help="auto: plant and controller on one CPU, recorder and road on another (2 or more "
                          "CPUs); off: the OS places the nodes")
-    ap.add_argument("--clock", default="timer", choices=CLOCKS,
+    ap.add_argument("--clock", default="auto", choices=CLOCK_CHOICES,
                     help="realtime: how the plant waits for its next period; spin: its process never sleeps "
                          "(one CPU at 100 %%), so no tick is lost to a CPU that comes back late from sleep "
-                         "(virtual machines); timer: an executor timer")
+                         "(virtual machines); timer: an executor timer; auto (default): spin on a machine "
+                         "with 2 or more CPUs, timer on one")
     ap.add_argument("--composed", action="store_true",
                     help="the nodes in one process and one executor (ros2 run susp_ros graph) instead of "
                          "one process each")

@@ -1,8 +1,11 @@
-"""The graph of one recorded run, in one place: which nodes, with which parameters.
+"""The graph of one recorded run, in one place: which nodes, with which parameters, in which
+processes, started by which command lines.
 
 :func:`graph_spec` is the single source of the wiring that ``python -m susp_ros.run``, the
-launch file ``launch/suspension.launch.py`` and the node tests start. It is pure (no rclpy,
-no launch): it validates the request and returns plain values, so it is tested without ROS.
+launch file ``launch/suspension.launch.py`` and the node tests start; :func:`graph_processes`
+puts its nodes in processes, and :func:`process_command` (:func:`node_command` for a node alone)
+is each process's command line. It is pure (no rclpy, no launch): it validates the request and
+returns plain values, so it is tested without ROS.
 
 :func:`check_request` checks everything a run is asked for (controller, scenario, mode,
 duration, bag target, CPUs) against the model of its params file, before any node starts.
@@ -19,6 +22,7 @@ they always win over the file.
 from __future__ import annotations
 
 import os
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -43,6 +47,10 @@ TELEMETRY_RATE_HZ = 100.0
 #: What a run's controller may be: a control law of the package's controller node, or
 #: :data:`~susp_ros.wire.conventions.EXTERNAL` (no controller node: the user's own node commands).
 CONTROLLER_CHOICES = (*CONTROLLERS, EXTERNAL)
+#: The realtime clock a run may ask for: one of the plant's, or ``auto``: the plant's default (the spin
+#: clock on a machine with 2 or more CPUs, the timer on one; :data:`susp_ros.ros.nodes.plant.DEFAULT_CLOCK`).
+AUTO = "auto"
+CLOCK_CHOICES = (AUTO, *CLOCKS)
 
 
 @dataclass(frozen=True)
@@ -105,7 +113,7 @@ def check_request(
     bag: str | Path | None = None,
     *,
     cpus: str = "auto",
-    clock: str = "timer",
+    clock: str = AUTO,
     prefix: str = "",
 ) -> tuple[float, Path | None]:
     """Check a run's request before any node starts; (duration [s], bag folder or None).
@@ -125,7 +133,7 @@ def check_request(
     Rule.one_of(MODES).check(f"{prefix}mode", mode)
     Rule.one_of(CONTROLLER_CHOICES).check(f"{prefix}controller", controller)
     Rule.one_of(CPU_MODES).check(f"{prefix}cpus", cpus)
-    Rule.one_of(CLOCKS).check(f"{prefix}clock", clock)
+    Rule.one_of(CLOCK_CHOICES).check(f"{prefix}clock", clock)
     if not isinstance(scenario, str) or not scenario:
         raise InputError(f"{prefix}scenario: must be a non-empty string (got {scenario!r})")
     make_road(params, scenario)
@@ -147,7 +155,7 @@ def graph_spec(
     custom_data: str = "",
     cpus: str = "auto",
     run_id: str | None = None,
-    clock: str = "timer",
+    clock: str = AUTO,
 ) -> list[NodeSpec]:
     """The nodes of one run, in start order, with their node parameters.
 
@@ -174,8 +182,9 @@ def graph_spec(
     run_id
         The run's id, given to every node (None: a new one, :func:`~susp_ros.wire.conventions.new_run_id`).
     clock
-        Realtime: the plant's ``clock`` (``timer`` or ``spin``: its process never sleeps, one CPU
-        at 100 %, no tick lost to a CPU coming back late from sleep); lock-step has none.
+        Realtime: the plant's ``clock`` (``timer``, or ``spin``: its process never sleeps, one CPU
+        at 100 %, no tick lost to a CPU coming back late from sleep; ``auto``: the plant's default,
+        spin on 2 or more CPUs); lock-step has none.
     """
     Rule.one_of(MODES).check("mode", mode)
     if not isinstance(scenario, str) or not scenario:
@@ -184,7 +193,7 @@ def graph_spec(
         raise InputError(f"controller: must be a non-empty string (got {controller!r})")
     Rule.one_of(CONTROLLER_CHOICES).check("controller", controller)
     Rule.one_of(CPU_MODES).check("cpus", cpus)
-    Rule.one_of(CLOCKS).check("clock", clock)
+    Rule.one_of(CLOCK_CHOICES).check("clock", clock)
     duration = check_duration(duration_s, "duration", zero_means="road.duration")
     bag = bag_target(bag)
     run_id = new_run_id() if run_id is None else run_id
@@ -210,7 +219,8 @@ def graph_spec(
     plant = {"mode": mode, "duration": duration, "min_subscribers": extra}
     if mode == "realtime":
         plant["telemetry_rate"] = TELEMETRY_RATE_HZ
-        plant["clock"] = clock
+        if clock != AUTO:
+            plant["clock"] = clock
     nodes.append(NodeSpec("plant", plant))
     pinned = graph_cpus(cpus)
     for spec in nodes:
@@ -257,6 +267,28 @@ class ProcessSpec:
         if not self.composed:
             return ros_args(self.nodes[0].parameters)
         return [arg for n in self.nodes for arg in ros_args(n.parameters, node=n.name)]
+
+
+def node_command(node: str, config: Path, parameters: dict[str, object],
+                 python: tuple[str, ...] = (sys.executable, "-m")) -> list[str]:
+    """Command line of one node: the module ``ros2 run susp_ros <node>`` runs, with the shared
+    params file and the node's parameters as ``-p name:=value`` (after the file, so they win).
+    ``python``: what runs a module (the benchmark's probe wraps it)."""
+    return [
+        *python, f"susp_ros.ros.nodes.{node}",
+        "--ros-args", "--params-file", str(config), *ros_args(parameters), "--log-level", "info",
+    ]
+
+
+def process_command(process: ProcessSpec, config: Path, python: tuple[str, ...] = (sys.executable, "-m")) -> list[str]:
+    """Command line of one process of a run: :func:`node_command` for a node alone; the composed
+    ``graph`` with its ``--nodes`` and every node's parameters as ``-p node:name:=value``."""
+    if not process.composed:
+        return node_command(process.name, config, process.nodes[0].parameters, python)
+    return [
+        *python, process.module, *process.arguments(),
+        "--ros-args", "--params-file", str(config), *process.ros_arguments(), "--log-level", "info",
+    ]
 
 
 def composed_flag(value: str | bool, name: str = "composed") -> bool:

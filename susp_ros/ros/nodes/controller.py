@@ -23,11 +23,13 @@ from susp_ros.ros.runtime import cdr
 from susp_ros.ros.runtime import convert as cv
 from susp_ros.ros.runtime.node_main import (
     CPU_AFFINITY,
+    RT_PRIORITY,
     RUN_ID,
     ConfigReporter,
     GraphWait,
     ReadyGate,
     finish_run,
+    realtime_setup,
     run_node,
     subscribers_missing,
 )
@@ -49,6 +51,7 @@ NODE_PARAMS = (
     NodeParam("startup_timeout", 60.0, "wall time [s] to wait for the plant and the command subscribers "
               "before giving up with an error; 0 = wait forever", rule=Rule.between(0.0, 86400.0)),
     CPU_AFFINITY,
+    RT_PRIORITY,
     RUN_ID,
 )
 READ_ONLY_GROUPS = ("road", "sim")
@@ -80,7 +83,8 @@ class ControllerNode(Node):
         install_validation(self, on_model_change=self._on_model_change, node_specs=NODE_PARAMS)
         self.pub = publisher(self, tp.ORIFICE_COMMAND)
         self.diag_pub = publisher(self, tp.DIAGNOSTICS)
-        self.config = ConfigReporter(self)
+        self.realtime = None  # what real-time practice it got, once it knows the plant's mode
+        self.config = ConfigReporter(self, on_report=self._on_report)
         self._report()
         wait = GraphWait(self, self._graph_missing, values["startup_timeout"])
         subscription(self, tp.JOINT_STATES, NewestStateGate(self, wait, self._answer), latest=10, raw=True)
@@ -89,6 +93,11 @@ class ControllerNode(Node):
         self.last_stamp_ns = 0
         self.plant_watch = PlantWatch(self, tp.JOINT_STATES.name, self._plant_gone)
         self.get_logger().info(f"controller {self.kind} ready; waiting for the plant")
+
+    def _on_report(self, sender: str, values: dict[str, str]) -> None:
+        """The plant's report says its mode: a realtime run gets the node's ``rt_priority``."""
+        if sender == "plant" and self.realtime is None and values.get("mode") in ("lockstep", "realtime"):
+            self.realtime = realtime_setup(self, realtime=values["mode"] == "realtime")
 
     def _plant_gone(self, gone_s: float) -> None:
         """The plant has left the graph (its run ended, or it died): nothing more to answer."""

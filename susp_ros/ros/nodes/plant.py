@@ -39,8 +39,10 @@ from susp_ros.model.rules import Rule
 from susp_ros.model.supervisor import Event, Supervisor, SupervisorLimits
 from susp_ros.ros.runtime import cdr
 from susp_ros.ros.runtime import convert as cv
+from susp_ros.ros.runtime.cpus import allowed_cpus
 from susp_ros.ros.runtime.node_main import (
     CPU_AFFINITY,
+    RT_PRIORITY,
     RUN_ID,
     SHUTDOWN_ACK_WAIT_S,
     ConfigReporter,
@@ -48,6 +50,7 @@ from susp_ros.ros.runtime.node_main import (
     SpinClock,
     fail_run,
     finish_run,
+    realtime_setup,
     run_node,
     subscribers_missing,
     wait_acked,
@@ -66,15 +69,18 @@ from susp_ros.wire.decode import orifice_from_msg
 from susp_ros.wire.markers import display_every, vehicle_shapes
 
 ERROR = 2  # DiagnosticStatus.ERROR
+#: The realtime clock unless one is asked for: the spin clock where the process may use 2 or more CPUs
+#: (one of them then runs the loop at 100 %), the timer on one.
+DEFAULT_CLOCK = "spin" if len(allowed_cpus()) >= 2 else "timer"
 
 
 NODE_PARAMS = (
     NodeParam("mode", "lockstep", "lockstep: sim time, each period waits for its command and road sample; "
               "realtime: a wall-clock timer at sim.control_rate that never waits", rule=Rule.one_of(MODES)),
-    NodeParam("clock", "timer", "realtime: how the plant waits for its next period. timer: an executor timer "
-              "(it sleeps, and on a virtual machine a sleeping CPU can come back milliseconds late); spin: the "
-              "process's loop never sleeps and fires the period on time (one CPU at 100 % while the run lasts)",
-              rule=Rule.one_of(CLOCKS)),
+    NodeParam("clock", DEFAULT_CLOCK, "realtime: how the plant waits for its next period. spin: the process's "
+              "loop never sleeps and fires the period on time (one CPU at 100 % while the run lasts; the default "
+              "on a machine with 2 or more CPUs); timer: an executor timer (it sleeps, and on a virtual machine a "
+              "sleeping CPU can come back milliseconds late; the default on one CPU)", rule=Rule.one_of(CLOCKS)),
     NodeParam("duration", 0.0, "run length [s] of sim time; 0 = road.duration", rule=Rule.between(0.0, 1e7)),
     NodeParam("min_subscribers", 0, "subscriptions besides controller and road that every plant topic waits "
               "for before t_0 (1 with a recorder)", rule=Rule.integer(0, 64)),
@@ -93,6 +99,7 @@ NODE_PARAMS = (
     NodeParam("display_rate", 50.0, f"rate [Hz] of sim time of the picture of the vehicle on {tp.MARKERS.name} "
               "(RViz, Foxglove); 0 = no picture", rule=Rule.between(0.0, 1e4)),
     CPU_AFFINITY,
+    RT_PRIORITY,
     RUN_ID,
 )
 
@@ -183,6 +190,7 @@ class PlantNode(Node):
         self.gate_timer.cancel()
         self._publish_state()
         if self.mode == "lockstep":
+            realtime_setup(self, realtime=False)
             self._start_run()
             self.create_timer(0.005, self._watchdog)
         else:
@@ -204,6 +212,7 @@ class PlantNode(Node):
         if self.tick_timer is not None or not self.first_wait.check():
             return
         self.first_timer.cancel()
+        realtime_setup(self, realtime=True, spinning=self.spins)  # the graph is matched: its DDS threads exist
         self.sup.latencies_s.clear()  # the answer to x_0 came while the controller started: not a run latency
         self._start_run()
         period_s = self.period_ns / 1e9

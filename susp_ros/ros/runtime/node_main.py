@@ -29,6 +29,7 @@ from susp_ros.ros.runtime.parameters import (
     start_overrides,
 )
 from susp_ros.ros.runtime.rclpy_private import RCLError, take, unlisted
+from susp_ros.ros.runtime.realtime import MAX_PRIORITY, RealtimeSetup
 from susp_ros.ros.runtime.topics import publisher, subscription
 from susp_ros.wire import topics as tp
 from susp_ros.wire.conventions import RUN_ID_KEY, new_run_id
@@ -40,6 +41,32 @@ CPU_AFFINITY = NodeParam(
     "the OS puts it. python -m susp_ros.run and the launch file set it (cpus:=auto)",
     rule=Rule.integer(-1, 4095, extra=check_cpu),
 )
+
+
+#: The plant's and the controller's: the SCHED_FIFO priority their threads ask for in a realtime run
+#: (:mod:`susp_ros.ros.runtime.realtime`).
+RT_PRIORITY = NodeParam(
+    "rt_priority", 50, "realtime runs: the SCHED_FIFO priority this node's threads ask for (a spinning "
+    "loop keeps the normal scheduler; its DDS threads get it), with its memory locked; granted where the "
+    "machine permits it (root, CAP_SYS_NICE, RLIMIT_RTPRIO), else the node runs without and says so. "
+    "0 = normal scheduler", rule=Rule.integer(0, MAX_PRIORITY),
+)
+
+
+def realtime_setup(node, *, realtime: bool, spinning: bool = False) -> RealtimeSetup:
+    """Ask for the real-time practice of :mod:`susp_ros.ros.runtime.realtime` for ``node``'s process
+    (``realtime``: a realtime run, which gets its ``rt_priority``; lock-step keeps the normal
+    scheduler: its loop is busy all the run), and log the one line of what it got. ``spinning``: the
+    calling thread spins (so does the loop of a process that runs a :class:`SpinClock`), and keeps the
+    normal scheduler."""
+    priority = node.get_parameter(RT_PRIORITY.name).value if realtime and node.has_parameter(RT_PRIORITY.name) else 0
+    setup = RealtimeSetup(priority, lock=realtime, spinning=spinning or _PROCESS_SPINS[0])
+    setup.apply()
+    cpu = _cpu_of(node)
+    placed = f"CPU {cpu}" if cpu >= 0 else "CPU: wherever the OS puts it"
+    node.get_logger().info(setup.line(placed) if realtime else f"real time: lock-step (sim time), normal "
+                           f"scheduler; {placed}")
+    return setup
 
 
 class _Outcome:
@@ -183,7 +210,8 @@ class RunGuard:
     ``makes_run_id`` (the plant) draws one, and any other node adopts the first plant's it hears
     (``on_adopt()`` is called then). A report from a plant, controller or road with another run
     id is another run on this domain: the node says so once per other run, in one log line and
-    as an ERROR status on ``/diagnostics``, and ``on_other(text)`` is called.
+    as an ERROR status on ``/diagnostics``, and ``on_other(text)`` is called. ``on_report(sender,
+    values)`` is called with every configuration report of this run (or of no run id) it hears.
     """
 
     def __init__(
@@ -193,8 +221,10 @@ class RunGuard:
         makes_run_id: bool = False,
         on_adopt: Callable[[], None] | None = None,
         on_other: Callable[[str], None] | None = None,
+        on_report: Callable[[str, dict[str, str]], None] | None = None,
     ) -> None:
         self.node = node
+        self.on_report = on_report
         given = node.get_parameter(RUN_ID_KEY).value if node.has_parameter(RUN_ID_KEY) else ""
         if given and not given.isalnum():
             raise InputError(f"{RUN_ID_KEY}: must be letters and digits (got {given!r})")
@@ -216,6 +246,8 @@ class RunGuard:
                 continue
             sender = name[len("susp_ros: ") : -len(" configuration")]
             run_id = next((kv.value for kv in status.values if kv.key == RUN_ID_KEY), "")
+            if self.on_report is not None and (not run_id or not self.run_id or run_id == self.run_id):
+                self.on_report(sender, {kv.key: kv.value for kv in status.values})
             if not run_id or run_id == self.run_id:
                 continue
             if not self.run_id:
@@ -246,14 +278,16 @@ class RunGuard:
 class ConfigReporter:
     """The node's configuration on the latched ``/suspension/config`` topic: what it runs,
     as facts (the recorder labels the bag from these, not from what it was told), with the run id
-    of its :class:`RunGuard` (``makes_run_id``, ``on_other``: see there)."""
+    of its :class:`RunGuard` (``makes_run_id``, ``on_other``, ``on_report``: see there)."""
 
-    def __init__(self, node, *, makes_run_id: bool = False, on_other: Callable[[str], None] | None = None) -> None:
+    def __init__(self, node, *, makes_run_id: bool = False, on_other: Callable[[str], None] | None = None,
+                 on_report: Callable[[str, dict[str, str]], None] | None = None) -> None:
         self.node = node
         self.pub = publisher(node, tp.CONFIG)
         self.values: dict[str, object] | None = None
         self.stamp_ns = 0
-        self.guard = RunGuard(node, makes_run_id=makes_run_id, on_adopt=self._again, on_other=on_other)
+        self.guard = RunGuard(node, makes_run_id=makes_run_id, on_adopt=self._again, on_other=on_other,
+                              on_report=on_report)
 
     @property
     def run_id(self) -> str:
@@ -453,6 +487,8 @@ class SpinClock:
 
 
 _CLOCKS: list[SpinClock] = []
+# Whether this process's loop spins (a node of it runs a SpinClock): its thread keeps the normal scheduler.
+_PROCESS_SPINS = [False]
 #: The executor's wait when every subscription is the loop's and no clock runs yet (before the
 #: realtime plant's first tick): what arrives waits at most this long.
 IDLE_POLLED_S = 0.002
@@ -490,6 +526,7 @@ class _Loop:
         self.executor = executor
         self.spin = events and any(map(spins, nodes))
         if self.spin:
+            _PROCESS_SPINS[0] = True
             _polled(nodes)
         self.idle_s = IDLE_POLLED_S if self.spin else 0.1
         self.executor_at = 0.0
@@ -514,6 +551,8 @@ class _Loop:
         elif now >= self.executor_at:
             self.executor_at = now + EXECUTOR_EVERY_S
             self.executor.spin_once(timeout_sec=0)
+        else:  # the CPU to any other thread that is ready on it (a controller pinned beside the plant)
+            os.sched_yield()
 
 
 #: Messages a loop turn takes from one node's polled subscriptions before the executor's turn.
