@@ -51,9 +51,8 @@ ARGUMENTS = (
     ("params_file", "", "model params file (default: the package's config/params.yaml)"),
     ("cpus", "auto", "auto: plant and controller on one CPU, recorder and road on another (machines with 2 or "
      "more); off: the OS places the nodes"),
-    ("clock", "auto", "realtime: how the plant waits for its next period: spin (its process never sleeps, one CPU "
-     "at 100 %: no tick lost to a CPU coming back late from sleep) | timer (an executor timer) | auto (spin on a "
-     "machine with 2 or more CPUs, timer on one)"),
+    ("clock", "timer", "realtime: how the plant waits for its next period: timer (an executor timer, the plant's "
+     "CPU kept awake) | spin (its process never sleeps, one CPU at 100 %)"),
     ("composed", "false", "true: the nodes in one process and one executor (the graph executable); false: one "
      "process each"),
 )

@@ -50,10 +50,12 @@ FIGURES = (
     "realtime_max_rate_hz_998", "node_discovery_max_s", "node_rss_max_mb_road_recorder_player",
     "sweep_speedup_2_workers", "composed_lockstep_rtf", "composed_lockstep_speedup", "composed_rss_mb",
     "separate_rss_mb", "composed_realtime_in_time_fraction", "composed_realtime_latency_p99_ms",
-    "composed_realtime_missed_steps", "composed_max_rate_hz_995",
+    "composed_realtime_missed_steps", "composed_max_rate_hz_995", "rclpy_floor_two_process_per_s",
+    "rclpy_floor_one_process_per_s", "separate_lockstep_periods_per_s", "composed_lockstep_periods_per_s",
+    "separate_lockstep_floor_fraction", "composed_lockstep_floor_fraction",
 )
-SECTIONS = ("engine", "scipy", "python_control", "scaling", "sweep", "ros_lockstep", "ros_realtime", "ros_composed",
-            "recorder", "rate_sweep", "node_startup")
+SECTIONS = ("engine", "scipy", "python_control", "scaling", "sweep", "ros_floor", "ros_lockstep", "ros_realtime",
+            "ros_composed", "recorder", "rate_sweep", "node_startup")
 META = ("machine", "date", "quick", "skipped", "unmeasured", "total_wall_s")
 # What --quick leaves out on purpose (a cold numba compile alone takes ~10 s), and nothing else
 # but the sweep rates the parameter rules refuse (checked below to be refused for real).
@@ -67,7 +69,7 @@ QUICK = {
     ("ros_lockstep", "duration_s"): 2.0, ("ros_lockstep", "repeats"): 1, ("ros_realtime", "duration_s"): 3.0,
     ("sweep", "runs"): 20, ("sweep", "duration_s"): 5.0, ("rate_sweep", "duration_s"): 3.0,
     ("node_startup", "repeats"): 1, ("node_startup", "domain_leases"): 20, ("ros_composed", "duration_s"): 2.0,
-    ("ros_composed", "repeats"): 1,
+    ("ros_composed", "repeats"): 1, ("ros_floor", "floor_seconds"): 2.0,
 }
 FLOOD_S = 2.0  # the recorder flood's publishing time in --quick
 
@@ -179,6 +181,22 @@ def check_report(data: dict, started: dt.datetime, wall: float) -> None:
     for r in lockstep["runs"]:
         assert int(r["diagnostic"]["steps"]) == round(lockstep["duration_s"] * load_params().sim.control_rate) + 1
     assert _count(lockstep["drops"], "lockstep drops") == 0
+
+    # the rclpy floor and the lock-step graph as a fraction of it, and the per-period budget
+    fl = data["ros_floor"]
+    for mode, floor_key in (("separate", "two"), ("composed", "one")):
+        per_s = _number(data, f"{mode}_lockstep_periods_per_s")
+        assert per_s == fl["graph"][mode]["steps"] / fl["graph"][mode]["wall_s"]
+        assert _number(data, f"{mode}_lockstep_floor_fraction") == per_s / fl["floor"][floor_key]
+        assert fl["floor"][floor_key] == _number(data, f"rclpy_floor_{floor_key}_process_per_s") > 0
+        budget = fl["budget"][mode]
+        assert budget["periods"] == round(1.0 * load_params().sim.control_rate) + 1
+        procs = budget["processes"]
+        assert set(procs) == ({"composed"} if mode == "composed" else {"plant", "controller", "road", "recorder"})
+        plant = procs["composed" if mode == "composed" else "plant"]
+        assert plant["parts_us"]["plant step"] > 0 and plant["parts_us"]["publish /suspension/joint_states"] > 0
+        for entry in procs.values():  # the timed parts run on the process's CPU time
+            assert 0 < sum(entry["parts_us"].values()) <= entry["cpu_us"] * 1.05 + 1, entry
 
     # ROS realtime at the configured control rate
     realtime = data["ros_realtime"]

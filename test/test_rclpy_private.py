@@ -103,3 +103,22 @@ def test_an_unlisted_subscription_is_never_run_by_an_executor_and_is_taken_from(
     proc = _probe(_UNLISTED, "unlisted")
     # the executor ran (its timer did) but never the subscription's callback; take() had every message
     assert proc.stdout.split() == ["one,two,three", "True", "True", "True"], (proc.stdout, proc.stderr)
+
+
+def test_the_events_executor_class_is_the_one_rclpys_factory_makes():
+    """SpinExecutor extends the class rclpy's EventsExecutor() returns (its factory is a function)."""
+    import rclpy
+    from rclpy.experimental.events_executor import EventsExecutor
+
+    from susp_ros.ros.runtime.node_main import SpinExecutor
+    from susp_ros.ros.runtime.rclpy_private import EventsExecutorBase, events_executor
+
+    rclpy.init(args=[])
+    try:
+        plain, ours = EventsExecutor(), events_executor(SpinExecutor)
+        assert type(plain) is EventsExecutorBase and isinstance(ours, EventsExecutorBase)
+        assert ours.polled == [] and ours.spin_once(timeout_sec=0) is None  # no clock: a short wait, nothing taken
+        plain.shutdown()
+        ours.shutdown()
+    finally:
+        rclpy.shutdown()

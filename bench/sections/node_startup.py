@@ -1,7 +1,7 @@
 """node_startup: how long each node takes to appear in the graph, and its memory once idle.
 
 For each executable (plant, controller, road, recorder, player), started alone as
-:func:`susp_ros.apps.run.node_command` starts it in a graph run (the package's params file plus the
+:func:`susp_ros.ros.spec.node_command` starts it in a graph run (the package's params file plus the
 node parameters it needs: the recorder a fresh bag directory, the player a 0.1 s bag recorded
 first by a lock-step graph run):
 
@@ -183,7 +183,7 @@ def _node_parameters(node: str, tmp: Path, player_bag: Path, rep: int) -> dict[s
 
 
 def _measure(node: str, params: dict, env: dict[str, str], observer: Observer, log: Path) -> dict:
-    from susp_ros.apps.run import node_command
+    from susp_ros.ros.spec import node_command
 
     cmd = node_command(node, default_config_path(), params)
     with open(log, "w") as fh:

@@ -25,8 +25,8 @@ FIGURES = ("recorder_max_msgs_per_s",)
 
 
 def run(quick: bool, out: Output) -> dict:
-    from susp_ros.apps.run import node_command
     from susp_ros.bag.reader import read_bag
+    from susp_ros.ros.spec import node_command
 
     seconds = 2.0 if quick else 10.0
     keep = kept_bag("recorder_flood")

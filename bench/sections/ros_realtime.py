@@ -1,8 +1,12 @@
-"""ros_realtime: a realtime graph run at the configured control rate (1 kHz), recorder on.
+"""ros_realtime: the realtime graph as a user runs it by default (separate processes, the plant's
+default timer clock with its CPU kept awake, real-time practice as the machine permits it), at the
+configured control rate (1 kHz), recorder on; then the same on the spin clock.
 
 Fraction of commands in time, latency p50/p99/max, missed plant ticks (wall-clock periods the
 plant did not step in) and recorder drops, from the plant's ``run complete`` diagnostic and
-the bag.
+the bag: 60 s on the default clock (``--quick``: 3 s), 20 s on the spin clock (``--quick``: 3 s).
+The realtime bounds of :data:`BOUNDS` are checked here (not in the test suite: they depend on the
+machine and its load), each run's result under ``bounds`` in the JSON and as a table row.
 """
 
 from __future__ import annotations
@@ -19,28 +23,65 @@ FIGURES = (
     "realtime_missed_steps",
     "recorder_drops_1khz",
 )
+#: The realtime targets of the default configuration at 1 kHz for 60 s: (what, test of a run's entry).
+BOUNDS = {
+    "commands in time >= 99.5 %": lambda e: e["in_time_fraction"] >= 0.995,
+    "latency p99 <= 1 ms": lambda e: e["latency_p99_ms"] <= 1.0,
+    "missed ticks <= 100 per 60 s": lambda e: e["missed_ticks"] <= 100 * e["duration_s"] / 60.0,
+    "no fallback period": lambda e: e["fallback_periods"] == 0,
+    "no road held": lambda e: e["road_held_periods"] == 0,
+    "no message missing from the bag": lambda e: e["drops"] == 0,
+}
+
+
+def _entry(diag: dict, counts: dict, duration: float, clock: str) -> dict:
+    return {
+        "clock": clock, "duration_s": duration, "steps": int(diag["steps"]),
+        "in_time_fraction": float(diag["in_time_fraction"]),
+        "latency_p50_ms": float(diag.get("latency_p50_ms", "nan")),
+        "latency_p99_ms": float(diag.get("latency_p99_ms", "nan")),
+        "latency_max_ms": float(diag.get("latency_max_ms", "nan")),
+        "missed_ticks": int(diag["missed_ticks"]), "late_commands": int(diag["late_commands"]),
+        "fallback_periods": int(diag["fallback_periods"]), "road_held_periods": int(diag["road_held_periods"]),
+        "drops": drops(diag, counts), "diagnostic": diag,
+    }
+
+
+def bounds(entry: dict) -> dict[str, bool]:
+    """Which of :data:`BOUNDS` a run's entry meets."""
+    return {what: bool(test(entry)) for what, test in BOUNDS.items()}
 
 
 def run(quick: bool, out: Output) -> dict:
     duration = 3.0 if quick else 60.0
     bag = kept_bag("ros_realtime")
     diag, counts = graph_run("realtime", duration, keep_bag=bag)
-    fraction = float(diag["in_time_fraction"])
-    p99 = float(diag.get("latency_p99_ms", "nan"))
-    missed = int(diag["missed_ticks"])
-    lost = drops(diag, counts)
-    out.figure("realtime_in_time_fraction", fraction)
-    out.figure("realtime_latency_p50_ms", float(diag.get("latency_p50_ms", "nan")))
-    out.figure("realtime_latency_p99_ms", p99)
-    out.figure("realtime_latency_max_ms", float(diag.get("latency_max_ms", "nan")))
-    out.figure("realtime_missed_steps", missed)
-    out.figure("recorder_drops_1khz", lost)
-    out.row(f"commands in time, {duration:g} s at 1 kHz", fraction)
-    out.row("latency p50 / p99 / max", f"{diag.get('latency_p50_ms')} / {p99} / "
-            f"{diag.get('latency_max_ms')}", "ms")
-    out.row("missed plant ticks", missed)
-    out.row("recorder drops at 1 kHz (all topics)", lost)
-    details = {"duration_s": duration, "diagnostic": diag, "drops": lost}
+    main = _entry(diag, counts, duration, "timer")
+    out.figure("realtime_in_time_fraction", main["in_time_fraction"])
+    out.figure("realtime_latency_p50_ms", main["latency_p50_ms"])
+    out.figure("realtime_latency_p99_ms", main["latency_p99_ms"])
+    out.figure("realtime_latency_max_ms", main["latency_max_ms"])
+    out.figure("realtime_missed_steps", main["missed_ticks"])
+    out.figure("recorder_drops_1khz", main["drops"])
+    out.row(f"commands in time, {duration:g} s at 1 kHz, separate, default clock", main["in_time_fraction"])
+    out.row("latency p50 / p99 / max", f"{main['latency_p50_ms']} / {main['latency_p99_ms']} / "
+            f"{main['latency_max_ms']}", "ms")
+    out.row("missed plant ticks / late commands / fallback periods",
+            f"{main['missed_ticks']} / {main['late_commands']} / {main['fallback_periods']}")
+    out.row("recorder drops at 1 kHz (all topics)", main["drops"])
+    main["bounds"] = bounds(main)
+    out.row("realtime bounds met (default clock)", ", ".join(k for k, ok in main["bounds"].items() if ok) or "none")
+    unmet = [k for k, ok in main["bounds"].items() if not ok]
+    out.row("realtime bounds NOT met (default clock)", ", ".join(unmet) or "none")
+    spin_s = 3.0 if quick else 20.0
+    diag, counts = graph_run("realtime", spin_s, clock="spin")
+    spin = _entry(diag, counts, spin_s, "spin")
+    spin["bounds"] = bounds(spin)
+    out.row(f"  the same on the spin clock, {spin_s:g} s: in time / p99 / missed ticks / fallback",
+            f"{spin['in_time_fraction']:.4f} / {spin['latency_p99_ms']:.3g} ms / {spin['missed_ticks']} / "
+            f"{spin['fallback_periods']}")
+    details = {"duration_s": duration, "diagnostic": main["diagnostic"], "drops": main["drops"], "default": main,
+               "spin": spin}
     if bag is not None:
         details["bag"] = str(bag)
     return details

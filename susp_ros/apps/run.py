@@ -2,7 +2,7 @@
 
     python -m susp_ros.run --scenario S --controller C --bag bags/NAME|none
                            [--mode lockstep|realtime] [--duration SECONDS] [--config FILE]
-                           [--cpus auto|off] [--composed] [--clock auto|spin|timer]
+                           [--cpus auto|off] [--composed] [--clock timer|spin]
 
 Checks the request (params file, controller, scenario, mode, duration, bag target:
 :func:`susp_ros.ros.spec.check_request`), then starts recorder, road, controller and plant (the same
@@ -37,7 +37,6 @@ from susp_ros.ros.runtime.env import ros_env
 from susp_ros.ros.runtime.node_main import SHUTDOWN_ACK_WAIT_S
 from susp_ros.ros.runtime.parameters import check_params_files
 from susp_ros.ros.spec import (
-    CLOCK_CHOICES,
     NODE_ORDER,
     check_bag_target,
     check_request,
@@ -46,7 +45,7 @@ from susp_ros.ros.spec import (
     node_command,
     process_command,
 )
-from susp_ros.wire.conventions import DEFAULT_DOMAIN_ID, EXTERNAL, MODES, NO_BAG
+from susp_ros.wire.conventions import CLOCKS, DEFAULT_DOMAIN_ID, EXTERNAL, MODES, NO_BAG
 
 NODES = NODE_ORDER
 __all__ = ["NODES", "STOP_GRACE_S", "check_bag_target", "main", "node_command", "process_command", "run_graph",
@@ -98,7 +97,7 @@ def run_graph(
     quiet: bool = False,
     cpus: str = "auto",
     composed: bool = False,
-    clock: str = "auto",
+    clock: str = "timer",
     python: tuple[str, ...] = (sys.executable, "-m"),
 ) -> int:
     """Run one graph; returns 0 when every node ended cleanly and the bag is complete. ``bag``: the
@@ -263,11 +262,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cpus", default="auto", choices=CPU_MODES,
                     help="auto: plant and controller on one CPU, recorder and road on another (2 or more "
                          "CPUs); off: the OS places the nodes")
-    ap.add_argument("--clock", default="auto", choices=CLOCK_CHOICES,
-                    help="realtime: how the plant waits for its next period; spin: its process never sleeps "
-                         "(one CPU at 100 %%), so no tick is lost to a CPU that comes back late from sleep "
-                         "(virtual machines); timer: an executor timer; auto (default): spin on a machine "
-                         "with 2 or more CPUs, timer on one")
+    ap.add_argument("--clock", default="timer", choices=CLOCKS,
+                    help="realtime: how the plant waits for its next period; timer: an executor timer, the plant's "
+                         "CPU kept awake (keep_awake); spin: its process never sleeps (one CPU at 100 %%)")
     ap.add_argument("--composed", action="store_true",
                     help="the nodes in one process and one executor (ros2 run susp_ros graph) instead of "
                          "one process each")

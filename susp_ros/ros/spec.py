@@ -47,10 +47,6 @@ TELEMETRY_RATE_HZ = 100.0
 #: What a run's controller may be: a control law of the package's controller node, or
 #: :data:`~susp_ros.wire.conventions.EXTERNAL` (no controller node: the user's own node commands).
 CONTROLLER_CHOICES = (*CONTROLLERS, EXTERNAL)
-#: The realtime clock a run may ask for: one of the plant's, or ``auto``: the plant's default (the spin
-#: clock on a machine with 2 or more CPUs, the timer on one; :data:`susp_ros.ros.nodes.plant.DEFAULT_CLOCK`).
-AUTO = "auto"
-CLOCK_CHOICES = (AUTO, *CLOCKS)
 
 
 @dataclass(frozen=True)
@@ -70,8 +66,8 @@ class NodeSpec:
         return f"susp_ros.ros.nodes.{self.name}"
 
 
-# Bag bytes per control period (11 messages of the graph with their MCAP records, measured
-# 2.4-2.6 kB): what a run of a given length needs on disk.
+# Bag bytes per control period (11 messages of the graph with their MCAP records), rounded up: what a
+# run of a given length needs on disk.
 BAG_BYTES_PER_PERIOD = 2600
 
 
@@ -113,7 +109,7 @@ def check_request(
     bag: str | Path | None = None,
     *,
     cpus: str = "auto",
-    clock: str = AUTO,
+    clock: str = "timer",
     prefix: str = "",
 ) -> tuple[float, Path | None]:
     """Check a run's request before any node starts; (duration [s], bag folder or None).
@@ -133,7 +129,7 @@ def check_request(
     Rule.one_of(MODES).check(f"{prefix}mode", mode)
     Rule.one_of(CONTROLLER_CHOICES).check(f"{prefix}controller", controller)
     Rule.one_of(CPU_MODES).check(f"{prefix}cpus", cpus)
-    Rule.one_of(CLOCK_CHOICES).check(f"{prefix}clock", clock)
+    Rule.one_of(CLOCKS).check(f"{prefix}clock", clock)
     if not isinstance(scenario, str) or not scenario:
         raise InputError(f"{prefix}scenario: must be a non-empty string (got {scenario!r})")
     make_road(params, scenario)
@@ -155,7 +151,7 @@ def graph_spec(
     custom_data: str = "",
     cpus: str = "auto",
     run_id: str | None = None,
-    clock: str = AUTO,
+    clock: str = "timer",
 ) -> list[NodeSpec]:
     """The nodes of one run, in start order, with their node parameters.
 
@@ -182,9 +178,8 @@ def graph_spec(
     run_id
         The run's id, given to every node (None: a new one, :func:`~susp_ros.wire.conventions.new_run_id`).
     clock
-        Realtime: the plant's ``clock`` (``timer``, or ``spin``: its process never sleeps, one CPU
-        at 100 %, no tick lost to a CPU coming back late from sleep; ``auto``: the plant's default,
-        spin on 2 or more CPUs); lock-step has none.
+        Realtime: the plant's ``clock`` (``timer``, its CPU kept awake, or ``spin``: its process never
+        sleeps, one CPU at 100 %, no tick lost to a CPU coming back late from sleep); lock-step has none.
     """
     Rule.one_of(MODES).check("mode", mode)
     if not isinstance(scenario, str) or not scenario:
@@ -193,7 +188,7 @@ def graph_spec(
         raise InputError(f"controller: must be a non-empty string (got {controller!r})")
     Rule.one_of(CONTROLLER_CHOICES).check("controller", controller)
     Rule.one_of(CPU_MODES).check("cpus", cpus)
-    Rule.one_of(CLOCK_CHOICES).check("clock", clock)
+    Rule.one_of(CLOCKS).check("clock", clock)
     duration = check_duration(duration_s, "duration", zero_means="road.duration")
     bag = bag_target(bag)
     run_id = new_run_id() if run_id is None else run_id
@@ -219,8 +214,7 @@ def graph_spec(
     plant = {"mode": mode, "duration": duration, "min_subscribers": extra}
     if mode == "realtime":
         plant["telemetry_rate"] = TELEMETRY_RATE_HZ
-        if clock != AUTO:
-            plant["clock"] = clock
+        plant["clock"] = clock
     nodes.append(NodeSpec("plant", plant))
     pinned = graph_cpus(cpus)
     for spec in nodes:

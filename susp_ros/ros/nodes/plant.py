@@ -39,7 +39,6 @@ from susp_ros.model.rules import Rule
 from susp_ros.model.supervisor import Event, Supervisor, SupervisorLimits
 from susp_ros.ros.runtime import cdr
 from susp_ros.ros.runtime import convert as cv
-from susp_ros.ros.runtime.cpus import allowed_cpus
 from susp_ros.ros.runtime.node_main import (
     CPU_AFFINITY,
     RT_PRIORITY,
@@ -69,18 +68,14 @@ from susp_ros.wire.decode import orifice_from_msg
 from susp_ros.wire.markers import display_every, vehicle_shapes
 
 ERROR = 2  # DiagnosticStatus.ERROR
-#: The realtime clock unless one is asked for: the spin clock where the process may use 2 or more CPUs
-#: (one of them then runs the loop at 100 %), the timer on one.
-DEFAULT_CLOCK = "spin" if len(allowed_cpus()) >= 2 else "timer"
 
 
 NODE_PARAMS = (
     NodeParam("mode", "lockstep", "lockstep: sim time, each period waits for its command and road sample; "
               "realtime: a wall-clock timer at sim.control_rate that never waits", rule=Rule.one_of(MODES)),
-    NodeParam("clock", DEFAULT_CLOCK, "realtime: how the plant waits for its next period. spin: the process's "
-              "loop never sleeps and fires the period on time (one CPU at 100 % while the run lasts; the default "
-              "on a machine with 2 or more CPUs); timer: an executor timer (it sleeps, and on a virtual machine a "
-              "sleeping CPU can come back milliseconds late; the default on one CPU)", rule=Rule.one_of(CLOCKS)),
+    NodeParam("clock", "timer", "realtime: how the plant waits for its next period. timer: an executor timer "
+              "(it sleeps; with keep_awake its CPU does not, so it wakes on time); spin: the process's loop never "
+              "sleeps and fires the period on time (one CPU at 100 % while the run lasts)", rule=Rule.one_of(CLOCKS)),
     NodeParam("duration", 0.0, "run length [s] of sim time; 0 = road.duration", rule=Rule.between(0.0, 1e7)),
     NodeParam("min_subscribers", 0, "subscriptions besides controller and road that every plant topic waits "
               "for before t_0 (1 with a recorder)", rule=Rule.integer(0, 64)),
@@ -98,6 +93,10 @@ NODE_PARAMS = (
               "rejected as stale", rule=Rule.between(0.0, 10.0), read_only=False),
     NodeParam("display_rate", 50.0, f"rate [Hz] of sim time of the picture of the vehicle on {tp.MARKERS.name} "
               "(RViz, Foxglove); 0 = no picture", rule=Rule.between(0.0, 1e4)),
+    NodeParam("keep_awake", True, "realtime on the timer clock: keep the plant's CPU (its cpu parameter) from "
+              "sleeping while the run lasts, with a process at the lowest priority (SCHED_IDLE) that runs only when "
+              "nothing else wants the CPU: the wake-ups of the plant and of a controller on the same CPU are then "
+              "not delayed by a CPU coming back from sleep. That CPU shows 100 % busy; nothing loses time to it"),
     CPU_AFFINITY,
     RT_PRIORITY,
     RUN_ID,
@@ -113,6 +112,8 @@ class PlantNode(Node):
         values = declare_node_parameters(self, NODE_PARAMS)
         self.mode, self.min_subscribers = values["mode"], values["min_subscribers"]
         self.spins = self.mode == "realtime" and values["clock"] == "spin"  # (node_main.spins: before it spins)
+        self.keep_awake = values["keep_awake"] and not self.spins  # (a spinning loop keeps its CPU awake itself)
+        self.realtime = None  # what real-time practice it got (a realtime run, once its clock starts)
         self.startup_timeout_s = values["startup_timeout"]
         rate = values["telemetry_rate"] if self.mode == "realtime" else 0.0
         self.plant = Plant(p)
@@ -212,7 +213,8 @@ class PlantNode(Node):
         if self.tick_timer is not None or not self.first_wait.check():
             return
         self.first_timer.cancel()
-        realtime_setup(self, realtime=True, spinning=self.spins)  # the graph is matched: its DDS threads exist
+        # the graph is matched: its DDS threads exist
+        self.realtime = realtime_setup(self, realtime=True, spinning=self.spins, keep_awake=self.keep_awake)
         self.sup.latencies_s.clear()  # the answer to x_0 came while the controller started: not a run latency
         self._start_run()
         period_s = self.period_ns / 1e9
@@ -357,8 +359,14 @@ class PlantNode(Node):
                       held_periods=self.stepper.held_periods, **(extra or {}))
         self.diag_pub.publish(cv.diagnostic_msg(self.k * self.period_ns, "susp_ros: plant", level, message, values))
 
+    def _stop_keeper(self) -> None:
+        keeper = getattr(self.realtime, "keeper", None)
+        if keeper is not None:
+            keeper.stop()
+
     def close(self) -> None:
         """Let reliable subscribers acknowledge what was published before the process exits."""
+        self._stop_keeper()
         if not wait_acked((*self.pubs.values(), self.diag_pub, self.config.pub), SHUTDOWN_ACK_WAIT_S):
             self.get_logger().warning(f"some subscribers did not acknowledge every message within "
                                       f"{SHUTDOWN_ACK_WAIT_S:g} s")
@@ -381,6 +389,7 @@ class PlantNode(Node):
         self.done = True
         if self.spins and self.tick_timer is not None:
             self.tick_timer.cancel()
+        self._stop_keeper()
         if error is None:
             finish_run(self)
         else:  # one line on stderr and exit status 2 (node_main.run_node)

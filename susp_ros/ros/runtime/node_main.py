@@ -13,7 +13,6 @@ from contextlib import contextmanager
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from susp_ros.errors import InputError, SuspRosError
@@ -28,8 +27,8 @@ from susp_ros.ros.runtime.parameters import (
     ros_arguments,
     start_overrides,
 )
-from susp_ros.ros.runtime.rclpy_private import RCLError, take, unlisted
-from susp_ros.ros.runtime.realtime import MAX_PRIORITY, RealtimeSetup
+from susp_ros.ros.runtime.rclpy_private import EventsExecutorBase, RCLError, events_executor, take, unlisted
+from susp_ros.ros.runtime.realtime import MAX_PRIORITY, CpuKeeper, RealtimeSetup
 from susp_ros.ros.runtime.topics import publisher, subscription
 from susp_ros.wire import topics as tp
 from susp_ros.wire.conventions import RUN_ID_KEY, new_run_id
@@ -53,17 +52,26 @@ RT_PRIORITY = NodeParam(
 )
 
 
-def realtime_setup(node, *, realtime: bool, spinning: bool = False) -> RealtimeSetup:
+def realtime_setup(node, *, realtime: bool, spinning: bool = False, keep_awake: bool = False) -> RealtimeSetup:
     """Ask for the real-time practice of :mod:`susp_ros.ros.runtime.realtime` for ``node``'s process
     (``realtime``: a realtime run, which gets its ``rt_priority``; lock-step keeps the normal
     scheduler: its loop is busy all the run), and log the one line of what it got. ``spinning``: the
     calling thread spins (so does the loop of a process that runs a :class:`SpinClock`), and keeps the
-    normal scheduler."""
+    normal scheduler. ``keep_awake``: the node's CPU (its ``cpu``, when it has one) is kept from
+    sleeping while the run lasts (:class:`~susp_ros.ros.runtime.realtime.CpuKeeper`, on ``setup.keeper``:
+    stop it at the end of the run)."""
     priority = node.get_parameter(RT_PRIORITY.name).value if realtime and node.has_parameter(RT_PRIORITY.name) else 0
     setup = RealtimeSetup(priority, lock=realtime, spinning=spinning or _PROCESS_SPINS[0])
     setup.apply()
     cpu = _cpu_of(node)
     placed = f"CPU {cpu}" if cpu >= 0 else "CPU: wherever the OS puts it"
+    if keep_awake and cpu >= 0:
+        keeper = CpuKeeper(cpu)
+        why = keeper.start()
+        setup.keeper = keeper if why is None else None
+        placed += f", not kept awake ({why})" if why else ", kept awake (a SCHED_IDLE process when nothing else runs)"
+    elif keep_awake:
+        placed += ", not kept awake (no cpu of its own)"
     node.get_logger().info(setup.line(placed) if realtime else f"real time: lock-step (sim time), normal "
                            f"scheduler; {placed}")
     return setup
@@ -331,9 +339,9 @@ def wait_acked(publishers, timeout_s: float) -> bool:
 def drain(node, limit: int = 10000) -> int:
     """Take every message already waiting on the node's subscriptions and run its callback.
 
-    rclpy's executor rebuilds its wait set for each callback it runs (hundreds of µs with a
-    dozen subscriptions); at 1 kHz with ten topics that, not the work, is what limits a node.
-    Taking the queued messages directly costs one take per message. Order across topics is
+    rclpy's SingleThreadedExecutor rebuilds its wait set for each callback it runs; at 1 kHz with
+    ten topics that, not the work, is what limits a node. Taking the queued messages directly
+    costs one take per message. Order across topics is
     that of the subscriptions, which no node here depends on (lock-step matches by stamp).
     The node's ``polled`` subscriptions (ones no executor runs: the batched recorder's) too.
     """
@@ -396,12 +404,6 @@ def _init_ros(args: list[str]) -> tuple[int | None, list[tuple[str, str]], list[
     return None, overrides, files
 
 
-def _make_executor() -> tuple[object, bool]:
-    """(the executor every node spins, whether it is the EventsExecutor)."""
-    events = os.environ.get("SUSP_ROS_EXECUTOR", "events") == "events"
-    return (EventsExecutor() if events else SingleThreadedExecutor()), events
-
-
 def _close_nodes(nodes: list, executor, *, close: bool = True) -> int:
     """Close the nodes in order (``node.close()``: the recorder closes its bag there; not with
     ``close=False``), then let go of them; 2 when a close failed with a user error (one line each),
@@ -457,15 +459,11 @@ def _stderr_held():
 
 
 class SpinClock:
-    """A periodic callback that the spin loop fires on time without ever sleeping: the realtime
-    plant's ``clock:=spin``. While one runs, the process's loop (:func:`run_node`,
-    :func:`run_nodes`) turns without waiting: it fires the clock when due, takes the messages
-    waiting on every subscription (all of them are the loop's then, see :func:`_polled`) and lets
-    the executor run its timers and services once every :data:`EXECUTOR_EVERY_S`. A timer that
-    sleeps in the executor is woken by the OS, and on a virtual machine a sleeping CPU can take
-    milliseconds to come back (measured: 86-135 missed 1 kHz ticks in 20 s for a bare sleeping
-    loop, 0-1 for one that spins); the price is one CPU at 100 % while the clock runs. Like an
-    rcl timer it skips the periods it missed (the plant counts them)."""
+    """A periodic callback that the process's :class:`SpinExecutor` fires on time without ever
+    sleeping: the realtime plant's ``clock:=spin``. A timer that sleeps in the executor is woken by
+    the OS, and on a virtual machine a sleeping CPU can take milliseconds to come back
+    (docs/benchmarks.md); the price of never sleeping is one CPU at 100 % while the clock runs.
+    Like an rcl timer it skips the periods it missed (the plant counts them)."""
 
     def __init__(self, period_s: float, callback: Callable[[], None]) -> None:
         self.period_s = float(period_s)
@@ -493,7 +491,7 @@ _PROCESS_SPINS = [False]
 #: realtime plant's first tick): what arrives waits at most this long.
 IDLE_POLLED_S = 0.002
 #: While a :class:`SpinClock` runs, how often the loop lets the executor run one of its events
-#: (timers, services); each such call may sleep, and one per 5 ms cost about 1 missed tick in 20 s.
+#: (timers, services); each such call may sleep, so not more often (docs/benchmarks.md).
 EXECUTOR_EVERY_S = 0.005
 
 
@@ -515,44 +513,66 @@ def _polled(nodes) -> None:
             node.polled.append(unlisted(node, sub))
 
 
-class _Loop:
-    """The spin loop of a node process (one :meth:`turn` per callback); see :class:`SpinClock`.
+class SpinExecutor(EventsExecutorBase):
+    """The EventsExecutor of a process whose loop spins (a node that :func:`spins`: the realtime
+    plant on its spin clock), extended at rclpy's extension point, ``spin_once``.
 
-    With the EventsExecutor and a node that :func:`spins`, the loop takes every subscription's
-    messages itself (:func:`_polled`); otherwise the executor runs everything, waiting up to
-    0.1 s for its next event."""
+    Its subscriptions are the ones :func:`_polled` took off the executor (``polled``: one list per
+    node still spinning). While a :class:`SpinClock` runs, ``spin_once`` never waits: it fires the
+    clock when due, takes what waits on ``polled``, and lets the EventsExecutor run one event (a
+    timer, a service) once every :data:`EXECUTOR_EVERY_S`; in the other turns it gives the CPU to
+    any other thread ready on it (``sched_yield``: a controller pinned beside the plant). Before a
+    clock runs (the realtime plant's start) it takes what waits and lets the EventsExecutor wait
+    up to :data:`IDLE_POLLED_S` for an event."""
 
-    def __init__(self, executor, nodes, events: bool) -> None:
-        self.executor = executor
-        self.spin = events and any(map(spins, nodes))
-        if self.spin:
-            _PROCESS_SPINS[0] = True
-            _polled(nodes)
-        self.idle_s = IDLE_POLLED_S if self.spin else 0.1
+    def __init__(self, context) -> None:
+        super().__init__(context)
+        self.polled: list[list] = []
         self.executor_at = 0.0
-        self.keep(nodes)
 
-    def keep(self, nodes) -> None:
-        """Take from the ``polled`` subscriptions of ``nodes`` only (the nodes still spinning)."""
-        self.polled = [node.polled for node in nodes] if self.spin else []
-
-    def turn(self) -> None:
-        """Take what waits; while a clock runs, fire it first when due and let the executor run
-        one event every :data:`EXECUTOR_EVERY_S`; otherwise the executor runs its next event
-        (waiting up to ``idle_s`` for one)."""
-        clocked = bool(_CLOCKS)
-        now = time.monotonic() if clocked else 0.0
+    def spin_once(self, timeout_sec: float | None = None) -> None:
+        if not _CLOCKS:
+            for subs in self.polled:
+                take_waiting(subs, TURN_LIMIT)
+            super().spin_once(timeout_sec=IDLE_POLLED_S)
+            return
+        now = time.monotonic()
         for clock in list(_CLOCKS):
             clock.fire_if_due(now)
         for subs in self.polled:
             take_waiting(subs, TURN_LIMIT)
-        if not clocked:
-            self.executor.spin_once(timeout_sec=self.idle_s)
-        elif now >= self.executor_at:
+        if now >= self.executor_at:
             self.executor_at = now + EXECUTOR_EVERY_S
-            self.executor.spin_once(timeout_sec=0)
-        else:  # the CPU to any other thread that is ready on it (a controller pinned beside the plant)
+            super().spin_once(timeout_sec=0)
+        else:
             os.sched_yield()
+
+
+class _Loop:
+    """The spin loop of a node process (one :meth:`turn` per callback) and its executor: a
+    :class:`SpinExecutor` for nodes of which one :func:`spins` (with the EventsExecutor), else an
+    EventsExecutor (``SUSP_ROS_EXECUTOR=single``: a SingleThreadedExecutor) that runs everything,
+    waiting up to 0.1 s for its next event."""
+
+    def __init__(self, nodes) -> None:
+        self.events = os.environ.get("SUSP_ROS_EXECUTOR", "events") == "events"
+        self.spin = self.events and any(map(spins, nodes))
+        if self.spin:
+            _PROCESS_SPINS[0] = True
+            _polled(nodes)
+            self.executor = events_executor(SpinExecutor)
+        else:
+            self.executor = events_executor() if self.events else SingleThreadedExecutor()
+        self.keep(nodes)
+
+    def keep(self, nodes) -> None:
+        """Take from the ``polled`` subscriptions of ``nodes`` only (the nodes still spinning)."""
+        if self.spin:
+            self.executor.polled = [node.polled for node in nodes]
+
+    def turn(self) -> None:
+        """One turn of the executor (:meth:`SpinExecutor.spin_once` when the loop spins)."""
+        self.executor.spin_once(timeout_sec=0.1)
 
 
 #: Messages a loop turn takes from one node's polled subscriptions before the executor's turn.
@@ -580,8 +600,8 @@ def run_node(factory: Callable[[], object], args: list[str] | None = None) -> in
         start_overrides(overrides)  # checked once the node has declared its parameters
         node = factory()
         _pin(node)
-        executor, events = _make_executor()
-        loop = _Loop(executor, [node], events)
+        loop = _Loop([node])
+        executor, events = loop.executor, loop.events
         executor.add_node(node)
         outcome, turns = _OUTCOME, 0
         while not outcome.stop and not outcome.done:  # once per callback: keep it cheap
@@ -662,7 +682,8 @@ def run_nodes(factories: Mapping[str, Callable[[], object]], args: list[str] | N
                 held.drop = True
                 raise
         _pin_all(made.values())
-        executor, events = _make_executor()
+        loop = _Loop(list(made.values()))
+        executor, events = loop.executor, loop.events
         outcomes = {}
         for name, node in made.items():
             outcomes[name] = _NODE_OUTCOMES[id(node)] = _Outcome()
@@ -671,7 +692,6 @@ def run_nodes(factories: Mapping[str, Callable[[], object]], args: list[str] | N
         spun = True
         first_error: SuspRosError | None = None
         turns = 0
-        loop = _Loop(executor, list(made.values()), events)
         while not _OUTCOME.stop and spinning:  # once per callback: keep it cheap
             loop.turn()
             if not events:

@@ -10,6 +10,11 @@ A subscription that no executor should run (the recorder's: it takes its message
 from a timer) is taken off its node's list of subscriptions by :func:`unlisted`, which is what
 every rclpy executor, the EventsExecutor included, builds its set of entities from.
 
+The spin clock's executor (:class:`~susp_ros.ros.runtime.node_main.SpinExecutor`) extends rclpy's
+``EventsExecutor`` through its extension point, ``spin_once``; ``rclpy.experimental.events_executor
+.EventsExecutor`` is a factory function, so the class it makes is :data:`EventsExecutorBase`, and
+:func:`events_executor` makes one (or one of a subclass) as that factory does.
+
 rclpy exports no public name for the error rcl raises when it refuses a command line (a params
 file it cannot parse): :data:`RCLError` is the extension's class, which ``rclpy.init`` raises.
 """
@@ -19,8 +24,27 @@ from __future__ import annotations
 from typing import Any
 
 from rclpy._rclpy_pybind11 import RCLError
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
-__all__ = ["RCLError", "take", "unlisted"]
+__all__ = ["EventsExecutorBase", "RCLError", "events_executor", "take", "unlisted"]
+
+#: The class of rclpy's EventsExecutor (what ``rclpy.experimental.events_executor.EventsExecutor()`` returns).
+EventsExecutorBase = _rclpy.EventsExecutor
+
+
+def events_executor(cls: type = EventsExecutorBase, context: Any = None) -> Any:
+    """An EventsExecutor of class ``cls`` (:data:`EventsExecutorBase` or a subclass) on ``context`` (the
+    default one), set up as rclpy's factory sets one up: a Python traceback for a crash in its C++,
+    woken when the context shuts down."""
+    import faulthandler
+
+    import rclpy
+
+    context = context if context is not None else rclpy.get_default_context()
+    faulthandler.enable()
+    executor = cls(context)
+    context.on_shutdown(executor.wake)
+    return executor
 
 
 def take(subscription: Any) -> Any | None:

@@ -21,10 +21,13 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import os
+import subprocess
+import sys
 import threading
 from dataclasses import dataclass, field
 
-__all__ = ["MAX_PRIORITY", "SPIN_NICE", "RealtimeSetup", "lock_memory", "process_threads", "raise_weight", "set_fifo"]
+__all__ = ["MAX_PRIORITY", "SPIN_NICE", "CpuKeeper", "RealtimeSetup", "lock_memory", "process_threads", "raise_weight",
+           "set_fifo"]
 
 #: The highest ``rt_priority`` a node takes (``sched_get_priority_max(SCHED_FIFO)`` on Linux is 99;
 #: the kernel's own threads that must preempt everything run above 90).
@@ -110,6 +113,7 @@ class RealtimeSetup:
     nice_error: str | None = None
     applied: bool = False
     skipped: frozenset[int] = field(default_factory=frozenset)
+    keeper: CpuKeeper | None = None  # set by whoever keeps the node's CPU awake (stopped at the end of the run)
 
     def apply(self) -> None:
         if self.lock and not self.applied:
@@ -137,3 +141,45 @@ class RealtimeSetup:
         else:
             memory = f"mlockall: {self.lock_error}" if self.lock_error else "memory locked (mlockall)"
         return f"real time: {fifo}; {memory}; {cpu}"
+
+
+#: The SCHED_IDLE process of a :class:`CpuKeeper`: a loop that only keeps its CPU from sleeping.
+_KEEPER = "while True: pass"
+
+
+def _keeper_setup(cpu: int) -> None:  # (runs in the child, before it execs)
+    os.sched_setaffinity(0, {cpu})
+    os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    name = ctypes.util.find_library("c")
+    if name is not None:  # PR_SET_PDEATHSIG = 1: it ends with the process that made it, however that ends
+        ctypes.CDLL(name).prctl(1, 9)
+
+
+class CpuKeeper:
+    """Keep ``cpu`` from going to sleep while a realtime run lasts: a process on it at the lowest
+    priority there is (``SCHED_IDLE``), which runs only when nothing else wants the CPU and gives it
+    up the moment anything does. On a virtual machine a CPU that went to sleep can come back
+    milliseconds late; one that never sleeps wakes a sleeping timer or a message's reader at once.
+    The cost is that CPU at 100 %, taken from no one. Any user may start one (lowering a priority
+    needs no right); :meth:`start` returns why not, or None."""
+
+    def __init__(self, cpu: int) -> None:
+        self.cpu = cpu
+        self.proc: subprocess.Popen | None = None
+
+    def start(self) -> str | None:
+        if not hasattr(os, "SCHED_IDLE") or not hasattr(os, "sched_setaffinity"):
+            return "this OS has no SCHED_IDLE"
+        try:
+            self.proc = subprocess.Popen([sys.executable, "-S", "-c", _KEEPER], stdin=subprocess.DEVNULL,
+                                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                         preexec_fn=lambda: _keeper_setup(self.cpu))  # noqa: PLW1509
+        except (OSError, subprocess.SubprocessError) as exc:
+            return getattr(exc, "strerror", None) or str(exc)
+        return None
+
+    def stop(self) -> None:
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+        self.proc = None
