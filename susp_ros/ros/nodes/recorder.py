@@ -125,8 +125,8 @@ NODE_PARAMS = (
 #: Wall time [s] between the takes of a ``batched`` recorder (one in the plant's process, the
 #: composed graph): its subscriptions are not run by the executor one message at a time (a
 #: dispatch per message cost more than the writing, on the control loop's own thread); a timer
-#: takes what arrived, 10 ms worth (every 2 ms the timer's turns and its takes of topics with
-#: nothing new cost the composed lock-step graph about 15 % of its speed). A message's log time is
+#: takes what arrived, 10 ms worth (more often, the timer's turns and its takes of topics with
+#: nothing new slow the composed lock-step graph: docs/benchmarks.md). A message's log time is
 #: when it was taken.
 #: A recorder alone takes each message as it arrives: what a plant sent just before it was
 #: killed is then in the bag (a sample not yet taken when its writer goes can be lost).

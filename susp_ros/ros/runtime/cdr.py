@@ -4,15 +4,14 @@ Each per-period message of the graph has a fixed layout (the joint names, frame 
 array lengths never change), so its CDR encoding (XCDR1, little endian, as rmw_fastrtps
 writes it) is a constant template with the numbers at fixed offsets. A serializer here
 copies the template and packs the stamp and the numbers into it, then the node hands the
-``bytes`` to ``Publisher.publish`` (rclpy publishes serialized messages as they are).
-Measured on this machine: about 2 µs instead of about 25 µs for building a message and
-having rclpy serialize it (plus a cheaper publish). ``test_cdr.py`` checks every
-serializer against ``rclpy.serialization.serialize_message`` byte for byte.
+``bytes`` to ``Publisher.publish`` (rclpy publishes serialized messages as they are): a
+fraction of the cost of building a message and having rclpy serialize it (docs/benchmarks.md).
+``test_cdr.py`` checks every serializer against ``rclpy.serialization.serialize_message`` byte
+for byte.
 
 The readers at the end do the reverse for the messages a node takes in every period
-(``/clock``, a JointState, the road preview), so that those subscriptions can be raw:
-measured about 7 µs for a JointState instead of the 14 µs rclpy spends building the
-message object (plus the conversion to arrays).
+(``/clock``, a JointState, the road preview), so that those subscriptions can be raw: cheaper
+than the message object rclpy would build (and its conversion to arrays).
 
 No rclpy here: the templates are written by the small CDR writer below.
 """
@@ -393,7 +392,7 @@ def read_joint_state(data: bytes) -> JointStateFields:
 
     A message of a length and byte order seen before whose frame_id, names and array lengths are
     the bytes of that one (a topic's every message, once its first has been read) is read with one
-    ``unpack`` of its numbers (1.3 µs instead of 7); any other is read field by field."""
+    ``unpack`` of its numbers; any other is read field by field."""
     layout = _JOINT_STATE_LAYOUTS.get((len(data), data[:4]))
     if layout is not None and data[12 : layout.start] == layout.prefix:
         values = layout.body.unpack_from(data, layout.start)
