@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import importlib.util
 from pathlib import Path
 
@@ -203,7 +202,6 @@ def test_check_request_refuses_every_bad_argument_before_anything_is_made(tmp_pa
     assert sorted(p.name for p in tmp_path.iterdir()) == ["full"]  # nothing created
 
 
-@pytest.mark.ros
 def test_run_without_recorder_and_with_a_bad_request(tmp_path):
     from helpers import assert_one_line_error, next_domain, run_cli
 
@@ -221,7 +219,7 @@ def test_run_without_recorder_and_with_a_bad_request(tmp_path):
 
 
 def _children(pid: int) -> dict[str, int]:
-    """{node: pid} of the node processes ``pid`` started (``-m susp_ros.ros.<node>_node``)."""
+    """{node: pid} of the node processes ``pid`` started (``-m susp_ros.ros.nodes.<node>``)."""
     out = {}
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
@@ -237,10 +235,10 @@ def _children(pid: int) -> dict[str, int]:
     return out
 
 
-@pytest.mark.ros
 def test_run_names_the_node_that_died_first(tmp_path):
     """A road SIGKILLed mid-run: run blames the road, and gives the plant the time its shutdown waits
     for the dead road's acknowledgements (node_main.SHUTDOWN_ACK_WAIT_S), so the plant ends cleanly."""
+    import contextlib
     import os
     import signal
     import subprocess
@@ -264,10 +262,10 @@ def test_run_names_the_node_that_died_first(tmp_path):
         _, err = run.communicate(timeout=STOP_GRACE_S * 3 + 60)
     finally:
         if run.poll() is None:
-            children = _children(run.pid)
+            left = _children(run.pid)  # the nodes run in sessions of their own: a kill of run leaves them
             run.kill()
             run.wait()
-            for pid in children.values():  # no node outlives a failed test
+            for pid in left.values():
                 with contextlib.suppress(ProcessLookupError):
                     os.kill(pid, signal.SIGKILL)
     assert run.returncode == 1, err

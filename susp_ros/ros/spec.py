@@ -1,8 +1,11 @@
-"""The graph of one recorded run, in one place: which nodes, with which parameters.
+"""The graph of one recorded run, in one place: which nodes, with which parameters, in which
+processes, started by which command lines.
 
 :func:`graph_spec` is the single source of the wiring that ``python -m susp_ros.run``, the
-launch file ``launch/suspension.launch.py`` and the node tests start. It is pure (no rclpy,
-no launch): it validates the request and returns plain values, so it is tested without ROS.
+launch file ``launch/suspension.launch.py`` and the node tests start; :func:`graph_processes`
+puts its nodes in processes, and :func:`process_command` (:func:`node_command` for a node alone)
+is each process's command line. It is pure (no rclpy, no launch): it validates the request and
+returns plain values, so it is tested without ROS.
 
 :func:`check_request` checks everything a run is asked for (controller, scenario, mode,
 duration, bag target, CPUs) against the model of its params file, before any node starts.
@@ -19,6 +22,7 @@ they always win over the file.
 from __future__ import annotations
 
 import os
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -62,8 +66,8 @@ class NodeSpec:
         return f"susp_ros.ros.nodes.{self.name}"
 
 
-# Bag bytes per control period (11 messages of the graph with their MCAP records, measured
-# 2.4-2.6 kB): what a run of a given length needs on disk.
+# Bag bytes per control period (11 messages of the graph with their MCAP records), rounded up: what a
+# run of a given length needs on disk.
 BAG_BYTES_PER_PERIOD = 2600
 
 
@@ -174,8 +178,8 @@ def graph_spec(
     run_id
         The run's id, given to every node (None: a new one, :func:`~susp_ros.wire.conventions.new_run_id`).
     clock
-        Realtime: the plant's ``clock`` (``timer`` or ``spin``: its process never sleeps, one CPU
-        at 100 %, no tick lost to a CPU coming back late from sleep); lock-step has none.
+        Realtime: the plant's ``clock`` (``timer``, its CPU kept awake, or ``spin``: its process never
+        sleeps, one CPU at 100 %, no tick lost to a CPU coming back late from sleep); lock-step has none.
     """
     Rule.one_of(MODES).check("mode", mode)
     if not isinstance(scenario, str) or not scenario:
@@ -257,6 +261,28 @@ class ProcessSpec:
         if not self.composed:
             return ros_args(self.nodes[0].parameters)
         return [arg for n in self.nodes for arg in ros_args(n.parameters, node=n.name)]
+
+
+def node_command(node: str, config: Path, parameters: dict[str, object],
+                 python: tuple[str, ...] = (sys.executable, "-m")) -> list[str]:
+    """Command line of one node: the module ``ros2 run susp_ros <node>`` runs, with the shared
+    params file and the node's parameters as ``-p name:=value`` (after the file, so they win).
+    ``python``: what runs a module (the benchmark's probe wraps it)."""
+    return [
+        *python, f"susp_ros.ros.nodes.{node}",
+        "--ros-args", "--params-file", str(config), *ros_args(parameters), "--log-level", "info",
+    ]
+
+
+def process_command(process: ProcessSpec, config: Path, python: tuple[str, ...] = (sys.executable, "-m")) -> list[str]:
+    """Command line of one process of a run: :func:`node_command` for a node alone; the composed
+    ``graph`` with its ``--nodes`` and every node's parameters as ``-p node:name:=value``."""
+    if not process.composed:
+        return node_command(process.name, config, process.nodes[0].parameters, python)
+    return [
+        *python, process.module, *process.arguments(),
+        "--ros-args", "--params-file", str(config), *process.ros_arguments(), "--log-level", "info",
+    ]
 
 
 def composed_flag(value: str | bool, name: str = "composed") -> bool:
