@@ -43,6 +43,20 @@ _MESSAGE_FIELDS = 2 + 4 + 8 + 8  # a message record's body before its data
 _pack_message_head = _MESSAGE_HEAD.pack
 _INDEX_HEAD = struct.Struct('<BQHI')  # opcode, length, channel id, byte length of the entries
 _CHUNK_FIELDS = struct.Struct('<QQQI')  # start, end, uncompressed size, uncompressed CRC
+_NO_TIME = 1 << 64  # above every log time (u64)
+
+
+def _file_crc(path: str, size: int) -> int:
+    """CRC-32 of the first ``size`` bytes of the file ``path``."""
+    crc = 0
+    with open(path, 'rb') as fh:
+        while size > 0:
+            block = fh.read(min(size, 1 << 22))
+            if not block:
+                raise OSError(f'{path}: ends before the {size} bytes written')
+            crc = zlib.crc32(block, crc)
+            size -= len(block)
+    return crc
 
 
 def _string(text: str) -> bytes:
@@ -89,10 +103,19 @@ class McapWriter:
     and :meth:`add_message` (and :meth:`add_metadata`, :meth:`add_attachment`, :meth:`flush`),
     then :meth:`finish`. ``chunk_size``: a chunk is finished once its uncompressed records exceed
     it. The stream is not closed.
+
+    ``data_crc``: ``'inline'`` computes the data section's CRC as it is written; ``'at_finish'`` reads
+    the data section back from the file (``stream.name``) in :meth:`finish` instead, so that
+    finishing a chunk costs one CRC pass over its records, not two (the recorder's way: it finishes
+    chunks on its realtime path). The bytes are the same.
     """
 
-    def __init__(self, stream: BinaryIO, *, chunk_size: int = 1 << 20, compression: str = 'zstd') -> None:
+    def __init__(self, stream: BinaryIO, *, chunk_size: int = 1 << 20, compression: str = 'zstd',
+                 data_crc: str = 'inline') -> None:
+        if data_crc not in ('inline', 'at_finish'):
+            raise ValueError(f"data_crc must be 'inline' or 'at_finish', got {data_crc!r}")
         self._stream = stream
+        self._inline_crc = data_crc == 'inline'
         self._chunk_size = int(chunk_size)
         self._compression = compression
         self._compress = _compressor(compression)
@@ -112,14 +135,19 @@ class McapWriter:
         self._parts: list[bytes] = []
         self._size = 0
         self._indexes: dict[int, list[tuple[int, int]]] = {}
+        self._first = _NO_TIME  # the chunk's earliest and latest log time (none yet)
+        self._last = -1
 
     # -- writing ---------------------------------------------------------------------------------
 
-    def _write(self, data: bytes) -> None:
-        self._data_crc = zlib.crc32(data, self._data_crc)
-        self._stream.write(data)
+    def _write(self, *parts: bytes) -> None:
+        """Write ``parts`` and push them to the OS."""
+        for data in parts:
+            if self._inline_crc:
+                self._data_crc = zlib.crc32(data, self._data_crc)
+            self._stream.write(data)
+            self._offset += len(data)
         self._stream.flush()
-        self._offset += len(data)
 
     def start(self, profile: str = '', library: str = '') -> None:
         """The magic and the Header record."""
@@ -155,6 +183,10 @@ class McapWriter:
             index = self._indexes[channel_id] = []
         size = self._size
         index.append((log_time, size))
+        if log_time < self._first:
+            self._first = log_time
+        if log_time > self._last:
+            self._last = log_time
         parts = self._parts
         parts.append(_pack_message_head(MESSAGE, _MESSAGE_FIELDS + len(data), channel_id, sequence, log_time,
                                         publish_time))
@@ -169,8 +201,7 @@ class McapWriter:
         if not indexes:
             return
         data = b''.join(self._parts)
-        start = min(min(entries)[0] for entries in indexes.values())  # (log time, offset) pairs
-        end = max(max(entries)[0] for entries in indexes.values())
+        start, end = self._first, self._last
         packed = data if self._compress is None else self._compress(data)
         body = (_CHUNK_FIELDS.pack(start, end, len(data), zlib.crc32(data)) + _string(self._compression)
                 + _U64.pack(len(packed)))
@@ -190,7 +221,7 @@ class McapWriter:
             at += len(rec)
             self._counts[channel_id] = self._counts.get(channel_id, 0) + n
         index_bytes = b''.join(index_records)
-        self._write(b''.join((_RECORD_HEAD.pack(CHUNK, len(body) + len(packed)), body, packed, index_bytes)))
+        self._write(_RECORD_HEAD.pack(CHUNK, len(body) + len(packed)) + body, packed, index_bytes)
         self._chunk_indexes.append(record(CHUNK_INDEX, b''.join((
             _U64.pack(start), _U64.pack(end), _U64.pack(chunk_offset), _U64.pack(chunk_length),
             _U32.pack(10 * len(offsets)), *offsets, _U64.pack(len(index_bytes)), _string(self._compression),
@@ -202,6 +233,7 @@ class McapWriter:
         self.message_count += n_messages
         self._chunk_count += 1
         self._parts, self._size, self._indexes = [], 0, {}
+        self._first, self._last = _NO_TIME, -1
 
     def add_metadata(self, name: str, metadata: Mapping[str, str]) -> None:
         """A Metadata record (after the chunks finished so far; the chunk in progress stays open)."""
@@ -233,10 +265,10 @@ class McapWriter:
         """(messages, first log time, last log time) written so far, the chunk in progress included
         (times 0 without a message)."""
         count, start, end = self.message_count, self._start, self._end
-        for entries in self._indexes.values():
-            first, last = min(entries)[0], max(entries)[0]
+        if self._indexes:
+            first, last = self._first, self._last
             start, end = (first, last) if count == 0 else (min(start, first), max(end, last))
-            count += len(entries)
+            count += sum(len(entries) for entries in self._indexes.values())
         return count, start, end
 
     # -- the end -----------------------------------------------------------------------------------
@@ -244,6 +276,8 @@ class McapWriter:
     def finish(self) -> None:
         """Finish the chunk in progress, then Data End, the summary, the Footer and the magic."""
         self._finish_chunk()
+        if not self._inline_crc:
+            self._data_crc = _file_crc(self._stream.name, self._offset)
         self._write(record(DATA_END, _U32.pack(self._data_crc)))
         summary_start = self._offset
         statistics = record(STATISTICS, b''.join((

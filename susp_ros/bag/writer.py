@@ -262,7 +262,7 @@ class BagWriter:
         except OSError as exc:
             raise OSError(f'cannot create {self.mcap_path}: {exc.strerror or exc}') from None
         self._mcap = McapWriter(self._fh, chunk_size=int(chunk_size),
-                                compression='zstd' if compression == 'zstd' else '')
+                                compression='zstd' if compression == 'zstd' else '', data_crc='at_finish')
         self._add = self._mcap.add_message
         self._mcap.start(profile=MCAP_PROFILE, library=LIBRARY)
         self._topics: dict[str, _Topic] = {}
