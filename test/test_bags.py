@@ -112,3 +112,28 @@ def test_bad_input_is_one_line_and_nothing_written(tmp_path, capsys, argv):
     assert sorted(p.name for p in tmp_path.iterdir()) == before
     if argv[-1] == "{damaged}":
         assert "damaged: chunk" in lines[0] and str(mcap) in lines[0]
+
+
+@pytest.mark.ros
+def test_the_player_refuses_a_damaged_bag_before_it_publishes(tmp_path):
+    import subprocess
+    import sys
+
+    from helpers import ROOT, cli_env, next_domain
+
+    from susp_ros.ros.runtime.env import ros_env
+
+    damaged = tmp_path / "damaged"
+    shutil.copytree(FROZEN, damaged)
+    mcap = next(damaged.glob("*.mcap"))
+    data = bytearray(mcap.read_bytes())
+    data[len(data) // 3] ^= 0x01
+    mcap.write_bytes(bytes(data))
+    player = subprocess.run(
+        [sys.executable, "-m", "susp_ros.ros.nodes.player", "--ros-args", "-p", f"bag:={damaged}"],
+        cwd=ROOT, env=cli_env(ros_env(next_domain())), capture_output=True, text=True, timeout=120,
+    )
+    lines = [line for line in player.stderr.splitlines() if line.strip()]
+    assert player.returncode == 2, player.stderr
+    assert any(f"{mcap}: damaged: chunk" in line for line in lines), player.stderr
+    assert "Traceback" not in player.stderr
