@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -22,6 +23,9 @@ from susp_ros.bag.reader import Bag, BagError, read_bag
 from susp_ros.model.layout import CSV_COLUMNS, ROW_COLUMNS, STATE_NAMES
 from susp_ros.wire import topics as tp
 from susp_ros.wire.decode import road_from_msg, stamp_ns
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 
 def run_info(bag: Bag) -> dict[str, str]:
@@ -218,7 +222,7 @@ def export_columns(bag: Bag | str | Path) -> dict[str, np.ndarray]:
     return {name: cols[name] for name in EXPORT_COLUMNS}
 
 
-def read_frame(path: Bag | str | Path):
+def read_frame(path: Bag | str | Path) -> pd.DataFrame:
     """A recorded run as a ``pandas.DataFrame``: one row per recorded plant state, the columns
     :data:`EXPORT_COLUMNS` (``t`` [s] of sim time, the state, ``sim --csv``'s other columns, the
     commanded areas); see :func:`export_columns`. The bag is verified as it is read."""
@@ -241,7 +245,7 @@ def _numbers(value, prefix: str):
             yield from _numbers(getattr(value, name), f"{prefix}.{name}" if prefix else name)
 
 
-def topic_frame(bag: Bag | str | Path, topics: list[str]):
+def topic_frame(bag: Bag | str | Path, topics: list[str]) -> pd.DataFrame:
     """The messages of ``topics`` as one long ``pandas.DataFrame``: a row per numeric field of each
     message (columns topic, log_time_ns, sequence, field, value; strings are left out).
 
