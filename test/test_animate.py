@@ -27,6 +27,7 @@ def _duration_s() -> float:
     return float(bag_columns(FROZEN)["t"][-1])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fps", [100, 30])
 def test_frame_count_is_duration_times_fps_and_the_gif_decodes(tmp_path, fps):
     out = tmp_path / "run.gif"
@@ -48,6 +49,7 @@ def test_frame_count_is_duration_times_fps_and_the_gif_decodes(tmp_path, fps):
     assert not [p for p in tmp_path.iterdir() if p.name != "run.gif"]  # no temporary file left
 
 
+@pytest.mark.slow
 def test_the_default_output_is_created_with_its_folder(tmp_path):
     proc = run_cli("susp_ros.report", "--animate", str(FROZEN), "--fps", "20", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
@@ -65,6 +67,7 @@ def _refused(tmp_path, *args: str, needles: tuple[str, ...]) -> None:
     assert sorted(p.name for p in tmp_path.iterdir() if p.name != "copy") == ["old.gif"]  # nothing left behind
 
 
+@pytest.mark.slow
 def test_bad_input_is_one_line_exit_2_and_nothing_overwritten(tmp_path):
     out = str(tmp_path / "old.gif")
     _refused(tmp_path, "--animate", str(tmp_path / "nowhere"), "--out", out, needles=("nowhere",))

@@ -170,6 +170,7 @@ def test_force_bound_is_what_cuts_the_peaks(params, plant, runs):
     assert ("different_time", "roll_acceleration") in lost or ("different_time", "body_acceleration") in lost
 
 
+@pytest.mark.slow
 def test_tune_script_runs_for_the_controller(tmp_path):
     """python -m susp_ros.tune --controller bounded_hybrid: small seeded search, two runs give the same result."""
     from susp_ros.apps import tune

@@ -627,6 +627,7 @@ def test_sim_diverging_config_is_one_line(tmp_path, capsys):
 # -- the three cases found by hand, as a user runs them ---------------------------------------
 
 
+@pytest.mark.slow
 def test_reported_huge_duration(tmp_path):
     csv = tmp_path / "run.csv"
     proc = run_cli("susp_ros.sim", "--scenario", "same_time", "--duration", "1e12", "--csv", str(csv))
@@ -643,6 +644,7 @@ def test_reported_csv_in_proc(tmp_path):
     assert not Path("/proc/x.csv").exists() and list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_reported_five_metre_step(tmp_path):
     csv = tmp_path / "run.csv"
     proc = run_cli("susp_ros.sim", "--scenario", "step:5", "--csv", str(csv))
@@ -651,6 +653,7 @@ def test_reported_five_metre_step(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_step_above_the_stroke_warns_and_runs(tmp_path):
     js = tmp_path / "m.json"
     proc = run_cli("susp_ros.sim", "--scenario", "step:0.3", "--duration", "0.6", "--metrics-json", str(js))

@@ -67,6 +67,7 @@ def _messages(bag: Path) -> dict[str, list[bytes]]:
     return out
 
 
+@pytest.mark.smoke
 def test_composed_lockstep_bag_equals_the_separate_processes_and_the_offline_engine(tmp_path):
     duration = 0.8
     runs = {"separate": _run(tmp_path / "separate", duration), "composed": _run(tmp_path / "composed", duration,

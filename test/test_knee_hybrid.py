@@ -164,6 +164,7 @@ def test_bad_values_are_refused_naming_the_key(params, key, value):
         with_overrides(params, {key: value})
 
 
+@pytest.mark.ros
 def test_ros_param_set_of_a_gain_is_applied_from_the_next_state_and_a_bad_one_refused(tmp_path):
     """`ros2 param set /controller control.kh_heave_skyhook 200000.0` mid-run: every command after it
     is the law with the new gain, every one before it the old one (recomputed offline from the

@@ -183,6 +183,7 @@ def test_a_state_the_plant_must_hold_is_an_error_and_the_run_equals_offline(plan
     assert node.done and isinstance(error, DivergedError) and str(error).startswith("plant: state z_lw")
 
 
+@pytest.mark.smoke
 def test_a_clean_run_ends_without_an_error(plant_node):
     params = load_params()
     plant = Plant(params)

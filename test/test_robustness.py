@@ -117,6 +117,7 @@ def test_hand_made_rows_give_the_hand_worked_changes(tmp_path):
         assert f"robustness_{ctl}.png" in md
 
 
+@pytest.mark.slow
 def test_a_study_lacking_a_needed_column_is_refused_in_one_line(tmp_path):
     rows = [{k: v for k, v in r.items() if k != "peak_strut_travel_ratio"} for r in _hand_rows()]
     parquet = tmp_path / "old.parquet"
@@ -128,6 +129,7 @@ def test_a_study_lacking_a_needed_column_is_refused_in_one_line(tmp_path):
     assert not (tmp_path / "rep").exists()
 
 
+@pytest.mark.slow
 def test_a_grid_sweep_gets_no_robustness_report(tmp_path):
     parquet = tmp_path / "grid.parquet"
     write_parquet(_hand_rows(), parquet, {"inputs": INPUTS})
@@ -136,6 +138,7 @@ def test_a_grid_sweep_gets_no_robustness_report(tmp_path):
     assert (tmp_path / "rep" / "sweep.md").is_file() and not (tmp_path / "rep" / "summary.json").exists()
 
 
+@pytest.mark.slow
 def test_a_small_real_study_end_to_end(tmp_path):
     """2 speeds x 1 class x 1 seed x 2 controllers on the unilateral tire, plus one bump: the
     summary's figures are those worked out here from the study's own rows."""
@@ -183,6 +186,7 @@ def test_a_small_real_study_end_to_end(tmp_path):
     assert (tmp_path / "rep" / "sweep.md").is_file()
 
 
+@pytest.mark.slow
 def test_the_script_refuses_an_existing_folder_and_replaces_it_only_when_done(tmp_path):
     study = tmp_path / "tiny.yaml"
     study.write_text("controllers: [passive, hybrid]\ngrids:\n  roads:\n    roads: {classes: [C], seeds: [1]}\n"

@@ -180,6 +180,7 @@ def _run_graph_cli(tmp_path, scenario, controller, duration, **extra):
     return bag
 
 
+@pytest.mark.smoke
 def test_lockstep_run_equals_offline_engine_and_bag_is_readable_by_others(tmp_path):
     bag = _run_graph_cli(tmp_path, "different_time", "fl_lqr", 0.8)
     cols = bag_columns(bag)

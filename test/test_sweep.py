@@ -95,6 +95,7 @@ def test_grid_is_the_product_in_order_and_rows_flatten_the_metrics(params):
 # -- clusters ------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_in_process_cluster_gives_the_serial_rows(params):
     specs = study.grid(["same_time", "different_time"], ["passive", "fl_lqr"], {"road.speed": [10.0, 14.0]})
     serial = [study.run_one(params, s, 1.0) for s in specs]
@@ -107,6 +108,7 @@ def test_in_process_cluster_gives_the_serial_rows(params):
     assert seen[-1] == (len(specs), len(specs), 0) and len(seen) == 3
 
 
+@pytest.mark.slow
 def test_local_process_cluster_binds_loopback_only():
     with local_cluster(1) as cluster:
         addresses = [cluster.scheduler_address, *(w.address for w in cluster.workers.values())]
@@ -157,6 +159,7 @@ def dask_cluster(tmp_path):
         yield cluster
 
 
+@pytest.mark.slow
 def test_scheduler_option_gives_the_local_rows_and_sim(dask_cluster, tmp_path, params):
     address, _ = dask_cluster
     remote, local = tmp_path / "remote.parquet", tmp_path / "local.parquet"
@@ -186,6 +189,7 @@ def test_scheduler_option_gives_the_local_rows_and_sim(dask_cluster, tmp_path, p
     assert compared >= 20
 
 
+@pytest.mark.slow
 def test_a_killed_workers_tasks_are_retried(dask_cluster, params):
     address, procs = dask_cluster
     specs = study.grid([f"iso8608:C:{seed}" for seed in range(8)], ["passive", "fl_lqr"], {})
@@ -224,6 +228,7 @@ def _env_without_package() -> dict[str, str]:
     return env
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("lacking", ["scheduler", "worker"])
 def test_a_cluster_without_the_package_is_refused_in_one_line(tmp_path, lacking):
     bare = _env_without_package()
@@ -261,6 +266,7 @@ def test_a_cluster_without_the_package_is_refused_in_one_line(tmp_path, lacking)
     (["--workers", "0"], "--workers 0"),
     (["--scheduler", "localhost:1"], "--scheduler"),
 ])
+@pytest.mark.slow
 def test_cli_refuses_before_any_work(tmp_path, extra, match):
     out = tmp_path / "x.parquet"
     args = ["--scenarios", "same_time", "--controllers", "passive", "--duration", "0.5", "--out", str(out), *extra]
@@ -272,6 +278,7 @@ def test_cli_refuses_before_any_work(tmp_path, extra, match):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_existing_output_is_not_overwritten_and_report_reads_a_sweep(tmp_path):
     out = tmp_path / "s.parquet"
     args = ["--scenarios", "same_time", "--controllers", "passive,bounded_hybrid", "--set", "road.speed=9,12",
@@ -295,6 +302,7 @@ def test_existing_output_is_not_overwritten_and_report_reads_a_sweep(tmp_path):
     assert bad.returncode == 2 and bad.stderr.startswith("error:") and len(bad.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_ctrl_c_cancels_and_writes_nothing(dask_cluster, tmp_path):
     address, _ = dask_cluster
     out = tmp_path / "c.parquet"
@@ -350,6 +358,7 @@ def test_the_robustness_study_expands_to_its_grid(params):
                       "vehicle.body_mass", "valve.time_constant"]
 
 
+@pytest.mark.slow
 def test_a_study_run_equals_sim_set_for_its_case(tmp_path):
     path = tmp_path / "tiny.yaml"
     path.write_text("controllers: [shadd]\ngrids:\n  one:\n    roads: {classes: [C], seeds: [2]}\n    set:\n"
@@ -389,6 +398,7 @@ def test_a_study_run_equals_sim_set_for_its_case(tmp_path):
     ("controllers: [passive]\ngrids: {a: {scenarios: [same_time], set: {nope.x: 1}}}\n", "nope.x: unknown parameter"),
     ("controllers: [passive\n", "not YAML"),
 ])
+@pytest.mark.slow
 def test_a_bad_study_file_is_one_line_naming_the_file_and_key(tmp_path, text, match):
     path = tmp_path / "bad.yaml"
     path.write_text(text)
@@ -401,6 +411,7 @@ def test_a_bad_study_file_is_one_line_naming_the_file_and_key(tmp_path, text, ma
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_study_and_grid_options_do_not_mix(tmp_path):
     out = tmp_path / "x.parquet"
     done = subprocess.run([sys.executable, "-m", "susp_ros.sweep", "--study", str(ROOT / "config" / "studies" /

@@ -29,6 +29,7 @@ def _row(spec: dict) -> dict:
     return row
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("controller", "objective"), [("knee_hybrid", "robust"), ("fl_lqr", "no_worse")])
 def test_the_score_is_the_worst_target_margin_of_the_design_runs(tmp_path, controller, objective):
     design = tmp_path / "design.yaml"
