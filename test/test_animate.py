@@ -90,6 +90,7 @@ def test_bad_input_is_one_line_exit_2_and_nothing_overwritten(tmp_path):
         _refused(tmp_path, "--animate", str(FROZEN), "--out", str(tmp_path / "a.mp4"), needles=("ffmpeg", ".gif"))
 
 
+@pytest.mark.slow
 def test_one_frame_as_a_small_png(tmp_path):
     out = tmp_path / "frame.png"
     proc = run_cli("susp_ros.report", "--animate", str(FROZEN), "--out", str(out), "--at", "0.03")

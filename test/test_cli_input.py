@@ -317,6 +317,7 @@ def _out_dir(kind: str, d: Path) -> str:
         },
     )
 )
+@pytest.mark.slow
 def test_compare_random_arguments_clean_or_one_line(work, short_config, capsys, a):
     out_kind, scenario_list, controller_list = a["out_kind"], a["scenario_list"], a["controller_list"]
     d = _example_dir(work)

@@ -11,6 +11,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 from helpers import ROOT, cli_env
 
 from susp_ros.engine.experiment import run
@@ -37,6 +38,7 @@ def _table(stdout: str) -> dict[str, list[float]]:
     return rows
 
 
+@pytest.mark.slow
 def test_the_example_prints_the_engine_metrics_of_each_law(tmp_path):
     proc = subprocess.run([sys.executable, str(EXAMPLE), "--scenario", SCENARIO, "--duration", str(DURATION_S)],
                           cwd=tmp_path, env=cli_env(), capture_output=True, text=True, timeout=300)

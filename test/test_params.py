@@ -113,6 +113,7 @@ def test_bad_config_is_refused_naming_key_and_rule(tmp_path, label, mutate, key,
     assert "\n" not in str(err.value)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("label,mutate,key,rule", BAD_CASES[:8:2], ids=[c[0] for c in BAD_CASES[:8:2]])
 def test_cli_bad_config_one_line_nonzero_nothing_written(tmp_path, label, mutate, key, rule):
     path = _write(tmp_path, mutate)
@@ -123,6 +124,7 @@ def test_cli_bad_config_one_line_nonzero_nothing_written(tmp_path, label, mutate
     assert csv.read_text() == "precious"
 
 
+@pytest.mark.slow
 def test_cli_malformed_yaml_and_missing_file(tmp_path):
     bad = tmp_path / "broken.yaml"
     bad.write_text("/**:\n  ros__parameters:\n    vehicle: [1, 2\n")
@@ -131,12 +133,14 @@ def test_cli_malformed_yaml_and_missing_file(tmp_path):
     assert_one_line_error(run_cli("susp_ros.sim", "--scenario", "same_time", "--config", str(missing)), "nope.yaml")
 
 
+@pytest.mark.slow
 def test_cli_bad_scenario_and_output_dir(tmp_path):
     assert_one_line_error(run_cli("susp_ros.sim", "--scenario", "sometime"), "sometime")
     out = tmp_path / "no_such_dir" / "x.csv"
     assert_one_line_error(run_cli("susp_ros.sim", "--scenario", "same_time", "--csv", str(out)), "does not exist")
 
 
+@pytest.mark.slow
 def test_cli_writes_csv_and_metrics(tmp_path):
     csv, js = tmp_path / "run.csv", tmp_path / "run.json"
     proc = run_cli(

@@ -327,6 +327,7 @@ def test_a_bad_out_is_one_line_before_any_work(tmp_path, capsys, where):
         assert out.read_text() == "kept\n"
 
 
+@pytest.mark.slow
 def test_report_runs_from_any_directory_with_the_venvs_python(tmp_path):
     """The venv's python imports the package from any directory (scripts/setup_venv.sh names the venv's
     repository in a .pth file), and a PYTHONPATH checkout still comes first."""

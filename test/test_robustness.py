@@ -75,6 +75,7 @@ def _hand_rows() -> list[dict]:
     return rows
 
 
+@pytest.mark.slow
 def test_hand_made_rows_give_the_hand_worked_changes(tmp_path):
     parquet = tmp_path / "hand.parquet"
     write_parquet(_hand_rows(), parquet, {"inputs": INPUTS, "study": "hand.yaml"})
