@@ -118,6 +118,7 @@ def test_the_auto_motion_scale_is_the_smallest_1_2_5_step_that_shows_the_motion(
     assert animate.auto_motion_scale(1e-12) == animate.MAX_MOTION_SCALE
 
 
+@pytest.mark.slow
 def test_the_animation_draws_the_bags_motion_scaled_and_says_by_how_much(tmp_path):
     cols = bag_columns(FROZEN)
     a = load_params().vehicle.half_track
@@ -133,6 +134,7 @@ def test_the_animation_draws_the_bags_motion_scaled_and_says_by_how_much(tmp_pat
     assert proc.returncode == 0 and "motion x 1)" in proc.stderr, proc.stderr
 
 
+@pytest.mark.slow
 def test_a_bad_motion_scale_is_refused(tmp_path):
     out = str(tmp_path / "x.gif")
     for bad in ("0.5", "abc", "inf", "20000"):

@@ -202,6 +202,7 @@ def test_check_request_refuses_every_bad_argument_before_anything_is_made(tmp_pa
     assert sorted(p.name for p in tmp_path.iterdir()) == ["full"]  # nothing created
 
 
+@pytest.mark.ros
 def test_run_without_recorder_and_with_a_bad_request(tmp_path):
     from helpers import assert_one_line_error, next_domain, run_cli
 
@@ -235,6 +236,7 @@ def _children(pid: int) -> dict[str, int]:
     return out
 
 
+@pytest.mark.ros
 def test_run_names_the_node_that_died_first(tmp_path):
     """A road SIGKILLed mid-run: run blames the road, and gives the plant the time its shutdown waits
     for the dead road's acknowledgements (node_main.SHUTDOWN_ACK_WAIT_S), so the plant ends cleanly."""
