@@ -561,7 +561,7 @@ def test_run_columns_are_what_a_run_holds(params, plant):
 
 
 def test_check_run_size_rules():
-    assert cli.check_run_size(5.0, 1000.0, available_bytes=10**9) == pytest.approx(5001 * 8 * 36)
+    assert cli.check_run_size(5.0, 1000.0, available_bytes=10**9) == pytest.approx(5001 * 8 * 38)  # 32 + 6 scratch
     with pytest.raises(InputError, match=r"--duration 1e\+12 s: .*PiB.*at most about"):
         cli.check_run_size(1e12, 1000.0, available_bytes=16 * 2**30)
     with pytest.raises(InputError, match="road.duration"):

@@ -1,7 +1,10 @@
 """Offline simulation: ``python -m susp_ros.sim --scenario S --controller C [...]``.
 
-Writes the time series as CSV (one row per control period; columns in
-:data:`susp_ros.engine.period.CSV_COLUMNS`) and the docs/model.md 9 metrics as JSON.
+Writes the time series as CSV (one row per control period; columns :data:`SIM_CSV_COLUMNS`:
+:data:`susp_ros.engine.period.CSV_COLUMNS` with the commanded areas beside the applied ones) and
+the docs/model.md 9 metrics as JSON. ``--commands FILE`` (``t, area_l, area_r``, one row per
+control period, :mod:`susp_ros.control.replay`) drives the plant with a given sequence of
+commanded orifice areas instead of a law.
 
 An impossible request is refused before any work (one ``error:`` line, exit 2, nothing
 written): a bad config or scenario, a road beyond the limits of
@@ -30,6 +33,7 @@ from susp_ros.apps.cli import (
     warn,
 )
 from susp_ros.control import CONTROLLERS
+from susp_ros.control.replay import ReplayController, check_commands, read_commands
 from susp_ros.engine.experiment import run
 from susp_ros.engine.period import CSV_COLUMNS, RunResult
 from susp_ros.engine.study import parse_sets
@@ -38,12 +42,18 @@ from susp_ros.model.params import load_params, with_overrides
 from susp_ros.model.rules import check_duration
 from susp_ros.model.scenarios import make_road, road_warnings
 
+#: The columns of sim's CSV: :data:`CSV_COLUMNS` with the commanded areas (``cmd_area_l``,
+#: ``cmd_area_r``) after the applied ones (``area_l``, ``area_r``; they differ when the valve lags).
+SIM_CSV_COLUMNS = tuple(
+    name for col in CSV_COLUMNS for name in ((col, "cmd_area_l", "cmd_area_r") if col == "area_r" else (col,))
+)
+
 
 def csv_text(result: RunResult) -> str:
     """The CSV of a run: header line, then one row per control period, 17 significant digits."""
-    table = np.column_stack([result.columns[name] for name in CSV_COLUMNS])
+    table = np.column_stack([result.columns[name] for name in SIM_CSV_COLUMNS])
     buf = io.StringIO()
-    np.savetxt(buf, table, delimiter=",", header=",".join(CSV_COLUMNS), comments="", fmt="%.17g")
+    np.savetxt(buf, table, delimiter=",", header=",".join(SIM_CSV_COLUMNS), comments="", fmt="%.17g")
     return buf.getvalue()
 
 
@@ -66,7 +76,10 @@ def build_parser() -> ArgumentParser:
     ap.add_argument(
         "--scenario", required=True, help="same_time | different_time | iso8608:<A-H>:<seed>[:tracks] | step:<h>"
     )
-    ap.add_argument("--controller", default="passive", choices=sorted(CONTROLLERS))
+    ap.add_argument("--controller", choices=sorted(CONTROLLERS), help="the control law (default: passive)")
+    ap.add_argument("--commands", metavar="FILE",
+                    help="CSV or Parquet of t, area_l, area_r (commanded areas, one row per control period): "
+                         "drives the plant instead of a law")
     ap.add_argument("--config", help="params file (default: config/params.yaml)")
     ap.add_argument("--duration", type=float, help="run length [s] (default: road.duration)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -80,8 +93,10 @@ def check_request(args) -> tuple:
     """Everything that can be refused, before any work: (params, duration_s, {option: output path}).
 
     Config, scenario (and its physical limits), duration (finite, > 0, arrays that fit in
-    memory) and output files (directory exists and takes a new file; not both the same file).
-    Road warnings are printed here, once.
+    memory), the commands file (:func:`susp_ros.control.replay.check_commands`; not with
+    ``--controller``) and output files (directory exists and takes a new file; not both the same
+    file). Road warnings are printed here, once. With ``--commands`` the checked areas are left in
+    ``args.command_areas``.
     """
     params = load_params(args.config)
     sets = parse_sets(args.set, params, single=True)
@@ -100,6 +115,13 @@ def check_request(args) -> tuple:
         what,
         extra_bytes_per_row=CSV_BYTES_PER_ROW if "--csv" in outputs else 0.0,
     )
+    args.command_areas = None
+    if getattr(args, "commands", None) is not None:
+        if getattr(args, "controller", None) is not None:
+            raise UserError("--commands: drives the plant instead of a law; give it without --controller")
+        n_periods = int(round(duration / params.control_period_s))
+        args.command_areas = check_commands(read_commands(args.commands), params, n_periods,
+                                            f"--commands {args.commands}")
     for message in road_warnings(params, road):
         warn(message)
     return params, duration, outputs
@@ -109,14 +131,20 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     with user_errors():
         params, duration, outputs = check_request(args)
+        if args.command_areas is not None:
+            controller = ReplayController(params, areas=args.command_areas)
+        else:
+            controller = args.controller or "passive"
         result, metrics = run(
             params,
             args.scenario,
-            args.controller,
+            controller,
             duration_s=duration,
-            progress=progress_printer(f"{args.scenario}/{args.controller}"),
+            progress=progress_printer(f"{args.scenario}/{getattr(controller, 'name', controller)}"),
         )
         doc = metrics_document(metrics, result)
+        if args.command_areas is not None:
+            doc["run"]["commands"] = str(args.commands)
         if "--csv" in outputs:
             write_atomic(outputs["--csv"], csv_text(result))
         if "--metrics-json" in outputs:

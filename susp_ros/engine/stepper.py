@@ -12,8 +12,8 @@ Every closed loop — the offline Python loop (:mod:`.simulate`), the compiled l
    state that is not finite.
 2. **Period** (the plant's half, :func:`plant_period`). The row of t_k
    (:mod:`susp_ros.model.layout`): x_k, what the areas the plant has at t_k produce there, the
-   road at t_k, u = what those areas amount to (docs/model.md 6) and the fallback flag. On the
-   last row that is all; otherwise RK4 (docs/model.md 10) takes x_k to x_k+1 with the road
+   road at t_k, u = what those areas amount to (docs/model.md 6), the fallback flag and the
+   commanded areas. On the last row that is all; otherwise RK4 (docs/model.md 10) takes x_k to x_k+1 with the road
    interpolated linearly from t_k to t_k+1. The valve: with ``valve.time_constant`` tau = 0
    (ideal) the plant has the commanded areas over [t_k, t_k+1); with tau > 0 its areas
    follow the command from the areas it had at t_k, ``A(t) = A_cmd + (A(t_k) - A_cmd)
@@ -22,7 +22,7 @@ Every closed loop — the offline Python loop (:mod:`.simulate`), the compiled l
 3. **Non-finite rule** (in :func:`plant_period`). A step whose result is not finite is redone
    with the passive command (nominal areas) on the road held at its t_k height, and the row
    is rewritten to say what was applied (fallback 1; the nominal areas, or with tau > 0 the
-   areas at t_k, from which the valve follows the nominal command); the period is counted
+   areas at t_k, from which the valve follows the nominal command; the nominal command); the period is counted
    (:data:`REDONE`). If the redo is not finite either, the state is not taken: x_k is held
    (the next period starts from it again), the period is counted (:data:`HELD`) and the run
    ends in an error: :attr:`PeriodStepper.error` and :class:`DivergedError` offline, an
@@ -45,7 +45,7 @@ from numba import njit
 from susp_ros.engine.period import RunResult, period_outputs
 from susp_ros.errors import InputError, SuspRosError
 from susp_ros.model.hydraulics import TAU_VALVE
-from susp_ros.model.layout import N_COLUMNS, N_STATE, ROW_COLUMNS, STATE_NAMES
+from susp_ros.model.layout import N_COLUMNS, N_STATE, ROW_CMD_AREA_L, ROW_CMD_AREA_R, ROW_COLUMNS, STATE_NAMES
 from susp_ros.model.plant import Plant, lagged_area, rk4_into, static_forces, strut_forces, u_pair
 from susp_ros.model.road import road_on_grid
 
@@ -184,6 +184,7 @@ def plant_period(
         have_l, have_r = s[APPLIED_L], s[APPLIED_R]
     u1, u2 = u_pair(x, have_l, have_r, c)
     period_outputs(x, have_l, have_r, u1, u2, fallback, road0_l, road0_r, t, c, row)
+    row[ROW_CMD_AREA_L], row[ROW_CMD_AREA_R] = area_l, area_r
     if last:
         return s, NO_STEP
     y = _step(s, area_l, area_r, road0_l, road0_r, road1_l, road1_r, period, substeps, c)
@@ -193,6 +194,7 @@ def plant_period(
         have_l, have_r = area_nominal, area_nominal
     u1, u2 = u_pair(x, have_l, have_r, c)
     period_outputs(x, have_l, have_r, u1, u2, True, road0_l, road0_r, t, c, row)
+    row[ROW_CMD_AREA_L], row[ROW_CMD_AREA_R] = area_nominal, area_nominal  # the redo's command
     y = _step(s, area_nominal, area_nominal, road0_l, road0_r, road0_l, road0_r, period, substeps, c)
     bad = _first_nonfinite(y)
     if bad < 0:

@@ -32,7 +32,8 @@ DTHETA = STATE_NAMES.index("dtheta")
 #: One row of a run (units: s; the state's; m/s^2 and rad/s^2; compressions s from equilibrium
 #: [m] and their rates [m/s]; absolute gas pressures [Pa]; total strut forces and their damping
 #: parts [N]; road heights [m, absolute]; orifice areas [m^2]; u = k sign(ds/dt) [N s^2/m^2];
-#: 1.0 when the period ran on the passive fallback, else 0.0).
+#: 1.0 when the period ran on the passive fallback, else 0.0; the orifice areas the controller
+#: commanded for [t_k, t_k+1) [m^2], which the applied ``area_l``, ``area_r`` follow with the valve's lag).
 ROW_COLUMNS = (
     "t",
     *STATE_NAMES,
@@ -57,6 +58,8 @@ ROW_COLUMNS = (
     "u1",
     "u2",
     "fallback",
+    "cmd_area_l",
+    "cmd_area_r",
 )
 N_COLUMNS = len(ROW_COLUMNS)
 #: Column index by name.
@@ -85,6 +88,8 @@ ROW_AREA_R = COLUMN["area_r"]
 ROW_U1 = COLUMN["u1"]
 ROW_U2 = COLUMN["u2"]
 ROW_FALLBACK = COLUMN["fallback"]
+ROW_CMD_AREA_L = COLUMN["cmd_area_l"]
+ROW_CMD_AREA_R = COLUMN["cmd_area_r"]
 
 #: The CSV file's columns of ``python -m susp_ros.sim``, a subset of :data:`ROW_COLUMNS` in this
 #: order (positions from equilibrium, road heights absolute, pressures absolute, strut forces total).
