@@ -1,0 +1,242 @@
+"""The limit of a semiactive suspension on one case: the best command sequence with the whole road known.
+
+The problem (docs/studies.md, "The bound"): over the commanded orifice areas u_k (left, right;
+one per control period, inside [A_min, A_max]) of a case, minimise the Wk-weighted RMS body
+acceleration of :class:`~susp_ros.studies.bound_model.BoundModel` (the engine's plant in CasADi,
+the Wk filter's states in the problem, so the cost is the metric) subject to the dynamic tire
+load RMS of either tire and the peak strut travel no worse than given limits (passive's on the
+same case, tightened by :data:`CONSTRAINT_MARGIN`). Direct multiple shooting, one shooting node
+per control period (the model's period map, RK4 substeps and the valve lag inside), solved by
+IPOPT (MUMPS), from the engine trajectory of a start law (its commanded areas and states). The
+decision per strut and period is ``v = (A_min / A)^2`` in [(A_min / A_max)^2, 1]: the orifice's
+part of the damping force is linear in it.
+
+:class:`BoundProblem` builds the problem once for a case (the road enters as a parameter) and
+solves it from any number of starts; what a sequence is worth is decided by replaying it through
+the engine (:mod:`susp_ros.control.replay`), not by the optimiser's prediction.
+
+A local optimiser: the result is the best sequence found, not a proof of optimality.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from susp_ros.engine.period import RunResult
+from susp_ros.model.layout import N_STATE, STATE_NAMES
+from susp_ros.studies.bound_model import OUTPUTS, BoundModel
+
+__all__ = ["CONSTRAINT_MARGIN", "BoundProblem", "Limits", "Solution", "carried_trajectory"]
+
+#: The optimiser's constraints are the limits times (1 - this): the smoothing and the solver's
+#: tolerance leave the replay a little off the prediction, and the replay must keep the limits.
+CONSTRAINT_MARGIN = 2e-3
+
+_OK_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+@dataclass(frozen=True)
+class Limits:
+    """What the sequence must keep: max over both tires of the dynamic tire load RMS over the static
+    load [-], and the peak strut travel over the stroke limit [-] (metrics of docs/model.md 9)."""
+
+    tire_rms_ratio: float
+    travel_ratio: float
+
+    @classmethod
+    def of(cls, metrics: dict) -> Limits:
+        """The limits a run's metrics give (passive's: the bound's constraints)."""
+        return cls(float(metrics["dynamic_tire_load_rms_ratio"]["max"]), float(metrics["peak_strut_travel_ratio"]))
+
+    def kept_by(self, metrics: dict, rel: float = 1e-9) -> bool:
+        """Whether a run's metrics keep these limits (within ``rel`` relative)."""
+        other = Limits.of(metrics)
+        return (other.tire_rms_ratio <= self.tire_rms_ratio * (1.0 + rel)
+                and other.travel_ratio <= self.travel_ratio * (1.0 + rel))
+
+
+@dataclass
+class Solution:
+    """One solve: the start it came from, IPOPT's status, the commanded areas ((n + 1, 2), m^2, in
+    the box) and the optimiser's own prediction of the cost J [m/s^2] and of the constraints."""
+
+    start: str
+    status: str
+    success: bool
+    iterations: int
+    wall_s: float
+    areas: np.ndarray
+    predicted_j: float
+    predicted_limits: Limits
+
+
+def carried_trajectory(model: BoundModel, result: RunResult) -> np.ndarray:
+    """The model's carried state (:attr:`BoundModel.n_carried` x rows) along an engine run: its
+    states, applied areas and the Wk filter's states driven by the row's body acceleration."""
+    cols = result.columns
+    n_rows = len(cols["t"])
+    out = np.zeros((model.n_carried, n_rows))
+    for j, name in enumerate(STATE_NAMES):
+        out[j] = cols[name]
+    if model.lag:
+        out[N_STATE] = cols["area_l"]
+        out[N_STATE + 1] = cols["area_r"]
+    w = np.zeros(model.n_wk)
+    acc = cols["ddz_b"]
+    base = model.n_mech
+    for k in range(n_rows):
+        out[base:, k] = w
+        y = acc[k]
+        nxt = np.empty_like(w)
+        for i, (b0, b1, b2, _, a1, a2) in enumerate(model.sos):
+            o = b0 * y + w[2 * i]
+            nxt[2 * i] = b1 * y - a1 * o + w[2 * i + 1]
+            nxt[2 * i + 1] = b2 * y - a2 * o
+            y = o
+        w = nxt
+    return out
+
+
+class BoundProblem:
+    """The bound's NLP for one case of ``n_periods`` control periods (module docstring).
+
+    Parameters
+    ----------
+    model : the plant in CasADi.
+    n_periods : control periods of the case (rows n_periods + 1).
+    x0 : the initial state (equilibrium coordinates).
+    limits : the constraints (:class:`Limits`, before :data:`CONSTRAINT_MARGIN`).
+    scale_run : an engine run of the case (passive's): the scale of every variable and of the cost.
+    max_iter : IPOPT's iteration limit per solve.
+    jit : compile the period map and its derivatives to C (gcc, about 4x faster Hessians); False:
+        CasADi's SX virtual machine.
+    """
+
+    def __init__(self, model: BoundModel, n_periods: int, x0: np.ndarray, limits: Limits, scale_run: RunResult,
+                 max_iter: int = 200, jit: bool = True) -> None:
+        self.model = model
+        self.n = n = int(n_periods)
+        params = model.params
+        va = params.valve
+        self.a_min, self.a_max = va.orifice_area_min, va.orifice_area_max
+        self.limits = limits
+        nc = model.n_carried
+        ref = carried_trajectory(model, scale_run)
+        floors = np.array([1e-4, 1e-3, 1e-4, 1e-3, 1e-4, 1e-3, 1e-5, 1e-4]
+                          + ([va.nominal_orifice_area] * 2 if model.lag else []) + [1e-3] * model.n_wk)
+        self.scale = np.maximum(np.max(np.abs(ref), axis=1), floors)
+        self.j_ref = max(float(np.sqrt(np.mean(_wk(model, scale_run) ** 2))), 1e-6)
+        xs = ca.MX.sym("xs", nc, n + 1)
+        v = ca.MX.sym("v", 2, n + 1)
+        road = ca.MX.sym("road", 2, n + 1)
+        scale = ca.DM(self.scale)
+        x = ca.repmat(scale, 1, n + 1) * xs
+        self.q_min = (self.a_min / self.a_max) ** 2
+        areas = self.a_min / ca.sqrt(v)  # v = (A_min / A)^2: the orifice's force is linear in it
+        step = _compiled(model.period_function(), jit).map(n, "serial")
+        x_next, out = step(x[:, :n], areas[:, :n], road[:, :n], road[:, 1:])
+        out = ca.horzcat(out, model.output_function()(x[:, n], areas[:, n], road[:, n]))
+        defects = (x_next - x[:, 1:]) / ca.repmat(scale, 1, n)
+        rows = n + 1
+        iw, it_l, it_r, is_l, is_r = (OUTPUTS.index(k) for k in ("wk_acc", "tire_l", "tire_r", "s_l", "s_r"))
+        static = params.static_tire_load_n
+        tire_lim = limits.tire_rms_ratio * (1.0 - CONSTRAINT_MARGIN) * static
+        travel_lim = limits.travel_ratio * (1.0 - CONSTRAINT_MARGIN) * params.strut.stroke_limit
+        cost = ca.sumsqr(out[iw, :]) / rows / self.j_ref**2
+        g_tire = ca.vertcat(ca.sumsqr(out[it_l, :]), ca.sumsqr(out[it_r, :])) / (rows * tire_lim**2)
+        g_travel = ca.vertcat(ca.vec(out[is_l, :]), ca.vec(out[is_r, :])) / travel_lim
+        g = ca.vertcat(ca.vec(defects), g_tire, g_travel)
+        z = ca.vertcat(ca.vec(xs), ca.vec(v))
+        self._n_defects = nc * n
+        self._lbg = np.concatenate([np.zeros(nc * n), [-np.inf, -np.inf], -np.ones(2 * rows)])
+        self._ubg = np.concatenate([np.zeros(nc * n), [1.0, 1.0], np.ones(2 * rows)])
+        lbx = np.full((nc, rows), -np.inf)
+        ubx = np.full((nc, rows), np.inf)
+        s0 = np.zeros(nc)
+        s0[:N_STATE] = x0
+        if model.lag:
+            s0[N_STATE:N_STATE + 2] = va.nominal_orifice_area
+        lbx[:, 0] = ubx[:, 0] = s0 / self.scale
+        self._lbx = np.concatenate([lbx.ravel(order="F"), np.full(2 * rows, self.q_min)])
+        self._ubx = np.concatenate([ubx.ravel(order="F"), np.ones(2 * rows)])
+        self._nc = nc
+        opts = {
+            "print_time": False,
+            "expand": not jit,
+            "ipopt.print_level": int(__import__("os").environ.get("BOUND_IPOPT_PRINT", "0")),
+            "ipopt.sb": "yes",
+            "ipopt.max_iter": int(max_iter),
+            "ipopt.tol": 1e-8,
+            "ipopt.acceptable_tol": 1e-6,
+            "ipopt.acceptable_iter": 5,
+            "ipopt.linear_solver": "mumps",
+            "ipopt.mu_strategy": "adaptive",
+            "ipopt.bound_relax_factor": 0.0,
+        }
+        self.solver = ca.nlpsol("bound", "ipopt", {"x": z, "p": ca.vec(road), "f": cost, "g": g}, opts)
+        self._outputs = ca.Function("outputs", [z, ca.vec(road)], [out])
+
+    def initial_guess(self, result: RunResult) -> np.ndarray:
+        """The decision vector of an engine run of the case (its carried states and commanded areas)."""
+        traj = carried_trajectory(self.model, result) / self.scale[:, None]
+        cmd = np.vstack([result["cmd_area_l"], result["cmd_area_r"]])
+        v = np.clip((self.a_min / cmd) ** 2, self.q_min, 1.0)
+        return np.concatenate([traj.ravel(order="F"), v.ravel(order="F")])
+
+    def areas_of(self, z: np.ndarray) -> np.ndarray:
+        """The commanded areas ((n + 1, 2) [m^2], clipped onto the box) of a decision vector."""
+        v = np.asarray(z[self._nc * (self.n + 1):]).reshape((2, self.n + 1), order="F")
+        v = np.clip(v, self.q_min, 1.0)
+        return np.ascontiguousarray(np.clip(self.a_min / np.sqrt(v), self.a_min, self.a_max).T)
+
+    def predict(self, z: np.ndarray, road: np.ndarray) -> tuple[float, Limits]:
+        """The model's J [m/s^2] and limits along decision vector ``z`` (its own states)."""
+        out = np.array(self._outputs(z, road.ravel(order="F")))
+        static = self.model.params.static_tire_load_n
+        rows = self.n + 1
+        j = float(np.sqrt(np.sum(out[OUTPUTS.index("wk_acc")] ** 2) / rows))
+        tire = max(float(np.sqrt(np.sum(out[OUTPUTS.index(k)] ** 2) / rows)) for k in ("tire_l", "tire_r")) / static
+        travel = float(np.max(np.abs(out[[OUTPUTS.index("s_l"), OUTPUTS.index("s_r")]])))
+        return j, Limits(tire, travel / self.model.params.strut.stroke_limit)
+
+    def solve(self, start: str, guess: RunResult, road: np.ndarray) -> Solution:
+        """Solve from the engine run ``guess``; ``road`` (2, n + 1) the absolute heights [m]."""
+        z0 = self.initial_guess(guess)
+        p = road.ravel(order="F")
+        t0 = time.perf_counter()
+        sol = self.solver(x0=z0, p=p, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg, ubg=self._ubg)
+        wall = time.perf_counter() - t0
+        stats = self.solver.stats()
+        status = str(stats.get("return_status", "unknown"))
+        z = np.array(sol["x"]).ravel()
+        finite = bool(np.all(np.isfinite(z)))
+        j, lim = self.predict(z, road) if finite else (float("nan"), Limits(float("nan"), float("nan")))
+        return Solution(start=start, status=status, success=finite and status in _OK_STATUSES,
+                        iterations=int(stats.get("iter_count", -1)), wall_s=wall,
+                        areas=self.areas_of(z) if finite else np.empty((0, 2)), predicted_j=j, predicted_limits=lim)
+
+
+def _compiled(period: ca.Function, jit: bool) -> ca.Function:
+    """``period``, compiled to C with its first and second derivatives when ``jit`` (the sources and
+    libraries in a temporary folder; CasADi removes them when the process ends, the empty folder stays)."""
+    if not jit:
+        return period
+    import tempfile
+
+    directory = tempfile.mkdtemp(prefix="susp_ros_bound_jit_")  # CasADi removes its files, not the folder
+    jo = {"jit": True, "compiler": "shell", "jit_cleanup": True, "jit_temp_suffix": True,
+          "jit_options": {"flags": ["-O1"], "verbose": False, "directory": directory + "/"}}
+    opts = dict(jo, der_options=dict(jo, der_options=jo))
+    ins = [ca.SX.sym(period.name_in(i), period.sparsity_in(i)) for i in range(period.n_in())]
+    return ca.Function("period_c", ins, period(*ins), list(period.name_in()), list(period.name_out()), opts)
+
+
+def _wk(model: BoundModel, result: RunResult) -> np.ndarray:
+    """The Wk-weighted body acceleration along an engine run (the model's filter, from rest)."""
+    from scipy import signal
+
+    return signal.sosfilt(model.sos, result["ddz_b"])

@@ -1,0 +1,88 @@
+"""``python -m susp_ros.bound`` on a short case: the bound is no worse than passive and than every law
+that keeps its constraints; the replayed sequence is finite, inside the area box, and is what sim
+replays; a case IPOPT cannot solve is one line and exit 2."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from helpers import assert_one_line_error, run_cli
+
+from susp_ros.control.replay import check_commands, read_commands
+from susp_ros.model.params import load_params, with_overrides
+
+#: the bump 20 ms after the start, 0.2 s of run: 200 periods
+CASE = ["--scenario", "same_time", "--set", "road.first_bump_time=0.02", "--duration", "0.2"]
+
+
+@pytest.fixture(scope="module")
+def bound_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("bound")
+    out = {"csv": d / "b.csv", "json": d / "b.json", "cmd": d / "b_cmd.csv"}
+    done = run_cli("susp_ros.bound", *CASE, "--csv", str(out["csv"]), "--metrics-json", str(out["json"]),
+                   "--commands-out", str(out["cmd"]), timeout=900)
+    assert done.returncode == 0, done.stderr
+    return out, done
+
+
+def test_bound_is_below_passive_and_every_law_that_keeps_the_constraints(bound_run):
+    out, done = bound_run
+    doc = json.loads(out["json"].read_text())
+    b = doc["bound"]
+    assert doc["run"]["controller"] == "bound"
+    assert b["j_bound"] == doc["wk_rms_body_acceleration"]  # the reported metrics are the replay's
+    assert b["j_bound"] < b["j_passive"] * 0.99  # the bump leaves room: the optimiser must find some
+    for name, law in b["laws"].items():
+        if law["keeps_constraints"]:
+            assert b["j_bound"] <= law["j"] * (1 + 1e-9), name
+            assert law["gap_closure"] <= 1.0 + 1e-9, name
+    assert b["laws"]["passive"]["gap_closure"] == 0.0
+    # the replay keeps passive's limits
+    assert doc["dynamic_tire_load_rms_ratio"]["max"] <= b["limits"]["tire_rms_ratio"] * (1 + 1e-9)
+    assert doc["peak_strut_travel_ratio"] <= b["limits"]["travel_ratio"] * (1 + 1e-9)
+    ok = [s for s in b["starts"] if s["status"] == "Solve_Succeeded"]
+    assert ok, b["starts"]
+    for s in ok:  # the optimiser's prediction is the engine's replay, to the smoothing's effect
+        assert abs(s["prediction_error"]) < 1e-4 * s["replayed_j"], s
+    assert "J predicted" in done.stderr and "prediction - replay" in done.stderr
+
+
+def test_the_sequence_is_finite_in_the_box_and_sim_replays_it(bound_run, tmp_path):
+    out, _ = bound_run
+    params = load_params()
+    cols = read_commands(out["cmd"])
+    areas = check_commands(cols, params, 200)  # in the box, one per period (InputError otherwise)
+    assert np.all(np.isfinite(areas))
+    assert np.all(areas >= params.valve.orifice_area_min) and np.all(areas <= params.valve.orifice_area_max)
+    data = np.loadtxt(out["csv"], delimiter=",", skiprows=1)
+    assert data.shape[0] == 201 and np.all(np.isfinite(data))
+    header = out["csv"].read_text().splitlines()[0].split(",")
+    np.testing.assert_array_equal(data[:, header.index("cmd_area_l")], cols["area_l"])
+    replay = tmp_path / "r.json"
+    done = run_cli("susp_ros.sim", *CASE, "--commands", str(out["cmd"]), "--metrics-json", str(replay))
+    assert done.returncode == 0, done.stderr
+    doc = json.loads(out["json"].read_text())
+    assert json.loads(replay.read_text())["wk_rms_body_acceleration"] == pytest.approx(
+        doc["bound"]["j_bound"], rel=1e-12)
+
+
+def test_a_case_ipopt_cannot_solve_is_one_line_and_exit_2(tmp_path):
+    out = tmp_path / "never.json"
+    done = run_cli("susp_ros.bound", *CASE, "--starts", "passive", "--max-iter", "1", "--metrics-json", str(out),
+                   timeout=600)
+    assert_one_line_error(done, "IPOPT found no solution", "Maximum_Iterations_Exceeded")
+    assert done.returncode == 2 and not out.exists()
+
+
+def test_bad_requests_are_refused(tmp_path):
+    for extra, needle in ((["--set", "sim.control_rate=200"], "needs >= 400 Hz"),
+                          (["--set", "valve.friction_model=reynolds"], "valve.friction_model"),
+                          (["--scenario", "nowhere"], "nowhere"),
+                          (["--csv", str(tmp_path / "x.csv"), "--commands-out", str(tmp_path / "x.csv")], "same file")):
+        done = run_cli("susp_ros.bound", *CASE, *extra)
+        assert_one_line_error(done, needle)
+        assert done.returncode == 2
+    assert not list(tmp_path.iterdir())
+    assert with_overrides(load_params(), {"sim.control_rate": 500.0}).sim.control_rate == 500.0
