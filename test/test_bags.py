@@ -16,7 +16,7 @@ from susp_ros.apps.bags import main
 from susp_ros.apps.sim import csv_text
 from susp_ros.bag.series import EXPORT_COLUMNS, read_frame
 from susp_ros.engine.experiment import run
-from susp_ros.model.layout import CSV_COLUMNS
+from susp_ros.model.layout import CSV_COLUMNS, SIM_CSV_COLUMNS
 from susp_ros.model.params import load_params
 
 RESOURCES = Path(__file__).with_name("resources")
@@ -66,10 +66,10 @@ def test_export_of_a_lockstep_bag_is_sim_csv_of_the_same_case(tmp_path, capsys):
     code, _, err = _run(capsys, "export", str(FROZEN), "--csv", str(out))
     assert code == 0 and f"wrote {out} ({len(offline)} rows" in err
     exported = pd.read_csv(out)
-    assert list(exported.columns) == [*CSV_COLUMNS, "area_cmd_l", "area_cmd_r"]
+    assert list(exported.columns) == list(SIM_CSV_COLUMNS)  # sim --csv's columns, in its order
     np.testing.assert_allclose(exported[list(CSV_COLUMNS)].to_numpy(), offline[list(CSV_COLUMNS)].to_numpy(),
                                rtol=1e-9, atol=1e-9)
-    np.testing.assert_allclose(exported[["area_cmd_l", "area_cmd_r"]].to_numpy(),
+    np.testing.assert_allclose(exported[["cmd_area_l", "cmd_area_r"]].to_numpy(),
                                offline[["area_l", "area_r"]].to_numpy(), rtol=1e-9, atol=0)
     frame = read_frame(FROZEN)  # the documented Python entry: the same table
     assert list(frame.columns) == list(EXPORT_COLUMNS)

@@ -6,7 +6,7 @@ QoS), then the bag's label: run, status, scenario, controller, mode, the sim tim
 
 ``python -m susp_ros.bags export BAG (--csv FILE | --parquet FILE) [--topics TOPIC ...]`` writes
 one row per recorded plant state with the columns of ``python -m susp_ros.sim --csv`` plus the
-commanded areas (``area_cmd_l``, ``area_cmd_r``; :func:`susp_ros.bag.series.read_frame` gives
+commanded areas (``cmd_area_l``, ``cmd_area_r``; :func:`susp_ros.bag.series.read_frame` gives
 the same as a pandas DataFrame); with ``--topics``, those topics instead as one long table (a row
 per numeric field of each message: topic, log_time_ns, sequence, field, value).
 

@@ -35,18 +35,13 @@ from susp_ros.apps.cli import (
 from susp_ros.control import CONTROLLERS
 from susp_ros.control.replay import ReplayController, check_commands, read_commands
 from susp_ros.engine.experiment import run
-from susp_ros.engine.period import CSV_COLUMNS, RunResult
+from susp_ros.engine.period import RunResult
 from susp_ros.engine.study import parse_sets
 from susp_ros.files import check_writable, write_atomic
+from susp_ros.model.layout import SIM_CSV_COLUMNS
 from susp_ros.model.params import load_params, with_overrides
 from susp_ros.model.rules import check_duration
 from susp_ros.model.scenarios import make_road, road_warnings
-
-#: The columns of sim's CSV: :data:`CSV_COLUMNS` with the commanded areas (``cmd_area_l``,
-#: ``cmd_area_r``) after the applied ones (``area_l``, ``area_r``; they differ when the valve lags).
-SIM_CSV_COLUMNS = tuple(
-    name for col in CSV_COLUMNS for name in ((col, "cmd_area_l", "cmd_area_r") if col == "area_r" else (col,))
-)
 
 
 def csv_text(result: RunResult) -> str:

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from susp_ros.bag.reader import Bag, BagError, read_bag
-from susp_ros.model.layout import CSV_COLUMNS, ROW_COLUMNS, STATE_NAMES
+from susp_ros.model.layout import COMMAND_COLUMNS, ROW_COLUMNS, SIM_CSV_COLUMNS, STATE_NAMES
 from susp_ros.wire import topics as tp
 from susp_ros.wire.decode import road_from_msg, stamp_ns
 
@@ -61,9 +61,9 @@ _FIELDS = {
     tp.ACCUMULATOR_RIGHT.name: (("p_r",), lambda m: [m.fluid_pressure]),
 }
 _ROAD_FIELDS = ("z_lr", "z_rr")
-_COMMAND_FIELDS = ("area_cmd_l", "area_cmd_r")  # the controller's commanded areas [m^2] (before clamping)
+_COMMAND_FIELDS = COMMAND_COLUMNS  # the controller's commanded areas [m^2] (before clamping)
 #: The columns of :func:`export_columns` / :func:`read_frame`: ``sim --csv``'s, then the commanded areas.
-EXPORT_COLUMNS = (*CSV_COLUMNS, *_COMMAND_FIELDS)
+EXPORT_COLUMNS = SIM_CSV_COLUMNS
 _REQUIRED = (tp.JOINT_STATES.name, tp.BODY_ACCEL.name, tp.STRUTS.name, tp.ORIFICE_APPLIED.name)
 
 

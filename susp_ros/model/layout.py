@@ -131,3 +131,13 @@ CSV_COLUMNS = (
     "f_l",
     "f_r",
 )
+
+#: The commanded orifice areas [m^2], what the law asked of the valve (``area_l``, ``area_r`` are
+#: the areas the valve has: they differ when it lags).
+COMMAND_COLUMNS = ("cmd_area_l", "cmd_area_r")
+
+#: The columns of ``sim --csv`` and of a bag's export (``python -m susp_ros.bags export``):
+#: :data:`CSV_COLUMNS` with :data:`COMMAND_COLUMNS` after the applied areas.
+SIM_CSV_COLUMNS = tuple(
+    name for col in CSV_COLUMNS for name in ((col, *COMMAND_COLUMNS) if col == "area_r" else (col,))
+)
