@@ -88,7 +88,7 @@ def quick_run(tmp_path_factory):
         env=cli_env(),
         capture_output=True,
         text=True,
-        timeout=300,
+        timeout=900,  # a smoke run, not a timing: a slow or loaded host must not fail it
     )
     wall = time.monotonic() - t0
     assert proc.returncode == 0, proc.stdout + proc.stderr
