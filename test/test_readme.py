@@ -34,6 +34,7 @@ from susp_ros.bag.reader import read_bag
 from susp_ros.bag.series import bag_columns
 from susp_ros.engine.experiment import run
 from susp_ros.engine.period import CSV_COLUMNS
+from susp_ros.model.layout import SIM_CSV_COLUMNS
 from susp_ros.model.params import load_params
 from susp_ros.ros.runtime.env import LOOPBACK_PROFILE, RMW, ros_env
 from susp_ros.ros.spec import check_request
@@ -116,7 +117,8 @@ def _close(a: float, b: float) -> bool:
 def test_readme_single_runs_give_the_reference_results(tmp_path):
     """The README's single offline run and single recorded ROS run, from a directory outside the
     repository: the offline metrics equal the reference results the README's table is made from,
-    and the bag holds the whole run, labelled complete."""
+    and the bag holds the whole run, labelled complete; its info names the topics and its export
+    has sim's columns and one row per recorded state."""
     env = cli_env({"ROS_DOMAIN_ID": str(next_domain())})
     commands = _python_commands()
     assert any("susp_ros.sim" in c for c in commands) and any("susp_ros.run" in c for c in commands)
@@ -124,6 +126,17 @@ def test_readme_single_runs_give_the_reference_results(tmp_path):
         done = _run(command, tmp_path, env)
         assert done.returncode == 0, (command, done.stderr[-3000:])
         argv = shlex.split(command)
+        if argv[2] == "susp_ros.bags":  # the recorded run's tools, on the bag the run line wrote
+            if argv[3] == "info":
+                out = done.stdout
+                assert "/suspension/joint_states" in out and "scenario: different_time" in out, out
+            else:
+                exported = tmp_path / argv[argv.index("--csv") + 1]
+                with open(exported, newline="") as fh:
+                    rows = list(csv.DictReader(fh))
+                assert list(rows[0]) == list(SIM_CSV_COLUMNS)
+                assert len(rows) == len(read_bag(tmp_path / argv[4])["/suspension/joint_states"])
+            continue
         opts = dict(zip(argv[3::2], argv[4::2], strict=False))
         scenario, controller = opts["--scenario"], opts["--controller"]
         if argv[2] == "susp_ros.sim":
