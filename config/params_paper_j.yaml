@@ -66,6 +66,10 @@
       groundhook_gain: 1.0e5     # c_gnd [N s/m] per strut (groundhook / hybrid)
       hybrid_alpha: 0.5          # [-] blend: 1 = pure skyhook, 0 = pure groundhook
       shadd_alpha: 12.566        # [rad/s] Mixed SH-ADD switching frequency, 2 pi 2 Hz: above the body modes, below wheel hop
+      # preview_lqr (susp_ros/control/preview.py): LQR on the linearized model with the road ahead known
+      preview_horizon: 0.25      # h [s] road ahead under both tires the law reads; 0 = no preview (0-2)
+      preview_q: [1.0, 1.0, 157179000.0, 0.269189, 0.269189]  # weights as q, for preview_lqr
+      preview_r: [1.0, 100.0]    # weights as r, for preview_lqr
       # bounded_hybrid (susp_ros/control/bounded_hybrid.py); set by
       # python -m susp_ros.tune --controller bounded_hybrid (same objective as the LQR weights).
       bh_passive_scale: 5.15382      # beta [-], multiple of the passive orifice force; tuned

@@ -13,6 +13,7 @@ from susp_ros.control.baselines import (
 from susp_ros.control.bounded_hybrid import BoundedHybridController
 from susp_ros.control.fl_lqr import FlLqrController
 from susp_ros.control.knee_hybrid import KneeHybridController
+from susp_ros.control.preview import PreviewLqrController
 from susp_ros.errors import InputError
 from susp_ros.model.params import Params
 from susp_ros.model.plant import Plant
@@ -27,6 +28,7 @@ CONTROLLERS: dict[str, type[Controller]] = {
     "bounded_hybrid": BoundedHybridController,
     "shadd": MixedShAddController,
     "knee_hybrid": KneeHybridController,
+    "preview_lqr": PreviewLqrController,
 }
 
 

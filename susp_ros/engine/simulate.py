@@ -6,6 +6,10 @@ kernel (the built-in laws, :func:`.fastloop.supports`) run in the compiled loop 
 :mod:`.fastloop`, with the same numbers and no Python call per period; any other controller (one a user
 writes in Python) is asked for its command here, once per period. ``engine="python"``
 runs this loop for every controller.
+
+A controller that reads the road ahead says how far with ``road_ahead_periods`` = N > 0; its
+``command`` then gets ``road_ahead`` = (z_lr, z_rr), the road heights [m] at t_k, t_k + T, ...,
+t_k + N T (past the run's end, the scenario's road), and nothing of the road beyond.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ from susp_ros.engine.fastloop import simulate_fast, supports
 from susp_ros.engine.period import RunResult, check_duration_s
 from susp_ros.engine.stepper import measured, run_result, start_run
 from susp_ros.model.plant import Plant
+from susp_ros.model.road import road_on_grid
 
 ENGINES = ("auto", "python", "compiled")
 
@@ -60,8 +65,14 @@ def simulate(
     stepper, times, zl, zr, s, data = start_run(plant, road, duration_s, x0)
     n_steps = len(times) - 1
     every = max(1, n_steps // 100)
+    ahead = int(getattr(controller, "road_ahead_periods", 0))
+    if ahead > 0:  # the road past the run's end is the scenario's road
+        zl_ahead, zr_ahead = road_on_grid(road, np.arange(n_steps + 1 + ahead) * plant.period_s)
     for k in range(n_steps + 1):
-        cmd = controller.command(measured(s))
+        if ahead > 0:
+            cmd = controller.command(measured(s), road_ahead=(zl_ahead[k:k + ahead + 1], zr_ahead[k:k + ahead + 1]))
+        else:
+            cmd = controller.command(measured(s))
         j = min(k + 1, n_steps)
         s, _ = stepper.advance(
             k, times[k], s, cmd.areas_m2, cmd.fallback, (zl[k], zr[k]), (zl[j], zr[j]), k == n_steps, data[k]

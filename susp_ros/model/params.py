@@ -304,6 +304,15 @@ class ControlParams(_Group):
     shadd_alpha: float = _f(
         _POS, "Mixed SH-ADD switching frequency alpha: skyhook where |z''| <= alpha |z'|, ADD above", "rad/s"
     )
+    preview_horizon: float = _f(
+        Rule.between(0.0, 2.0),
+        "preview_lqr: how far ahead the law reads the road under both tires (0 = its no-preview form)",
+        "s",
+    )
+    preview_q: tuple = _f(
+        Rule.list_of(5, _NONNEG), "preview_lqr output weights (z_b, theta, mean deflection, wheel acc l, r)", ""
+    )
+    preview_r: tuple = _f(Rule.list_of(2, _POS), "preview_lqr input weights (nu1, nu2)", "")
 
 
 _GROUPS: dict[str, type] = {
