@@ -24,6 +24,7 @@ _COMPILED_SOURCES = (
     "engine/stepper.py",
     "engine/fastloop.py",
     "control/kernels.py",
+    "control/preview.py",
 )
 
 

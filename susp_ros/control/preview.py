@@ -24,10 +24,12 @@ discrete gain: its no-preview form.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+from numba import njit
 
 from susp_ros.control import kernels
 from susp_ros.control.base import Command, Controller
@@ -174,6 +176,37 @@ def augmented_system(params: Params, q, r, epsilon: float, horizon_s: float, per
     return Aa, Ba, Qa, sm["R"], Na
 
 
+@njit(cache=True, error_model="numpy")
+def preview_inputs(x: np.ndarray, gain: np.ndarray, road_left: np.ndarray, road_right: np.ndarray,
+                   zl: np.ndarray, zr: np.ndarray) -> tuple:
+    """nu = -K_x x - sum_j (K_l,j z_lr,j + K_r,j z_rr,j) [m/s^2, rad/s^2], and whether the road was used:
+    a road ahead that is not finite throughout is not (the no-preview form, nu = -K_x x)."""
+    nu1, nu2 = kernels.state_feedback(x, gain)
+    n = zl.shape[0]
+    for j in range(n):
+        if not (math.isfinite(zl[j]) and math.isfinite(zr[j])):
+            return nu1, nu2, False
+    s0 = 0.0
+    s1 = 0.0
+    for j in range(n):
+        s0 += road_left[0, j] * zl[j] + road_right[0, j] * zr[j]
+        s1 += road_left[1, j] * zl[j] + road_right[1, j] * zr[j]
+    return nu1 - s0, nu2 - s1, True
+
+
+@njit(cache=True, error_model="numpy")
+def preview_command(x: np.ndarray, c: np.ndarray, kp: np.ndarray, gain: np.ndarray, road_left: np.ndarray,
+                    road_right: np.ndarray, zl: np.ndarray, zr: np.ndarray) -> tuple:
+    """(A_l, A_r, u1, u2) of preview_lqr at a finite state ``x`` with the road ahead (zl, zr):
+    :func:`preview_inputs`, then fl_lqr's decoupling and inverter (:mod:`.kernels`)."""
+    nu1, nu2, _ = preview_inputs(x, gain, road_left, road_right, zl, zr)
+    fd_l, fd_r = kernels.decoupling_demand(x, nu1, nu2, c)
+    fd_l, fd_r = kernels.inverter_forces(kernels.KIND_FL_LQR, x, fd_l, fd_r, c, kp)
+    a_l, a_r = kernels.areas_for_forces(x, fd_l, fd_r, c, kp)
+    u1, u2 = u_pair(x, a_l, a_r, c)
+    return a_l, a_r, u1, u2
+
+
 class PreviewLqrController(Controller):
     """Preview LQR on the exactly linearized model: the measured state and the road ahead up to
     ``control.preview_horizon``, then :mod:`.fl_lqr`'s decoupling and inverter.
@@ -199,15 +232,29 @@ class PreviewLqrController(Controller):
         return self.design.periods_ahead
 
     def virtual_inputs(self, x: np.ndarray, road_ahead=None) -> tuple[float, float]:
-        """nu = -K_x x - (road ahead's part) [m/s^2, rad/s^2]; the state part alone without ``road_ahead``."""
-        nu1, nu2 = kernels.state_feedback(x, self.gain)
-        if road_ahead is not None and self.road_ahead_periods > 0:
-            zl, zr = road_ahead
-            d = self.design
-            w = d.road_left @ zl + d.road_right @ zr
-            nu1 -= float(w[0])
-            nu2 -= float(w[1])
+        """nu [m/s^2, rad/s^2] at state ``x`` with the road ahead (:meth:`command`); -K_x x without it."""
+        x = np.ascontiguousarray(x, dtype=float)
+        road = self._road(road_ahead)
+        if road is None:
+            return kernels.state_feedback(x, self.gain)
+        d = self.design
+        nu1, nu2, _ = preview_inputs(x, self.gain, d.road_left, d.road_right, road[0], road[1])
         return nu1, nu2
+
+    def _road(self, road_ahead):
+        """The road ahead as two contiguous float arrays of N + 1, or None (none given, none used,
+        or not of that shape)."""
+        if road_ahead is None or self.road_ahead_periods == 0:
+            return None
+        n = self.road_ahead_periods + 1
+        zl, zr = road_ahead
+        if not (isinstance(zl, np.ndarray) and zl.dtype == np.float64 and zl.flags.c_contiguous):
+            zl = np.ascontiguousarray(zl, dtype=np.float64)
+        if not (isinstance(zr, np.ndarray) and zr.dtype == np.float64 and zr.flags.c_contiguous):
+            zr = np.ascontiguousarray(zr, dtype=np.float64)
+        if zl.shape != (n,) or zr.shape != (n,):
+            return None
+        return zl, zr
 
     def command(self, x: np.ndarray, road_ahead: tuple[np.ndarray, np.ndarray] | None = None) -> Command:
         """Command for state ``x`` and the road ahead: ``road_ahead`` = (z_lr, z_rr) [m], each
@@ -219,19 +266,10 @@ class PreviewLqrController(Controller):
             self.nonfinite_states += 1
             return self.passive_command()
         x = np.ascontiguousarray(x)
-        if road_ahead is not None:
-            n = self.road_ahead_periods + 1
-            zl = np.asarray(road_ahead[0], dtype=float)
-            zr = np.asarray(road_ahead[1], dtype=float)
-            if zl.shape != (n,) or zr.shape != (n,) or not (np.all(np.isfinite(zl)) and np.all(np.isfinite(zr))):
-                road_ahead = None
-            else:
-                road_ahead = (zl, zr)
-        if road_ahead is None or self.road_ahead_periods == 0:
+        road = self._road(road_ahead)
+        if road is None:
             a_l, a_r, u1, u2 = kernels.command(kernels.KIND_FL_LQR, x, self.c, self.kp, self.gain)
-            return Command((a_l, a_r), (u1, u2))
-        nu1, nu2 = self.virtual_inputs(x, road_ahead)
-        fd_l, fd_r = kernels.decoupling_demand(x, nu1, nu2, self.c)
-        fd_l, fd_r = kernels.inverter_forces(kernels.KIND_FL_LQR, x, fd_l, fd_r, self.c, self.kp)
-        a_l, a_r = kernels.areas_for_forces(x, fd_l, fd_r, self.c, self.kp)
-        return Command((a_l, a_r), u_pair(x, a_l, a_r, self.c))
+        else:
+            d = self.design
+            a_l, a_r, u1, u2 = preview_command(x, self.c, self.kp, self.gain, d.road_left, d.road_right, *road)
+        return Command((a_l, a_r), (u1, u2))
