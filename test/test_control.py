@@ -237,7 +237,8 @@ def test_slots_number_a_names_tuple_and_refuse_a_name_given_twice():
         slots(("a", "b", "c", "b"))
 
 
-@pytest.mark.parametrize("name", list(CONTROLLERS))
+# a law that reads the road ahead (preview_lqr) runs in the Python loop: no compiled-loop kernel
+@pytest.mark.parametrize("name", [n for n in CONTROLLERS if not hasattr(CONTROLLERS[n], "road_ahead_periods")])
 def test_each_law_runs_the_kernel_kind_of_its_name(params, plant, name):
     kernel = make_controller(name, params, plant).kernel
     assert kernel is not None and kernels.KIND_NAMES[kernel.kind] == name

@@ -89,7 +89,8 @@ def test_python_loop_matches_the_independent_model(params, plant, engine):
     assert result.controller == ctl.name and result.error is None
 
 
-@pytest.mark.parametrize("name", sorted(CONTROLLERS))
+# a law that reads the road ahead (preview_lqr) runs in the Python loop: no compiled-loop kernel
+@pytest.mark.parametrize("name", sorted(n for n in CONTROLLERS if not hasattr(CONTROLLERS[n], "road_ahead_periods")))
 def test_a_controller_runs_its_own_kernel_with_its_laws_numbers(params, plant, name):
     """``command`` dispatches to the compiled kernel; the law's own Python methods give the same
     numbers at the states of a run (what the compiled loop runs is the class's law)."""
