@@ -68,8 +68,10 @@
       shadd_alpha: 12.566        # [rad/s] Mixed SH-ADD switching frequency, 2 pi 2 Hz: above the body modes, below wheel hop
       # preview_lqr (susp_ros/control/preview.py): LQR on the linearized model with the road ahead known
       preview_horizon: 0.25      # h [s] road ahead under both tires the law reads; 0 = no preview (0-2)
-      preview_q: [1.0, 1.0, 157179000.0, 0.269189, 0.269189]  # weights as q, for preview_lqr
-      preview_r: [1.0, 100.0]    # weights as r, for preview_lqr
+      # preview_q, preview_r: weights as q and r, for preview_lqr; chosen from 5 random draws of
+      # tune's log-weight box on 4 ISO 8608 cases (C, D at 15 m/s, 9 and 15 t) and the bumps, at h = 0.25 s
+      preview_q: [4246.03, 11.8123, 1678.43, 0.00166238, 0.00166238]  # on (z_b, theta, mean deflection, wheel acc l, r)
+      preview_r: [1.0, 0.112009]  # on (nu1, nu2)
       # bounded_hybrid (susp_ros/control/bounded_hybrid.py); set by
       # python -m susp_ros.tune --controller bounded_hybrid (same objective as the LQR weights).
       bh_passive_scale: 5.15382      # beta [-], multiple of the passive orifice force; tuned
