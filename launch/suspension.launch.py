@@ -35,7 +35,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from launch import LaunchDescription
-from susp_ros.control import CONTROLLERS
+from susp_ros.control import ROS_CONTROLLERS
 from susp_ros.ros.runtime.node_main import SHUTDOWN_ACK_WAIT_S
 from susp_ros.ros.runtime.parameters import check_params_files
 from susp_ros.ros.spec import check_request, composed_flag, graph_processes, graph_spec
@@ -43,7 +43,7 @@ from susp_ros.wire.conventions import NO_BAG, new_run_id
 
 ARGUMENTS = (
     ("scenario", "different_time", "road: same_time | different_time | iso8608:<A-H>:<seed>[:tracks] | step:<h_m>"),
-    ("controller", "fl_lqr", f"control law: {' | '.join(CONTROLLERS)} | external (no controller node: your own "
+    ("controller", "fl_lqr", f"control law: {' | '.join(ROS_CONTROLLERS)} | external (no controller node: your own "
      "node publishes /suspension/orifice/command, docs/controller.md)"),
     ("mode", "lockstep", "lockstep (sim time, deterministic) | realtime (wall-clock timer at sim.control_rate)"),
     ("duration", "0.0", "run length [s] of sim time; 0 = road.duration of the params file"),

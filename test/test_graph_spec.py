@@ -323,3 +323,27 @@ def test_launch_file_checks_every_argument_before_any_node_and_ends_on_a_node_fa
         module._ended("controller", Exited(), LaunchContext())
     Exited.returncode = 0
     assert module._ended("road", Exited(), LaunchContext()) is None
+
+
+def test_a_law_that_reads_the_road_ahead_is_refused_by_the_graph_not_run_without_it():
+    """The ROS controller node does not receive the road ahead: the graph (run, launch, the node's own
+    parameter rule) refuses such a law in one line instead of running its no-preview form under its name."""
+    from susp_ros.control import CONTROLLERS, OFFLINE_ONLY, ROS_CONTROLLERS
+    from susp_ros.model.params import load_params
+    from susp_ros.ros.nodes.controller import NODE_PARAMS
+    from susp_ros.ros.spec import check_request
+
+    assert OFFLINE_ONLY and all(getattr(CONTROLLERS[name], "road_ahead_periods", None) is not None
+                                for name in OFFLINE_ONLY)
+    assert set(ROS_CONTROLLERS) | set(OFFLINE_ONLY) == set(CONTROLLERS)
+    for name in OFFLINE_ONLY:
+        with pytest.raises(InputError, match=f"controller: '{name}' reads the road ahead") as err:
+            check_request(load_params(), "same_time", name, prefix="--")
+        assert "\n" not in str(err.value)
+        with pytest.raises(InputError, match="controller: "):
+            graph_spec("same_time", name)
+        rule = next(p for p in NODE_PARAMS if p.name == "controller_type").rule
+        with pytest.raises(InputError):
+            rule.check("controller_type", name)
+    for name in ROS_CONTROLLERS:
+        rule.check("controller_type", name)

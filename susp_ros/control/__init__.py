@@ -32,6 +32,23 @@ CONTROLLERS: dict[str, type[Controller]] = {
 }
 
 
+#: The laws that read the road ahead (``road_ahead_periods`` > 0): the offline engine hands it to
+#: them; the ROS controller node does not receive it yet, so the graph refuses them rather than
+#: run their no-preview form under their name.
+OFFLINE_ONLY: tuple[str, ...] = ("preview_lqr",)
+
+#: The laws the ROS controller node runs.
+ROS_CONTROLLERS: tuple[str, ...] = tuple(name for name in CONTROLLERS if name not in OFFLINE_ONLY)
+
+
+def check_ros_controller(name: object, key: str = "controller_type") -> None:
+    """Refuse a law the ROS graph cannot run as itself (one line naming ``key``): an unknown name,
+    or one of :data:`OFFLINE_ONLY`."""
+    if isinstance(name, str) and name in OFFLINE_ONLY:
+        raise InputError(f"{key}: {name!r} reads the road ahead, which the ROS controller node does not receive "
+                         f"yet; run it offline (python -m susp_ros.sim --controller {name})")
+
+
 def make_controller(name: str, params: Params, plant: Plant | None = None) -> Controller:
     """Controller ``name`` (one of :data:`CONTROLLERS`) for ``params``; InputError for another name."""
     try:
@@ -41,4 +58,5 @@ def make_controller(name: str, params: Params, plant: Plant | None = None) -> Co
     return cls(params, plant)
 
 
-__all__ = ["CONTROLLERS", "Command", "Controller", "make_controller"]
+__all__ = ["CONTROLLERS", "OFFLINE_ONLY", "ROS_CONTROLLERS", "Command", "Controller", "check_ros_controller",
+           "make_controller"]

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from susp_ros.control import CONTROLLERS
+from susp_ros.control import ROS_CONTROLLERS, check_ros_controller
 from susp_ros.errors import InputError, UserError
 from susp_ros.files import check_new_dir
 from susp_ros.model.params import Params
@@ -46,7 +46,7 @@ LOOKAHEAD = {"lockstep": 20, "realtime": 50}
 TELEMETRY_RATE_HZ = 100.0
 #: What a run's controller may be: a control law of the package's controller node, or
 #: :data:`~susp_ros.wire.conventions.EXTERNAL` (no controller node: the user's own node commands).
-CONTROLLER_CHOICES = (*CONTROLLERS, EXTERNAL)
+CONTROLLER_CHOICES = (*ROS_CONTROLLERS, EXTERNAL)
 
 
 @dataclass(frozen=True)
@@ -127,6 +127,7 @@ def check_request(
         One line naming the argument and the rule (a :class:`UserError` for the bag folder).
     """
     Rule.one_of(MODES).check(f"{prefix}mode", mode)
+    check_ros_controller(controller, f"{prefix}controller")
     Rule.one_of(CONTROLLER_CHOICES).check(f"{prefix}controller", controller)
     Rule.one_of(CPU_MODES).check(f"{prefix}cpus", cpus)
     Rule.one_of(CLOCKS).check(f"{prefix}clock", clock)
@@ -186,6 +187,7 @@ def graph_spec(
         raise InputError(f"scenario: must be a non-empty string (got {scenario!r})")
     if not isinstance(controller, str) or not controller:
         raise InputError(f"controller: must be a non-empty string (got {controller!r})")
+    check_ros_controller(controller, "controller")
     Rule.one_of(CONTROLLER_CHOICES).check("controller", controller)
     Rule.one_of(CPU_MODES).check("cpus", cpus)
     Rule.one_of(CLOCKS).check("clock", clock)

@@ -1,6 +1,6 @@
 """Controller node: state in (joint_states), orifice command out, stamped with the state's time.
 
-``controller_type`` picks the law (one of :data:`susp_ros.control.CONTROLLERS`); it is fixed
+``controller_type`` picks the law (one of :data:`susp_ros.control.ROS_CONTROLLERS`); it is fixed
 while the node runs. Every other parameter the law uses can be changed at runtime with
 ``ros2 param set``: the weights and gains under ``control.*`` and the controller's model of
 the vehicle (``vehicle.*``, ``strut.*``, ``gas.*``, ``valve.*``). The law is rebuilt from the
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from rclpy.node import Node
 
-from susp_ros.control import CONTROLLERS, make_controller
+from susp_ros.control import ROS_CONTROLLERS, make_controller
 from susp_ros.control.lqr import lqr_gain
 from susp_ros.errors import SuspRosError
 from susp_ros.model.params import params_to_dict
@@ -45,7 +45,8 @@ from susp_ros.wire import topics as tp
 from susp_ros.wire.decode import joint_state_to_state
 
 NODE_PARAMS = (
-    NodeParam("controller_type", "fl_lqr", "control law", rule=Rule.one_of(CONTROLLERS)),
+    NodeParam("controller_type", "fl_lqr", "control law (the laws that read the road ahead run offline only)",
+              rule=Rule.one_of(ROS_CONTROLLERS)),
     NodeParam("min_subscribers", 1, "subscriptions the command topic needs before commands are sent "
               "(the plant, + 1 with a recorder)", rule=Rule.integer(0, 64)),
     NodeParam("startup_timeout", 60.0, "wall time [s] to wait for the plant and the command subscribers "
