@@ -423,7 +423,7 @@ def desired_forces(kind: int, x: np.ndarray, c: np.ndarray, kp: np.ndarray, gain
     """Desired damping forces (Fd_l, Fd_r) [N] of control law ``kind``; (0, 0) for KIND_PASSIVE.
 
     No ``raise`` for an unknown kind (callers check it): a raising branch keeps numba from
-    inlining this dispatch and costs about 0.4 us per call in the closed loop.
+    inlining this dispatch, which the closed loop pays on every call.
     """
     fd_l = 0.0
     fd_r = 0.0
