@@ -14,6 +14,7 @@
                                                                them are seen with their services and the graph
                                                                has stayed the same for a second
     python graph_probe.py bad-controller <seconds>          -> answers every state with one bad command
+    python graph_probe.py deaf-controller <seconds>         -> passive, but drops the first state it gets
                                                                (cycling through the kinds) and then the
                                                                nominal passive one; exits after <seconds>
     python graph_probe.py recorder-gate                     -> JSON {"before": n, "after": n}: subscriptions of
@@ -121,6 +122,8 @@ def main(argv: list[str]) -> int:
             monitor(node)
         elif cmd == "bad-controller":
             bad_controller(node, float(argv[1]))
+        elif cmd == "deaf-controller":
+            deaf_controller(node, float(argv[1]))
         elif cmd == "recorder-gate":
             print(json.dumps(recorder_gate(node)))
         else:
@@ -177,6 +180,37 @@ def bad_controller(node, seconds: float) -> None:
     # commands, or the recorder misses the first ones and never sees the plant's count.
     ready_by = time.monotonic() + 30.0
     while pub.get_subscription_count() < 2 and time.monotonic() < ready_by:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    node.create_subscription(JointState, tp.JOINT_STATES.name, on_state, qos)
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+
+
+def deaf_controller(node, seconds: float) -> None:
+    """A passive controller (nominal area) that drops the first state it receives, as a
+    subscriber does that matched a moment before x_0 went out; it answers every later state."""
+    from sensor_msgs.msg import JointState
+
+    from susp_ros.model.params import load_params
+    from susp_ros.ros.runtime import convert as cv
+    from susp_ros.ros.runtime.topics import data_qos
+    from susp_ros.wire import topics as tp
+    from susp_ros.wire.decode import stamp_ns
+
+    nominal = load_params().valve.nominal_orifice_area
+    qos = data_qos()
+    pub = node.create_publisher(JointState, tp.ORIFICE_COMMAND.name, qos)
+    dropped = []
+
+    def on_state(msg):
+        if not dropped:
+            dropped.append(stamp_ns(msg))
+            return
+        pub.publish(cv.orifice_msg(stamp_ns(msg), (nominal, nominal), (0.0, 0.0), (0.0, 0.0)))
+
+    ready_by = time.monotonic() + 30.0
+    while pub.get_subscription_count() < 1 and time.monotonic() < ready_by:
         rclpy.spin_once(node, timeout_sec=0.05)
     node.create_subscription(JointState, tp.JOINT_STATES.name, on_state, qos)
     deadline = time.monotonic() + seconds

@@ -68,6 +68,11 @@ from susp_ros.wire.decode import orifice_from_msg
 from susp_ros.wire.markers import display_every, vehicle_shapes
 
 ERROR = 2  # DiagnosticStatus.ERROR
+#: Wall time [s] between two offers of x_0 (joint_states and /clock of t=0) until the controller has
+#: answered it and the road has sent period 0's samples. A subscriber that matched the plant's
+#: publisher a moment before x_0 went out can still miss it (a volatile reader drops what was sent
+#: before it had matched the writer on its side); the re-offer makes any start order work.
+REOFFER_S = 0.5
 
 
 NODE_PARAMS = (
@@ -190,8 +195,11 @@ class PlantNode(Node):
         self.started = True
         self.gate_timer.cancel()
         self._publish_state()
+        self.offers = 1
+        self.reoffer_timer = self.create_timer(REOFFER_S, self._reoffer)
         if self.mode == "lockstep":
             realtime_setup(self, realtime=False)
+            self.get_logger().info("waiting for the controller's answer to t=0 and the road's first samples")
             self._start_run()
             self.create_timer(0.005, self._watchdog)
         else:
@@ -202,6 +210,24 @@ class PlantNode(Node):
             self.get_logger().info("waiting for the controller's answer to t=0 and the road's first samples")
             self.first_wait = GraphWait(self, self._first_inputs_missing, self.startup_timeout_s)
             self.first_timer = self.create_timer(0.001, self._start_clock)
+
+    def _reoffer(self) -> None:
+        """Send x_0 again (joint_states and /clock of t=0, not counted: the recorder keeps one) until
+        period 0's inputs are there; says so in a log line at the first re-offer and every 2 s."""
+        missing = self._first_inputs_missing()
+        if self.k > 0 or self.tick_timer is not None or not missing or self.done:
+            self.reoffer_timer.cancel()
+            return
+        for topic, data in self.views.state_group(0, measured(self.s)):
+            if topic in (tp.JOINT_STATES, tp.CLOCK):
+                try:
+                    self.pubs[topic.name].publish(data)
+                except Exception:  # noqa: BLE001 - rclpy's RCLError: the next offer tries again
+                    self.sup.counts["publish_failures"] += 1
+        self.offers += 1
+        if self.offers % 4 == 2:
+            self.get_logger().info(f"re-offering x_0 (t=0, offer {self.offers}): still waiting for "
+                                   + "; ".join(missing))
 
     def _first_inputs_missing(self) -> list[str]:
         """Realtime, before the clock starts: what of period 0's inputs has not arrived."""

@@ -226,12 +226,19 @@ class RecorderNode(Node):
         is_config = name == tp.CONFIG.name
         tally = self.stamps.add_cdr if name == tp.JOINT_STATES.name else None
         is_command = name == tp.ORIFICE_COMMAND.name
+        # the plant offers x_0 (joint_states, /clock of t=0) until it is answered: one copy is recorded
+        reoffered = name in (tp.JOINT_STATES.name, tp.CLOCK.name)
+        first: list[bytes] = []
 
         def callback(data: bytes) -> None:
             if self.write_error:
                 return
             if len(data) % 4:  # see _PAD
                 data += _PAD[len(data) % 4]
+            if reoffered and counts[name] <= 1:
+                if counts[name] == 1 and data == first[0]:
+                    return
+                first[:] = [data]
             now = time.time_ns()
             try:
                 write(name, data, now, now)
