@@ -77,6 +77,8 @@ def check_writable(path: str | os.PathLike, what: str | None = None) -> Path:
             raise UserError(f"{label}: is a directory")
         if path.exists() and not path.is_file():
             raise UserError(f"{label}: exists and is not a regular file")
+        if path.is_file() and (not os.access(path, os.W_OK) or not path.stat().st_mode & 0o222):
+            raise UserError(f"{label}: exists and is read-only (nothing is overwritten)")
         if not parent.exists():
             raise UserError(f"{label}: directory {parent} does not exist")
         if not parent.is_dir():
@@ -139,10 +141,17 @@ def check_new_dir(path: str | os.PathLike, what: str | None = None) -> Path:
 def write_atomic(path: str | Path, text: str) -> None:
     """Write ``text`` to ``path`` through a temporary file, so a failure leaves the old file whole."""
     path = Path(path)
+    try:  # an existing file keeps its mode; a new one gets the usual 0o666 less the umask
+        mode = path.stat().st_mode & 0o7777
+    except OSError:
+        mask = os.umask(0)
+        os.umask(mask)
+        mode = 0o666 & ~mask
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "w") as fh:
             fh.write(text)
+        os.chmod(tmp, mode)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

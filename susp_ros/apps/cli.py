@@ -8,8 +8,10 @@ which libraries and nodes use too, are in :mod:`susp_ros.files`.
 
 * :class:`ArgumentParser`: argparse with one-line errors (no usage block);
 * :func:`user_errors`: the project's errors as one line and exit status 2;
+* :func:`check_periods`: a run length of at least one control period;
 * :func:`check_run_size`: a run length that is finite, > 0
-  (:func:`susp_ros.model.rules.check_duration`) and whose arrays fit in the memory available now.
+  (:func:`susp_ros.model.rules.check_duration`), of at least one control period and whose arrays
+  fit in the memory available now.
 
 Only the project's own errors (:class:`susp_ros.errors.SuspRosError`) become one line;
 anything else is a defect and keeps its traceback.
@@ -33,6 +35,7 @@ __all__ = [
     "ArgumentParser",
     "SuspRosError",
     "UserError",
+    "check_periods",
     "check_run_size",
     "fail",
     "progress_printer",
@@ -153,6 +156,17 @@ def format_bytes(n: float) -> str:
     raise AssertionError("unreachable")
 
 
+def check_periods(duration_s: float, control_rate_hz: float, what: str = "--duration") -> float:
+    """``duration_s``, after checking it holds at least one control period (InputError naming ``what``)."""
+    rate = float(control_rate_hz)
+    if not (math.isfinite(rate) and rate > 0.0):
+        raise InputError(f"control rate must be a finite number > 0 (got {control_rate_hz!r})")
+    if duration_s * rate < 1.0 - 1e-9:
+        raise InputError(f"{what} {duration_s:g} s: shorter than one control period ({1.0 / rate:g} s at "
+                         f"sim.control_rate {rate:g} Hz)")
+    return duration_s
+
+
 def check_run_size(
     duration_s,
     control_rate_hz: float,
@@ -179,10 +193,8 @@ def check_run_size(
         memory needed and available, and the longest duration that fits; also for a
         duration that is not a finite number > 0 (:func:`~susp_ros.model.rules.check_duration`).
     """
-    duration = check_duration(duration_s, what)
+    duration = check_periods(check_duration(duration_s, what), control_rate_hz, what)
     rate = float(control_rate_hz)
-    if not (math.isfinite(rate) and rate > 0.0):
-        raise InputError(f"control rate must be a finite number > 0 (got {control_rate_hz!r})")
     per_row = 8.0 * columns + float(extra_bytes_per_row)
     rows = duration * rate + 1.0  # a float: 1e300 s must not overflow an int
     need = rows * per_row * max(int(runs), 1)

@@ -17,6 +17,7 @@ the same nodes in one process and one executor (``ros2 run susp_ros graph``,
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import signal
@@ -28,12 +29,13 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from susp_ros.apps.cli import ArgumentParser, user_errors
+from susp_ros.apps.cli import ArgumentParser, check_periods, user_errors
 from susp_ros.control import CONTROLLERS
+from susp_ros.errors import InputError
 from susp_ros.model.params import default_config_path, load_params
 from susp_ros.model.rules import check_duration
 from susp_ros.ros.runtime.cpus import CPU_MODES
-from susp_ros.ros.runtime.env import ros_env
+from susp_ros.ros.runtime.env import DOMAIN_ID_MAX, DOMAIN_ID_MIN, ros_env
 from susp_ros.ros.runtime.node_main import SHUTDOWN_ACK_WAIT_S
 from susp_ros.ros.runtime.parameters import check_params_files
 from susp_ros.ros.spec import (
@@ -110,18 +112,19 @@ def run_graph(
     Everything is checked before any node starts (:func:`susp_ros.ros.spec.check_request`, and the
     params file as the nodes will read it: :func:`susp_ros.ros.runtime.parameters.check_params_files`).
     """
+    domain_id = check_domain_id(domain_id)
+    if timeout_s is not None and not (math.isfinite(timeout_s) and timeout_s > 0):
+        raise InputError(f"--timeout {timeout_s:g}: must be a finite number of seconds > 0")
     config = Path(config or default_config_path())
     check_params_files([str(config)])  # as rcl will read it in every node
     params = load_params(config)
     config = config.resolve()
     if duration_s is not None:  # (0 is no length here: the params file's is asked by leaving it out)
-        check_duration(duration_s, "--duration")
+        check_periods(check_duration(duration_s, "--duration"), params.sim.control_rate, "--duration")
     duration, bag = check_request(params, scenario, controller, mode, duration_s, bag, cpus=cpus, clock=clock,
                                  prefix="--")
     recorded = bag is not None
     name = bag.name if recorded else f"{scenario}_{controller}"
-    if domain_id is None:
-        domain_id = int(os.environ.get("ROS_DOMAIN_ID", DEFAULT_DOMAIN_ID))
     env = ros_env(domain_id)
     env["PYTHONPATH"] = str(Path(__file__).resolve().parents[2]) + os.pathsep + env.get("PYTHONPATH", "")
     if timeout_s is None:
@@ -245,6 +248,24 @@ def stop_all(run: GraphRun, grace_s: float = STOP_GRACE_S) -> dict[str, int]:
                 proc.kill()
                 proc.wait()
     return {n: p.returncode for n, p in run.procs.items()}
+
+
+def check_domain_id(domain_id: int | None) -> int:
+    """The run's ROS_DOMAIN_ID: ``domain_id``, else $ROS_DOMAIN_ID, else the default; one line
+    (InputError) when it is not an integer in DOMAIN_ID_MIN..DOMAIN_ID_MAX."""
+    what = "--domain-id"
+    if domain_id is None:
+        text = os.environ.get("ROS_DOMAIN_ID", "").strip()
+        if not text:
+            return DEFAULT_DOMAIN_ID
+        what = "$ROS_DOMAIN_ID"
+        try:
+            domain_id = int(text)
+        except ValueError:
+            raise InputError(f"{what} {text!r}: must be an integer in {DOMAIN_ID_MIN}..{DOMAIN_ID_MAX}") from None
+    if not DOMAIN_ID_MIN <= domain_id <= DOMAIN_ID_MAX:
+        raise InputError(f"{what} {domain_id}: must be an integer in {DOMAIN_ID_MIN}..{DOMAIN_ID_MAX}")
+    return domain_id
 
 
 def main(argv: list[str] | None = None) -> int:

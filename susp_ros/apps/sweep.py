@@ -38,11 +38,11 @@ import sys
 import time
 from pathlib import Path
 
-from susp_ros.apps.cli import ArgumentParser, user_errors
+from susp_ros.apps.cli import ArgumentParser, check_run_size, user_errors
 from susp_ros.engine import study
 from susp_ros.errors import InputError, UserError
 from susp_ros.files import check_output_dir, check_writable
-from susp_ros.model.params import load_params
+from susp_ros.model.params import load_params, with_overrides
 from susp_ros.model.rules import check_duration
 from susp_ros.studies import robustness
 from susp_ros.studies.cluster import connect, local_cluster, map_runs
@@ -96,6 +96,7 @@ def _check(args):
         specs = study.grid(scenarios, controllers, sets)
         inputs = [*study.INPUT_COLUMNS, *sets]
     duration = None if args.duration is None else check_duration(args.duration, "--duration")
+    _check_run_sizes(params, specs, duration, args.config)
     out = Path(args.out)
     if out.suffix != ".parquet":
         raise InputError(f"--out {out}: must end in .parquet")
@@ -107,6 +108,28 @@ def _check(args):
     if args.scheduler is not None and not str(args.scheduler).startswith(("tcp://", "tls://", "inproc://")):
         raise InputError(f"--scheduler {args.scheduler!r}: must be an address such as tcp://127.0.0.1:8786")
     return params, specs, inputs, duration, out
+
+
+def _check_run_sizes(params, specs: list[dict], duration: float | None, config: str | None) -> None:
+    """Each run's length against one control period and the memory one run needs (a worker holds
+    one run at a time), before any worker starts: the shortest and the longest run of the grid,
+    one line naming where the length came from."""
+    runs = []
+    for spec in specs:
+        overrides = {k: v for k, v in spec.items() if k not in study.INPUT_COLUMNS}
+        p = with_overrides(params, overrides) if overrides else params
+        length = duration if duration is not None else p.road.duration
+        runs.append((length * p.sim.control_rate, length, p.sim.control_rate, spec))
+    if not runs:
+        return
+    for _, length, rate, spec in (min(runs, key=lambda r: r[0]), max(runs, key=lambda r: r[0])):
+        if duration is not None:
+            what = "--duration"
+        elif "road.duration" in spec:
+            what = f"road.duration of the run {spec['scenario']}/{spec['controller']}"
+        else:
+            what = f"road.duration of {config or 'config/params.yaml'}"
+        check_run_size(length, rate, what)
 
 
 class _Progress:

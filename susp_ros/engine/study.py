@@ -25,16 +25,17 @@ import yaml
 from susp_ros.control import CONTROLLERS
 from susp_ros.engine.experiment import run
 from susp_ros.errors import InputError, SuspRosError
-from susp_ros.model.params import Params, with_overrides
+from susp_ros.model.params import Params, YamlValueLoader, with_overrides
 from susp_ros.model.scenarios import make_road
 
 INPUT_COLUMNS = ("scenario", "controller")
 
 
 def parse_value(text: str) -> Any:
-    """A ``--set`` value as the params file would read it (YAML scalar or flow list)."""
+    """A ``--set`` value as the params file would read it (YAML scalar or flow list; a finite number in
+    any decimal or exponent form: ``3e6``, ``3.0e6``, ``3.0e+6``)."""
     try:
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=YamlValueLoader)
     except yaml.YAMLError:
         return text
 
@@ -248,7 +249,7 @@ def load_study(path: str | Path, params: Params) -> tuple[list[dict], list[str]]
     """:func:`study_specs` of the study file ``path``; InputError naming the file and the key."""
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.load(path.read_text(), Loader=YamlValueLoader)  # the params file's numbers
     except OSError as exc:
         raise InputError(f"--study {path}: cannot be read ({exc.strerror or type(exc).__name__})") from None
     except yaml.YAMLError as exc:
