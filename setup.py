@@ -31,6 +31,7 @@ setup(
             f"road = {PACKAGE}.ros.nodes.road:main",
             f"recorder = {PACKAGE}.ros.nodes.recorder:main",
             f"player = {PACKAGE}.ros.nodes.player:main",
+            f"foxglove = {PACKAGE}.ros.nodes.foxglove:main",
             f"graph = {PACKAGE}.ros.nodes.composed:main",
         ],
     },

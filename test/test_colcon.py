@@ -16,7 +16,7 @@ from susp_ros.ros.runtime.env import ros_env
 
 pytestmark = pytest.mark.slow
 
-EXECUTABLES = ("plant", "controller", "road", "recorder", "player", "graph")
+EXECUTABLES = ("plant", "controller", "road", "recorder", "player", "foxglove", "graph")
 SKIP = shutil.ignore_patterns(".venv", ".git", "bags", "report", "build", "install", "log", "__pycache__", "*.egg-info")
 
 

@@ -1,0 +1,115 @@
+"""The Foxglove bridge: loopback only, the graph's channels advertised, a run's joint states as the bag holds them."""
+
+from __future__ import annotations
+
+import json
+import signal
+import socket
+import struct
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from helpers import cli_env, next_domain, wait_for
+
+from susp_ros.apps.run import node_command
+from susp_ros.bag.reader import read_bag
+from susp_ros.model.params import default_config_path
+from susp_ros.ros.runtime.env import ros_env
+from susp_ros.wire import topics as tp
+
+pytestmark = pytest.mark.ros
+SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _listening(port: int) -> list[str]:
+    """Local addresses (hex, as /proc/net/tcp* writes them) of the sockets listening on ``port``."""
+    found = []
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        for line in Path(table).read_text().splitlines()[1:]:
+            fields = line.split()
+            address, hexport = fields[1].split(":")
+            if int(hexport, 16) == port and fields[3] == "0A":  # LISTEN
+                found.append(address)
+    return found
+
+
+def _joint_states(bag: Path) -> list[bytes]:
+    from mcap.reader import make_reader
+
+    out = []
+    for path in read_bag(bag).files:
+        with open(path, "rb") as fh:
+            for _, _channel, message in make_reader(fh).iter_messages(topics=[tp.JOINT_STATES.name]):
+                out.append(bytes(message.data))
+    return out
+
+
+def test_bridge_serves_the_runs_joint_states_on_loopback_only(tmp_path):
+    from websockets.sync.client import connect
+
+    domain = next_domain()
+    env = cli_env(ros_env(domain))
+    port = _free_port()
+    bridge = subprocess.Popen(node_command("foxglove", default_config_path(), {"port": port}), env=env,
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    run = None
+    try:
+        assert wait_for(lambda: _listening(port) or bridge.poll() is not None, 120), "no server"
+        assert bridge.poll() is None
+        assert _listening(port) == ["0100007F"]  # 127.0.0.1, and nothing else (no 0.0.0.0, no ::)
+        with connect(f"ws://127.0.0.1:{port}", subprotocols=SUBPROTOCOLS, max_size=None, open_timeout=30) as ws:
+            channels = {}
+            while len(channels) < len(tp.ALL_TOPICS):
+                msg = json.loads(ws.recv(timeout=30))
+                if msg.get("op") == "advertise":
+                    channels.update({c["topic"]: c for c in msg["channels"]})
+            assert set(channels) == {t.name for t in tp.ALL_TOPICS}
+            for t in tp.ALL_TOPICS:
+                c = channels[t.name]
+                assert (c["schemaName"], c["encoding"], c["schemaEncoding"]) == (t.type, "cdr", "ros2msg")
+            js = channels[tp.JOINT_STATES.name]
+            assert "float64[] position" in js["schema"]
+            ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 7, "channelId": js["id"]}]}))
+            bag = tmp_path / "run"
+            run = subprocess.Popen(
+                [sys.executable, "-m", "susp_ros.run", "--scenario", "same_time", "--controller",
+                 "passive", "--bag", str(bag), "--duration", "1.0", "--domain-id", str(domain)],
+                env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+            )
+            received = []
+            while run.poll() is None or not received:
+                try:
+                    frame = ws.recv(timeout=5)
+                except TimeoutError:
+                    if run.poll() is not None:
+                        break
+                    continue
+                if isinstance(frame, bytes) and frame[0] == 0x01:  # message data
+                    sub_id, _log_time = struct.unpack_from("<IQ", frame, 1)
+                    assert sub_id == 7
+                    received.append(frame[13:])
+        out, _ = run.communicate(timeout=300)
+        assert run.returncode == 0, out
+    finally:
+        for p in (run, bridge):
+            if p is not None and p.poll() is None:
+                p.send_signal(signal.SIGINT)
+                try:
+                    p.wait(timeout=30)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait()
+    recorded = _joint_states(bag)
+    assert received, "no joint_states message reached the client"
+    assert all(r in recorded for r in received)  # each one byte for byte a state the bag records
+    log = bridge.stdout.read()
+    assert bridge.returncode == 0, log
+    assert "forwarded" in log and "Traceback" not in log
