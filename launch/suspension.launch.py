@@ -21,6 +21,7 @@ Export the loopback DDS profile first, under both names (the Fast DDS 2.14 of th
 FASTRTPS_DEFAULT_PROFILES_FILE, newer ones FASTDDS_DEFAULT_PROFILES_FILE):
 ``export FASTRTPS_DEFAULT_PROFILES_FILE=$(ros2 pkg prefix susp_ros)/share/susp_ros/config/fastdds_loopback.xml``
 and ``export FASTDDS_DEFAULT_PROFILES_FILE=$FASTRTPS_DEFAULT_PROFILES_FILE``; pick your own ROS_DOMAIN_ID.
+``foxglove:=true`` (or a port) adds the Foxglove bridge node, ``ws://127.0.0.1:8765`` (docs/ros.md).
 ``ros2 launch susp_ros suspension.launch.py --show-args`` lists the arguments.
 """
 
@@ -39,7 +40,7 @@ from susp_ros.control import CONTROLLERS
 from susp_ros.ros.runtime.node_main import SHUTDOWN_ACK_WAIT_S
 from susp_ros.ros.runtime.parameters import check_params_files
 from susp_ros.ros.spec import check_request, composed_flag, graph_processes, graph_spec
-from susp_ros.wire.conventions import NO_BAG, new_run_id
+from susp_ros.wire.conventions import NO_BAG, foxglove_port, new_run_id
 
 ARGUMENTS = (
     ("scenario", "different_time", "road: same_time | different_time | iso8608:<A-H>:<seed>[:tracks] | step:<h_m>"),
@@ -57,6 +58,8 @@ ARGUMENTS = (
      "CPU kept awake) | spin (its process never sleeps, one CPU at 100 %)"),
     ("composed", "false", "true: the nodes in one process and one executor (the graph executable); false: one "
      "process each"),
+    ("foxglove", "false", "true (port 8765) or a port: the Foxglove bridge node, a live view on ws://127.0.0.1:PORT "
+     "(loopback only); false: none"),
 )
 
 
@@ -81,6 +84,7 @@ def _nodes(context, *args, **kwargs):
     duration, bag = check_request(params, value["scenario"], value["controller"], value["mode"], value["duration"],
                                   bag, cpus=value["cpus"], clock=value["clock"])
     composed = composed_flag(value["composed"])
+    port = foxglove_port(value["foxglove"])
     specs = graph_spec(
         value["scenario"],
         value["controller"],
@@ -94,6 +98,9 @@ def _nodes(context, *args, **kwargs):
     )
     actions = []
     nodes = {}
+    if port is not None:  # its own process, not on the control path; it ends with the launch
+        actions.append(Node(package="susp_ros", executable="foxglove", name="foxglove", namespace="",
+                            parameters=[{"port": port}], output="screen"))
     if composed:
         (process,) = graph_processes(specs, composed=True)
         node = Node(

@@ -113,3 +113,57 @@ def test_bridge_serves_the_runs_joint_states_on_loopback_only(tmp_path):
     log = bridge.stdout.read()
     assert bridge.returncode == 0, log
     assert "forwarded" in log and "Traceback" not in log
+
+
+@pytest.mark.parametrize("port", ["0", "65536"])
+def test_run_refuses_a_foxglove_port_out_of_range_before_starting_anything(tmp_path, port):
+    from helpers import assert_one_line_error, run_cli
+
+    proc = run_cli("susp_ros.run", "--scenario", "same_time", "--controller", "passive", "--bag",
+                   str(tmp_path / "b"), "--duration", "0.1", "--foxglove", port)
+    assert proc.returncode == 2, proc.stderr
+    assert_one_line_error(proc, "--foxglove")
+    assert not (tmp_path / "b").exists()
+
+
+def test_foxglove_launch_argument_is_false_true_or_a_port():
+    from susp_ros.errors import InputError
+    from susp_ros.wire.conventions import DEFAULT_FOXGLOVE_PORT, foxglove_port
+
+    assert foxglove_port("false") is None and foxglove_port("") is None
+    assert foxglove_port("true") == DEFAULT_FOXGLOVE_PORT == 8765
+    assert foxglove_port("9000") == 9000
+    for bad in ("0", "65536", "yes", "-1", "0.0.0.0:80"):
+        with pytest.raises(InputError, match="foxglove: must be false, true or a port"):
+            foxglove_port(bad)
+
+
+def test_docs_list_every_channel_a_client_sees():
+    text = (Path(__file__).resolve().parents[1] / "docs" / "ros.md").read_text()
+    section = text[text.index("**Live in Foxglove without a system ROS.**"):text.index("## Building as a ROS user")]
+    listed = section[section.index("A client sees"):section.index("each with message encoding")]
+    import re
+
+    assert re.findall(r"`(/[\w/]+)`", listed) == [t.name for t in tp.ALL_TOPICS]
+
+
+def test_run_with_foxglove_serves_on_loopback_while_it_runs_and_stops_the_bridge(tmp_path):
+    port = _free_port()
+    bag = tmp_path / "run"
+    run = subprocess.Popen(
+        [sys.executable, "-m", "susp_ros.run", "--scenario", "same_time", "--controller", "passive", "--bag",
+         str(bag), "--duration", "0.5", "--domain-id", str(next_domain()), "--foxglove", str(port)],
+        env=cli_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    try:
+        seen = wait_for(lambda: _listening(port) or run.poll() is not None, 120) and _listening(port)
+        _, err = run.communicate(timeout=300)
+    finally:
+        if run.poll() is None:
+            run.kill()
+            run.wait()
+    assert run.returncode == 0, err
+    assert seen == ["0100007F"], seen  # the bridge listened, on 127.0.0.1 only
+    assert f"ws://127.0.0.1:{port}" in err
+    assert read_bag(bag).counts[tp.JOINT_STATES.name] == 501  # the run itself is whole
+    assert wait_for(lambda: not _listening(port), 30)  # the bridge ended with the run

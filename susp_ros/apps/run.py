@@ -31,13 +31,15 @@ from pathlib import Path
 from susp_ros.apps.cli import ArgumentParser, user_errors
 from susp_ros.control import CONTROLLERS
 from susp_ros.model.params import default_config_path, load_params
-from susp_ros.model.rules import check_duration
+from susp_ros.model.rules import Rule, check_duration
 from susp_ros.ros.runtime.cpus import CPU_MODES
 from susp_ros.ros.runtime.env import ros_env
 from susp_ros.ros.runtime.node_main import SHUTDOWN_ACK_WAIT_S
 from susp_ros.ros.runtime.parameters import check_params_files
 from susp_ros.ros.spec import (
     NODE_ORDER,
+    NodeSpec,
+    ProcessSpec,
     check_bag_target,
     check_request,
     graph_processes,
@@ -45,7 +47,7 @@ from susp_ros.ros.spec import (
     node_command,
     process_command,
 )
-from susp_ros.wire.conventions import CLOCKS, DEFAULT_DOMAIN_ID, EXTERNAL, MODES, NO_BAG
+from susp_ros.wire.conventions import CLOCKS, DEFAULT_DOMAIN_ID, DEFAULT_FOXGLOVE_PORT, EXTERNAL, MODES, NO_BAG
 
 NODES = NODE_ORDER
 __all__ = ["NODES", "STOP_GRACE_S", "check_bag_target", "main", "node_command", "process_command", "run_graph",
@@ -98,6 +100,7 @@ def run_graph(
     cpus: str = "auto",
     composed: bool = False,
     clock: str = "timer",
+    foxglove: int | None = None,
     python: tuple[str, ...] = (sys.executable, "-m"),
 ) -> int:
     """Run one graph; returns 0 when every node ended cleanly and the bag is complete. ``bag``: the
@@ -106,6 +109,8 @@ def run_graph(
     node in one process (:func:`susp_ros.ros.spec.graph_processes`), else one process per node. ``clock``:
     the realtime plant's (``timer`` or ``spin``, see :func:`susp_ros.ros.spec.graph_spec`). ``python``: what
     runs a node's module (``python -m``; the benchmark's probe wraps it to time the nodes' parts).
+    ``foxglove``: a port, to serve the run live to Foxglove (the ``foxglove`` bridge node in a process
+    of its own, started first, on ``ws://127.0.0.1:<port>``; not on the control path).
 
     Everything is checked before any node starts (:func:`susp_ros.ros.spec.check_request`, and the
     params file as the nodes will read it: :func:`susp_ros.ros.runtime.parameters.check_params_files`).
@@ -129,6 +134,9 @@ def run_graph(
     nodes = graph_spec(scenario, controller, mode, duration, bag.resolve() if recorded else None, cpus=cpus,
                        clock=clock)
     processes = graph_processes(nodes, composed=composed)
+    if foxglove is not None:
+        Rule.integer(1, 65535).check("--foxglove", foxglove)
+        processes.insert(0, ProcessSpec((NodeSpec("foxglove", {"port": foxglove}),)))
     run = GraphRun()
     logdir = Path(tempfile.mkdtemp(prefix=f"susp_ros_{name}_"))  # node logs, kept for a failed run
     progress = {"t": 0.0}
@@ -145,6 +153,9 @@ def run_graph(
               f"FASTRTPS_DEFAULT_PROFILES_FILE={env['FASTRTPS_DEFAULT_PROFILES_FILE']} "
               f"FASTDDS_DEFAULT_PROFILES_FILE={env['FASTDDS_DEFAULT_PROFILES_FILE']} (the plant waits for a "
               "publisher of /suspension/orifice/command; docs/controller.md)", file=sys.stderr)
+    if foxglove is not None and not quiet:
+        print(f"[run] live view: Foxglove -> Open connection -> Foxglove WebSocket ws://127.0.0.1:{foxglove} "
+              "(layout: config/foxglove_layout.json)", file=sys.stderr)
     started = time.monotonic()
     status = 0
     first: tuple[str, int] | None = None  # the node that failed first, and its exit code
@@ -269,6 +280,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--composed", action="store_true",
                     help="the nodes in one process and one executor (ros2 run susp_ros graph) instead of "
                          "one process each")
+    ap.add_argument("--foxglove", type=int, nargs="?", const=DEFAULT_FOXGLOVE_PORT, metavar="PORT",
+                    help=f"serve the run live to Foxglove on ws://127.0.0.1:PORT (default {DEFAULT_FOXGLOVE_PORT}; "
+                         "the foxglove bridge node, loopback only)")
     args = ap.parse_args(argv)
     with user_errors():
         return run_graph(
@@ -283,6 +297,7 @@ def main(argv: list[str] | None = None) -> int:
             cpus=args.cpus,
             composed=args.composed,
             clock=args.clock,
+            foxglove=args.foxglove,
         )
 
 

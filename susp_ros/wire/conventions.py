@@ -38,3 +38,21 @@ RUN_ID_KEY = "run_id"
 def new_run_id() -> str:
     """A run id: 12 random hexadecimal digits, the same for every node of one run."""
     return secrets.token_hex(6)
+
+#: The Foxglove bridge's WebSocket port (on 127.0.0.1 only): its node parameter ``port`` and ``run --foxglove``.
+DEFAULT_FOXGLOVE_PORT = 8765
+
+
+def foxglove_port(value: str | int | None) -> int | None:
+    """The Foxglove bridge's port from a launch argument or option: ``false``/empty = none,
+    ``true`` = :data:`DEFAULT_FOXGLOVE_PORT`, else a port 1-65535 (InputError naming ``foxglove`` otherwise)."""
+    from susp_ros.errors import InputError
+
+    text = str(value).strip().lower() if value is not None else ""
+    if text in ("", "false", "none", "off"):
+        return None
+    if text == "true":
+        return DEFAULT_FOXGLOVE_PORT
+    if not text.isdigit() or not 1 <= int(text) <= 65535:
+        raise InputError(f"foxglove: must be false, true or a port 1-65535 (got {value!r})")
+    return int(text)

@@ -25,12 +25,12 @@ from susp_ros.model.rules import Rule
 from susp_ros.ros.runtime.node_main import run_node
 from susp_ros.ros.runtime.parameters import NodeParam, declare_node_parameters
 from susp_ros.ros.runtime.topics import message_class
+from susp_ros.wire.conventions import DEFAULT_FOXGLOVE_PORT
 from susp_ros.wire.topics import ALL_TOPICS, Topic
 
 HOST = "127.0.0.1"  # the network rule: loopback only
-DEFAULT_PORT = 8765
 NODE_PARAMS = (
-    NodeParam("port", DEFAULT_PORT, "TCP port of the Foxglove WebSocket server, on 127.0.0.1 only",
+    NodeParam("port", DEFAULT_FOXGLOVE_PORT, "TCP port of the Foxglove WebSocket server, on 127.0.0.1 only",
               rule=Rule.integer(1, 65535)),
 )
 KEEP = 10  # samples a best-effort subscription keeps
