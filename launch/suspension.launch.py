@@ -39,7 +39,7 @@ from launch import LaunchDescription
 from susp_ros.control import CONTROLLERS
 from susp_ros.ros.runtime.node_main import SHUTDOWN_ACK_WAIT_S
 from susp_ros.ros.runtime.parameters import check_params_files
-from susp_ros.ros.spec import check_request, composed_flag, graph_processes, graph_spec
+from susp_ros.ros.spec import add_foxglove, check_request, composed_flag, graph_processes, graph_spec
 from susp_ros.wire.conventions import NO_BAG, foxglove_port, new_run_id
 
 ARGUMENTS = (
@@ -99,8 +99,9 @@ def _nodes(context, *args, **kwargs):
     actions = []
     nodes = {}
     if port is not None:  # its own process, not on the control path; it ends with the launch
-        actions.append(Node(package="susp_ros", executable="foxglove", name="foxglove", namespace="",
-                            parameters=[{"port": port}], output="screen"))
+        bridge = add_foxglove(specs, port)  # (every node waiting for subscribers counts it)
+        actions.append(Node(package="susp_ros", executable=bridge.executable, name=bridge.name, namespace="",
+                            parameters=[bridge.parameters], output="screen"))
     if composed:
         (process,) = graph_processes(specs, composed=True)
         node = Node(

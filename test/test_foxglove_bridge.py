@@ -13,10 +13,7 @@ from pathlib import Path
 import pytest
 from helpers import cli_env, next_domain, wait_for
 
-from susp_ros.apps.run import node_command
 from susp_ros.bag.reader import read_bag
-from susp_ros.model.params import default_config_path
-from susp_ros.ros.runtime.env import ros_env
 from susp_ros.wire import topics as tp
 
 pytestmark = pytest.mark.ros
@@ -53,17 +50,22 @@ def _joint_states(bag: Path) -> list[bytes]:
 
 
 def test_bridge_serves_the_runs_joint_states_on_loopback_only(tmp_path):
+    """`run --foxglove PORT` (lock-step, long enough to be stopped once the client has a state): the
+    server listens on 127.0.0.1 only, advertises the topic table, and the /suspension/joint_states
+    messages a WebSocket client receives are, byte for byte, states the run's bag records."""
     from websockets.sync.client import connect
 
-    domain = next_domain()
-    env = cli_env(ros_env(domain))
     port = _free_port()
-    bridge = subprocess.Popen(node_command("foxglove", default_config_path(), {"port": port}), env=env,
-                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
-    run = None
+    bag = tmp_path / "run"
+    run = subprocess.Popen(
+        [sys.executable, "-m", "susp_ros.run", "--scenario", "same_time", "--controller", "passive", "--bag",
+         str(bag), "--duration", "30", "--domain-id", str(next_domain()), "--foxglove", str(port)],
+        env=cli_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True,
+    )
+    received = []
     try:
-        assert wait_for(lambda: _listening(port) or bridge.poll() is not None, 120), "no server"
-        assert bridge.poll() is None
+        assert wait_for(lambda: _listening(port) or run.poll() is not None, 120), "no server"
+        assert run.poll() is None
         assert _listening(port) == ["0100007F"]  # 127.0.0.1, and nothing else (no 0.0.0.0, no ::)
         with connect(f"ws://127.0.0.1:{port}", subprotocols=SUBPROTOCOLS, max_size=None, open_timeout=30) as ws:
             channels = {}
@@ -78,41 +80,37 @@ def test_bridge_serves_the_runs_joint_states_on_loopback_only(tmp_path):
             js = channels[tp.JOINT_STATES.name]
             assert "float64[] position" in js["schema"]
             ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 7, "channelId": js["id"]}]}))
-            bag = tmp_path / "run"
-            run = subprocess.Popen(
-                [sys.executable, "-m", "susp_ros.run", "--scenario", "same_time", "--controller",
-                 "passive", "--bag", str(bag), "--duration", "1.0", "--domain-id", str(domain)],
-                env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-            )
-            received = []
-            while run.poll() is None or not received:
+            while len(received) < 10 and run.poll() is None:
                 try:
                     frame = ws.recv(timeout=5)
                 except TimeoutError:
-                    if run.poll() is not None:
-                        break
                     continue
                 if isinstance(frame, bytes) and frame[0] == 0x01:  # message data
                     sub_id, _log_time = struct.unpack_from("<IQ", frame, 1)
                     assert sub_id == 7
                     received.append(frame[13:])
-        out, _ = run.communicate(timeout=300)
-        assert run.returncode == 0, out
+        assert run.poll() is None, "the run ended before the client had 10 states"
     finally:
-        for p in (run, bridge):
-            if p is not None and p.poll() is None:
-                p.send_signal(signal.SIGINT)
-                try:
-                    p.wait(timeout=30)
-                except subprocess.TimeoutExpired:
-                    p.kill()
-                    p.wait()
+        if run.poll() is None:
+            run.send_signal(signal.SIGINT)  # the run stops its nodes, the recorder closes the bag
+        out, _ = run.communicate(timeout=120)
     recorded = _joint_states(bag)
-    assert received, "no joint_states message reached the client"
-    assert all(r in recorded for r in received)  # each one byte for byte a state the bag records
-    log = bridge.stdout.read()
-    assert bridge.returncode == 0, log
-    assert "forwarded" in log and "Traceback" not in log
+    assert len(received) == 10, out
+    assert len(recorded) > 10 and all(r in recorded for r in received), out  # states the bag records
+    assert f"ws://127.0.0.1:{port}" in out
+
+
+def test_a_run_with_the_bridge_waits_for_it_as_for_one_more_subscriber():
+    from susp_ros.ros.spec import add_foxglove, graph_spec
+
+    plain = {n.name: n.parameters for n in graph_spec("same_time", "passive", bag="b")}
+    nodes = graph_spec("same_time", "passive", bag="b")
+    bridge = add_foxglove(nodes, 9000)
+    assert (bridge.name, bridge.parameters) == ("foxglove", {"port": 9000})
+    for n in nodes:
+        want = plain[n.name].get("min_subscribers")
+        assert n.parameters.get("min_subscribers") == (None if want is None else want + 1), n.name
+    assert {n.name for n in nodes if "min_subscribers" in n.parameters} == {"plant", "road", "controller"}
 
 
 @pytest.mark.parametrize("port", ["0", "65536"])

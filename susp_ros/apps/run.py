@@ -38,8 +38,8 @@ from susp_ros.ros.runtime.node_main import SHUTDOWN_ACK_WAIT_S
 from susp_ros.ros.runtime.parameters import check_params_files
 from susp_ros.ros.spec import (
     NODE_ORDER,
-    NodeSpec,
     ProcessSpec,
+    add_foxglove,
     check_bag_target,
     check_request,
     graph_processes,
@@ -110,7 +110,8 @@ def run_graph(
     the realtime plant's (``timer`` or ``spin``, see :func:`susp_ros.ros.spec.graph_spec`). ``python``: what
     runs a node's module (``python -m``; the benchmark's probe wraps it to time the nodes' parts).
     ``foxglove``: a port, to serve the run live to Foxglove (the ``foxglove`` bridge node in a process
-    of its own, started first, on ``ws://127.0.0.1:<port>``; not on the control path).
+    of its own, started first, on ``ws://127.0.0.1:<port>``; not on the control path; the nodes wait for
+    its subscriptions as for the recorder's, :func:`susp_ros.ros.spec.add_foxglove`).
 
     Everything is checked before any node starts (:func:`susp_ros.ros.spec.check_request`, and the
     params file as the nodes will read it: :func:`susp_ros.ros.runtime.parameters.check_params_files`).
@@ -133,10 +134,12 @@ def run_graph(
         timeout_s = 120.0 + 30.0 * duration * (2.0 if mode == "lockstep" else 1.5)
     nodes = graph_spec(scenario, controller, mode, duration, bag.resolve() if recorded else None, cpus=cpus,
                        clock=clock)
-    processes = graph_processes(nodes, composed=composed)
     if foxglove is not None:
         Rule.integer(1, 65535).check("--foxglove", foxglove)
-        processes.insert(0, ProcessSpec((NodeSpec("foxglove", {"port": foxglove}),)))
+        bridge = add_foxglove(nodes, foxglove)  # (every node waiting for subscribers counts it)
+    processes = graph_processes(nodes, composed=composed)
+    if foxglove is not None:
+        processes.insert(0, ProcessSpec((bridge,)))
     run = GraphRun()
     logdir = Path(tempfile.mkdtemp(prefix=f"susp_ros_{name}_"))  # node logs, kept for a failed run
     progress = {"t": 0.0}

@@ -338,3 +338,15 @@ def _looks_numeric(text: str) -> bool:
     except ValueError:
         return False
     return True
+
+
+def add_foxglove(nodes: list[NodeSpec], port: int) -> NodeSpec:
+    """The Foxglove bridge node for a run of ``nodes`` (:func:`graph_spec`), on ``port``; every node of
+    ``nodes`` that waits for a number of subscribers (``min_subscribers``) waits for one more, the
+    bridge, which subscribes to every topic: it counts as a subscriber, so without this the plant
+    could take it for its controller and start before the controller listens."""
+    Rule.integer(1, 65535).check("foxglove", port)
+    for spec in nodes:
+        if "min_subscribers" in spec.parameters:
+            spec.parameters["min_subscribers"] += 1
+    return NodeSpec("foxglove", {"port": port})
