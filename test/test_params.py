@@ -272,7 +272,7 @@ def _node_modules():
     import importlib
 
     return [importlib.import_module(f"susp_ros.ros.nodes.{n}") for n in ("plant", "controller", "road", "recorder",
-                                                                          "player")]
+                                                                          "player", "foxglove")]
 
 
 def test_duration_rule():

@@ -66,7 +66,7 @@ _TYPE_NAMES = {
 }
 _READ_ONLY_TEXT = "fixed while the node runs (restart the node to change it)"
 #: The nodes whose NODE_PARAMS :func:`node_markdown_table` lists, in its order.
-NODES = ("plant", "controller", "road", "recorder", "player")
+NODES = ("plant", "controller", "road", "recorder", "player", "foxglove")
 
 
 @dataclass(frozen=True)
