@@ -54,6 +54,7 @@ class FoxgloveNode(Node):
         super().__init__("foxglove")
         values = declare_node_parameters(self, NODE_PARAMS)
         self.server = foxglove.start_server(name="susp_ros", host=HOST, port=values["port"])
+        self.port = self.server.port
         self.forwarded = 0
         self.started = time.monotonic()
         self.channels = {}
@@ -68,7 +69,7 @@ class FoxgloveNode(Node):
                 bridge_qos(topic), raw=True,
             ))
         self.get_logger().info(
-            f"Foxglove WebSocket server on ws://{HOST}:{self.server.port} ({len(self.channels)} channels); "
+            f"Foxglove WebSocket server on ws://{HOST}:{self.port} ({len(self.channels)} channels); "
             "in Foxglove: Open connection -> Foxglove WebSocket"
         )
 
@@ -79,7 +80,7 @@ class FoxgloveNode(Node):
     def close(self) -> None:
         self.server.stop()
         print(f"foxglove: forwarded {self.forwarded} messages in {time.monotonic() - self.started:.1f} s, "
-              f"server on {HOST}:{self.server.port} stopped", flush=True)
+              f"server on {HOST}:{self.port} stopped", flush=True)
 
 
 def main(args: list[str] | None = None) -> int:
