@@ -162,7 +162,8 @@ def test_cli_writes_csv_and_metrics(tmp_path):
     assert proc.returncode == 0, proc.stderr
     header = csv.read_text().splitlines()[0]
     assert header == (
-        "t,z_lw,dz_lw,z_rw,dz_rw,z_b,dz_b,theta,dtheta,ddz_b,ddtheta,s_l,s_r,z_lr,z_rr,area_l,area_r,p_l,p_r,f_l,f_r"
+        "t,z_lw,dz_lw,z_rw,dz_rw,z_b,dz_b,theta,dtheta,ddz_b,ddtheta,s_l,s_r,z_lr,z_rr,area_l,area_r,cmd_area_l,cmd_area_r,"
+        "p_l,p_r,f_l,f_r"
     )
     assert len(csv.read_text().splitlines()) == 1 + 2001
     doc = json.loads(js.read_text())
