@@ -1,7 +1,7 @@
 """Dask for the sweep: a local cluster on 127.0.0.1, an existing one checked before use, and the map
 of the runs over either.
 
-The tasks call :func:`susp_ros.engine.study.run_batch` on the scattered parameters. The scheduler
+The tasks call :func:`susp_ros.engine.study.run_batch` with the parameters in each task. The scheduler
 unpickles the task graph and the workers run it, so both must import that module: an existing
 cluster (``--scheduler``) is asked first, and one that cannot is refused in one line naming the
 side and the missing module, instead of Dask's "Error during deserialization of the task graph".
@@ -95,9 +95,13 @@ def map_runs(client, params, specs: list[dict], duration_s: float | None, batch:
     from distributed import as_completed
 
     groups = study.batches(specs, batch)
-    p = client.scatter(params, broadcast=True, hash=False)  # a key of its own: no race with an earlier map's release
-    futures = [client.submit(study.run_batch, p, group, duration_s, pure=False, key=f"susp-batch-{i}-{os.getpid()}-"
-                             f"{time.monotonic_ns()}") for i, group in enumerate(groups)]
+    # params goes into each task itself, not scattered: a task whose worker dies is computed again
+    # elsewhere, while scattered data lost with a worker cannot be (its tasks end "already forgotten")
+    futures = [
+        client.submit(study.run_batch, params, group, duration_s, pure=False,
+                      key=f"susp-batch-{i}-{os.getpid()}-{time.monotonic_ns()}")
+        for i, group in enumerate(groups)
+    ]
     index = {f.key: i for i, f in enumerate(futures)}
     results: list[list[dict] | None] = [None] * len(futures)
     done = failed = 0
