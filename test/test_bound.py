@@ -27,6 +27,7 @@ def bound_run(tmp_path_factory):
     return out, done
 
 
+@pytest.mark.slow  # IPOPT and CasADi's compiled model: tens of seconds
 def test_bound_is_below_passive_and_every_law_that_keeps_the_constraints(bound_run):
     out, done = bound_run
     doc = json.loads(out["json"].read_text())
@@ -49,6 +50,7 @@ def test_bound_is_below_passive_and_every_law_that_keeps_the_constraints(bound_r
     assert "J predicted" in done.stderr and "prediction - replay" in done.stderr
 
 
+@pytest.mark.slow  # IPOPT and CasADi's compiled model: tens of seconds
 def test_the_sequence_is_finite_in_the_box_and_sim_replays_it(bound_run, tmp_path):
     out, _ = bound_run
     params = load_params()
@@ -68,6 +70,7 @@ def test_the_sequence_is_finite_in_the_box_and_sim_replays_it(bound_run, tmp_pat
         doc["bound"]["j_bound"], rel=1e-12)
 
 
+@pytest.mark.slow  # IPOPT and CasADi's compiled model: tens of seconds
 def test_a_case_ipopt_cannot_solve_is_one_line_and_exit_2(tmp_path):
     out = tmp_path / "never.json"
     done = run_cli("susp_ros.bound", *CASE, "--starts", "passive", "--max-iter", "1", "--metrics-json", str(out),

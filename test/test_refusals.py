@@ -42,10 +42,14 @@ def test_a_number_reads_the_same_in_every_form(tmp_path, form):
     assert [s["vehicle.tire_stiffness"] for s in specs] == [3e6]
 
 
-def test_exponent_forms_accepted_by_sim_and_a_study_file(tmp_path):
+def test_exponent_forms_accepted_by_sim(tmp_path):
     proc = run_cli("susp_ros.sim", "--scenario", "same_time", "--duration", "0.01",
                    "--set", "vehicle.tire_stiffness=3.0e6", "--set", "road.speed=1e1", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
+
+
+@pytest.mark.slow  # a Dask cluster's start
+def test_exponent_forms_accepted_by_a_study_file(tmp_path):
     study = tmp_path / "study.yaml"
     study.write_text("controllers: [passive]\ngrids:\n  g:\n    scenarios: [same_time]\n    set:\n"
                      "      road.speed: [2.0e1]\n      road.duration: [0.02]\n")
