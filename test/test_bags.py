@@ -137,3 +137,36 @@ def test_the_player_refuses_a_damaged_bag_before_it_publishes(tmp_path):
     assert player.returncode == 2, player.stderr
     assert any(f"{mcap}: damaged: chunk" in line for line in lines), player.stderr
     assert "Traceback" not in player.stderr
+
+
+def test_python_m_susp_ros_bag_is_the_same_program_and_read_frame_is_the_packages_entry(tmp_path):
+    """``python -m susp_ros.bag`` as the issue names it: the same output as ``python -m susp_ros.bags``
+    and its own name in a refusal; ``from susp_ros.bag import read_frame`` is series.read_frame,
+    loaded on first use only (a node importing the writer does not load the reader and pandas)."""
+    import subprocess
+    import sys
+
+    from helpers import assert_one_line_error, run_cli
+
+    import susp_ros.bag
+    from susp_ros.bag import series
+
+    alias, program = (run_cli(m, "info", str(FROZEN)) for m in ("susp_ros.bag", "susp_ros.bags"))
+    assert alias.returncode == program.returncode == 0, alias.stderr + program.stderr
+    assert alias.stdout == program.stdout and f"Messages:          {sum(EXPECTED['whole']['counts'].values())}\n" \
+        in alias.stdout
+    out = tmp_path / "run.csv"
+    exported = run_cli("susp_ros.bag", "export", str(FROZEN), "--csv", str(out))
+    assert exported.returncode == 0, exported.stderr
+    pd.testing.assert_frame_equal(pd.read_csv(out), susp_ros.bag.read_frame(FROZEN), check_exact=False, rtol=0,
+                                  atol=0)
+    refused = run_cli("susp_ros.bag", "info", str(tmp_path / "missing"))
+    assert_one_line_error(refused, str(tmp_path / "missing"))
+    assert "(see python -m susp_ros.bag --help)" in run_cli("susp_ros.bag", "nope").stderr
+    assert susp_ros.bag.read_frame is series.read_frame and "read_frame" in dir(susp_ros.bag)
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        susp_ros.bag.nope  # noqa: B018
+    probe = ("import sys, susp_ros.bag.writer; "
+             "print(sorted(m for m in ('susp_ros.bag.series', 'pandas') if m in sys.modules))")
+    loaded = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
+    assert loaded.returncode == 0 and loaded.stdout.strip() == "[]", loaded.stdout + loaded.stderr

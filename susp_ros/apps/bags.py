@@ -1,4 +1,5 @@
-"""Bag tools, as ``ros2 bag`` users know them, without a system ROS: ``python -m susp_ros.bags``.
+"""Bag tools, as ``ros2 bag`` users know them, without a system ROS: ``python -m susp_ros.bags``
+(or ``python -m susp_ros.bag``, :mod:`susp_ros.bag.__main__`).
 
 ``python -m susp_ros.bags info BAG`` prints what ``ros2 bag info`` prints (files, size, storage,
 duration, start and end, messages, per topic its type, count, serialization format and offered
@@ -32,8 +33,8 @@ from susp_ros.files import check_writable
 PROG = "python -m susp_ros.bags"
 
 
-def build_parser() -> ArgumentParser:
-    ap = ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
+def build_parser(prog: str = PROG) -> ArgumentParser:
+    ap = ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True, metavar="{info,export}")
     info = sub.add_parser("info", help="what the bag holds, as ros2 bag info prints it, and its label")
     info.add_argument("bag", type=Path)
@@ -93,8 +94,9 @@ def export(bag: Path, *, csv: str | None = None, parquet: str | None = None, top
     return f"wrote {target} ({rows} rows, {what})"
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+def main(argv: list[str] | None = None, prog: str = PROG) -> int:
+    """The program; ``prog`` is the name its usage and errors give (``python -m susp_ros.bag`` runs it too)."""
+    args = build_parser(prog).parse_args(argv)
     with user_errors():
         if args.command == "info":
             print(info_text(read_bag(args.bag)))
