@@ -53,7 +53,8 @@ DEFAULT_OUT = BENCH / "results" / "latest.json"
 # The registry: section modules of bench/sections, in run order.
 SECTION_MODULES = (
     "engine", "scipy_cmp", "python_control", "scaling", "sweep",
-    "ros_floor", "ros_lockstep", "ros_realtime", "ros_composed", "recorder", "rate_sweep", "node_startup",
+    "ros_floor", "ros_lockstep", "ros_realtime", "ros_foxglove", "ros_composed", "recorder", "rate_sweep",
+    "node_startup",
 )
 
 

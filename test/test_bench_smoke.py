@@ -57,7 +57,7 @@ FIGURES = (
     "separate_lockstep_floor_fraction", "composed_lockstep_floor_fraction",
 )
 SECTIONS = ("engine", "scipy", "python_control", "scaling", "sweep", "ros_floor", "ros_lockstep", "ros_realtime",
-            "ros_composed", "recorder", "rate_sweep", "node_startup")
+            "ros_foxglove", "ros_composed", "recorder", "rate_sweep", "node_startup")
 META = ("machine", "date", "quick", "skipped", "unmeasured", "total_wall_s")
 # What --quick leaves out on purpose (a cold numba compile alone takes ~10 s), and nothing else
 # but the sweep rates the parameter rules refuse (checked below to be refused for real).
@@ -71,7 +71,8 @@ QUICK = {
     ("ros_lockstep", "duration_s"): 2.0, ("ros_lockstep", "repeats"): 1, ("ros_realtime", "duration_s"): 3.0,
     ("sweep", "runs"): 20, ("sweep", "duration_s"): 5.0, ("rate_sweep", "duration_s"): 3.0,
     ("node_startup", "repeats"): 1, ("node_startup", "domain_leases"): 20, ("ros_composed", "duration_s"): 2.0,
-    ("ros_composed", "repeats"): 1, ("ros_floor", "floor_seconds"): 2.0,
+    ("ros_composed", "repeats"): 1, ("ros_floor", "floor_seconds"): 2.0, ("ros_foxglove", "duration_s"): 3.0,
+    ("ros_foxglove", "order"): ["without", "with"],
 }
 FLOOD_S = 2.0  # the recorder flood's publishing time in --quick
 
@@ -276,6 +277,20 @@ def check_report(data: dict, started: dt.datetime, wall: float) -> None:
     assert len(refused) < len(SWEEP_RATES_HZ)
     assert _number(data, "realtime_max_rate_hz_998") == max(passing, default=0.0)
     assert sweep["max_rate_hz_998"] == data["realtime_max_rate_hz_998"]
+
+    # the Foxglove pair: the same realtime graph without and with the bridge; the client saw every topic
+    fox, rate_hz = data["ros_foxglove"], load_params().sim.control_rate
+    assert [r["bridge"] for r in fox["runs"]] == [False, True]
+    for r in fox["runs"]:
+        assert 0 <= _number(r, "in_time_fraction") <= 1 and r["steps"] == round(r["duration_s"] * rate_hz) + 1, r
+        assert 0 <= _number(r, "latency_p99_ms") <= _number(r, "latency_max_ms") <= 1e3 * r["wall_s"], r
+        assert _count(r["missed_ticks"], "missed_ticks") <= r["wall_s"] * rate_hz + 1, r
+    with_bridge = fox["runs"][1]
+    assert with_bridge["client_channels"] == sorted(t.name for t in tp.ALL_TOPICS)
+    assert 0 < _count(with_bridge["client_messages"], "client_messages")
+    for arm, (r,) in (("without", fox["runs"][:1]), ("with", fox["runs"][1:])):
+        assert fox[arm]["in_time_fraction_mean"] == r["in_time_fraction"]
+        assert fox[arm]["missed_ticks_sum"] == r["missed_ticks"]
 
     # node start-up: each node alone, seen by an observer started before it; RSS once idle
     nodes = data["node_startup"]

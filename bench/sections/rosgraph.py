@@ -56,13 +56,15 @@ def graph_run(
     composed: bool = False,
     clock: str = "timer",
     python: tuple[str, ...] | None = None,
+    foxglove: int | None = None,
 ) -> tuple[dict, dict]:
     """One recorded ``different_time`` / ``fl_lqr`` graph run; (final plant diagnostic, counts per topic).
 
     ``config`` is the params file (default: the package's), ``timeout_s`` the bound of
     :func:`susp_ros.apps.run.run_graph` (default: its own), ``composed``: every node in one process
     (``run --composed``), else one process each; ``clock``: the realtime plant's; ``python``: what runs a
-    node's module (:func:`susp_ros.apps.run.run_graph`'s; the budget probe). The bag is
+    node's module (:func:`susp_ros.apps.run.run_graph`'s; the budget probe); ``foxglove``: a port, to run
+    the Foxglove bridge beside the graph (``run --foxglove PORT``). The bag is
     deleted once read, unless ``keep_bag`` names where it goes (it must not exist yet); a failed
     run keeps it, with the node logs, for a look.
     """
@@ -73,7 +75,7 @@ def graph_run(
     with DomainLease() as lease:  # a domain of its own for this one graph
         status = run_graph("different_time", "fl_lqr", bag, mode=mode, duration_s=duration, config=config,
                            domain_id=lease.domain_id, timeout_s=timeout_s, quiet=True, composed=composed,
-                           clock=clock, **({"python": python} if python else {}))
+                           clock=clock, foxglove=foxglove, **({"python": python} if python else {}))
     if status != 0:
         raise RuntimeError(f"graph run ({mode}) failed; bag in {bag}")
     diag, counts = final_diag(bag), read_bag(bag).counts
