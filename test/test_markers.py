@@ -134,3 +134,11 @@ def test_the_bag_with_markers_still_equals_the_offline_engine(bag):
     offline, _ = run(load_params(), "different_time", "skyhook", duration_s=DURATION_S)
     for name in CSV_COLUMNS:
         np.testing.assert_allclose(cols[name], offline[name], rtol=0, atol=1e-9, err_msg=name)
+
+
+def test_a_motion_scale_out_of_its_range_is_refused():
+    frame = mk.VehicleFrame(z_b=0.01, theta=0.001, z_lw=0.0, z_rw=0.0, z_lr=0.0, z_rr=0.0, area_l=1e-5, area_r=1e-5)
+    for bad in (0.5, 0.0, -2.0, math.nan, math.inf, 2 * mk.MAX_MOTION_SCALE):
+        with pytest.raises(ValueError, match=r"^motion_scale must be a number in \[1, 10000\]"):
+            mk.vehicle_shapes(frame, 1.0, 2.82e-6, 4.23e-5, motion_scale=bad)
+    assert mk.vehicle_shapes(frame, 1.0, 2.82e-6, 4.23e-5) == mk.vehicle_shapes(frame, 1.0, 2.82e-6, 4.23e-5, 1.0)

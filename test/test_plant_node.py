@@ -298,3 +298,70 @@ def test_realtime_lost_road_is_a_warning_and_back_with_its_next_sample(realtime_
     assert running == {"1.000": OK}  # (a second of sim time: after the road came back)
     final = statuses[-1]
     assert final["level"] == WARN and final["road_held_periods"] == "200" and final["road_lost"] == "False"
+
+
+@pytest.fixture
+def scaled_plant_node(monkeypatch):
+    yield from _make_plant_node(monkeypatch, "marker_motion_scale:=20.0")
+
+
+def test_the_markers_draw_the_motion_at_the_plants_marker_motion_scale(scaled_plant_node):
+    """``marker_motion_scale`` N: the markers show N times each displacement of the row they draw
+    (body heave and roll, wheels, road), the state itself unscaled; a parameter with its range, that
+    may change while the plant runs (used from the next picture), default 1."""
+    from rcl_interfaces.msg import ParameterType
+    from rclpy.parameter import Parameter
+    from visualization_msgs.msg import MarkerArray
+
+    from susp_ros.model import layout as L
+    from susp_ros.ros.nodes.plant import NODE_PARAMS
+    from susp_ros.wire import markers as mk
+
+    node = scaled_plant_node
+    (spec,) = [p for p in NODE_PARAMS if p.name == "marker_motion_scale"]
+    assert spec.default == 1.0
+    d = node.describe_parameter("marker_motion_scale")
+    assert d.type == ParameterType.PARAMETER_DOUBLE and not d.read_only and d.description
+    assert (d.floating_point_range[0].from_value, d.floating_point_range[0].to_value) == (1.0, mk.MAX_MOTION_SCALE)
+    assert not node.set_parameters([Parameter("marker_motion_scale", value=0.5)])[0].successful
+    assert node.get_parameter("marker_motion_scale").value == 20.0
+    pictures, publish = {}, node._publish
+
+    def record(topic, data):
+        if topic.name == tp.MARKERS.name:
+            msg = deserialize_message(data, MarkerArray)
+            pictures[stamp_ns(msg.markers[0])] = msg
+        publish(topic, data)
+
+    node._publish = record
+    params = load_params()
+    plant = Plant(params)
+    switch_k = 800  # from here on true scale (the change is used from the next picture); the bump is at 0.5 s
+    row_of = node.views.applied_group
+
+    def applied(k, row):
+        if k == switch_k:
+            assert node.set_parameters([Parameter("marker_motion_scale", value=1.0)])[0].successful
+        return row_of(k, row)
+
+    node.views.applied_group = applied
+    sent = _lockstep(node, make_road(params, "different_time"), make_controller("skyhook", params, plant))
+    rows = {int(round(r[L.ROW_T] * 1e9)): r for r in sent["rows"]}
+    assert len(pictures) == 51 and set(pictures) <= set(rows)
+    a = params.vehicle.half_track
+    moved = 0.0
+    for ns, msg in pictures.items():
+        n = 20.0 if ns < switch_k * node.period_ns else 1.0
+        r, x = rows[ns], rows[ns][L.ROW_STATE:L.ROW_STATE + L.N_STATE]
+        body, left, right, road = msg.markers[0], msg.markers[1], msg.markers[2], msg.markers[5]
+        assert abs(body.pose.position.z - mk.BODY_HEIGHT - n * x[L.Z_B]) < 1e-12
+        q = body.pose.orientation
+        assert abs(2.0 * math.atan2(q.x, q.w) - n * x[L.THETA]) < 1e-12
+        assert abs(left.pose.position.z - mk.WHEEL_HEIGHT - n * x[L.Z_LW]) < 1e-12
+        assert abs(right.pose.position.z - mk.WHEEL_HEIGHT - n * x[L.Z_RW]) < 1e-12
+        assert [p.z for p in road.points] == [n * r[L.ROW_Z_LR]] * 2 + [n * r[L.ROW_Z_RR]] * 2
+        assert (left.pose.position.y, right.pose.position.y) == (a, -a)  # only displacements are scaled
+        if n != 1.0:
+            moved = max(moved, abs(x[L.Z_B]), abs(x[L.THETA]), abs(x[L.Z_LW]), abs(r[L.ROW_Z_LR]))
+    assert moved > 1e-3  # the scaled pictures show the body moving: a missing factor would show
+    assert {20.0 if ns < switch_k * node.period_ns else 1.0 for ns in pictures} == {20.0, 1.0}

@@ -23,6 +23,14 @@ left, z up; the road's datum at z = 0), with the vehicle at x = 0:
 Heights are drawn from the equilibrium offsets above plus the state, so the gap between the
 wheel's bottom and the road is the tire's dynamic deflection z_w - z_r (and z_b, z_w, theta can
 be read back from a marker: pose.z - offset).
+
+Motion scale: the body heaves millimetres and rolls milliradians under a body metres wide, which at
+true scale no picture shows. ``motion_scale`` N multiplies every displacement drawn (z_b, theta, z_lw,
+z_rw and the road heights z_lr, z_rr) before the offsets are added: a marker then reads back
+N times the state (pose.z - offset = N z_b, the roll 2 atan2(q.x, q.w) = N theta), and the gap
+between wheel and road is N times the tire's deflection. N = 1 (the default) is true scale; N is in
+[1, :data:`MAX_MOTION_SCALE`]. The plant's ``marker_motion_scale`` parameter and ``report --animate
+--motion-scale`` set it.
 """
 
 from __future__ import annotations
@@ -46,6 +54,8 @@ NAMESPACE = "susp_ros"
 BODY, LEFT_WHEEL, RIGHT_WHEEL, LEFT_STRUT, RIGHT_STRUT, ROAD = range(6)
 
 CUBE, CYLINDER, LINE_STRIP = "cube", "cylinder", "line_strip"
+#: The largest motion scale a picture is drawn with.
+MAX_MOTION_SCALE = 10_000.0
 
 _BODY_COLOUR = (0.55, 0.6, 0.65, 1.0)
 _WHEEL_COLOUR = (0.15, 0.15, 0.15, 1.0)
@@ -103,9 +113,10 @@ class VehicleFrame:
     area_r: float
 
 
-def vehicle_shapes(frame: VehicleFrame, half_track_m: float, area_min_m2: float, area_max_m2: float) -> list[Shape]:
+def vehicle_shapes(frame: VehicleFrame, half_track_m: float, area_min_m2: float, area_max_m2: float,
+                   motion_scale: float = 1.0) -> list[Shape]:
     """The markers of one period: body, wheels, struts, road, in the order of their ids (the
-    module docstring gives the geometry).
+    module docstring gives the geometry and the motion scale).
 
     Parameters
     ----------
@@ -115,17 +126,27 @@ def vehicle_shapes(frame: VehicleFrame, half_track_m: float, area_min_m2: float,
         a [m]: the struts and wheels are at y = +-a.
     area_min_m2, area_max_m2 : float
         The valve's area range [m^2], the ends of the strut colour scale.
+    motion_scale : float
+        N: the factor every displacement is drawn at, in [1, :data:`MAX_MOTION_SCALE`] (1: true scale).
 
     Returns
     -------
     list of Shape
         Six shapes, ids :data:`BODY` .. :data:`ROAD`.
+
+    Raises
+    ------
+    ValueError
+        ``motion_scale`` is not a number in [1, :data:`MAX_MOTION_SCALE`].
     """
+    n = float(motion_scale)
+    if not 1.0 <= n <= MAX_MOTION_SCALE:  # (NaN fails too)
+        raise ValueError(f"motion_scale must be a number in [1, {MAX_MOTION_SCALE:g}] (got {motion_scale!r})")
     a = float(half_track_m)
-    z_b, theta = float(frame.z_b), float(frame.theta)
-    wheels = ((a, float(frame.z_lw)), (-a, float(frame.z_rw)))
+    z_b, theta = n * float(frame.z_b), n * float(frame.theta)
+    wheels = ((a, n * float(frame.z_lw)), (-a, n * float(frame.z_rw)))
     areas = (float(frame.area_l), float(frame.area_r))
-    roads = (float(frame.z_lr), float(frame.z_rr))
+    roads = (n * float(frame.z_lr), n * float(frame.z_rr))
     axis_y = roll_quaternion(0.5 * math.pi)  # a cylinder's axis is its z: turned onto y
     shapes = [Shape(BODY, CUBE, (0.0, 0.0, BODY_HEIGHT + z_b), roll_quaternion(theta), BODY_SIZE, _BODY_COLOUR)]
     for i, (y, z_w) in enumerate(wheels):

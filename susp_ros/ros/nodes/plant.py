@@ -65,7 +65,7 @@ from susp_ros.ros.runtime.views import PlantViews, row_frame
 from susp_ros.wire import topics as tp
 from susp_ros.wire.conventions import CLOCKS, MODES
 from susp_ros.wire.decode import orifice_from_msg
-from susp_ros.wire.markers import display_every, vehicle_shapes
+from susp_ros.wire.markers import MAX_MOTION_SCALE, display_every, vehicle_shapes
 
 ERROR = 2  # DiagnosticStatus.ERROR
 #: Wall time [s] between two offers of x_0 (joint_states and /clock of t=0) until the controller has
@@ -98,6 +98,9 @@ NODE_PARAMS = (
               "rejected as stale", rule=Rule.between(0.0, 10.0), read_only=False),
     NodeParam("display_rate", 50.0, f"rate [Hz] of sim time of the picture of the vehicle on {tp.MARKERS.name} "
               "(RViz, Foxglove); 0 = no picture", rule=Rule.between(0.0, 1e4)),
+    NodeParam("marker_motion_scale", 1.0, f"factor N every displacement (heave, roll, wheels, road) is drawn at on "
+              f"{tp.MARKERS.name}, so that millimetres show; 1 = true scale (the state itself stays unscaled)",
+              rule=Rule.between(1.0, MAX_MOTION_SCALE), read_only=False),
     NodeParam("keep_awake", True, "realtime on the timer clock: keep the plant's CPU (its cpu parameter) from "
               "sleeping while the run lasts, with a process at the lowest priority (SCHED_IDLE) that runs only when "
               "nothing else wants the CPU: the wake-ups of the plant and of a controller on the same CPU are then "
@@ -171,6 +174,8 @@ class PlantNode(Node):
             self.sup.limits.command_timeout_s = values["command_timeout"]
         if "max_command_age" in values:
             self.sup.limits.max_command_age_s = values["max_command_age"]
+        if "marker_motion_scale" in values:
+            self.marker_motion_scale = values["marker_motion_scale"]
 
     # -- graph ---------------------------------------------------------------------------------
 
@@ -376,7 +381,7 @@ class PlantNode(Node):
         if self.display_every and k % self.display_every == 0:
             v = self.params.valve
             shapes = vehicle_shapes(row_frame(self.row), self.params.vehicle.half_track, v.orifice_area_min,
-                                    v.orifice_area_max)
+                                    v.orifice_area_max, self.marker_motion_scale)
             self._publish(tp.MARKERS, cdr.markers(k * self.period_ns, shapes))
 
     def _diagnose(self, level: int, message: str, extra: dict | None = None) -> None:
