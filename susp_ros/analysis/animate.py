@@ -1,10 +1,12 @@
 """``python -m susp_ros.report --animate BAG``: an animated picture of the half-vehicle over a run.
 
 Drawn from the bag alone (its recorded state, road heights, applied areas, body acceleration and
-strut compressions; no simulation): each frame is the picture of ``/suspension/markers``
-(:func:`susp_ros.wire.markers.vehicle_shapes`, seen from behind: body box, wheels, struts
-coloured by orifice opening, road line under the tires) at the frame's time, above a strip of
-body displacement and roll with a cursor, and a line of the time and the metrics so far: the
+strut compressions; no simulation): each frame (:func:`picture`) is the picture of
+``/suspension/markers`` (:func:`susp_ros.wire.markers.vehicle_shapes`, seen from behind: body box,
+wheels, struts coloured by orifice opening, road line under the tires) at the frame's time, with a
+vertical scale bar of the motion scale beside it; to its right the body's vertical acceleration
+ddz_b over the whole run with a cursor at the frame's time; below both a strip of body
+displacement and roll with the same cursor; and a line of the time and the metrics so far: the
 running RMS body acceleration and the largest strut compression |s| up to that time. The model
 file (``--config``) gives only the drawing's geometry (a, A_min, A_max).
 
@@ -26,7 +28,10 @@ N = 1 is true scale. ``auto`` (the default) takes the smallest N of the series 1
 ... with which the run's largest excursion (the largest |z| of a body corner, |z_b| + a |theta|, of a
 wheel or of the road) is drawn at least :data:`AUTO_MOTION_M` tall (so at most 2.5 times that: the
 steps grow by at most 2.5), capped at :data:`MAX_MOTION_SCALE`; a run that already moves that much is
-drawn at true scale. The strip below the picture always shows the true values.
+drawn at true scale. The strip below the picture and the acceleration beside it always show the true
+values. The scale bar (:func:`scale_bar_m`) is a true length L of the series ..., 1, 2, 5, 10, 20, 50, ...
+mm drawn N L tall (more than 0.2 and at most 0.5 m of the picture) from the road datum up, right of
+the body, labelled with L and N ("10 mm" over "motion x 20").
 """
 
 from __future__ import annotations
@@ -53,10 +58,13 @@ MAX_FPS = 100
 #: ``auto`` motion scale: the run's largest excursion is drawn at least this tall [m].
 AUTO_MOTION_M = 0.15
 #: The largest motion scale accepted.
-MAX_MOTION_SCALE = 10_000.0
-#: The positions the motion scale multiplies.
-SCALED = ("z_b", "theta", "z_lw", "z_rw", "z_lr", "z_rr")
-#: The columns a frame is drawn from.
+MAX_MOTION_SCALE = mk.MAX_MOTION_SCALE
+#: The tallest the scale bar is drawn [m of the picture]; it is at least 0.4 times that.
+SCALE_BAR_MAX_M = 0.5
+#: ``gid`` of the artists a frame is made of besides the vehicle's shapes (tests find them by it).
+GID_SCALE_BAR, GID_SCALE_LABEL, GID_ACCEL, GID_ACCEL_CURSOR, GID_STRIP_CURSOR, GID_TEXT = (
+    "scale_bar", "scale_bar_label", "accel", "accel_cursor", "strip_cursor", "frame_text")
+#: The columns a frame's vehicle is drawn from.
 COLUMNS = ("z_b", "theta", "z_lw", "z_rw", "z_lr", "z_rr", "area_l", "area_r", "ddz_b", "s_l", "s_r")
 
 
@@ -78,6 +86,19 @@ def auto_motion_scale(largest_excursion_m: float) -> float:
             if n * x >= AUTO_MOTION_M or n >= MAX_MOTION_SCALE:
                 return n
         decade *= 10.0
+
+
+def scale_bar_m(motion_scale: float) -> float:
+    """The true length L [m] the scale bar stands for at ``motion_scale`` N: the largest of ..., 0.5, 1,
+    2, 5, 10, 20, ... mm (from 1 um) whose drawn length N L is at most :data:`SCALE_BAR_MAX_M` (so more
+    than 0.4 times it: the steps grow by at most 2.5)."""
+    n = float(motion_scale)
+    lengths = [step * 10.0**k for k in range(-6, 1) for step in (1.0, 2.0, 5.0)]  # 1 um .. 5 m
+    return max((x for x in lengths if n * x <= SCALE_BAR_MAX_M), default=lengths[0])
+
+
+def _length_text(length_m: float) -> str:
+    return f"{1e3 * length_m:g} mm" if length_m < 1.0 else f"{length_m:g} m"
 
 
 def parse_motion_scale(text: str) -> float | None:
@@ -214,8 +235,11 @@ def _read(bag: str | os.PathLike, allow_incomplete: bool) -> RecordedRun:
     return run
 
 
-def _picture(run: RecordedRun, tl: Timeline, params: Params, fps: int, motion_scale: float | None = None):
-    """The figure of ``run``, ``draw(i)``, which sets it to frame i, and the motion scale drawn."""
+def picture(run: RecordedRun, tl: Timeline, params: Params, fps: int, motion_scale: float | None = None):
+    """The figure of ``run`` (the module docstring: vehicle and scale bar, acceleration beside it, the
+    strip below), ``draw(i)``, which sets it to frame i, and the motion scale drawn. The artists carry a
+    ``gid``: ``marker_<id>`` the vehicle's shapes (:mod:`susp_ros.wire.markers` ids), the others
+    :data:`GID_SCALE_BAR` ...)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -226,29 +250,46 @@ def _picture(run: RecordedRun, tl: Timeline, params: Params, fps: int, motion_sc
     scale = auto_motion_scale(largest_excursion(tl, a)) if motion_scale is None else float(motion_scale)
 
     def shapes(i: int) -> list[mk.Shape]:
-        v = {name: float(tl.values[name][i]) * (scale if name in SCALED else 1.0) for name in COLUMNS}
+        v = {name: float(tl.values[name][i]) for name in COLUMNS}
         frame = mk.VehicleFrame(z_b=v["z_b"], theta=v["theta"], z_lw=v["z_lw"], z_rw=v["z_rw"], z_lr=v["z_lr"],
                                 z_rr=v["z_rr"], area_l=v["area_l"], area_r=v["area_r"])
-        return mk.vehicle_shapes(frame, a, lo, hi)
+        return mk.vehicle_shapes(frame, a, lo, hi, motion_scale=scale)
 
-    fig, (ax, strip) = plt.subplots(2, 1, figsize=(6.4, 5.2), gridspec_kw={"height_ratios": [3, 1]})
-    fig.subplots_adjust(left=0.12, right=0.86, top=0.9, bottom=0.1, hspace=0.35)
-    fig.suptitle(f"{run.scenario} / {run.controller} ({run.mode}), seen from behind", fontsize=10)
+    fig = plt.figure(figsize=(8.0, 5.2))
+    grid = fig.add_gridspec(2, 2, height_ratios=[3, 1], width_ratios=[3, 2], left=0.09, right=0.9, top=0.87,
+                            bottom=0.1, hspace=0.35, wspace=0.3)
+    ax, accel, strip = fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[0, 1]), fig.add_subplot(grid[1, :])
+    fig.suptitle(f"{run.scenario} / {run.controller} ({run.mode}), seen from behind", fontsize=10, y=0.985)
     first = shapes(0)
-    patches = {s.id: ax.add_patch(Polygon(_box(s), closed=True, color=s.colour[:3])) for s in first
-               if s.kind != mk.LINE_STRIP}
-    lines = {s.id: ax.plot(*_line(s), color=s.colour[:3], lw=4 if s.id != mk.ROAD else 2)[0] for s in first
-             if s.kind == mk.LINE_STRIP}
-    half = 0.5 * mk.BODY_SIZE[1] + 0.3
+    patches = {s.id: ax.add_patch(Polygon(_box(s), closed=True, color=s.colour[:3], gid=f"marker_{s.id}"))
+               for s in first if s.kind != mk.LINE_STRIP}
+    lines = {s.id: ax.plot(*_line(s), color=s.colour[:3], lw=4 if s.id != mk.ROAD else 2, gid=f"marker_{s.id}")[0]
+             for s in first if s.kind == mk.LINE_STRIP}
+    half = 0.5 * mk.BODY_SIZE[1] + 0.45  # (room for the scale bar right of the body)
     ax.set_xlim(-half, half)
     ax.set_ylim(-0.3, mk.BODY_HEIGHT + 0.5 * mk.BODY_SIZE[2] + 0.3)
     ax.set_aspect("equal")
     ax.set_xlabel("lateral position [m] (the vehicle's left on the left)", fontsize=8)
     ax.set_ylabel("height [m]", fontsize=8)
     ax.tick_params(labelsize=7)
-    text = ax.text(0.0, 1.03, _frame_text(tl, 0, scale), transform=ax.transAxes, fontsize=7)
-    ax.text(1.02, 0.02, "strut colour:\nred = A_min\nblue = A_max", transform=ax.transAxes, fontsize=7)
-    cols = run.columns  # the strip at the recorded rate, the cursor at the frame's time
+    # the scale bar: a true length L drawn N L tall, in the margin right of the body, from the road datum up
+    bar_m = scale_bar_m(scale)
+    bar_x = 0.5 * mk.BODY_SIZE[1] + 0.22
+    ax.plot([bar_x, bar_x], [0.0, scale * bar_m], color="k", lw=2, solid_capstyle="butt", gid=GID_SCALE_BAR)
+    motion = "true scale" if scale == 1.0 else f"motion x {scale:g}"
+    ax.text(bar_x, scale * bar_m + 0.05, f"{_length_text(bar_m)}\n{motion}", ha="center", va="bottom", fontsize=6,
+            gid=GID_SCALE_LABEL)
+    text = fig.text(0.5, 0.925, _frame_text(tl, 0, scale), ha="center", fontsize=7, gid=GID_TEXT)
+    fig.text(0.01, 0.01, "strut colour: red = A_min (hardest), blue = A_max", fontsize=7)
+    cols = run.columns  # the acceleration and the strip at the recorded rate, the cursors at the frame's time
+    end_s = max(float(tl.t[-1]), 1.0 / fps)
+    accel.plot(cols.time_of("ddz_b"), cols["ddz_b"], color="tab:green", lw=1, gid=GID_ACCEL)
+    accel.set_title("body acceleration (true)", fontsize=8)
+    accel.set_ylabel("ddz_b [m/s²]", fontsize=8)
+    accel.set_xlabel("t [s]", fontsize=8)
+    accel.set_xlim(0.0, end_s)
+    accel.tick_params(labelsize=7)
+    accel_cursor = accel.axvline(0.0, color="k", lw=1, gid=GID_ACCEL_CURSOR)
     strip.plot(cols.time_of("z_b"), 1e3 * cols["z_b"], color="tab:blue", lw=1)
     strip.set_ylabel("z_b [mm]", fontsize=8, color="tab:blue")
     roll = strip.twinx()
@@ -257,8 +298,8 @@ def _picture(run: RecordedRun, tl: Timeline, params: Params, fps: int, motion_sc
     for axis in (strip, roll):
         axis.tick_params(labelsize=7)
     strip.set_xlabel("t [s]", fontsize=8)
-    strip.set_xlim(0.0, max(float(tl.t[-1]), 1.0 / fps))
-    cursor = strip.axvline(0.0, color="k", lw=1)
+    strip.set_xlim(0.0, end_s)
+    cursor = strip.axvline(0.0, color="k", lw=1, gid=GID_STRIP_CURSOR)
 
     def draw(i: int) -> None:
         for s in shapes(i):
@@ -268,7 +309,8 @@ def _picture(run: RecordedRun, tl: Timeline, params: Params, fps: int, motion_sc
             else:
                 patches[s.id].set_xy(_box(s))
         text.set_text(_frame_text(tl, i, scale))
-        cursor.set_xdata([tl.t[i], tl.t[i]])
+        for line in (cursor, accel_cursor):
+            line.set_xdata([tl.t[i], tl.t[i]])
 
     return fig, draw, scale
 
@@ -307,7 +349,7 @@ def write_animation(bag: str | os.PathLike, out: str | os.PathLike, params: Para
     out = Path(out)
     run = _read(bag, allow_incomplete)
     tl = timeline(run, fps)
-    fig, draw, scale = _picture(run, tl, params, fps, motion_scale)
+    fig, draw, scale = picture(run, tl, params, fps, motion_scale)
     writer = PillowWriter(fps=fps) if out.suffix.lower() == ".gif" else FFMpegWriter(fps=fps)
 
     def write(tmp: str) -> None:
@@ -332,7 +374,7 @@ def write_frame(bag: str | os.PathLike, out: str | os.PathLike, params: Params, 
     out = Path(out)
     run = _read(bag, False)
     tl = timeline(run, fps)
-    fig, draw, _ = _picture(run, tl, params, fps, motion_scale)
+    fig, draw, _ = picture(run, tl, params, fps, motion_scale)
     draw(int(np.argmin(np.abs(tl.t - t_s))))
 
     def write(tmp: str) -> None:
