@@ -12,8 +12,11 @@ section (without both, launch_ros writes them under ``/**`` too). ``bag:=none`` 
 it gets no ``name=`` (that would rename every node of the process) and each node's parameters as
 ``-p node:name:=value`` ros arguments, which rcl gives to that node only.
 
-Every argument is checked before any node starts (:func:`susp_ros.ros.spec.check_request`: controller,
-scenario, mode, duration, cpus, bag target; the params file as rcl will read it,
+Every argument is checked before any node starts: a name on the command line that is not one of
+:data:`ARGUMENTS` (``controler:=passive``; :func:`susp_ros.ros.spec.check_launch_arguments` reads
+``ros2 launch``'s own arguments, the context's ``argv``, when this is the file it was given), and the values
+(:func:`susp_ros.ros.spec.check_request`: controller, scenario, mode, duration, cpus, bag target; the
+params file as rcl will read it,
 :func:`susp_ros.ros.runtime.parameters.check_params_files`): a bad one ends the launch with its one line and
 exit status 1. A node that exits with an error, or is killed, while the run goes on ends the launch
 the same way, naming the node (its own line is just above). Every node gets the run's id.
@@ -26,6 +29,7 @@ and ``export FASTDDS_DEFAULT_PROFILES_FILE=$FASTRTPS_DEFAULT_PROFILES_FILE``; pi
 """
 
 import os
+import sys
 from functools import partial
 
 from ament_index_python.packages import get_package_share_directory
@@ -39,7 +43,14 @@ from launch import LaunchDescription
 from susp_ros.control import ROS_CONTROLLERS
 from susp_ros.ros.runtime.node_main import SHUTDOWN_ACK_WAIT_S
 from susp_ros.ros.runtime.parameters import check_params_files
-from susp_ros.ros.spec import add_foxglove, check_request, composed_flag, graph_processes, graph_spec
+from susp_ros.ros.spec import (
+    add_foxglove,
+    check_launch_arguments,
+    check_request,
+    composed_flag,
+    graph_processes,
+    graph_spec,
+)
 from susp_ros.wire.conventions import NO_BAG, foxglove_port, new_run_id
 
 ARGUMENTS = (
@@ -73,7 +84,16 @@ def _ended(name: str, event, context) -> None:
         raise NodeFailed(f"node {name} exited with code {event.returncode}; the run is stopped")
 
 
+def _command_line(context) -> list[str]:
+    """``ros2 launch``'s ``name:=value`` arguments when this is the file it was given; none when another
+    launch file includes this one (the command line is that file's; what it passes comes as values)."""
+    here = os.path.basename(__file__)
+    return list(context.argv) if any(os.path.basename(a) == here for a in sys.argv) else []
+
+
 def _nodes(context, *args, **kwargs):
+    # a name on the command line that no argument declares (launch would take it and ignore it)
+    check_launch_arguments(_command_line(context), [name for name, _, _ in ARGUMENTS])
     value = {name: LaunchConfiguration(name, default=default).perform(context) for name, default, _ in ARGUMENTS}
     params_file = value["params_file"] or os.path.join(
         get_package_share_directory("susp_ros"), "config", "params.yaml"

@@ -21,8 +21,10 @@ they always win over the file.
 
 from __future__ import annotations
 
+import difflib
 import os
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -295,6 +297,27 @@ def composed_flag(value: str | bool, name: str = "composed") -> bool:
     if text not in ("true", "false"):
         raise InputError(f"{name}: must be true or false (got {value!r})")
     return text == "true"
+
+
+def check_launch_arguments(argv: Sequence[str], declared: Sequence[str],
+                           launch_file: str = "suspension.launch.py") -> None:
+    """The ``name:=value`` items of a launch command line (``ros2 launch``'s, the launch context's
+    ``argv``) name only ``declared`` arguments: launch itself takes any name and ignores one nobody
+    reads, so a misspelled ``controler:=passive`` would run the default controller.
+
+    Raises
+    ------
+    InputError
+        One line naming the first unknown argument, the nearest declared name and the declared ones.
+    """
+    known = list(declared)
+    for item in argv:
+        name, sep, _ = str(item).partition(":=")
+        if sep and name not in known:
+            near = difflib.get_close_matches(name, known, n=1)
+            hint = f" (did you mean {near[0]}?)" if near else ""
+            raise InputError(f"{name}:={item.partition(':=')[2]}: {launch_file} has no argument {name!r}{hint}; "
+                             f"its arguments: {', '.join(known)}")
 
 
 def graph_processes(nodes: list[NodeSpec], composed: bool = False) -> list[ProcessSpec]:
