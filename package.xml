@@ -7,6 +7,9 @@
   <maintainer email="susp_ros@example.com">susp_ros developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- What susp_ros and launch/ import at run time (test/test_package_xml.py checks it against the code):
+       ROS packages by their names, Python ones by rosdep keys (-pip: from PyPI, at the versions of
+       requirements.txt). -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
@@ -15,16 +18,28 @@
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-control-pip</exec_depend>
+  <exec_depend>python3-pil</exec_depend>
   <exec_depend>python3-numba</exec_depend>
+  <exec_depend>python3-control-pip</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
+  <exec_depend>python3-zstandard-pip</exec_depend>
+  <exec_depend>python3-lz4-pip</exec_depend>
+  <exec_depend>python3-pandas-pip</exec_depend>
+  <exec_depend>python3-pyarrow-pip</exec_depend>
+  <exec_depend>python3-distributed-pip</exec_depend>
+  <exec_depend>python3-casadi-pip</exec_depend>
+  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 
