@@ -31,7 +31,8 @@ steps grow by at most 2.5), capped at :data:`MAX_MOTION_SCALE`; a run that alrea
 drawn at true scale. The strip below the picture and the acceleration beside it always show the true
 values. The scale bar (:func:`scale_bar_m`) is a true length L of the series ..., 1, 2, 5, 10, 20, 50, ...
 mm drawn N L tall (more than 0.2 and at most 0.5 m of the picture) from the road datum up, right of
-the body, labelled with L and N ("10 mm" over "motion x 20").
+the body, labelled with L and N (at N = 20: "20 mm" over "motion x 20"). The scaling is the markers' own
+(:func:`susp_ros.wire.markers.vehicle_shapes`, ``motion_scale``).
 """
 
 from __future__ import annotations
