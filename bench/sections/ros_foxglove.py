@@ -21,7 +21,12 @@ from .common import Output
 from .rosgraph import drops, graph_run
 
 NAME = "ros_foxglove"
-FIGURES = ()
+FIGURES = (
+    "foxglove_without_in_time_fraction",
+    "foxglove_with_in_time_fraction",
+    "foxglove_without_latency_p99_ms",
+    "foxglove_with_latency_p99_ms",
+)
 SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
 
 
@@ -131,4 +136,7 @@ def run(quick: bool, out: Output) -> dict:
     for name, arm in arms.items():
         out.row(f"{name} the bridge, {arm['runs']} runs: mean in time / largest p99 / missed ticks",
                 f"{arm['in_time_fraction_mean']:.4f} / {arm['latency_p99_ms_max']:.3g} ms / {arm['missed_ticks_sum']}")
+    for name, arm in arms.items():
+        out.figure(f"foxglove_{name}_in_time_fraction", arm["in_time_fraction_mean"])
+        out.figure(f"foxglove_{name}_latency_p99_ms", arm["latency_p99_ms_max"])
     return {"duration_s": duration, "order": ["with" if b else "without" for b in order], "runs": runs, **arms}
