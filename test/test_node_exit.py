@@ -1,4 +1,4 @@
-"""A node that is signalled while it finishes keeps its exit status (node_main.run_node).
+"""A node that is signalled while it finishes keeps its exit status (node_main.run_nodes).
 
 Launch sends SIGINT to every node when the launch ends, also to one that is closing (the plant
 waiting for acknowledgements, the recorder writing its summary) or already exiting: that must
@@ -23,13 +23,13 @@ pytestmark = pytest.mark.ros
 # (as a plant's acknowledgement wait and DDS's teardown do) and say when they start.
 NODE = '''
 import sys, time
-from rclpy.node import Node
-from susp_ros.ros.runtime.node_main import finish_run, run_node
+from susp_ros.ros.runtime.node import SuspNode
+from susp_ros.ros.runtime.node_main import run_node
 
-class Finishing(Node):
+class Finishing(SuspNode):
     def __init__(self):
         super().__init__("finishing")
-        self.create_timer(0.01, finish_run)
+        self.create_timer(0.01, self.finish)
 
     def close(self):
         print("closing", flush=True)

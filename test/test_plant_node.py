@@ -36,7 +36,7 @@ from rclpy.serialization import deserialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from susp_ros.ros.nodes.plant import PlantNode  # noqa: E402
-from susp_ros.ros.runtime import cdr, node_main  # noqa: E402  (needs rclpy)
+from susp_ros.ros.runtime import cdr  # noqa: E402  (needs rclpy)
 from susp_ros.ros.runtime.env import ros_env  # noqa: E402
 
 pytestmark = pytest.mark.ros
@@ -65,7 +65,6 @@ def _make_plant_node(monkeypatch, *overrides: str):
             monkeypatch.setenv(key, value)
     for key in ("ROS_STATIC_PEERS", "ROS_LOCALHOST_ONLY"):
         monkeypatch.delenv(key, raising=False)
-    monkeypatch.setattr(node_main, "_OUTCOME", node_main._Outcome())  # how this run ends, not a global's
     args = ["--ros-args", "--params-file", str(default_config_path()), "-p", f"duration:={DURATION_S}"]
     for item in overrides:
         args += ["-p", item]
@@ -134,7 +133,7 @@ def _status(msg) -> dict:
 def test_a_state_the_plant_must_hold_is_an_error_and_the_run_equals_offline(plant_node):
     """The road of t_600 reaches the stepper as NaN: period 599 is redone passive, period 600
     holds its state; the plant publishes no NaN, reports an ERROR at once and in "run
-    complete", and ends its run with an error (exit status 2 from node_main.run_node). Every row
+    complete", and ends its run with an error (exit status 2 from node_main.run_nodes). Every row
     it sent equals the offline run's with the same fault."""
     node = plant_node
     road_for = node.sup.road_for
@@ -179,7 +178,7 @@ def test_a_state_the_plant_must_hold_is_an_error_and_the_run_equals_offline(plan
     assert final["error"].startswith("plant: state z_lw is not finite from t = 0.6 s")
     running = [s for s in statuses if s["message"] == "running"]
     assert running and all(s["level"] == ERROR for s in running if float(s["t"]) > SPIKE_AT_S)
-    error = node_main._OUTCOME.error
+    error = node.outcome.error
     assert node.done and isinstance(error, DivergedError) and str(error).startswith("plant: state z_lw")
 
 
@@ -194,7 +193,7 @@ def test_a_clean_run_ends_without_an_error(plant_node):
         [offline[name] for name in ROW_COLUMNS[1:]]))
     (final,) = [_status(m) for m in sent["diagnostics"] if _status(m)["message"] == "run complete"]
     assert final["level"] == b"\x00" and "error" not in final
-    assert node_main._OUTCOME.done and node_main._OUTCOME.error is None
+    assert plant_node.outcome.done and plant_node.outcome.error is None
 
 
 def test_the_bag_says_which_periods_ran_on_the_passive_fallback(tmp_path):

@@ -87,9 +87,9 @@ def main() -> None:
         mod = sys.modules.get(f"susp_ros.ros.nodes.{name}")
         if mod is not None:
             mod.subscription = timed_subscription
-    from susp_ros.ros.runtime import node_main
+    from susp_ros.ros.runtime import node
 
-    node_main.subscription = timed_subscription
+    node.subscription = timed_subscription  # (the configuration reports' subscription of every node)
     started = time.perf_counter()
 
     def write() -> None:

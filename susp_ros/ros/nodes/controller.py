@@ -6,12 +6,11 @@ while the node runs. Every other parameter the law uses can be changed at runtim
 the vehicle (``vehicle.*``, ``strut.*``, ``gas.*``, ``valve.*``). The law is rebuilt from the
 new values and used from the next state on; a change it cannot take (LQR weights without a
 stabilizing gain, a value outside its range) is refused with the reason and the running law
-is kept. ``road.*`` and ``sim.*`` are the plant's and the road's business: read-only here.
+is kept. ``sim.*`` is the plant's business: read-only here; ``road.*`` the controller does not
+read, nor declare.
 """
 
 from __future__ import annotations
-
-from rclpy.node import Node
 
 from susp_ros.control import ROS_CONTROLLERS, make_controller
 from susp_ros.control.lqr import lqr_gain
@@ -21,24 +20,19 @@ from susp_ros.model.plant import strut_kinematics
 from susp_ros.model.rules import Rule
 from susp_ros.ros.runtime import cdr
 from susp_ros.ros.runtime import convert as cv
-from susp_ros.ros.runtime.node_main import (
+from susp_ros.ros.runtime.node import (
     CPU_AFFINITY,
     RT_PRIORITY,
     RUN_ID,
     ConfigReporter,
-    GraphWait,
     ReadyGate,
-    finish_run,
-    realtime_setup,
-    run_node,
+    SuspNode,
+    min_subscribers,
+    startup_timeout,
     subscribers_missing,
 )
-from susp_ros.ros.runtime.parameters import (
-    NodeParam,
-    declare_model_parameters,
-    declare_node_parameters,
-    install_validation,
-)
+from susp_ros.ros.runtime.node_main import run_node
+from susp_ros.ros.runtime.parameters import NodeParam
 from susp_ros.ros.runtime.plant_watch import PlantWatch
 from susp_ros.ros.runtime.topics import publisher, subscription
 from susp_ros.wire import topics as tp
@@ -47,15 +41,13 @@ from susp_ros.wire.decode import joint_state_to_state
 NODE_PARAMS = (
     NodeParam("controller_type", "fl_lqr", "control law (the laws that read the road ahead run offline only)",
               rule=Rule.one_of(ROS_CONTROLLERS)),
-    NodeParam("min_subscribers", 1, "subscriptions the command topic needs before commands are sent "
-              "(the plant, + 1 with a recorder)", rule=Rule.integer(0, 64)),
-    NodeParam("startup_timeout", 60.0, "wall time [s] to wait for the plant and the command subscribers "
-              "before giving up with an error; 0 = wait forever", rule=Rule.between(0.0, 86400.0)),
+    min_subscribers(1, "subscriptions the command topic needs before commands are sent (the plant, + 1 with "
+                    "a recorder)"),
+    startup_timeout("the plant and the command subscribers"),
     CPU_AFFINITY,
     RT_PRIORITY,
     RUN_ID,
 )
-READ_ONLY_GROUPS = ("road", "sim")
 
 
 class NewestStateGate(ReadyGate):
@@ -72,39 +64,46 @@ class NewestStateGate(ReadyGate):
             self.pending[:] = [item]
 
 
-class ControllerNode(Node):
+class ControllerNode(SuspNode):
+    MODEL_GROUPS = ("vehicle", "strut", "gas", "valve", "sim", "control")
+    READ_ONLY_GROUPS = ("sim",)
+    NODE_PARAMS = NODE_PARAMS
+
     def __init__(self) -> None:
         super().__init__("controller")
-        self.params = declare_model_parameters(self, read_only_groups=READ_ONLY_GROUPS)
-        values = declare_node_parameters(self, NODE_PARAMS)
+        values = self.values
         self.kind = values["controller_type"]
         self.min_subscribers = values["min_subscribers"]
         self.controller = make_controller(self.kind, self.params)
+        self._next = None  # (model, law) of a change accepted, until it is set
         self._warm_up()
-        install_validation(self, on_model_change=self._on_model_change, node_specs=NODE_PARAMS)
         self.pub = publisher(self, tp.ORIFICE_COMMAND)
         self.diag_pub = publisher(self, tp.DIAGNOSTICS)
         self.realtime = None  # what real-time practice it got, once it knows the plant's mode
         self.config = ConfigReporter(self, on_report=self._on_report)
         self._report()
-        wait = GraphWait(self, self._graph_missing, values["startup_timeout"])
+        wait = self.graph_wait(self._graph_missing)
         subscription(self, tp.JOINT_STATES, NewestStateGate(self, wait, self._answer), latest=10, raw=True)
         self.answered = 0
         self.bad_states = 0
         self.last_stamp_ns = 0
         self.plant_watch = PlantWatch(self, tp.JOINT_STATES.name, self._plant_gone)
-        self.get_logger().info(f"controller {self.kind} ready; waiting for the plant")
+        self.log_at_start(f"controller {self.kind} ready; waiting for the plant")
 
     def _on_report(self, sender: str, values: dict[str, str]) -> None:
         """The plant's report says its mode: a realtime run gets the node's ``rt_priority``."""
         if sender == "plant" and self.realtime is None and values.get("mode") in ("lockstep", "realtime"):
-            self.realtime = realtime_setup(self, realtime=values["mode"] == "realtime")
+            self.realtime = self.realtime_setup(realtime=values["mode"] == "realtime")
 
     def _plant_gone(self, gone_s: float) -> None:
         """The plant has left the graph (its run ended, or it died): nothing more to answer."""
         self.get_logger().info(f"the plant has left the graph (no publisher of {tp.JOINT_STATES.name} for "
                                f"{gone_s:.1f} s): controller exiting after {self.answered} commands")
-        finish_run(self)
+        self.finish()
+
+    def summary(self) -> str:
+        bad = f", {self.bad_states} states ignored" if self.bad_states else ""
+        return f"controller {self.kind}: answered {self.answered} states{bad}"
 
     def _warm_up(self) -> None:
         """Answer the initial state once before the run: the first call of a compiled law loads
@@ -123,22 +122,30 @@ class ControllerNode(Node):
         control = params_to_dict(self.params)["control"]
         self.config.report({"controller_type": self.kind, **control})
 
-    def _on_model_change(self, new) -> str | None:
-        """Rebuild the law for the new values; refuse (keeping the running one) if it cannot be built."""
+    def check_model(self, new) -> str | None:
+        """Build the law for the new values; refuse (keeping the running one) if it cannot be built."""
+        self._next = None
         try:
             old, now = self.params.control, new.control
             if (old.q, old.r, old.epsilon) != (now.q, now.r, now.epsilon):
                 # the weights must be a valid LQR design whichever law runs (clipped_lqr and fl_lqr use them)
                 lqr_gain(new, now.q, now.r, now.epsilon)
-            controller = make_controller(self.kind, new)
+            self._next = (new, make_controller(self.kind, new))
         except SuspRosError as exc:
             return str(exc)
+        return None
+
+    def apply_model(self, new) -> None:
+        """The law built for the accepted values, used from the next state on."""
+        built, controller = self._next if self._next is not None else (None, None)
+        self._next = None
+        if built != new:  # (not the values checked: build it for these)
+            controller = make_controller(self.kind, new)
         controller.nonfinite_states = self.controller.nonfinite_states
         self.controller = controller  # the next state gets the new law
         self.params = new
         self.get_logger().info(f"{self.kind}: parameters changed; law rebuilt")
         self._report()
-        return None
 
     def _answer(self, data: bytes) -> None:
         try:

@@ -18,12 +18,11 @@ from __future__ import annotations
 
 import time
 
-from rclpy.node import Node
-
 from susp_ros.bag.writer import message_definition
 from susp_ros.model.rules import Rule
+from susp_ros.ros.runtime.node import SuspNode
 from susp_ros.ros.runtime.node_main import run_node
-from susp_ros.ros.runtime.parameters import NodeParam, declare_node_parameters
+from susp_ros.ros.runtime.parameters import NodeParam
 from susp_ros.ros.runtime.topics import message_class
 from susp_ros.wire.conventions import DEFAULT_FOXGLOVE_PORT
 from susp_ros.wire.topics import ALL_TOPICS, Topic
@@ -47,16 +46,17 @@ def bridge_qos(topic: Topic):
                       durability=DurabilityPolicy.VOLATILE)
 
 
-class FoxgloveNode(Node):
+class FoxgloveNode(SuspNode):
+    NODE_PARAMS = NODE_PARAMS
+
     def __init__(self) -> None:
         import foxglove
 
         super().__init__("foxglove")
-        values = declare_node_parameters(self, NODE_PARAMS)
+        values = self.values
         self.server = foxglove.start_server(name="susp_ros", host=HOST, port=values["port"])
         self.port = self.server.port
         self.forwarded = 0
-        self.started = time.monotonic()
         self.channels = {}
         self.subs = []
         for topic in ALL_TOPICS:
@@ -68,7 +68,7 @@ class FoxgloveNode(Node):
                 message_class(topic.type), topic.name, lambda data, ch=channel: self._forward(ch, data),
                 bridge_qos(topic), raw=True,
             ))
-        self.get_logger().info(
+        self.log_at_start(
             f"Foxglove WebSocket server on ws://{HOST}:{self.port} ({len(self.channels)} channels); "
             "in Foxglove: Open connection -> Foxglove WebSocket"
         )
@@ -79,8 +79,9 @@ class FoxgloveNode(Node):
 
     def close(self) -> None:
         self.server.stop()
-        print(f"foxglove: forwarded {self.forwarded} messages in {time.monotonic() - self.started:.1f} s, "
-              f"server on {HOST}:{self.port} stopped", flush=True)
+
+    def summary(self) -> str:
+        return f"foxglove: forwarded {self.forwarded} messages, server on {HOST}:{self.port} stopped"
 
 
 def main(args: list[str] | None = None) -> int:

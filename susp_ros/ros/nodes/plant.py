@@ -8,7 +8,7 @@ follows the period stepper's rules (:mod:`susp_ros.engine.stepper`) like the off
 engine, so a lock-step run equals the offline one.
 
 Realtime mode: a tick on the wall clock at the control rate (``clock``: an executor timer, or
-:class:`~susp_ros.ros.runtime.node_main.SpinClock`, a process loop that never sleeps), started once the controller has
+:class:`~susp_ros.ros.runtime.spin.SpinClock`, a process loop that never sleeps), started once the controller has
 answered x_0 and the road has sent the first period's samples; each tick applies the newest
 command (in time when it answers the previous state), never waits, and counts late
 commands and missed ticks. A controller without a usable command for ``command_timeout``
@@ -30,7 +30,6 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from rclpy.node import Node
 
 from susp_ros.engine.stepper import HELD, STEPPED, DivergedError, PeriodStepper, measured, warm_up
 from susp_ros.model.layout import N_COLUMNS
@@ -39,27 +38,21 @@ from susp_ros.model.rules import Rule
 from susp_ros.model.supervisor import Event, Supervisor, SupervisorLimits
 from susp_ros.ros.runtime import cdr
 from susp_ros.ros.runtime import convert as cv
-from susp_ros.ros.runtime.node_main import (
+from susp_ros.ros.runtime.node import (
     CPU_AFFINITY,
     RT_PRIORITY,
     RUN_ID,
     SHUTDOWN_ACK_WAIT_S,
     ConfigReporter,
-    GraphWait,
-    SpinClock,
-    fail_run,
-    finish_run,
-    realtime_setup,
-    run_node,
+    SuspNode,
+    min_subscribers,
+    startup_timeout,
     subscribers_missing,
     wait_acked,
 )
-from susp_ros.ros.runtime.parameters import (
-    NodeParam,
-    declare_model_parameters,
-    declare_node_parameters,
-    install_validation,
-)
+from susp_ros.ros.runtime.node_main import run_node
+from susp_ros.ros.runtime.parameters import NodeParam
+from susp_ros.ros.runtime.spin import SpinClock
 from susp_ros.ros.runtime.topics import publisher, subscription
 from susp_ros.ros.runtime.views import PlantViews, row_frame
 from susp_ros.wire import topics as tp
@@ -82,10 +75,9 @@ NODE_PARAMS = (
               "(it sleeps; with keep_awake its CPU does not, so it wakes on time); spin: the process's loop never "
               "sleeps and fires the period on time (one CPU at 100 % while the run lasts)", rule=Rule.one_of(CLOCKS)),
     NodeParam("duration", 0.0, "run length [s] of sim time; 0 = road.duration", rule=Rule.between(0.0, 1e7)),
-    NodeParam("min_subscribers", 0, "subscriptions besides controller and road that every plant topic waits "
-              "for before t_0 (1 with a recorder)", rule=Rule.integer(0, 64)),
-    NodeParam("startup_timeout", 60.0, "wall time [s] to wait for the graph (controller, road, subscribers) "
-              "before giving up with an error; 0 = wait forever", rule=Rule.between(0.0, 86400.0)),
+    min_subscribers(0, "subscriptions besides controller and road that every plant topic waits for before t_0 "
+                    "(1 with a recorder)"),
+    startup_timeout("the graph (controller, road, subscribers)"),
     NodeParam("telemetry_rate", 0.0, "realtime: rate [Hz] of /clock and the per-quantity views (body odom, "
               "accumulator pressures, body accel, struts, applied orifice); joint_states goes out every period. "
               "0 = every period. Lock-step always sends everything every period (its bag equals the offline run)",
@@ -108,15 +100,17 @@ NODE_PARAMS = (
 )
 
 
-class PlantNode(Node):
+class PlantNode(SuspNode):
     """Adapter: messages in -> :class:`~susp_ros.model.supervisor.Supervisor` -> period step -> messages out."""
+
+    MODEL_GROUPS = ("vehicle", "strut", "gas", "valve", "road", "sim")  # all read-only: the plant is what it is
+    NODE_PARAMS = NODE_PARAMS
 
     def __init__(self) -> None:
         super().__init__("plant")
-        self.params = p = declare_model_parameters(self)  # all read-only: the plant is what it is
-        values = declare_node_parameters(self, NODE_PARAMS)
+        p, values = self.params, self.values
         self.mode, self.min_subscribers = values["mode"], values["min_subscribers"]
-        self.spins = self.mode == "realtime" and values["clock"] == "spin"  # (node_main.spins: before it spins)
+        self.spins = self.mode == "realtime" and values["clock"] == "spin"  # (its process's loop spins then)
         self.keep_awake = values["keep_awake"] and not self.spins  # (a spinning loop keeps its CPU awake itself)
         self.realtime = None  # what real-time practice it got (a realtime run, once its clock starts)
         self.startup_timeout_s = values["startup_timeout"]
@@ -130,8 +124,7 @@ class PlantNode(Node):
             area_max_m2=p.valve.orifice_area_max, area_nominal_m2=p.valve.nominal_orifice_area,
             static_tire_load_n=p.static_tire_load_n, tire_stiffness_n_per_m=p.vehicle.tire_stiffness,
             realtime=self.mode == "realtime"))
-        self._apply_node_params(values)
-        install_validation(self, node_specs=NODE_PARAMS, on_node_change=self._apply_node_params)
+        self.apply_params(values)
         self.views = PlantViews(self.plant.c, self.period_ns, self.n_steps, p.vehicle.half_track,
                                 p.valve.nominal_orifice_area,
                                 max(1, int(round(p.sim.control_rate / rate))) if rate > 0 else 1)
@@ -156,14 +149,14 @@ class PlantNode(Node):
             "control_rate": f"{p.sim.control_rate:g}", "substeps": p.sim.substeps, "topology": p.gas.topology,
             "initial_condition": p.sim.initial_condition,
             **({"clock": values["clock"]} if self.mode == "realtime" else {})})
-        self.graph_wait = GraphWait(self, self._graph_missing, self.startup_timeout_s)
+        self.wait = self.graph_wait(self._graph_missing)
         self.gate_timer = self.create_timer(0.01, self._gate)
-        self.get_logger().info(
+        self.log_at_start(
             f"plant ready: {self.mode}, {duration:g} s ({self.n_steps} steps of {self.period_ns / 1e6:g} ms); "
             "waiting for controller, road and subscribers"
         )
 
-    def _apply_node_params(self, values: dict) -> None:
+    def apply_params(self, values: dict) -> None:
         """The parameters that may change while the plant runs; used from the next period on."""
         if "lockstep_wait" in values:
             self.wait_bound_s = values["lockstep_wait"]
@@ -190,7 +183,7 @@ class PlantNode(Node):
         return missing
 
     def _gate(self) -> None:
-        if self.started or not self.graph_wait.check():  # logs what is missing; gives up after startup_timeout
+        if self.started or not self.wait.check():  # logs what is missing; gives up after startup_timeout
             return
         self.started = True
         self.gate_timer.cancel()
@@ -198,7 +191,7 @@ class PlantNode(Node):
         self.offers = 1
         self.reoffer_timer = self.create_timer(REOFFER_S, self._reoffer)
         if self.mode == "lockstep":
-            realtime_setup(self, realtime=False)
+            self.realtime_setup(realtime=False)
             self.get_logger().info("waiting for the controller's answer to t=0 and the road's first samples")
             self._start_run()
             self.create_timer(0.005, self._watchdog)
@@ -208,7 +201,7 @@ class PlantNode(Node):
             # publisher matched, its law not yet answering) would otherwise cost the run's first
             # periods on the passive fallback.
             self.get_logger().info("waiting for the controller's answer to t=0 and the road's first samples")
-            self.first_wait = GraphWait(self, self._first_inputs_missing, self.startup_timeout_s)
+            self.first_wait = self.graph_wait(self._first_inputs_missing)
             self.first_timer = self.create_timer(0.001, self._start_clock)
 
     def _reoffer(self) -> None:
@@ -240,7 +233,7 @@ class PlantNode(Node):
             return
         self.first_timer.cancel()
         # the graph is matched: its DDS threads exist
-        self.realtime = realtime_setup(self, realtime=True, spinning=self.spins, keep_awake=self.keep_awake)
+        self.realtime = self.realtime_setup(realtime=True, spinning=self.spins, keep_awake=self.keep_awake)
         self.sup.latencies_s.clear()  # the answer to x_0 came while the controller started: not a run latency
         self._start_run()
         period_s = self.period_ns / 1e9
@@ -411,15 +404,27 @@ class PlantNode(Node):
             counts["error"] = f"plant: {error}"
             level = ERROR
         self._diagnose(level, "run complete", counts)
-        self.get_logger().info(f"run complete: {self.n_steps} steps; events {self.sup.counts}")
+        self.get_logger().info(f"run complete: {self.n_steps + 1} periods; {self._events()}")
         self.done = True
         if self.spins and self.tick_timer is not None:
             self.tick_timer.cancel()
         self._stop_keeper()
         if error is None:
-            finish_run(self)
-        else:  # one line on stderr and exit status 2 (node_main.run_node)
-            fail_run(DivergedError(f"plant: {error}; the run's data from there on is not the model's"), self)
+            self.finish()
+        else:  # one line on stderr and exit status 2 (node_main.run_nodes)
+            self.fail(DivergedError(f"plant: {error}; the run's data from there on is not the model's"))
+
+    def _events(self) -> str:
+        """The supervisor's counts that are not 0, as words: ``events: 3 late commands`` (or none)."""
+        counts = [f"{n} {name.replace('_', ' ')}" for name, n in self.sup.counts.items() if n]
+        return "events: " + (", ".join(counts) if counts else "none")
+
+    def summary(self) -> str:
+        ran = "no period run" if self.run_started is None else (
+            f"{self.k + (1 if self.done else 0)} of {self.n_steps + 1} periods "
+            f"({self.k * self.period_ns / 1e9:.3f} s of sim time, {self.mode})")
+        held = f", {self.stepper.held_periods} periods held (not finite)" if self.stepper.held_periods else ""
+        return f"plant: {ran}{held}; {self._events()}"
 
 
 def main(args: list[str] | None = None) -> int:

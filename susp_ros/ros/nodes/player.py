@@ -29,14 +29,21 @@ from pathlib import Path
 
 from mcap.reader import make_reader
 from rclpy.duration import Duration
-from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 from susp_ros.bag.reader import read_bag
 from susp_ros.errors import InputError
 from susp_ros.model.rules import Rule
-from susp_ros.ros.runtime.node_main import CPU_AFFINITY, GraphWait, finish_run, run_node, stop_requested, wait_acked
-from susp_ros.ros.runtime.parameters import NodeParam, declare_node_parameters
+from susp_ros.ros.runtime.node import (
+    CPU_AFFINITY,
+    SuspNode,
+    min_subscribers,
+    startup_timeout,
+    stop_requested,
+    wait_acked,
+)
+from susp_ros.ros.runtime.node_main import run_node
+from susp_ros.ros.runtime.parameters import NodeParam
 from susp_ros.ros.runtime.topics import publisher
 from susp_ros.wire.topics import BY_NAME
 
@@ -50,12 +57,10 @@ NODE_PARAMS = (
               rule=Rule.between(0.0, 1e6)),
     NodeParam("loop", False, "play the bag again from start_offset each time it ends, until SIGINT/SIGTERM"),
     NodeParam("start_paused", False, "start paused (the ~/resume or ~/toggle_paused service starts playback)"),
-    NodeParam("min_subscribers", 0, "subscriptions every played topic needs before playback starts",
-              rule=Rule.integer(0, 64)),
+    min_subscribers(0, "subscriptions every played topic needs before playback starts"),
     NodeParam("discovery_wait", 1.5, "wall time [s] given to discovery before playback starts, so that "
               "subscribers already running are found", rule=Rule.between(0.0, 60.0)),
-    NodeParam("startup_timeout", 60.0, "wall time [s] to wait for the subscribers before giving up with an "
-              "error; 0 = wait forever", rule=Rule.between(0.0, 86400.0)),
+    startup_timeout("the subscribers"),
     CPU_AFFINITY,
 )
 ACK_EVERY = 1000  # messages between acknowledgement waits at rate 0 (well below interface.topics.DEPTH per topic)
@@ -87,10 +92,12 @@ def bag_span_ns(files: list[Path]) -> tuple[int, int]:
     return (min(starts), max(ends)) if starts else (0, 0)
 
 
-class PlayerNode(Node):
+class PlayerNode(SuspNode):
+    NODE_PARAMS = NODE_PARAMS
+
     def __init__(self) -> None:
         super().__init__("player")
-        values = declare_node_parameters(self, NODE_PARAMS)
+        values = self.values
         if not values["bag"]:
             raise InputError("bag: parameter required (e.g. -p bag:=bags/run1)")
         self.rate = values["rate"]
@@ -116,14 +123,14 @@ class PlayerNode(Node):
         self.t0_wall = 0.0
         self.since_ack = 0
         self.created = time.monotonic()
-        self.wait = GraphWait(self, self._missing, values["startup_timeout"])
+        self.wait = self.graph_wait(self._missing)
         self.create_service(Trigger, "~/pause", lambda req, res: self._set_paused(True, res))
         self.create_service(Trigger, "~/resume", lambda req, res: self._set_paused(False, res))
         self.create_service(Trigger, "~/toggle_paused", lambda req, res: self._set_paused(not self.paused, res))
         self.timer = self.create_timer(0.01, self._start)
         offset = values["start_offset"]
         what = "all topics" if len(topics) == len(self.bag.topics) else ", ".join(topics)
-        self.get_logger().info(
+        self.log_at_start(
             f"playing {self.bag.path} ({self.bag.message_count} messages; {what}) at rate {self.rate:g}"
             f"{f' from {offset:g} s' if offset else ''}"
             f"{' in a loop' if self.loop else ''}{' (paused)' if self.paused else ''}; waiting for subscribers"
@@ -224,7 +231,11 @@ class PlayerNode(Node):
             return
         self.timer.cancel()
         self.get_logger().info(f"played {self.sent} messages")
-        finish_run()
+        self.finish()
+
+    def summary(self) -> str:
+        passes = f" in {self.passes} passes" if self.passes > 1 else ""
+        return f"player: sent {self.sent} of the {self.bag.message_count} messages of {self.bag.path}{passes}"
 
     def close(self) -> None:
         wait_acked(self.pubs.values(), 10.0)

@@ -30,7 +30,6 @@ import shutil
 import time
 from pathlib import Path
 
-from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
 from susp_ros.bag.labels import (
@@ -47,20 +46,12 @@ from susp_ros.bag.writer import BagWriter, qos_profile, qos_profiles_yaml
 from susp_ros.errors import InputError, SuspRosError
 from susp_ros.files import check_new_dir
 from susp_ros.model.rules import Rule
-from susp_ros.ros.runtime.node_main import (
-    CPU_AFFINITY,
-    RUN_ID,
-    GraphWait,
-    RunGuard,
-    drain,
-    fail_run,
-    finish_run,
-    run_node,
-    take_waiting,
-)
-from susp_ros.ros.runtime.parameters import NodeParam, declare_node_parameters
+from susp_ros.ros.runtime.node import CPU_AFFINITY, RUN_ID, GraphWait, RunGuard, SuspNode
+from susp_ros.ros.runtime.node_main import run_node
+from susp_ros.ros.runtime.parameters import NodeParam
 from susp_ros.ros.runtime.plant_watch import PlantWatch
 from susp_ros.ros.runtime.rclpy_private import unlisted
+from susp_ros.ros.runtime.spin import take_waiting
 from susp_ros.ros.runtime.topics import message_class, subscription
 from susp_ros.wire import topics as tp
 from susp_ros.wire.conventions import RUN_ID_KEY
@@ -133,14 +124,16 @@ NODE_PARAMS = (
 POLL_S = 0.01
 
 
-class RecorderNode(Node):
+class RecorderNode(SuspNode):
     """``batched``: take the topics' messages every :data:`POLL_S` (see there) instead of one
     executor callback each."""
+
+    NODE_PARAMS = NODE_PARAMS
 
     def __init__(self, batched: bool = False) -> None:
         super().__init__("recorder")
         self.batched = batched
-        values = declare_node_parameters(self, NODE_PARAMS)
+        values = self.values
         if not values["bag"]:
             raise InputError("bag: parameter required (e.g. -p bag:=bags/run1)")
         self.label = _custom_pairs(values["custom_data"])
@@ -167,7 +160,7 @@ class RecorderNode(Node):
         # the graph names it), listed at the first command and then about once a second.
         self.commanders: set[str] = set()
         self.commanders_at = 0.0
-        self.polled: list = []  # the topics' subscriptions, taken from in batches (see POLL_S)
+        # (batched: the topics' subscriptions are on self.polled, taken from in batches: see POLL_S)
         # (the recorder reports no configuration of its own: its run id is in the bag's label)
         self.guard = RunGuard(self, on_other=self._other_run)
         for topic in tp.ALL_TOPICS:
@@ -192,7 +185,7 @@ class RecorderNode(Node):
         self.diag_class = message_class(tp.DIAGNOSTICS.type)
         self.create_timer(0.05, self._check_done)
         self.plant_watch = PlantWatch(self, tp.JOINT_STATES.name, self._plant_gone)
-        self.get_logger().info(f"recording {len(tp.ALL_TOPICS)} topics to {self.writer.mcap_path}")
+        self.log_at_start(f"recording {len(tp.ALL_TOPICS)} topics to {self.writer.mcap_path}")
 
     def _commanders_unmatched(self) -> list[str]:
         """Before the state subscription: the command publishers this node has not matched yet."""
@@ -216,7 +209,7 @@ class RecorderNode(Node):
 
     def poll(self) -> None:
         """Record every message waiting on the batched recorder's topics (its timer, every
-        POLL_S; :func:`~susp_ros.ros.runtime.node_main.drain` takes them too)."""
+        POLL_S; :meth:`~susp_ros.ros.runtime.node.SuspNode.drain` takes them too)."""
         take_waiting(self.polled)
 
     def _writer_for(self, name: str):
@@ -272,10 +265,10 @@ class RecorderNode(Node):
         last = "no state" if self.stamps.last_ns is None else f"the state up to t={self.stamps.last_ns / 1e9:.3f} s"
         self.write_error = exc.strerror or str(exc)
         self.status = f"{interrupted_status(self.stamps.last_ns)} ({self.write_error})"
-        fail_run(BagWriteError(
+        self.fail(BagWriteError(
             f"recorder: cannot write {self.writer.mcap_path} ({self.write_error}): recording stopped; its complete "
             f"chunks ({last} at most) are on disk, python -m susp_ros.report --recover {bag} repairs the bag once "
-            "there is room"), self)
+            "there is room"))
 
     def _on_config(self, data: bytes) -> None:
         statuses = deserialize_message(data, self.diag_class).status
@@ -286,7 +279,7 @@ class RecorderNode(Node):
         if not self.mixed:
             self.mixed = text
             self.status = f"mixed runs: {text}"  # not complete: report refuses the bag
-            fail_run(MixedRuns(f"recorder: {text}; the bag is closed, labelled {MIXED_RUNS_KEY}"), self)
+            self.fail(MixedRuns(f"recorder: {text}; the bag is closed, labelled {MIXED_RUNS_KEY}"))
 
     def _on_diagnostics(self, data: bytes) -> None:
         msg = deserialize_message(data, self.diag_class)
@@ -314,8 +307,8 @@ class RecorderNode(Node):
                 self.expected = None
                 if not self.stop_on_complete:  # recording on until stopped: the label says it
                     return
-                fail_run(IncompleteRecording(f"recorder: closed the bag without every message the plant sent "
-                                             f"({self.incomplete}) after waiting {self.complete_timeout_s:g} s"), self)
+                self.fail(IncompleteRecording(f"recorder: closed the bag without every message the plant sent "
+                                              f"({self.incomplete}) after waiting {self.complete_timeout_s:g} s"))
                 self.expected = None
                 return
             if now - self.last_wait_log >= 2.0:  # never a silent wait: say what is still missing
@@ -332,12 +325,12 @@ class RecorderNode(Node):
         if time.monotonic() - self.complete_at >= self.grace_s:
             self.get_logger().info(f"run complete: {self.writer.message_count} messages recorded")
             self.expected = None
-            finish_run(self)
+            self.finish()
 
     def _plant_gone(self, gone_s: float) -> None:
         """The plant left the graph. After its "run complete" the bag closes as it does anyway;
         without one (the plant died) the bag is closed now, labelled with what it holds."""
-        drain(self)  # what had arrived before the plant left, its "run complete" among it
+        self.drain()  # what had arrived before the plant left, its "run complete" among it
         if self.expected is not None or self.status:
             return
         last = "no state" if self.stamps.last_ns is None else f"its last state t={self.stamps.last_ns / 1e9:.3f} s"
@@ -346,7 +339,7 @@ class RecorderNode(Node):
         if not self.stop_on_complete:  # recording on until stopped: say so, once
             self.get_logger().warning(message)
             return
-        fail_run(IncompleteRecording(message + "; bag closed"), self)
+        self.fail(IncompleteRecording(message + "; bag closed"))
 
     def custom_data(self) -> dict[str, str]:
         """The label, then the facts the nodes reported and what the bag holds (both win over the label)."""
@@ -365,6 +358,12 @@ class RecorderNode(Node):
         self.writer.mcap_path.unlink(missing_ok=True)
         if self.created is not None:
             shutil.rmtree(self.created, ignore_errors=True)
+
+    def summary(self) -> str:
+        held = "no state" if self.stamps.last_ns is None else f"the state up to t={self.stamps.last_ns / 1e9:.3f} s"
+        status = self.status or interrupted_status(self.stamps.last_ns)
+        return (f"recorder: {self.writer.message_count} messages ({held}) in {self.writer.bag_dir}, "
+                f"bag status {status}")
 
     def close(self) -> None:
         if self.write_error:  # nothing more fits: the file keeps its complete chunks (see _cannot_write)

@@ -12,28 +12,23 @@ the scenario and the model are fixed while the node runs.
 from __future__ import annotations
 
 import numpy as np
-from rclpy.node import Node
 
 from susp_ros.model.road import road_on_grid
 from susp_ros.model.rules import Rule
 from susp_ros.model.scenarios import make_road, road_warnings
 from susp_ros.ros.runtime import cdr
-from susp_ros.ros.runtime.node_main import (
+from susp_ros.ros.runtime.node import (
     CPU_AFFINITY,
     RUN_ID,
     ConfigReporter,
-    GraphWait,
     ReadyGate,
-    finish_run,
-    run_node,
+    SuspNode,
+    min_subscribers,
+    startup_timeout,
     subscribers_missing,
 )
-from susp_ros.ros.runtime.parameters import (
-    NodeParam,
-    declare_model_parameters,
-    declare_node_parameters,
-    install_validation,
-)
+from susp_ros.ros.runtime.node_main import run_node
+from susp_ros.ros.runtime.parameters import NodeParam
 from susp_ros.ros.runtime.plant_watch import PlantWatch
 from susp_ros.ros.runtime.topics import publisher, subscription
 from susp_ros.wire import topics as tp
@@ -41,31 +36,32 @@ from susp_ros.wire import topics as tp
 NODE_PARAMS = (
     NodeParam("scenario", "same_time", "same_time | different_time | "
               "iso8608:<A-H>:<seed>[:identical|independent|<coherence>] | step:<h_m>[:left]"),
-    NodeParam("min_subscribers", 1, "subscriptions the road topic needs before samples are sent "
-              "(the plant, + 1 with a recorder)", rule=Rule.integer(0, 64)),
+    min_subscribers(1, "subscriptions the road topic needs before samples are sent (the plant, + 1 with a "
+                    "recorder)"),
     NodeParam("lookahead", 1, "periods of road sent ahead of each /clock (realtime: enough to cover the "
               "graph's latency)", rule=Rule.integer(1, 10000), read_only=False),
     NodeParam("preview", 20, "road samples (periods) per message: one message per preview periods",
               rule=Rule.integer(1, 1000), read_only=False),
-    NodeParam("startup_timeout", 60.0, "wall time [s] to wait for the plant and the road subscribers before "
-              "giving up with an error; 0 = wait forever", rule=Rule.between(0.0, 86400.0)),
+    startup_timeout("the plant and the road subscribers"),
     CPU_AFFINITY,
     RUN_ID,
 )
 
 
-class RoadNode(Node):
+class RoadNode(SuspNode):
+    MODEL_GROUPS = ("vehicle", "strut", "road", "sim")  # all read-only
+    NODE_PARAMS = NODE_PARAMS
+
     def __init__(self) -> None:
         super().__init__("road")
-        self.params = declare_model_parameters(self)
-        values = declare_node_parameters(self, NODE_PARAMS)
+        values = self.values
         self.scenario = values["scenario"]
         self.min_subscribers = values["min_subscribers"]
         self.lookahead, self.preview = values["lookahead"], values["preview"]
         self.road = make_road(self.params, self.scenario)  # the error names the scenario
         for warning in road_warnings(self.params, self.road):
-            self.get_logger().warning(f"scenario {self.scenario}: {warning}")
-        install_validation(self, node_specs=NODE_PARAMS, on_node_change=self._apply)
+            self.log_at_start(f"scenario {self.scenario}: {warning}", warning=True)
+        self.sent = 0
         self.period_ns = int(round(1e9 / self.params.sim.control_rate))
         self.pub = publisher(self, tp.ROAD)
         self.config = ConfigReporter(self)
@@ -77,21 +73,25 @@ class RoadNode(Node):
                 "bump_length": f"{self.params.road.bump_length:g}",
             }
         )
-        gate = ReadyGate(self, GraphWait(self, self._graph_missing, values["startup_timeout"]), self._answer)
+        gate = ReadyGate(self, self.graph_wait(self._graph_missing), self._answer)
         subscription(self, tp.CLOCK, lambda data: gate(cdr.read_clock(data)), latest=10, raw=True)
         self.horizon_ns: int | None = None  # the last stamp sent
         self.last_clock_ns = -1
         self.plant_watch = PlantWatch(self, tp.CLOCK.name, self._plant_gone)
-        self.get_logger().info(f"road {self.scenario} ready; waiting for the plant")
+        self.log_at_start(f"road {self.scenario} ready; waiting for the plant")
 
     def _plant_gone(self, gone_s: float) -> None:
         """The plant has left the graph (its run ended, or it died): no clock to follow any more."""
         sent = "nothing" if self.horizon_ns is None else f"up to t={self.horizon_ns / 1e9:.3f} s"
         self.get_logger().info(f"the plant has left the graph (no publisher of {tp.CLOCK.name} for {gone_s:.1f} s): "
                                f"road exiting (sent {sent})")
-        finish_run(self)
+        self.finish()
 
-    def _apply(self, values: dict) -> None:
+    def summary(self) -> str:
+        sent = "" if self.horizon_ns is None else f" up to t={self.horizon_ns / 1e9:.3f} s"
+        return f"road {self.scenario}: sent {self.sent} road messages{sent}"
+
+    def apply_params(self, values: dict) -> None:
         if "lookahead" in values:
             self.lookahead = values["lookahead"]
         if "preview" in values:
@@ -112,6 +112,7 @@ class RoadNode(Node):
         self.pub.publish(
             cdr.road(stamps, list(zip(zl.tolist(), zr.tolist(), strict=True)), dist, self.params.vehicle.half_track)
         )
+        self.sent += 1
 
     def _answer(self, ns: int) -> None:
         if ns < self.last_clock_ns:  # the clock went back: a restarted plant wants its road again

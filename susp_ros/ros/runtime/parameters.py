@@ -1,7 +1,9 @@
 """ROS parameters: the model from the core's dataclasses, node parameters from small specs.
 
-Every model parameter ``group.key`` of :mod:`susp_ros.model.params` is declared in one loop
-with its description, unit and :class:`~susp_ros.model.rules.Rule`; its value comes from the shared params file
+Each model parameter ``group.key`` of :mod:`susp_ros.model.params` of the groups a node reads
+is declared in one loop with its description, unit and :class:`~susp_ros.model.rules.Rule`
+(:func:`declare_model_parameters`; the groups of each node: its ``MODEL_GROUPS``, listed in
+docs/ros.md); its value comes from the shared params file
 (``--ros-args --params-file config/params.yaml``, the model under ``/**``) or from
 ``-p group.key:=value``. Node parameters (``mode``, ``scenario``, ...) are declared from
 :class:`NodeParam` specs with their defaults; the shipped params file does not set them, so
@@ -187,18 +189,23 @@ def _declare(node: Node, name: str, default: Any, rule: Rule | None, desc: Param
 
 
 def declare_model_parameters(
-    node: Node, defaults: Params | None = None, *, read_only_groups: Sequence[str] = GROUP_NAMES
+    node: Node, defaults: Params | None = None, *, groups: Sequence[str] = GROUP_NAMES,
+    read_only_groups: Sequence[str] = GROUP_NAMES,
 ) -> Params:
-    """Declare every ``group.key`` of the model (description, range, read-only where fixed);
-    returns the validated model (ConfigError naming the key on a bad value)."""
+    """Declare every ``group.key`` of the model ``groups`` (the ones the node reads; description,
+    range, read-only where fixed); returns the validated model (ConfigError naming the key on a
+    bad value). The groups it does not declare keep the values of ``defaults``, else of the model
+    the process was started with (:func:`start_model`): the node never reads them."""
     values = params_to_dict(defaults or load_params())
     for group in GROUP_NAMES:
+        if group not in groups:
+            continue
         for f in group_fields(group):
             md = f.metadata
             text = md["description"] + (f" [{md['unit']}]" if md["unit"] else "")
             desc = descriptor(text, md["rule"], group in read_only_groups)
             _declare(node, f"{group}.{f.name}", values[group][f.name], md["rule"], desc)
-    return model_params(node)
+    return model_params(node, base=defaults)
 
 
 def declare_node_parameters(node: Node, specs: Sequence[NodeParam]) -> dict[str, Any]:
@@ -221,15 +228,23 @@ def _value(p: Parameter) -> Any:
     return v
 
 
-def model_params(node: Node, changes: Mapping[str, Any] | None = None) -> Params:
-    """The node's current model parameters (plus ``changes``), validated; ConfigError on a bad value."""
-    data: dict[str, dict[str, Any]] = {g: {} for g in GROUP_NAMES}
-    for group in GROUP_NAMES:
-        for f in group_fields(group):
-            data[group][f.name] = _value(node.get_parameter(f"{group}.{f.name}"))
+def declared_groups(node: Node) -> list[str]:
+    """The model groups ``node`` declares (:func:`declare_model_parameters`), in the model's order."""
+    return [g for g in GROUP_NAMES if node.has_parameter(f"{g}.{group_fields(g)[0].name}")]
+
+
+def model_params(node: Node, changes: Mapping[str, Any] | None = None, base: Params | None = None) -> Params:
+    """The node's current model parameters (plus ``changes``), validated; ConfigError on a bad value.
+    The groups the node does not declare come from ``base``, else from :func:`start_model`."""
+    declared = declared_groups(node)
+    data: dict[str, dict[str, Any]] = {}
+    if len(declared) < len(GROUP_NAMES):
+        data = {g: dict(v) for g, v in params_to_dict(base or start_model()).items() if g not in declared}
+    for group in declared:
+        data[group] = {f.name: _value(node.get_parameter(f"{group}.{f.name}")) for f in group_fields(group)}
     for name, value in (changes or {}).items():
         group, _, key = name.partition(".")
-        if group in data:
+        if group in declared:
             data[group][key] = value
     return params_from_dict(data)
 
@@ -238,6 +253,7 @@ def install_validation(
     node: Node,
     *,
     on_model_change: Callable[[Params], str | None] | None = None,
+    on_model_applied: Callable[[Params], None] | None = None,
     node_specs: Sequence[NodeParam] = (),
     on_node_change: Callable[[dict[str, Any]], None] | None = None,
 ) -> None:
@@ -245,16 +261,18 @@ def install_validation(
 
     - Integers given for floating-point parameters are converted first (pre-set callback).
     - Read-only parameters are refused by rclpy (their descriptor says so).
-    - Model changes are validated as a whole; ``on_model_change(new_params)`` applies them or
-      returns the reason to refuse (the node is then unchanged).
-    - Node parameter changes are checked by their spec; ``on_node_change({name: value})`` is
-      called once they are accepted.
+    - Model changes are validated as a whole; ``on_model_change(new_params)`` returns the reason
+      to refuse them (the node is then unchanged), None to accept them (on-set callback).
+    - Node parameter changes are checked by their spec (on-set callback).
+    - Once the values are set: ``on_model_applied(new_params)`` and ``on_node_change({name:
+      value})`` apply what changed (post-set callback).
     """
     specs = {s.name: s for s in node_specs}
     # A value of another type is refused by rclpy before the node's callback sees it, with a reason that
     # says nothing of how to write it; the pre-set callback keeps the node's reason for it here and
     # hands on the current value in its place, so that the set callback refuses it with that reason.
     wrong: dict[str, str] = {}
+    accepted: list[Params] = []  # the model the set callback accepted, for the post-set callback
 
     def convert(parameters: list[Parameter]) -> list[Parameter]:
         wrong.clear()
@@ -272,11 +290,11 @@ def install_validation(
         return out
 
     def validate(parameters: list[Parameter]) -> SetParametersResult:
+        accepted.clear()
         for p in parameters:
             if p.name in wrong:
                 return SetParametersResult(successful=False, reason=wrong.pop(p.name))
         model_changes: dict[str, Any] = {}
-        node_changes: dict[str, Any] = {}
         for p in parameters:
             group = p.name.partition(".")[0]
             if group in GROUP_NAMES:
@@ -285,7 +303,6 @@ def install_validation(
                 reason = specs[p.name].reason(p.value)
                 if reason:
                     return SetParametersResult(successful=False, reason=f"{p.name}: {reason}")
-                node_changes[p.name] = p.value
         if model_changes:
             try:
                 new = model_params(node, model_changes)
@@ -295,12 +312,20 @@ def install_validation(
                 reason = on_model_change(new)
                 if reason:
                     return SetParametersResult(successful=False, reason=reason)
+            accepted.append(new)
+        return SetParametersResult(successful=True)
+
+    def apply(parameters: list[Parameter]) -> None:
+        if accepted and on_model_applied is not None:
+            on_model_applied(accepted.pop())
+        accepted.clear()
+        node_changes = {p.name: p.value for p in parameters if p.name in specs}
         if node_changes and on_node_change is not None:
             on_node_change(node_changes)
-        return SetParametersResult(successful=True)
 
     node.add_pre_set_parameters_callback(convert)
     node.add_on_set_parameters_callback(validate)
+    node.add_post_set_parameters_callback(apply)
 
 
 # -- what a node is started with: its params files and -p overrides ----------------------------
@@ -406,15 +431,28 @@ def rcl_log_silenced():
 
 _START_OVERRIDES: list[tuple[str, str]] = []
 _PROCESS_NODES: list[str] = []  # the nodes of a composed process (empty: one node alone)
+_START_MODEL: list[Params] = []  # the model of the process's params files (empty: the shipped one)
 
 
-def start_overrides(overrides: Sequence[tuple[str, str]], nodes: Sequence[str] = ()) -> None:
+def start_overrides(overrides: Sequence[tuple[str, str]], nodes: Sequence[str] = (),
+                    model: Params | None = None) -> None:
     """The ``-p`` overrides this process's node was started with (:func:`ros_arguments`), for
     :func:`declare_node_parameters` to check; set by the node's main before the node is made.
     ``nodes``: the names of the nodes of a composed process (``-p name:=value`` then needs only
-    one of them to have ``name``: :func:`check_overrides_claimed`)."""
+    one of them to have ``name``: :func:`check_overrides_claimed`). ``model``: the model of its
+    params files (:func:`check_params_files`; None: the shipped one), see :func:`start_model`."""
     _START_OVERRIDES[:] = list(overrides)
     _PROCESS_NODES[:] = list(nodes)
+    _START_MODEL[:] = [model] if model is not None else []
+
+
+def start_model() -> Params:
+    """The model of the params files the process was started with (checked at the door:
+    :func:`check_params_files`), else the shipped one: the values of the groups a node does not
+    declare (it never reads them; see :func:`declare_model_parameters`)."""
+    if not _START_MODEL:
+        _START_MODEL.append(load_params())
+    return _START_MODEL[0]
 
 
 def _override_target(name: str) -> tuple[str | None, str]:

@@ -3,14 +3,14 @@ changes it breaks one function (and ``test/test_rclpy_private.py``), not the nod
 
 rclpy (Jazzy) has no public call that takes one waiting message from a subscription: its
 executors do it through the subscription's C handle (``Executor._take_subscription``). The
-nodes' :func:`~susp_ros.ros.runtime.node_main.drain` does the same to take every queued message
+nodes' :meth:`~susp_ros.ros.runtime.node.SuspNode.drain` does the same to take every queued message
 without rebuilding a wait set per message (see there why).
 
 A subscription that no executor should run (the recorder's: it takes its messages in batches
 from a timer) is taken off its node's list of subscriptions by :func:`unlisted`, which is what
 every rclpy executor, the EventsExecutor included, builds its set of entities from.
 
-The spin clock's executor (:class:`~susp_ros.ros.runtime.node_main.SpinExecutor`) extends rclpy's
+The spin clock's executor (:class:`~susp_ros.ros.runtime.spin.SpinExecutor`) extends rclpy's
 ``EventsExecutor`` through its extension point, ``spin_once``; ``rclpy.experimental.events_executor
 .EventsExecutor`` is a factory function, so the class it makes is :data:`EventsExecutorBase`, and
 :func:`events_executor` makes one (or one of a subclass) as that factory does.
