@@ -7,7 +7,8 @@ Replaces the text between ``<!-- NAME:begin -->`` and ``<!-- NAME:end -->``:
 - ``results`` in README.md, from the reference ``report/metrics.json`` (the main job's offline comparison);
 - ``robustness`` in README.md, from ``report/robustness/summary.json`` (``bash scripts/robustness.sh``);
 - ``model_params`` in docs/model.md, from the model's parameter rules and the shipped values;
-- ``topics`` and ``params`` in docs/ros.md, from the topic table and the nodes' parameter specs;
+- ``topics``, ``params`` and ``model_groups`` in docs/ros.md, from the topic table, the nodes'
+  parameter specs and the model groups each node declares;
 - ``bench`` in docs/benchmarks.md, from the committed benchmark runs ``bench/results/<date>.json``:
   each headline figure from the newest run that holds it. ``--add-bench FILE`` first copies a run of
   ``bench/run.py`` (its ``bench/results/latest.json``, git-ignored) there as ``<date>.json``.
@@ -31,7 +32,7 @@ from susp_ros.analysis.paper import PAPER_REDUCTIONS, paper_change  # noqa: E402
 from susp_ros.analysis.tables import METRIC_LABELS, entry_value, table_entries, target_verdicts  # noqa: E402
 from susp_ros.files import write_atomic  # noqa: E402
 from susp_ros.model.params import markdown_table  # noqa: E402
-from susp_ros.ros.runtime.parameters import node_markdown_table  # noqa: E402
+from susp_ros.ros.runtime.parameters import model_groups_markdown_table, node_markdown_table  # noqa: E402
 from susp_ros.wire.topics import readme_table  # noqa: E402
 
 # The controllers of the results table, in this order; any other in metrics.json follows.
@@ -293,7 +294,8 @@ def main() -> int:
             ),
         },
         "docs/model.md": {"model_params": markdown_table},
-        "docs/ros.md": {"topics": readme_table, "params": node_markdown_table},
+        "docs/ros.md": {"topics": readme_table, "params": node_markdown_table,
+                        "model_groups": model_groups_markdown_table},
         "docs/benchmarks.md": {"bench": lambda: bench_table(bench_runs())},
     }
     for rel, makers in blocks.items():

@@ -559,3 +559,26 @@ def node_markdown_table(nodes: Sequence[str] = NODES) -> str:
             cells = (node, f"`{p.name}`", f"`{default}`", "read-only" if p.read_only else "yes", text)
             rows.append("| " + " | ".join(markdown_cell(c) for c in cells) + " |")
     return "\n".join(rows)
+
+
+def node_class(node: str) -> type:
+    """The node class of module ``susp_ros.ros.nodes.<node>`` (the class there that declares its
+    ``NODE_PARAMS``)."""
+    module = importlib.import_module(f"susp_ros.ros.nodes.{node}")
+    return next(c for c in vars(module).values() if isinstance(c, type) and c.__module__ == module.__name__
+                and getattr(c, "NODE_PARAMS", None) is module.NODE_PARAMS)
+
+
+def model_groups_markdown_table(nodes: Sequence[str] = NODES) -> str:
+    """The model groups each node declares (its class's ``MODEL_GROUPS``) and which of them may
+    change at runtime (the others are read-only), as a Markdown table."""
+    rows = ["| node | model groups it declares | may change at runtime |", "|---|---|---|"]
+    for node in nodes:
+        cls = node_class(node)
+        groups = tuple(cls.MODEL_GROUPS)
+        fixed = groups if cls.READ_ONLY_GROUPS is None else tuple(cls.READ_ONLY_GROUPS)
+        changes = [g for g in groups if g not in fixed]
+        cells = (node, ", ".join(f"`{g}.*`" for g in groups) or "none",
+                 ", ".join(f"`{g}.*`" for g in changes) or ("none (read-only)" if groups else ""))
+        rows.append("| " + " | ".join(cells) + " |")
+    return "\n".join(rows)
