@@ -407,8 +407,11 @@ class SuspNode(Node):
         self.loop_spins = loop_spins
         self.started_at = time.monotonic()
         lines, self._start_lines = self._start_lines, []
-        for warning, text in lines:
-            (self.get_logger().warning if warning else self.get_logger().info)(text)
+        for warning, text in lines:  # (rclpy refuses one call site logging at two severities)
+            if warning:
+                self.get_logger().warning(text)
+            else:
+                self.get_logger().info(text)
         line = non_loopback_line() if check_sockets else None
         if line is not None:
             self.get_logger().warning(line)
