@@ -517,3 +517,21 @@ def test_metrics_carry_status_and_coverage_and_never_the_mean_of_half_the_impact
     table = md[md.index("## Situation 2"):md.index("## Beyond")]
     row = next(line for line in table.splitlines() if line.startswith("| Body displacement (m) | Maximum"))
     assert row.split(" | ")[3:5] == ["unavailable", "unavailable"], row  # fl_lqr's entry and its change
+
+
+def test_a_complete_label_over_a_state_that_ends_early_is_incomplete():
+    """A file cut after the recorder closed it keeps the label's ``complete``; what it holds says
+    otherwise, and the status follows what it holds. Gaps inside a run keep the label's status."""
+    from susp_ros.analysis.runs import coverage_of
+
+    period = 1_000_000  # 1 ms
+    label = {"status": "complete", "duration_requested": "1.0"}
+    whole = coverage_of(label, [k * period for k in range(1001)], period)
+    assert (whole.status, whole.missing_s) == ("complete", [])
+    cut = coverage_of(label, [k * period for k in range(497)], period)
+    assert cut.status == "incomplete" and cut.missing_s == [(0.497, 1.0)]
+    holed = coverage_of(label, [k * period for k in range(1001) if k != 300], period)
+    assert holed.status == "complete" and holed.missing_s == [(0.3, 0.3)]
+    assert coverage_of({"status": "complete", "duration_requested": "1.0"}, [], period).status == "incomplete"
+    assert coverage_of({"status": "interrupted at t=0.4", "duration_requested": "1.0"},
+                       [k * period for k in range(401)], period).status == "interrupted at t=0.4"

@@ -90,7 +90,8 @@ def coverage_of(label: dict[str, str], stamps: list[int], period_ns: int) -> Cov
     """The :class:`Coverage` of a state with header stamps ``stamps`` [ns] at the control period
     ``period_ns``; ``label``: the bag's (its status, its ``duration_requested``). A label without
     a status (an older recorder, another tool) is ``complete`` when nothing is missing, else
-    ``incomplete``."""
+    ``incomplete``, and so is a ``complete`` one whose state ends before the duration asked (a
+    file cut after the recorder closed it)."""
     distinct = np.unique(np.asarray(stamps, dtype=np.int64))
     try:
         requested_s = float(label["duration_requested"])
@@ -106,9 +107,12 @@ def coverage_of(label: dict[str, str], stamps: list[int], period_ns: int) -> Cov
         steps = np.diff(distinct)
         for i in np.flatnonzero(steps > period_ns):
             missing.append(((int(distinct[i]) + period_ns) / 1e9, (int(distinct[i + 1]) - period_ns) / 1e9))
-        if requested_ns is not None and int(distinct[-1]) < requested_ns:
-            missing.append(((int(distinct[-1]) + period_ns) / 1e9, requested_ns / 1e9))
+    cut = requested_ns is not None and (not distinct.size or int(distinct[-1]) < requested_ns)
+    if cut and distinct.size:
+        missing.append(((int(distinct[-1]) + period_ns) / 1e9, requested_ns / 1e9))
     status = label.get("status") or (COMPLETE if distinct.size and not missing else "incomplete")
+    if status == COMPLETE and cut:  # the recorder finished the run, but the file no longer holds its end
+        status = "incomplete"
     return Coverage(status=status, first_s=float(distinct[0]) / 1e9 if distinct.size else None,
                     last_s=float(distinct[-1]) / 1e9 if distinct.size else None, periods=int(distinct.size),
                     requested_s=requested_s, missing_s=missing)
