@@ -2,7 +2,7 @@
 
     python -m susp_ros.run --scenario S --controller C --bag bags/NAME|none
                            [--mode lockstep|realtime] [--duration SECONDS] [--config FILE]
-                           [--cpus auto|off] [--composed] [--clock timer|spin]
+                           [--cpus auto|off] [--composed] [--clock timer|spin] [--controller-node NAME]
 
 Checks the request (params file, controller, scenario, mode, duration, bag target:
 :func:`susp_ros.ros.spec.check_request`), then starts recorder, road, controller and plant (the same
@@ -104,6 +104,7 @@ def run_graph(
     clock: str = "timer",
     foxglove: int | None = None,
     python: tuple[str, ...] = (sys.executable, "-m"),
+    controller_node: str = "",
 ) -> int:
     """Run one graph; returns 0 when every node ended cleanly and the bag is complete. ``bag``: the
     bag folder, or None / ``"none"`` for no recorder. ``cpus``: see :func:`susp_ros.ros.spec.graph_spec`
@@ -113,7 +114,8 @@ def run_graph(
     runs a node's module (``python -m``; the benchmark's probe wraps it to time the nodes' parts).
     ``foxglove``: a port, to serve the run live to Foxglove (the ``foxglove`` bridge node in a process
     of its own, started first, on ``ws://127.0.0.1:<port>``; not on the control path; the nodes wait for
-    its subscriptions as for the recorder's, :func:`susp_ros.ros.spec.add_foxglove`).
+    its subscriptions as for the recorder's, :func:`susp_ros.ros.spec.add_foxglove`). ``controller_node``:
+    with ``external``, the node whose commands the plant applies (``""``: the first to answer x_0).
 
     Everything is checked before any node starts (:func:`susp_ros.ros.spec.check_request`, and the
     params file as the nodes will read it: :func:`susp_ros.ros.runtime.parameters.check_params_files`).
@@ -136,7 +138,7 @@ def run_graph(
     if timeout_s is None:
         timeout_s = 120.0 + 30.0 * duration * (2.0 if mode == "lockstep" else 1.5)
     nodes = graph_spec(scenario, controller, mode, duration, bag.resolve() if recorded else None, cpus=cpus,
-                       clock=clock)
+                       clock=clock, controller_node=controller_node)
     if foxglove is not None:
         Rule.integer(1, 65535).check("--foxglove", foxglove)
         bridge = add_foxglove(nodes, foxglove)  # (every node waiting for subscribers counts it)
@@ -146,8 +148,11 @@ def run_graph(
     run = GraphRun()
     logdir = Path(tempfile.mkdtemp(prefix=f"susp_ros_{name}_"))  # node logs, kept for a failed run
     progress = {"t": 0.0}
+    foreign: list[str] = []  # the foreign publishers the plant named (their commands not applied)
 
     def on_plant_line(line: str) -> None:
+        if "plant: foreign publisher " in line:
+            foreign.append(line.split("plant: foreign publisher ", 1)[1].split(" on ", 1)[0])
         if "progress t=" in line:
             try:
                 progress["t"] = float(line.split("progress t=")[1].split()[0])
@@ -157,8 +162,9 @@ def run_graph(
     if controller == EXTERNAL and not quiet:  # the user's node must find the graph: say where it is
         print(f"[run] controller external: start your controller on ROS_DOMAIN_ID={domain_id} with "
               f"FASTRTPS_DEFAULT_PROFILES_FILE={env['FASTRTPS_DEFAULT_PROFILES_FILE']} "
-              f"FASTDDS_DEFAULT_PROFILES_FILE={env['FASTDDS_DEFAULT_PROFILES_FILE']} (the plant waits for a "
-              "publisher of /suspension/orifice/command; docs/controller.md)", file=sys.stderr)
+              f"FASTDDS_DEFAULT_PROFILES_FILE={env['FASTDDS_DEFAULT_PROFILES_FILE']} (the plant waits for "
+              f"{controller_node or 'a publisher'} of /suspension/orifice/command and applies only its commands; "
+              "docs/controller.md)", file=sys.stderr)
     if foxglove is not None and not quiet:
         print(f"[run] live view: Foxglove -> Open connection -> Foxglove WebSocket ws://127.0.0.1:{foxglove} "
               "(layout: config/foxglove_layout.json)", file=sys.stderr)
@@ -223,7 +229,9 @@ def run_graph(
     if not quiet:
         print(
             f"[run] {name}: {scenario}/{controller} {mode}{', composed' if composed else ''}, {duration:g} s sim in "
-            f"{time.monotonic() - started:.1f} s wall, status {'ok' if status == 0 else 'FAILED'}",
+            f"{time.monotonic() - started:.1f} s wall, status {'ok' if status == 0 else 'FAILED'}"
+            + (f"; foreign publisher seen on /suspension/orifice/command: {', '.join(foreign)} (its commands "
+               "were not applied; the bag's label names it)" if foreign else ""),
             file=sys.stderr,
         )
     return status
@@ -288,6 +296,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--controller", default="fl_lqr", choices=[*sorted(CONTROLLERS), EXTERNAL],
                     help=f"control law of the package's controller node; {EXTERNAL}: none, your own node "
                          "publishes /suspension/orifice/command (docs/controller.md)")
+    ap.add_argument("--controller-node", default="", metavar="NAME",
+                    help=f"with --controller {EXTERNAL}: the node whose commands the plant applies (e.g. "
+                         "/my_controller); default: the first node to answer x_0. Any other publisher of the "
+                         "command topic is foreign (docs/controller.md)")
     ap.add_argument("--bag", required=True, help=f"bag directory to create, e.g. bags/same_time_fl_lqr; "
                     f"{NO_BAG!r}: no recorder")
     ap.add_argument("--mode", default="lockstep", choices=MODES)
@@ -322,6 +334,7 @@ def main(argv: list[str] | None = None) -> int:
             composed=args.composed,
             clock=args.clock,
             foxglove=args.foxglove,
+            controller_node=args.controller_node,
         )
 
 

@@ -33,11 +33,14 @@ from susp_ros.files import check_new_dir
 from susp_ros.model.params import Params
 from susp_ros.model.rules import Rule, check_duration
 from susp_ros.model.scenarios import make_road
+from susp_ros.ros.runtime.command_source import check_node_name
 from susp_ros.ros.runtime.cpus import CPU_MODES, graph_cpus
 from susp_ros.wire.conventions import CLOCKS, EXTERNAL, MODES, NO_BAG, RUN_ID_KEY, new_run_id
 
 # Start order: the recorder first (it must hear everything), the plant last (it starts t_0).
 NODE_ORDER = ("recorder", "road", "controller", "plant")
+#: The package's controller node as the graph names it: the plant applies its commands only.
+PACKAGE_CONTROLLER = "/controller"
 # Road periods sent ahead of each /clock: lock-step needs only t_k+1, but a sample that is already
 # there never makes the plant wait; realtime must cover the graph's latency.
 LOOKAHEAD = {"lockstep": 20, "realtime": 50}
@@ -153,6 +156,7 @@ def graph_spec(
     cpus: str = "auto",
     run_id: str | None = None,
     clock: str = "timer",
+    controller_node: str = "",
 ) -> list[NodeSpec]:
     """The nodes of one run, in start order, with their node parameters.
 
@@ -181,6 +185,10 @@ def graph_spec(
     clock
         Realtime: the plant's ``clock`` (``timer``, its CPU kept awake, or ``spin``: its process never
         sleeps, one CPU at 100 %, no tick lost to a CPU coming back late from sleep); lock-step has none.
+    controller_node
+        With ``external``: the node whose commands the plant applies (its ``controller_node``, e.g.
+        ``/my_controller``); ``""``: the first node to answer x_0. The package's controller is
+        ``/controller``; a name given with a built-in controller is refused.
     """
     Rule.one_of(MODES).check("mode", mode)
     if not isinstance(scenario, str) or not scenario:
@@ -191,6 +199,13 @@ def graph_spec(
     Rule.one_of(CONTROLLER_CHOICES).check("controller", controller)
     Rule.one_of(CPU_MODES).check("cpus", cpus)
     Rule.one_of(CLOCKS).check("clock", clock)
+    try:
+        controller_node = check_node_name(controller_node, "controller_node")
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    if controller_node and controller != EXTERNAL:
+        raise InputError(f"controller_node: only with controller {EXTERNAL} (the package's controller is "
+                         f"{PACKAGE_CONTROLLER}; got {controller_node!r} with {controller!r})")
     duration = check_duration(duration_s, "duration", zero_means="road.duration")
     bag = bag_target(bag)
     run_id = new_run_id() if run_id is None else run_id
@@ -213,7 +228,8 @@ def graph_spec(
     )
     if controller != EXTERNAL:
         nodes.append(NodeSpec("controller", {"controller_type": controller, "min_subscribers": 1 + extra}))
-    plant = {"mode": mode, "duration": duration, "min_subscribers": extra}
+    plant = {"mode": mode, "duration": duration, "min_subscribers": extra,
+             "controller_node": controller_node if controller == EXTERNAL else PACKAGE_CONTROLLER}
     if mode == "realtime":
         plant["telemetry_rate"] = TELEMETRY_RATE_HZ
         plant["clock"] = clock

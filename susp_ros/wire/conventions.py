@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import secrets
 
-__all__ = ["DEFAULT_DOMAIN_ID", "EXTERNAL", "EXTERNAL_NODE_KEY", "MODES", "NO_BAG", "RUN_ID_KEY", "new_run_id"]
+__all__ = ["DEFAULT_DOMAIN_ID", "EXTERNAL", "EXTERNAL_NODE_KEY", "FOREIGN_KEY", "FOREIGN_PUBLISHER", "MODES", "NO_BAG",
+           "RUN_ID_KEY", "new_run_id"]
 
 #: The plant's clock: ``lockstep`` (sim time, each period waits for its command and road sample,
 #: deterministic) or ``realtime`` (a wall-clock timer at sim.control_rate that never waits).
@@ -22,6 +23,15 @@ EXTERNAL = "external"
 #: The bag label's key naming the node(s) that published the orifice commands of a run whose
 #: controller reported no configuration (an external one).
 EXTERNAL_NODE_KEY = "controller_node"
+
+#: The bag label's key (and the key of the plant's "run complete" on /diagnostics) naming the nodes
+#: that published on /suspension/orifice/command besides the run's controller: foreign publishers,
+#: whose commands the plant did not apply (docs/controller.md). ``report`` refuses such a bag unless
+#: told (``--allow-foreign``).
+FOREIGN_KEY = "foreign_publishers"
+
+#: The key of the plant's /diagnostics status that names one foreign publisher when it is first seen.
+FOREIGN_PUBLISHER = "foreign_publisher"
 
 #: The ROS_DOMAIN_ID ``python -m susp_ros.run`` uses when none is set; the test and benchmark
 #: domain leases never hand it out.

@@ -20,6 +20,11 @@ in the future or too old) are clamped or ignored and counted; without a valid co
 for ``command_timeout`` of sim time the plant falls back to the nominal passive area;
 without road samples it holds the last road height. All of it is reported on
 /diagnostics, and ``/orifice/applied`` marks the periods run on the passive fallback.
+Commands are applied only from the run's own controller (``controller_node``; "" = the node that
+first answers x_0): the plant reads the command topic with each message's publisher gid and
+checks it against the graph (:mod:`susp_ros.ros.runtime.command_source`); any other publisher's
+commands are not applied, counted, and the publisher is named on /diagnostics (WARN, "foreign
+publisher ... on /suspension/orifice/command") and in "run complete" (``foreign_publishers``).
 A step that is not finite is redone passive; if the redo is not finite either, the state
 is held at its last finite value, the plant reports an ERROR on /diagnostics (at once and
 in "run complete") and exits with status 2 at the end of the run.
@@ -33,12 +38,23 @@ import numpy as np
 from rclpy.node import Node
 
 from susp_ros.engine.stepper import HELD, STEPPED, DivergedError, PeriodStepper, measured, warm_up
+from susp_ros.errors import InputError
 from susp_ros.model.layout import N_COLUMNS
 from susp_ros.model.plant import Plant
 from susp_ros.model.rules import Rule
 from susp_ros.model.supervisor import Event, Supervisor, SupervisorLimits
 from susp_ros.ros.runtime import cdr
 from susp_ros.ros.runtime import convert as cv
+from susp_ros.ros.runtime.command_source import (
+    ACCEPTED,
+    FOREIGN,
+    UNKNOWN,
+    CommandSource,
+    check_node_name,
+    header_stamp_ns,
+    node_fqn,
+)
+from susp_ros.ros.runtime.gid_take import GidReader
 from susp_ros.ros.runtime.node_main import (
     CPU_AFFINITY,
     RT_PRIORITY,
@@ -63,7 +79,7 @@ from susp_ros.ros.runtime.parameters import (
 from susp_ros.ros.runtime.topics import publisher, subscription
 from susp_ros.ros.runtime.views import PlantViews, row_frame
 from susp_ros.wire import topics as tp
-from susp_ros.wire.conventions import CLOCKS, MODES
+from susp_ros.wire.conventions import CLOCKS, FOREIGN_KEY, FOREIGN_PUBLISHER, MODES
 from susp_ros.wire.decode import orifice_from_msg
 from susp_ros.wire.markers import display_every, vehicle_shapes
 
@@ -102,10 +118,24 @@ NODE_PARAMS = (
               "sleeping while the run lasts, with a process at the lowest priority (SCHED_IDLE) that runs only when "
               "nothing else wants the CPU: the wake-ups of the plant and of a controller on the same CPU are then "
               "not delayed by a CPU coming back from sleep. That CPU shows 100 % busy; nothing loses time to it"),
+    NodeParam("controller_node", "", "the node whose orifice commands the plant applies, by its fully qualified "
+              "name (/controller: the package's; python -m susp_ros.run sets it, --controller-node for an external "
+              "one); '' = the first node to answer x_0. Any other publisher of the command topic is foreign: its "
+              "commands are not applied, it is counted and named on /diagnostics"),
     CPU_AFFINITY,
     RT_PRIORITY,
     RUN_ID,
 )
+#: Wall time [s] between two looks at the graph's publishers of the command topic while a command
+#: waits for its publisher to be listed, and between two looks for foreign publishers anyway.
+GRAPH_LOOK_S = 0.005
+GRAPH_EVERY_S = 0.5
+MAX_HELD = 100  # commands held for their publisher to be listed (the newest; as the subscription's depth)
+
+
+def _untaken(_data) -> None:
+    """The command subscription's callback: never called (:class:`~susp_ros.ros.runtime.gid_take.GidReader`
+    takes its messages)."""
 
 
 class PlantNode(Node):
@@ -120,6 +150,12 @@ class PlantNode(Node):
         self.keep_awake = values["keep_awake"] and not self.spins  # (a spinning loop keeps its CPU awake itself)
         self.realtime = None  # what real-time practice it got (a realtime run, once its clock starts)
         self.startup_timeout_s = values["startup_timeout"]
+        try:
+            self.source = CommandSource(check_node_name(values["controller_node"], "controller_node"))
+        except ValueError as exc:
+            raise InputError(str(exc)) from None
+        self.held: list[tuple[bytes, bytes]] = []  # commands whose publisher the graph does not list yet
+        self.named = 0  # foreign publishers named so far
         rate = values["telemetry_rate"] if self.mode == "realtime" else 0.0
         self.plant = Plant(p)
         self.period_ns = int(round(1e9 / p.sim.control_rate))
@@ -148,7 +184,10 @@ class PlantNode(Node):
         self.lost_timer = self.tick_timer = None
         self.pubs = {t.name: publisher(self, t) for t in tp.PLANT_TOPICS}
         self.diag_pub = publisher(self, tp.DIAGNOSTICS)
-        subscription(self, tp.ORIFICE_COMMAND, self._on_command, latest=100, raw=True)
+        self.commands = GidReader(self, subscription(self, tp.ORIFICE_COMMAND, _untaken, latest=100, raw=True),
+                                  self._on_command_from)
+        self.graph_at = 0.0
+        self.create_timer(GRAPH_LOOK_S, self._look_at_graph)
         subscription(self, tp.ROAD, self._on_road, latest=200, raw=True)
         self.config = ConfigReporter(self, makes_run_id=True)  # the run id, when none was given
         self.config.report({
@@ -183,8 +222,10 @@ class PlantNode(Node):
             missing += subscribers_missing(self.pubs[topic.name], need, topic.name)
         missing += subscribers_missing(self.diag_pub, extra, tp.DIAGNOSTICS.name)
         missing += subscribers_missing(self.config.pub, extra, tp.CONFIG.name)
-        if self.count_publishers(tp.ORIFICE_COMMAND.name) < 1:
-            missing.append(f"a controller publishing {tp.ORIFICE_COMMAND.name}")
+        self._update_source()
+        if not self.source.controller_present():  # (a foreign publisher is no controller: never waited for)
+            who = self.source.controller or "a controller"
+            missing.append(f"{who} publishing {tp.ORIFICE_COMMAND.name}")
         if self.count_publishers(tp.ROAD.name) < 1:
             missing.append(f"a road publishing {tp.ROAD.name}")
         return missing
@@ -252,8 +293,58 @@ class PlantNode(Node):
 
     # -- inputs --------------------------------------------------------------------------------
 
-    def _on_command(self, data: bytes) -> None:
+    def _update_source(self) -> None:
+        self.graph_at = time.monotonic()
+        self.source.update((node_fqn(i.node_namespace, i.node_name), bytes(i.endpoint_gid))
+                           for i in self.get_publishers_info_by_topic(tp.ORIFICE_COMMAND.name))
+
+    def _on_command_from(self, data: bytes, gid: bytes) -> None:
+        """A command and its publisher's gid: applied if it is the run's controller's."""
         self.received[tp.ORIFICE_COMMAND.name] += 1
+        verdict = self.source.verdict(gid, header_stamp_ns(data) if not self.source.controller else -1)
+        if verdict == UNKNOWN:  # a publisher the graph does not list yet: look again, then decide
+            self._update_source()
+            verdict = self.source.verdict(gid, header_stamp_ns(data) if not self.source.controller else -1)
+            if verdict == UNKNOWN:
+                self.held.append((data, gid))
+                del self.held[:-MAX_HELD]
+                return
+        if verdict == ACCEPTED:
+            self._on_command(data)
+        elif verdict == FOREIGN and len(self.source.announced) > self.named:
+            self._name_foreign()
+
+    def _look_at_graph(self) -> None:
+        """The held commands once the graph lists their publishers; the graph's publishers of the
+        command topic looked at about every GRAPH_EVERY_S (a foreign one is named before it speaks)."""
+        now = time.monotonic()
+        if not self.held and now - self.graph_at < GRAPH_EVERY_S:
+            return
+        self._update_source()
+        held, self.held = self.held, []
+        for data, gid in held:
+            verdict = self.source.verdict(gid, header_stamp_ns(data) if not self.source.controller else -1)
+            if verdict == UNKNOWN:
+                self.held.append((data, gid))
+            elif verdict == ACCEPTED:
+                self._on_command(data)
+        for gid, node in self.source.graph.items():  # listed, not yet heard: foreign once a controller is known
+            if self.source.controller and node != self.source.controller:
+                self.source.by_gid.setdefault(gid, False)
+                if node not in self.source.foreign:
+                    self.source.foreign[node] = 0
+                    self.source.announced.append(node)
+        if len(self.source.announced) > self.named:
+            self._name_foreign()
+
+    def _name_foreign(self) -> None:
+        for node in self.source.new_foreign(self.named):
+            message = f"foreign publisher {node} on {tp.ORIFICE_COMMAND.name}: its commands are not applied"
+            self.get_logger().warning(f"plant: {message}")
+            self._diagnose(1, message, {FOREIGN_PUBLISHER: node})
+        self.named = len(self.source.announced)
+
+    def _on_command(self, data: bytes) -> None:
         try:
             msg = cdr.read_joint_state(data)  # (raw: a third of the cost of a message object)
             stamp, areas = msg.stamp_ns, orifice_from_msg(msg)[0]
@@ -382,7 +473,8 @@ class PlantNode(Node):
     def _diagnose(self, level: int, message: str, extra: dict | None = None) -> None:
         values = {"t": f"{self.k * self.period_ns / 1e9:.3f}", "mode": self.mode, **self.sup.counts}
         values.update(controller_lost=self.sup.controller_lost, road_lost=self.sup.road_lost,
-                      held_periods=self.stepper.held_periods, **(extra or {}))
+                      held_periods=self.stepper.held_periods, foreign_commands=self.source.foreign_count(),
+                      **(extra or {}))
         self.diag_pub.publish(cv.diagnostic_msg(self.k * self.period_ns, "susp_ros: plant", level, message, values))
 
     def _stop_keeper(self) -> None:
@@ -406,6 +498,11 @@ class PlantNode(Node):
         if self.mode == "realtime":
             counts["in_time_fraction"] = f"{self.sup.in_time_fraction():.6f}"
         level = 1 if self.sup.counts["fallback_periods"] or self.sup.counts["road_held_periods"] else 0
+        if self.source.announced:  # (the recorder names them in the bag's label)
+            counts[FOREIGN_KEY] = self.source.foreign_text()
+            level = max(level, 1)
+        if self.source.controller:
+            counts["controller_node"] = self.source.controller
         error = self.stepper.error()
         if error is not None:
             counts["error"] = f"plant: {error}"

@@ -63,7 +63,7 @@ from susp_ros.ros.runtime.plant_watch import PlantWatch
 from susp_ros.ros.runtime.rclpy_private import unlisted
 from susp_ros.ros.runtime.topics import message_class, subscription
 from susp_ros.wire import topics as tp
-from susp_ros.wire.conventions import RUN_ID_KEY
+from susp_ros.wire.conventions import FOREIGN_KEY, FOREIGN_PUBLISHER, RUN_ID_KEY
 
 RUN_COMPLETE = "run complete"
 
@@ -166,6 +166,7 @@ class RecorderNode(Node):
         # The nodes that published orifice commands (an external controller reports no configuration:
         # the graph names it), listed at the first command and then about once a second.
         self.commanders: set[str] = set()
+        self.foreign: list[str] = []  # the command publishers the plant named foreign (not the run's controller)
         self.commanders_at = 0.0
         self.polled: list = []  # the topics' subscriptions, taken from in batches (see POLL_S)
         # (the recorder reports no configuration of its own: its run id is in the bag's label)
@@ -291,12 +292,20 @@ class RecorderNode(Node):
     def _on_diagnostics(self, data: bytes) -> None:
         msg = deserialize_message(data, self.diag_class)
         for status in msg.status:
+            if status.name == "susp_ros: plant":
+                self._note_foreign(status)
             if status.name == "susp_ros: plant" and status.message == RUN_COMPLETE:
                 self.expected = {
                     kv.key.split(" ", 1)[1]: int(kv.value)
                     for kv in status.values
                     if kv.key.startswith(("published ", "received "))
                 }
+
+    def _note_foreign(self, status) -> None:
+        """The foreign publishers a plant status names (as it names each, and all at the end)."""
+        for kv in status.values:
+            if kv.key in (FOREIGN_PUBLISHER, FOREIGN_KEY):
+                self.foreign += [n for n in kv.value.split(", ") if n and n not in self.foreign]
 
     def _check_done(self) -> None:
         if self.counts[tp.ORIFICE_COMMAND.name] and time.monotonic() - self.commanders_at >= 1.0:
@@ -351,11 +360,13 @@ class RecorderNode(Node):
     def custom_data(self) -> dict[str, str]:
         """The label, then the facts the nodes reported and what the bag holds (both win over the label)."""
         status = self.status or interrupted_status(self.stamps.last_ns)
-        reports, external = with_external_controller(self.reports, self.commanders)
+        reports, external = with_external_controller(self.reports, self.commanders - set(self.foreign))
         data, notes = bag_label(reports, self.label, self.stamps, status)
         for note in notes:
             self.get_logger().warning(note)
         data.update(external)
+        if self.foreign:
+            data[FOREIGN_KEY] = ", ".join(self.foreign)
         return data
 
     def discard(self) -> None:
