@@ -37,6 +37,7 @@ from susp_ros.engine.period import RunResult
 from susp_ros.model.metrics import WK_MIN_FS_HZ, max_mean_of_impacts, peak, rms, wk_weighted_rms
 from susp_ros.model.params import Params
 from susp_ros.model.scenarios import make_road
+from susp_ros.wire.conventions import FOREIGN_KEY
 
 
 @dataclass(frozen=True)
@@ -218,7 +219,11 @@ def run_metrics_of(run: RecordedRun, params: Params) -> dict:
         metrics = run_metrics(result, params)
     if not coverage.whole:
         _mark_missing(metrics, coverage, impacts)
-    return {**metrics, "status": coverage.status, "coverage": coverage.as_json()}
+    out = {**metrics, "status": coverage.status, "coverage": coverage.as_json()}
+    foreign = run.label.get(FOREIGN_KEY)
+    if foreign:  # publishers besides the run's controller: their commands were not applied (the bag says so)
+        out[FOREIGN_KEY] = foreign.split(", ")
+    return out
 
 
 def _mark_missing(metrics: dict, coverage: Coverage, impacts: tuple[float, ...]) -> None:

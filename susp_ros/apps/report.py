@@ -8,7 +8,10 @@ the road's impacts).
 
 Every bag is verified as it is read (the CRCs of its chunks, data section and summary): a
 damaged one is refused in one line naming the file, the chunk and its time range. The metrics
-of each run carry its status and coverage (:mod:`susp_ros.analysis.runs`).
+of each run carry its status and coverage (:mod:`susp_ros.analysis.runs`). A bag whose label names
+foreign publishers (nodes besides the run's controller that published orifice commands; the plant
+did not apply them, docs/controller.md) is refused in one line unless ``--allow-foreign`` is given;
+then its metrics carry ``foreign_publishers`` and the report says so.
 
 ``python -m susp_ros.report --recover BAG`` repairs a bag whose recorder was killed
 (SIGKILL), or whose chunks fail their CRCs: each truncated or damaged MCAP file is rewritten
@@ -50,6 +53,7 @@ from susp_ros.errors import UserError
 from susp_ros.files import check_output_dir, write_atomic
 from susp_ros.model.params import load_params
 from susp_ros.model.rules import check_duration
+from susp_ros.wire.conventions import FOREIGN_KEY
 
 DESCRIPTION = "Tables and plots from recorded bags: ``python -m susp_ros.report BAG... [--out DIR]``."
 TITLE = "Passive vs semiactive: recorded ROS 2 runs"
@@ -79,6 +83,12 @@ def build_parser() -> ArgumentParser:
         action="store_true",
         help="report a bag that does not hold the whole run its label names (cut short, interrupted, recovered, "
         "a gap or a duplicate in its states) instead of refusing it; the report and stderr say what is wrong",
+    )
+    ap.add_argument(
+        "--allow-foreign",
+        action="store_true",
+        help="report a bag whose label names foreign publishers (nodes besides the run's controller that "
+        "published orifice commands; the plant did not apply them) instead of refusing it; its metrics are marked",
     )
     ap.add_argument(
         "--recover",
@@ -122,10 +132,18 @@ def _rate_note(run: RecordedRun, metrics: dict) -> str:
     return text + "."
 
 
+def _foreign_line(run: RecordedRun) -> str:
+    """The one line that names a bag and the foreign publishers its label names."""
+    return (f"{run.path}: foreign publisher(s) {run.label[FOREIGN_KEY]} on /suspension/orifice/command during the "
+            "run, besides its controller (the plant did not apply their commands)")
+
+
 def _holds_note(run: RecordedRun, metrics: dict) -> str:
     """One line: the bag, its status, the sim time it covers, what it lacks and the metrics that needs."""
     text = f"- `{run.path}` ({run.scenario}/{run.controller}): "
     text += run.coverage.describe() if run.coverage is not None else f"status {metrics.get('status', 'unknown')}"
+    if run.label.get(FOREIGN_KEY):
+        text += f"; foreign publishers (commands not applied): {run.label[FOREIGN_KEY]}"
     lost = run.label.get("lost_chunks")
     if lost:
         text += f"; chunks dropped by --recover: {lost}"
@@ -139,7 +157,7 @@ def _holds_note(run: RecordedRun, metrics: dict) -> str:
 
 
 def report_bags(bags: list[Path], out: str | Path, config: str | None = None, *,
-                allow_incomplete: bool = False) -> Path:
+                allow_incomplete: bool = False, allow_foreign: bool = False) -> Path:
     """Write the report of ``bags`` to ``out``; returns the path of its ``report.md``.
 
     Every bag is read and checked (:func:`susp_ros.analysis.checks.bag_problems`) before any
@@ -151,8 +169,8 @@ def report_bags(bags: list[Path], out: str | Path, config: str | None = None, *,
     ------
     BagError
         A bag cannot be read or labelled, or (without ``allow_incomplete``) does not hold the
-        whole run its label names, or two bags of a group hold the same scenario and controller
-        (one line naming the bag).
+        whole run its label names, or (without ``allow_foreign``) its label names foreign publishers,
+        or two bags of a group hold the same scenario and controller (one line naming the bag).
     """
     params = load_params(config)
     recorded = [read_run(b) for b in bags]  # every bag read (and refused) before any metric
@@ -163,6 +181,9 @@ def report_bags(bags: list[Path], out: str | Path, config: str | None = None, *,
             raise BagError(problem_line(run, problems) + " (--allow-incomplete reports it anyway)")
         if problems:
             warnings.append(problem_line(run, problems))
+    foreign = [_foreign_line(run) for run in recorded if run.label.get(FOREIGN_KEY)]
+    if foreign and not allow_foreign:
+        raise BagError(foreign[0] + " (--allow-foreign reports it anyway)")
     groups: dict[tuple[str, str, str], dict[tuple[str, str], RecordedRun]] = {}
     for run in recorded:
         group = groups.setdefault(group_of(run), {})
@@ -173,12 +194,18 @@ def report_bags(bags: list[Path], out: str | Path, config: str | None = None, *,
         group[key] = run
     for line in warnings:
         warn(f"reporting an incomplete bag: {line}")
+    for line in foreign:
+        warn(f"reporting a bag with foreign publishers: {line}")
     source = ("Generated by `python -m susp_ros.report` from the bags " + ", ".join(f"`{b}`" for b in bags)
               + " (metrics computed from the recorded topics).")
     notes = [
         text
         for line in warnings
         for text in (f"> **Warning: incomplete bag**, reported because `--allow-incomplete` was given: {line}", "")
+    ] + [
+        text
+        for line in foreign
+        for text in (f"> **Warning: foreign publishers**, reported because `--allow-foreign` was given: {line}", "")
     ]
     out = Path(out)
     if len(groups) == 1:
@@ -244,6 +271,7 @@ def main(argv: list[str] | None = None) -> int:
                 raise UserError(f"{option}: only with --animate")
         out = args.out or DEFAULT_OUT
         check_output_dir(out, "--out")  # before any work
-        md = report_bags(args.bags, out, args.config, allow_incomplete=args.allow_incomplete)
+        md = report_bags(args.bags, out, args.config, allow_incomplete=args.allow_incomplete,
+                         allow_foreign=args.allow_foreign)
         print(f"[report] wrote {md}", file=sys.stderr)
     return 0
