@@ -23,6 +23,7 @@ from susp_ros.bag.reader import read_bag
 from susp_ros.bag.series import bag_columns
 from susp_ros.engine.experiment import run
 from susp_ros.engine.period import CSV_COLUMNS
+from susp_ros.errors import InputError
 from susp_ros.model.params import load_params
 from susp_ros.ros.runtime.env import ros_env
 from susp_ros.wire import topics as tp
@@ -126,9 +127,17 @@ def test_graph_of_an_external_controller_has_no_controller_node(tmp_path):
     assert [n.name for n in nodes] == ["recorder", "road", "plant"]
     builtin = graph_spec("different_time", "skyhook", "lockstep", 1.0, tmp_path / "bag")
     assert [n.name for n in builtin] == ["recorder", "road", "controller", "plant"]
-    # the plant's and road's wiring does not depend on who commands
-    assert {n.name: {k: v for k, v in n.parameters.items() if k != "run_id"} for n in nodes} == {
-        n.name: {k: v for k, v in n.parameters.items() if k != "run_id"} for n in builtin if n.name != "controller"}
+    # the plant's and road's wiring does not depend on who commands, but for whose commands the plant applies
+    own = ("run_id", "controller_node")
+    assert {n.name: {k: v for k, v in n.parameters.items() if k not in own} for n in nodes} == {
+        n.name: {k: v for k, v in n.parameters.items() if k not in own} for n in builtin if n.name != "controller"}
+    assert nodes[-1].parameters["controller_node"] == "" and builtin[-1].parameters["controller_node"] == "/controller"
+    named = graph_spec("different_time", "external", "lockstep", 1.0, None, controller_node="mine")
+    assert named[-1].parameters["controller_node"] == "/mine"
+    with pytest.raises(InputError, match="controller_node: only with controller external"):
+        graph_spec("different_time", "skyhook", "lockstep", 1.0, None, controller_node="/mine")
+    with pytest.raises(InputError, match="controller_node: must be a ROS node name"):
+        graph_spec("different_time", "external", "lockstep", 1.0, None, controller_node="my node")
     assert check_request(load_params(), "different_time", "external", "lockstep", 1.0, None) == (1.0, None)
 
 
