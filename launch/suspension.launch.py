@@ -46,6 +46,8 @@ ARGUMENTS = (
     ("scenario", "different_time", "road: same_time | different_time | iso8608:<A-H>:<seed>[:tracks] | step:<h_m>"),
     ("controller", "fl_lqr", f"control law: {' | '.join(ROS_CONTROLLERS)} | external (no controller node: your own "
      "node publishes /suspension/orifice/command, docs/controller.md)"),
+    ("controller_node", "", "with controller:=external, the node whose commands the plant applies (e.g. "
+     "/my_controller); empty: the first node to answer x_0 (docs/controller.md)"),
     ("mode", "lockstep", "lockstep (sim time, deterministic) | realtime (wall-clock timer at sim.control_rate)"),
     ("duration", "0.0", "run length [s] of sim time; 0 = road.duration of the params file"),
     ("bag", "bags/launch_run", f"bag directory the recorder creates (must not exist or be empty); {NO_BAG} = no "
@@ -95,6 +97,7 @@ def _nodes(context, *args, **kwargs):
         cpus=value["cpus"],
         run_id=new_run_id(),
         clock=value["clock"],
+        controller_node=value["controller_node"],
     )
     actions = []
     nodes = {}
