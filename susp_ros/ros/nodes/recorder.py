@@ -116,7 +116,7 @@ NODE_PARAMS = (
               "error", rule=Rule.between(0.0, 3600.0)),
     NodeParam("custom_data", "", "extra key=value pairs separated by ';' for metadata.yaml custom_data "
               f"(the keys {', '.join(FACTS)} always come from the nodes' reports, {', '.join(RECORDED)} from "
-              "what was recorded)"),
+              f"what was recorded, {FOREIGN_KEY} from the plant)"),
     CPU_AFFINITY,
     RUN_ID,
 )
@@ -361,7 +361,11 @@ class RecorderNode(Node):
         """The label, then the facts the nodes reported and what the bag holds (both win over the label)."""
         status = self.status or interrupted_status(self.stamps.last_ns)
         reports, external = with_external_controller(self.reports, self.commanders - set(self.foreign))
-        data, notes = bag_label(reports, self.label, self.stamps, status)
+        given = dict(self.label or {})
+        notes = [f"custom_data {FOREIGN_KEY}={given.pop(FOREIGN_KEY)!r}: written from what the plant saw; replaced"
+                 ] if FOREIGN_KEY in given else []
+        data, more = bag_label(reports, given, self.stamps, status)
+        notes += more
         for note in notes:
             self.get_logger().warning(note)
         data.update(external)
