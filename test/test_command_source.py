@@ -37,6 +37,17 @@ def test_named_controller_is_accepted_and_any_other_publisher_is_foreign_and_cou
     assert src.new_foreign(1) == []
 
 
+def test_a_listed_publisher_is_named_foreign_before_it_speaks_once_the_controller_is_known():
+    src = CommandSource("")
+    src.update([("/stray_garbage", STRAY), ("/mine", CTRL)])
+    src.announce_listed()
+    assert src.announced == []  # no controller yet: any of them may be it
+    assert src.verdict(CTRL, 0) == ACCEPTED
+    src.announce_listed()
+    assert src.announced == ["/stray_garbage"] and src.foreign == {"/stray_garbage": 0}
+    assert src.verdict(STRAY, 9) == FOREIGN and src.foreign == {"/stray_garbage": 1}
+
+
 def test_a_gid_the_graph_does_not_list_yet_is_held_then_decided():
     src = CommandSource("/controller")
     src.update([("/_NODE_NAME_UNKNOWN_", CTRL)])  # discovered before its node's name

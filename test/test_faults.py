@@ -106,6 +106,7 @@ def test_bad_commands_are_clamped_or_ignored_and_counted(tmp_path):
     bag = tmp_path / "bad_cmds"
     nodes = _graph(bag, plant={"duration": 0.5})
     del nodes["controller"]
+    nodes["plant"]["controller_node"] = "/graph_probe"  # the probe stands in for the package's controller
     with Graph(nodes, next_domain()) as g:
         bad = subprocess.Popen(
             [sys.executable, str(PROBE), "bad-controller", "60"], env=g.env, cwd=ROOT,

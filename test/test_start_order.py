@@ -78,6 +78,7 @@ def test_a_controller_that_misses_x0_gets_it_again(tmp_path, mode):
     or give up (realtime)."""
     specs = {s.name: s.parameters for s in graph_spec("different_time", "passive", mode, DURATION_S)}
     specs["plant"]["startup_timeout"] = STARTUP_TIMEOUT_S
+    specs["plant"]["controller_node"] = "/graph_probe"  # the probe stands in for the package's controller
     with Graph({"plant": specs["plant"], "road": specs["road"]}, next_domain()) as g:
         deaf = subprocess.Popen([sys.executable, str(PROBE), "deaf-controller", "120"], env=g.env, cwd=ROOT,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)

@@ -299,8 +299,8 @@ class PlantNode(Node):
                            for i in self.get_publishers_info_by_topic(tp.ORIFICE_COMMAND.name))
 
     def _on_command_from(self, data: bytes, gid: bytes) -> None:
-        """A command and its publisher's gid: applied if it is the run's controller's."""
-        self.received[tp.ORIFICE_COMMAND.name] += 1
+        """A command and its publisher's gid: applied if it is the run's controller's (only those are
+        counted as received: what the recorder must have of the run)."""
         verdict = self.source.verdict(gid, header_stamp_ns(data) if not self.source.controller else -1)
         if verdict == UNKNOWN:  # a publisher the graph does not list yet: look again, then decide
             self._update_source()
@@ -328,12 +328,7 @@ class PlantNode(Node):
                 self.held.append((data, gid))
             elif verdict == ACCEPTED:
                 self._on_command(data)
-        for gid, node in self.source.graph.items():  # listed, not yet heard: foreign once a controller is known
-            if self.source.controller and node != self.source.controller:
-                self.source.by_gid.setdefault(gid, False)
-                if node not in self.source.foreign:
-                    self.source.foreign[node] = 0
-                    self.source.announced.append(node)
+        self.source.announce_listed()
         if len(self.source.announced) > self.named:
             self._name_foreign()
 
@@ -345,6 +340,7 @@ class PlantNode(Node):
         self.named = len(self.source.announced)
 
     def _on_command(self, data: bytes) -> None:
+        self.received[tp.ORIFICE_COMMAND.name] += 1
         try:
             msg = cdr.read_joint_state(data)  # (raw: a third of the cost of a message object)
             stamp, areas = msg.stamp_ns, orifice_from_msg(msg)[0]

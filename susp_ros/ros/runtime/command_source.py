@@ -101,6 +101,18 @@ class CommandSource:
         self.foreign[node] += 1
         return FOREIGN
 
+    def announce_listed(self) -> None:
+        """Once the controller is known, every other publisher the graph lists is foreign, heard or
+        not yet: named from now on (:attr:`announced`), with no message counted."""
+        if not self.controller:
+            return
+        for gid, node in self.graph.items():
+            if node != self.controller:
+                self.by_gid.setdefault(gid, False)
+                if node not in self.foreign:
+                    self.foreign[node] = 0
+                    self.announced.append(node)
+
     def new_foreign(self, since: int) -> list[str]:
         """The foreign nodes first heard after the first ``since`` (``announced[since:]``)."""
         return self.announced[since:]
