@@ -31,6 +31,8 @@ from collections.abc import Callable
 
 from rclpy.waitable import NumberOfEntities, Waitable
 
+from susp_ros.ros.runtime.rclpy_private import unlisted
+
 GID_BYTES = 16
 RCL_RET_OK = 0
 INITIAL_CAPACITY = 1024  # bytes of the reader's buffer (rmw grows it for a larger message)
@@ -91,7 +93,7 @@ class GidReader(Waitable):
 
     def __init__(self, node, subscription, handler: Callable[[bytes, bytes], None]) -> None:
         super().__init__(node.default_callback_group)
-        node._subscriptions.remove(subscription)  # (as rclpy_private.unlisted: no executor takes it)
+        unlisted(node, subscription)  # no executor takes its messages
         self.node, self.sub, self.handler = node, subscription, handler
         self.msg_type, self.raw = subscription.msg_type, True  # (the form take_waiting reads)
         self.rcl, rcutils, self.libc = _libs()
