@@ -20,6 +20,7 @@ from susp_ros.ros.runtime.command_source import (
     check_node_name,
     header_stamp_ns,
     node_fqn,
+    state_subscribers_missing,
 )
 from susp_ros.ros.runtime.env import ros_env
 
@@ -81,6 +82,23 @@ def test_without_a_name_the_first_to_answer_x0_is_the_controller():
     assert src.verdict(CTRL, 0) == ACCEPTED and src.controller == "/mine"
     assert src.verdict(STRAY, 0) == FOREIGN  # too late: the controller is bound
     assert src.verdict(CTRL, 7) == ACCEPTED
+
+
+def test_the_state_waits_for_the_controller_and_the_recorders_by_node_not_for_a_stray():
+    js, rec = "/suspension/joint_states", {"/recorder", "/foxglove"}
+    ready = state_subscribers_missing(js, ["/controller", "/recorder"], rec, 2, "/controller", 1)
+    assert ready == []
+    # a stray subscriber makes the count, not the recorder: still waiting for a recording subscriber
+    assert state_subscribers_missing(js, ["/controller", "/stray"], rec, 2, "/controller", 1) == [
+        f"{js}: 0 of 1 recording subscribers"]
+    # nor for the controller
+    assert state_subscribers_missing(js, ["/stray", "/recorder"], rec, 2, "/controller", 1) == [
+        f"{js}: /controller not subscribed"]
+    # every listed subscription matched, the stray's too: x_0 reaches the recorder
+    assert state_subscribers_missing(js, ["/controller", "/recorder", "/stray"], rec, 2, "/controller", 1) == [
+        f"{js}: 2 of 3 subscribers matched"]
+    assert state_subscribers_missing(js, ["/controller", "/recorder", "/stray"], rec, 3, "/controller", 1) == []
+    assert state_subscribers_missing(js, ["/controller"], set(), 1, "/controller", 0) == []
 
 
 def test_node_names_and_stamps():

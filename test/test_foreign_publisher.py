@@ -40,7 +40,7 @@ def _restore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-def _run_with_stray(tmp_path, duration: float, stray_from: float):
+def _run_with_stray(tmp_path, duration: float, stray_from: float, *extra: str):
     """``run`` (fl_lqr, lock-step, recorded) with the stray on its domain; (bag, run's stderr, stray's output).
     ``stray_from`` 0: the stray is on the command topic (and speaking) before the run starts."""
     domain = next_domain()
@@ -52,7 +52,7 @@ def _run_with_stray(tmp_path, duration: float, stray_from: float):
             assert stray.stdout.readline().strip() == "joined"  # on the topic before any node of the run
         graph = subprocess.run(
             [sys.executable, "-m", "susp_ros.run", "--scenario", "different_time", "--controller", "fl_lqr",
-             "--bag", str(bag), "--duration", str(duration), "--domain-id", str(domain)],
+             "--bag", str(bag), "--duration", str(duration), "--domain-id", str(domain), *extra],
             cwd=ROOT, env=cli_env(), capture_output=True, text=True, timeout=400)
         out, _ = stray.communicate(timeout=30)  # it leaves once the plant has left
     finally:
@@ -80,9 +80,12 @@ def _assert_offline(bag, duration: float) -> dict:
     return cols
 
 
-def test_a_stray_joining_a_lockstep_run_changes_nothing_and_is_named(tmp_path):
+@pytest.mark.parametrize("composed", [False, True], ids=["separate", "composed"])
+def test_a_stray_joining_a_lockstep_run_changes_nothing_and_is_named(tmp_path, composed):
+    """The stray subscribes the state from the start (a subscriber the plant's start must not take
+    for the recorder's) and joins the command topic at t = 0.2 s."""
     duration, stray_from = 0.6, 0.2
-    bag, err, sent = _run_with_stray(tmp_path, duration, stray_from)
+    bag, err, sent = _run_with_stray(tmp_path, duration, stray_from, *(["--composed"] if composed else []))
     # the stray answered the states after it joined, each before or beside the controller
     assert sent > 0.5 * (duration - stray_from) * 1000, sent
     _assert_offline(bag, duration)

@@ -53,6 +53,7 @@ from susp_ros.ros.runtime.command_source import (
     check_node_name,
     header_stamp_ns,
     node_fqn,
+    state_subscribers_missing,
 )
 from susp_ros.ros.runtime.gid_take import GidReader
 from susp_ros.ros.runtime.node_main import (
@@ -217,18 +218,29 @@ class PlantNode(Node):
         """What the plant still waits for before t_0 (empty: ready)."""
         extra = self.min_subscribers
         missing = []
+        self._update_source()
         for topic in tp.PLANT_TOPICS:
+            if topic is tp.JOINT_STATES and self.source.controller:  # by node: a stray subscriber counts for none
+                missing += self._state_subscribers_missing(extra)
+                continue
             need = extra + (1 if topic in (tp.JOINT_STATES, tp.CLOCK) else 0)  # + the controller / the road
             missing += subscribers_missing(self.pubs[topic.name], need, topic.name)
         missing += subscribers_missing(self.diag_pub, extra, tp.DIAGNOSTICS.name)
         missing += subscribers_missing(self.config.pub, extra, tp.CONFIG.name)
-        self._update_source()
         if not self.source.controller_present():  # (a foreign publisher is no controller: never waited for)
             who = self.source.controller or "a controller"
             missing.append(f"{who} publishing {tp.ORIFICE_COMMAND.name}")
         if self.count_publishers(tp.ROAD.name) < 1:
             missing.append(f"a road publishing {tp.ROAD.name}")
         return missing
+
+    def _state_subscribers_missing(self, extra: int) -> list[str]:
+        def nodes(topic: tp.Topic) -> list[str]:
+            return [node_fqn(i.node_namespace, i.node_name) for i in self.get_subscriptions_info_by_topic(topic.name)]
+
+        return state_subscribers_missing(tp.JOINT_STATES.name, nodes(tp.JOINT_STATES), set(nodes(tp.DIAGNOSTICS)),
+                                         self.pubs[tp.JOINT_STATES.name].get_subscription_count(),
+                                         self.source.controller, extra)
 
     def _gate(self) -> None:
         if self.started or not self.graph_wait.check():  # logs what is missing; gives up after startup_timeout

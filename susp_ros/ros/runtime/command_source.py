@@ -130,3 +130,27 @@ class CommandSource:
         if not self.controller:
             return bool(self.graph)
         return self.controller in self.graph.values()
+
+
+def state_subscribers_missing(topic: str, listed: list[str], recording: set[str], matched: int, controller: str,
+                              extra: int) -> list[str]:
+    """What the plant's state topic still waits for before t_0, by node (empty: ready): the run's
+    ``controller`` among its subscribers, ``extra`` other subscribers that record the run (nodes that
+    also take /diagnostics: a recorder, the Foxglove bridge), and every subscription the graph lists
+    matched by the plant's publisher. A node that subscribes the state and nothing the recorders
+    take (a stray, a second controller) neither stands in for the controller or a recorder nor is
+    waited for beyond being matched.
+
+    ``listed``: the fully qualified node of each subscription of ``topic`` the graph lists;
+    ``recording``: the nodes subscribing /diagnostics; ``matched``: the publisher's matched subscriptions.
+    """
+    missing = []
+    nodes = set(listed)
+    if controller not in nodes:
+        missing.append(f"{topic}: {controller} not subscribed")
+    others = len((nodes & recording) - {controller})
+    if others < extra:
+        missing.append(f"{topic}: {others} of {extra} recording subscribers")
+    if matched < max(len(listed), extra + 1):
+        missing.append(f"{topic}: {matched} of {max(len(listed), extra + 1)} subscribers matched")
+    return missing
