@@ -54,7 +54,7 @@ from susp_ros.ros.runtime.rclpy_private import unlisted
 from susp_ros.ros.runtime.spin import take_waiting
 from susp_ros.ros.runtime.topics import message_class, subscription
 from susp_ros.wire import topics as tp
-from susp_ros.wire.conventions import RUN_ID_KEY
+from susp_ros.wire.conventions import FOREIGN_KEY, FOREIGN_PUBLISHER, RUN_ID_KEY
 
 RUN_COMPLETE = "run complete"
 
@@ -107,7 +107,7 @@ NODE_PARAMS = (
               "error", rule=Rule.between(0.0, 3600.0)),
     NodeParam("custom_data", "", "extra key=value pairs separated by ';' for metadata.yaml custom_data "
               f"(the keys {', '.join(FACTS)} always come from the nodes' reports, {', '.join(RECORDED)} from "
-              "what was recorded)"),
+              f"what was recorded, {FOREIGN_KEY} from the plant)"),
     CPU_AFFINITY,
     RUN_ID,
 )
@@ -159,6 +159,7 @@ class RecorderNode(SuspNode):
         # The nodes that published orifice commands (an external controller reports no configuration:
         # the graph names it), listed at the first command and then about once a second.
         self.commanders: set[str] = set()
+        self.foreign: list[str] = []  # the command publishers the plant named foreign (not the run's controller)
         self.commanders_at = 0.0
         # (batched: the topics' subscriptions are on self.polled, taken from in batches: see POLL_S)
         # (the recorder reports no configuration of its own: its run id is in the bag's label)
@@ -284,12 +285,20 @@ class RecorderNode(SuspNode):
     def _on_diagnostics(self, data: bytes) -> None:
         msg = deserialize_message(data, self.diag_class)
         for status in msg.status:
+            if status.name == "susp_ros: plant":
+                self._note_foreign(status)
             if status.name == "susp_ros: plant" and status.message == RUN_COMPLETE:
                 self.expected = {
                     kv.key.split(" ", 1)[1]: int(kv.value)
                     for kv in status.values
                     if kv.key.startswith(("published ", "received "))
                 }
+
+    def _note_foreign(self, status) -> None:
+        """The foreign publishers a plant status names (as it names each, and all at the end)."""
+        for kv in status.values:
+            if kv.key in (FOREIGN_PUBLISHER, FOREIGN_KEY):
+                self.foreign += [n for n in kv.value.split(", ") if n and n not in self.foreign]
 
     def _check_done(self) -> None:
         if self.counts[tp.ORIFICE_COMMAND.name] and time.monotonic() - self.commanders_at >= 1.0:
@@ -344,11 +353,17 @@ class RecorderNode(SuspNode):
     def custom_data(self) -> dict[str, str]:
         """The label, then the facts the nodes reported and what the bag holds (both win over the label)."""
         status = self.status or interrupted_status(self.stamps.last_ns)
-        reports, external = with_external_controller(self.reports, self.commanders)
-        data, notes = bag_label(reports, self.label, self.stamps, status)
+        reports, external = with_external_controller(self.reports, self.commanders - set(self.foreign))
+        given = dict(self.label or {})
+        notes = [f"custom_data {FOREIGN_KEY}={given.pop(FOREIGN_KEY)!r}: written from what the plant saw; replaced"
+                 ] if FOREIGN_KEY in given else []
+        data, more = bag_label(reports, given, self.stamps, status)
+        notes += more
         for note in notes:
             self.get_logger().warning(note)
         data.update(external)
+        if self.foreign:
+            data[FOREIGN_KEY] = ", ".join(self.foreign)
         return data
 
     def discard(self) -> None:
