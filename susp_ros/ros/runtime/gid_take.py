@@ -17,7 +17,7 @@ buffer is the reader's, reused), the bytes of the message, and a 16-byte compare
 the message before in place (the gid's own bytes are made only when it changes).
 
 Layouts: ``rmw_message_info_t`` and ``rmw_gid_t`` of rmw (Jazzy: ``RMW_GID_STORAGE_SIZE`` 16),
-``rcutils_uint8_array_t`` and ``rcutils_allocator_t`` of rcutils; ``test/test_gid_take.py`` checks
+``rcutils_uint8_array_t`` and ``rcutils_allocator_t`` of rcutils; ``test/test_command_source.py`` checks
 them against a live publisher's gid.
 """
 
