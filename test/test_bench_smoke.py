@@ -55,6 +55,8 @@ FIGURES = (
     "composed_realtime_missed_steps", "composed_max_rate_hz_995", "rclpy_floor_two_process_per_s",
     "rclpy_floor_one_process_per_s", "separate_lockstep_periods_per_s", "composed_lockstep_periods_per_s",
     "separate_lockstep_floor_fraction", "composed_lockstep_floor_fraction",
+    "foxglove_without_in_time_fraction", "foxglove_with_in_time_fraction", "foxglove_without_latency_p99_ms",
+    "foxglove_with_latency_p99_ms",
 )
 SECTIONS = ("engine", "scipy", "python_control", "scaling", "sweep", "ros_floor", "ros_lockstep", "ros_realtime",
             "ros_foxglove", "ros_composed", "recorder", "rate_sweep", "node_startup")
@@ -291,6 +293,8 @@ def check_report(data: dict, started: dt.datetime, wall: float) -> None:
     for arm, (r,) in (("without", fox["runs"][:1]), ("with", fox["runs"][1:])):
         assert fox[arm]["in_time_fraction_mean"] == r["in_time_fraction"]
         assert fox[arm]["missed_ticks_sum"] == r["missed_ticks"]
+        assert data[f"foxglove_{arm}_in_time_fraction"] == r["in_time_fraction"]
+        assert data[f"foxglove_{arm}_latency_p99_ms"] == r["latency_p99_ms"]
 
     # node start-up: each node alone, seen by an observer started before it; RSS once idle
     nodes = data["node_startup"]
