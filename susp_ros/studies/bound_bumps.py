@@ -1,0 +1,431 @@
+"""Can any command sequence meet the paper's 16 bump targets? The worst target margin, minimised.
+
+The targets (:func:`susp_ros.analysis.tables.target_verdicts`): on the paper's two situations
+(``same_time``: Table 2, 6 entries; ``different_time``: Table 3, 10 entries), every table entry
+(RMS and maximum of body displacement, body acceleration, roll angle, roll acceleration and
+suspension deflection) reduced against the passive run of the same case, by at least the
+paper's reduction where its text gives one (:data:`susp_ros.analysis.paper.PAPER_REDUCTIONS`).
+An entry's margin is its change plus its required reduction [%] (< 0: met), the case's margin
+the worst entry's (the robustness study's bump margin).
+
+The problem: over the commanded orifice areas of both situations, minimise ``s`` subject to every
+entry's margin <= ``s`` (epigraph form; the maxima as one constraint per row, the
+``different_time`` maxima — the mean of the two impacts' peaks — with one auxiliary peak per
+impact window). Its model is the plant of :class:`~susp_ros.studies.bound_model.BoundModel`
+(the smooth twins of the engine's kinks, the valve lag exact), on a coarser grid than the
+engine's:
+
+- the commands are held over ``hold`` control periods (one decision per strut and block, the
+  ``v = (A_min / A)^2`` of :mod:`susp_ros.studies.bound`); the sequence the engine replays is
+  the held one at the control rate, so the optimiser's space is exactly what is replayed;
+- one shooting node per block, ``rk4_per_period`` RK4 steps per control period inside it (the
+  engine takes ``sim.substeps``), the table's outputs at every control period's row, so the
+  RMS and maxima are over the engine's own rows;
+- the rows before ``lead_s`` ahead of the first impact are left out: the plant rests there
+  (checked on the passive run), so no command changes them; their commands are passive's.
+
+Every solution is replayed through the engine (:mod:`susp_ros.control.replay`): the replayed
+margins are the result, the optimiser's prediction is reported beside them. A local optimiser:
+the best worst margin found, not a proof that none better exists.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from susp_ros.analysis.paper import PAPER_REDUCTIONS, TABLE_METRICS
+from susp_ros.analysis.tables import entry_value, target_verdicts
+from susp_ros.engine.period import RunResult
+from susp_ros.model import hydraulics as hy
+from susp_ros.model.layout import DTHETA, DZ_B, N_STATE, STATE_NAMES, THETA, Z_B, Z_LW, Z_RW
+from susp_ros.studies.bound import _compiled
+from susp_ros.studies.bound_model import BoundModel
+
+__all__ = ["SCENARIOS", "BumpCase", "BumpProblem", "BumpSolution", "margins_of", "worst_margin"]
+
+#: The paper's two situations, in the order of its tables.
+SCENARIOS = ("same_time", "different_time")
+#: The table's signals, in the order of the model's row outputs.
+SIGNALS = ("body_displacement", "body_acceleration", "roll_angle", "roll_acceleration", "suspension_deflection")
+_OK_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+def margins_of(metrics: dict, passive: dict, scenario: str) -> list[dict]:
+    """Per table entry of ``scenario``: metric, kind, change [%], required [%] and margin [%] (change
+    plus the required reduction; < 0: met), as the robustness study's bump margin."""
+    out = []
+    for v in target_verdicts(metrics, passive, scenario):
+        out.append({"scenario": scenario, "metric": v["metric"], "kind": v["kind"], "change_pct": v["change_pct"],
+                    "required_pct": v["required_pct"], "margin_pct": v["change_pct"] - v["required_pct"],
+                    "met": bool(v["met"])})
+    return out
+
+
+def worst_margin(entries: list[dict]) -> dict:
+    """The entry with the largest margin (the case's margin)."""
+    return max(entries, key=lambda e: e["margin_pct"])
+
+
+@dataclass
+class BumpCase:
+    """One situation: its passive engine run (the reference of every target) and the rows the problem
+    covers, ``k0`` .. n (n + 1 rows in the run, ``k0 + blocks * hold == n``)."""
+
+    scenario: str
+    passive: RunResult
+    passive_metrics: dict
+    k0: int
+    blocks: int
+    hold: int
+    impact_starts_s: tuple[float, ...]
+
+    @property
+    def n(self) -> int:
+        return len(self.passive["t"]) - 1
+
+    def impact_rows(self) -> list[np.ndarray]:
+        """The rows (indices into the problem's rows k0..n) of each impact window, as
+        :func:`susp_ros.model.metrics.max_mean_of_impacts` cuts them."""
+        t = self.passive["t"][self.k0:]
+        starts = sorted(set(s for s in self.impact_starts_s if s <= self.passive["t"][-1]))
+        out = []
+        for j, s in enumerate(starts):
+            end = starts[j + 1] if j + 1 < len(starts) else np.inf
+            out.append(np.nonzero((t >= s) & (t < end))[0])
+        return out
+
+
+def make_case(scenario: str, passive: RunResult, passive_metrics: dict, hold: int, lead_s: float) -> BumpCase:
+    """The case of ``scenario``: the first row the problem carries is ``lead_s`` before the first
+    impact (rounded down so whole blocks of ``hold`` periods reach the last row), or 0 when the
+    passive run is not at rest before it."""
+    n = len(passive["t"]) - 1
+    period = float(passive["t"][1] - passive["t"][0])
+    starts = tuple(float(s) for s in passive.impact_starts_s)
+    first = min(starts) if starts else 0.0
+    k_first = max(0, int(np.floor((first - lead_s) / period + 1e-9)))
+    blocks = int(np.ceil((n - k_first) / hold))
+    k0 = max(0, n - blocks * hold)
+    if k0 > 0:
+        states = np.vstack([passive[k] for k in STATE_NAMES])[:, :k0 + 1]
+        road = np.vstack([passive["z_lr"], passive["z_rr"]])[:, :k0 + 1]
+        if np.any(states != 0.0) or np.any(road != 0.0):
+            k0 = 0
+    blocks = (n - k0) // hold
+    k0 = n - blocks * hold
+    return BumpCase(scenario, passive, passive_metrics, k0, blocks, hold, starts)
+
+
+def block_function(model: BoundModel, hold: int, rk4_per_period: int) -> ca.Function:
+    """``B(s, u, road) -> (s_next, rows)``: ``hold`` control periods from carried state ``s`` (x, then
+    the applied areas with a lag) under the held commanded areas ``u`` (2) [m^2]; ``road`` (2 x
+    (hold + 1)) the heights at the periods' rows; ``rows`` (5 x hold) the table's signals
+    (:data:`SIGNALS`) at each period's row, as the engine's row records them."""
+    n_s = model.n_mech
+    s = ca.SX.sym("s", n_s)
+    u = ca.SX.sym("u", 2)
+    road = ca.SX.sym("road", 2, hold + 1)
+    period, q = model.period_s, int(rk4_per_period)
+    h = period / q
+    a_half = model.c[hy.A_HALF]
+    x = s[:N_STATE]
+    applied = s[N_STATE:N_STATE + 2] if model.lag else u
+    rows = []
+    for i in range(hold):
+        r0, r1 = road[:, i], road[:, i + 1]
+        dx = model.derivative(x, applied[0], applied[1], r0[0], r0[1])
+        rows.append(_row(x, dx, a_half))
+        start = applied
+
+        def areas_at(frac, start=start):
+            if not model.lag:
+                return u[0], u[1]
+            decay = float(np.exp(-(frac * period) / model.tau_s))
+            return u[0] + (start[0] - u[0]) * decay, u[1] + (start[1] - u[1]) * decay
+
+        dr = r1 - r0
+        y = x
+        for j in range(q):
+            f0, fm, f1 = j / q, (j + 0.5) / q, (j + 1.0) / q
+            a0, am, a1 = areas_at(f0), areas_at(fm), areas_at(f1)
+            k1 = model.derivative(y, a0[0], a0[1], r0[0] + f0 * dr[0], r0[1] + f0 * dr[1])
+            k2 = model.derivative(y + 0.5 * h * k1, am[0], am[1], r0[0] + fm * dr[0], r0[1] + fm * dr[1])
+            k3 = model.derivative(y + 0.5 * h * k2, am[0], am[1], r0[0] + fm * dr[0], r0[1] + fm * dr[1])
+            k4 = model.derivative(y + h * k3, a1[0], a1[1], r0[0] + f1 * dr[0], r0[1] + f1 * dr[1])
+            y = y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        x = y
+        if model.lag:
+            decay = float(np.exp(-period / model.tau_s))
+            applied = u + (start - u) * decay
+    s_next = ca.vertcat(x, applied) if model.lag else x
+    return ca.Function("bump_block", [s, u, road], [s_next, ca.horzcat(*rows)], ["s", "u", "road"],
+                       ["s_next", "rows"])
+
+
+def last_row_function(model: BoundModel) -> ca.Function:
+    """``L(s, u, r) -> row``: the table's signals at the run's last row (no step; the engine repeats
+    the last command there)."""
+    s = ca.SX.sym("s", model.n_mech)
+    u = ca.SX.sym("u", 2)
+    r = ca.SX.sym("r", 2)
+    x = s[:N_STATE]
+    applied = s[N_STATE:N_STATE + 2] if model.lag else u
+    dx = model.derivative(x, applied[0], applied[1], r[0], r[1])
+    return ca.Function("bump_last", [s, u, r], [_row(x, dx, model.c[hy.A_HALF])])
+
+
+def _row(x, dx, a_half):
+    """The table's signals (:data:`SIGNALS`) of a row from its state and derivative."""
+    e_l = x[Z_LW] - x[Z_B] - a_half * x[THETA]
+    e_r = x[Z_RW] - x[Z_B] + a_half * x[THETA]
+    return ca.vertcat(x[Z_B], dx[DZ_B], x[THETA], dx[DTHETA], 0.5 * (e_l + e_r))
+
+
+@dataclass
+class BumpSolution:
+    """One solve: its start, IPOPT's status, the commanded areas per scenario ((n + 1, 2) [m^2], the
+    engine's rows, held over blocks) and the optimiser's predicted entries (margins [%])."""
+
+    start: str
+    status: str
+    success: bool
+    iterations: int
+    wall_s: float
+    predicted_s_pct: float
+    areas: dict[str, np.ndarray] = field(default_factory=dict)
+    predicted: list[dict] = field(default_factory=list)
+
+
+class BumpProblem:
+    """The worst-margin NLP over both situations (module docstring).
+
+    Parameters
+    ----------
+    model : the plant in CasADi (the case's params: valve lag, tire contact).
+    cases : the two :class:`BumpCase` (same ``hold``).
+    rk4_per_period : RK4 steps per control period in the optimiser's model.
+    max_iter : IPOPT's iteration limit per solve.
+    jit : compile the block map and its derivatives with gcc.
+    """
+
+    def __init__(self, model: BoundModel, cases: list[BumpCase], rk4_per_period: int = 1, max_iter: int = 300,
+                 jit: bool = True) -> None:
+        self.model = model
+        self.cases = cases
+        va = model.params.valve
+        self.a_min, self.a_max = va.orifice_area_min, va.orifice_area_max
+        self.q_min = (self.a_min / self.a_max) ** 2
+        self.nominal = va.nominal_orifice_area
+        hold = cases[0].hold
+        assert all(c.hold == hold for c in cases)
+        self.hold = hold
+        ns = model.n_mech
+        self.ns = ns
+        block = _compiled(block_function(model, hold, rk4_per_period), jit)
+        last = last_row_function(model)
+        s_var = ca.MX.sym("s_margin")  # the worst margin, a fraction (margin_pct / 100)
+        parts_z = [s_var]
+        self._lbz, self._ubz = [np.array([-1.0])], [np.array([10.0])]
+        g, lbg, ubg = [], [], []
+        self._layout = []  # per case: (offset of xs, offset of v, offset of peaks, n peaks)
+        self._rows_fn = []
+        params = []
+        self._entries = []  # (scenario, metric, kind, required fraction, passive value)
+        offset = 1
+        for case in cases:
+            b = case.blocks
+            pm = case.passive_metrics
+            ref = np.vstack([case.passive[k] for k in STATE_NAMES])
+            floors = np.array([1e-4, 1e-3, 1e-4, 1e-3, 1e-4, 1e-3, 1e-5, 1e-4])
+            scale = np.maximum(np.max(np.abs(ref), axis=1), floors)
+            if model.lag:
+                scale = np.concatenate([scale, [self.nominal] * 2])
+            xs = ca.MX.sym(f"xs_{case.scenario}", ns, b + 1)
+            v = ca.MX.sym(f"v_{case.scenario}", 2, b)
+            road = ca.MX.sym(f"road_{case.scenario}", 2, b * hold + 1)
+            params.append(ca.vec(road))
+            sc = ca.DM(scale)
+            x = ca.repmat(sc, 1, b + 1) * xs
+            areas = self.a_min / ca.sqrt(v)
+            road_blocks = ca.horzcat(*[road[:, i * hold:(i + 1) * hold + 1] for i in range(b)])
+            step = block.map(b, "serial")
+            x_next, rows = step(x[:, :b], areas, road_blocks)
+            rows = ca.horzcat(rows, last(x[:, b], areas[:, b - 1], road[:, b * hold]))
+            n_rows_all = case.n + 1  # the metric's rows: those before k0 are 0
+            defects = (x_next - x[:, 1:]) / ca.repmat(sc, 1, b)
+            g.append(ca.vec(defects))
+            lbg.append(np.zeros(ns * b))
+            ubg.append(np.zeros(ns * b))
+            windows = case.impact_rows() if case.scenario == "different_time" else []
+            peaks = ca.MX.sym(f"peaks_{case.scenario}", len(SIGNALS) * len(windows)) if windows else None
+            z_parts = [ca.vec(xs), ca.vec(v)] + ([peaks] if windows else [])
+            lbx = np.full((ns, b + 1), -np.inf)
+            ubx = np.full((ns, b + 1), np.inf)
+            s0 = np.zeros(ns)
+            s0[:N_STATE] = [case.passive[k][case.k0] for k in STATE_NAMES]
+            if model.lag:
+                s0[N_STATE:] = [case.passive["area_l"][case.k0], case.passive["area_r"][case.k0]]
+            lbx[:, 0] = ubx[:, 0] = s0 / scale
+            self._lbz += [lbx.ravel(order="F"), np.full(2 * b, self.q_min)]
+            self._ubz += [ubx.ravel(order="F"), np.ones(2 * b)]
+            if windows:
+                self._lbz.append(np.zeros(peaks.numel()))
+                self._ubz.append(np.full(peaks.numel(), np.inf))
+            layout = {"xs": offset, "v": offset + ns * (b + 1), "peaks": offset + ns * (b + 1) + 2 * b,
+                      "n_peaks": 0 if not windows else peaks.numel(), "scale": scale, "s0": s0}
+            offset = layout["peaks"] + layout["n_peaks"]
+            self._layout.append(layout)
+            parts_z += z_parts
+            for name in TABLE_METRICS[case.scenario]:
+                i = SIGNALS.index(name)
+                for kind in ("rms", "max"):
+                    p_val = float(entry_value(pm, case.scenario, name, kind))
+                    req = PAPER_REDUCTIONS.get((case.scenario, name, kind), 0.0) / 100.0
+                    self._entries.append((case.scenario, name, kind, req, p_val))
+                    cap = 1.0 + s_var - req  # value / passive <= 1 + s - R
+                    y = rows[i, :] / p_val
+                    if kind == "rms":
+                        g.append(ca.sqrt(ca.sumsqr(y) / n_rows_all + 1e-12) - cap)
+                        lbg.append([-np.inf])
+                        ubg.append([0.0])
+                    elif not windows:
+                        g += [ca.vec(y) - cap, -ca.vec(y) - cap]
+                        lbg += [np.full(2 * y.numel(), -np.inf)]
+                        ubg += [np.zeros(2 * y.numel())]
+                    else:
+                        pk = peaks[SIGNALS.index(name) * len(windows):(SIGNALS.index(name) + 1) * len(windows)]
+                        for j, w in enumerate(windows):
+                            yw = ca.vec(y[:, w.tolist()])
+                            g += [yw - pk[j], -yw - pk[j]]
+                            lbg += [np.full(2 * yw.numel(), -np.inf)]
+                            ubg += [np.zeros(2 * yw.numel())]
+                        g.append(ca.sum1(pk) / len(windows) - cap)
+                        lbg.append([-np.inf])
+                        ubg.append([0.0])
+            self._rows_fn.append((rows, case))
+        z = ca.vertcat(*parts_z)
+        p = ca.vertcat(*params)
+        self._lbz = np.concatenate(self._lbz)
+        self._ubz = np.concatenate(self._ubz)
+        self._lbg = np.concatenate([np.atleast_1d(np.asarray(a, dtype=float)) for a in lbg])
+        self._ubg = np.concatenate([np.atleast_1d(np.asarray(a, dtype=float)) for a in ubg])
+        opts = {
+            "print_time": False,
+            "expand": not jit,
+            "ipopt.print_level": int(__import__("os").environ.get("BOUND_IPOPT_PRINT", "0")),
+            "ipopt.sb": "yes",
+            "ipopt.max_iter": int(max_iter),
+            "ipopt.tol": 1e-7,
+            "ipopt.acceptable_tol": 1e-5,
+            "ipopt.acceptable_iter": 5,
+            "ipopt.linear_solver": "mumps",
+            "ipopt.mu_strategy": "adaptive",
+            "ipopt.bound_relax_factor": 0.0,
+        }
+        g_all = ca.vertcat(*g)
+        self.solver = ca.nlpsol("bound_bumps", "ipopt", {"x": z, "p": p, "f": s_var, "g": g_all}, opts)
+        self._rows = ca.Function("bump_rows", [z, p], [r for r, _ in self._rows_fn])
+        self.n_z = z.numel()
+        self.n_g = g_all.numel()
+
+    def road_parameter(self) -> np.ndarray:
+        """The road heights of both cases' rows k0..n, as the problem's parameter."""
+        return np.concatenate([np.vstack([c.passive["z_lr"], c.passive["z_rr"]])[:, c.k0:].ravel(order="F")
+                               for c in self.cases])
+
+    def initial_guess(self, runs: dict[str, tuple[RunResult, dict]]) -> np.ndarray:
+        """The decision vector of a law's engine runs of both cases: its states at the block starts,
+        its commanded areas' v averaged over each block, its peaks and worst margin."""
+        z = [np.array([0.0])]
+        worst = []
+        for case, lay in zip(self.cases, self._layout, strict=True):
+            r, m = runs[case.scenario]
+            ks = case.k0 + case.hold * np.arange(case.blocks + 1)
+            xs = np.vstack([r[k][ks] for k in STATE_NAMES])
+            if self.model.lag:
+                xs = np.vstack([xs, r["area_l"][ks], r["area_r"][ks]])
+            xs[:, 0] = lay["s0"]
+            z.append((xs / lay["scale"][:, None]).ravel(order="F"))
+            cmd = np.vstack([r["cmd_area_l"], r["cmd_area_r"]])[:, case.k0:case.k0 + case.blocks * case.hold]
+            v = np.clip((self.a_min / cmd) ** 2, self.q_min, 1.0).reshape(2, case.blocks, case.hold).mean(axis=2)
+            z.append(v.ravel(order="F"))
+            if lay["n_peaks"]:
+                windows = case.impact_rows()
+                pk = []
+                for name in SIGNALS:
+                    p_val = float(entry_value(case.passive_metrics, case.scenario, name, "max"))
+                    sig = _signal(r, name)[case.k0:]
+                    pk += [float(np.max(np.abs(sig[w]))) / p_val for w in windows]
+                z.append(np.array(pk))
+            worst.append(worst_margin(margins_of(m, case.passive_metrics, case.scenario))["margin_pct"])
+        z[0][0] = max(worst) / 100.0
+        return np.concatenate(z)
+
+    def areas_of(self, z: np.ndarray) -> dict[str, np.ndarray]:
+        """The commanded areas per scenario ((n + 1, 2) [m^2], the engine's rows) of a decision vector:
+        passive's before k0, each block's held over its periods, the last block's at row n."""
+        out = {}
+        for case, lay in zip(self.cases, self._layout, strict=True):
+            v = np.clip(np.asarray(z[lay["v"]:lay["v"] + 2 * case.blocks]).reshape((2, case.blocks), order="F"),
+                        self.q_min, 1.0)
+            held = np.clip(self.a_min / np.sqrt(v), self.a_min, self.a_max)
+            areas = np.column_stack([case.passive["cmd_area_l"], case.passive["cmd_area_r"]]).copy()
+            areas[case.k0:case.n] = np.repeat(held.T, case.hold, axis=0)
+            areas[case.n] = held[:, -1]
+            out[case.scenario] = np.ascontiguousarray(areas)
+        return out
+
+    def predicted_entries(self, z: np.ndarray) -> list[dict]:
+        """The model's table entries along ``z`` (its own states), as margins against passive."""
+        rows = self._rows(z, self.road_parameter())
+        rows = [rows] if isinstance(rows, ca.DM) else rows
+        out = []
+        for r, case in zip(rows, self.cases, strict=True):
+            r = np.array(r)
+            n_all = case.n + 1
+            windows = case.impact_rows()
+            for name in TABLE_METRICS[case.scenario]:
+                sig = r[SIGNALS.index(name)]
+                for kind in ("rms", "max"):
+                    p_val = float(entry_value(case.passive_metrics, case.scenario, name, kind))
+                    if kind == "rms":
+                        val = float(np.sqrt(np.sum(sig**2) / n_all))
+                    elif case.scenario == "different_time":
+                        val = float(np.mean([np.max(np.abs(sig[w])) for w in windows]))
+                    else:
+                        val = float(np.max(np.abs(sig)))
+                    req = PAPER_REDUCTIONS.get((case.scenario, name, kind), 0.0)
+                    change = 100.0 * (val / p_val - 1.0)
+                    out.append({"scenario": case.scenario, "metric": name, "kind": kind, "change_pct": change,
+                                "required_pct": -req, "margin_pct": change + req})
+        return out
+
+    def solve(self, start: str, runs: dict[str, tuple[RunResult, dict]]) -> BumpSolution:
+        """Solve from a law's engine runs of both cases ({scenario: (run, metrics)})."""
+        z0 = self.initial_guess(runs)
+        t0 = time.perf_counter()
+        sol = self.solver(x0=z0, p=self.road_parameter(), lbx=self._lbz, ubx=self._ubz, lbg=self._lbg,
+                          ubg=self._ubg)
+        wall = time.perf_counter() - t0
+        stats = self.solver.stats()
+        status = str(stats.get("return_status", "unknown"))
+        z = np.array(sol["x"]).ravel()
+        finite = bool(np.all(np.isfinite(z)))
+        out = BumpSolution(start=start, status=status, success=finite and status in _OK_STATUSES,
+                           iterations=int(stats.get("iter_count", -1)), wall_s=wall,
+                           predicted_s_pct=100.0 * float(z[0]) if finite else float("nan"))
+        if finite:
+            out.areas = self.areas_of(z)
+            out.predicted = self.predicted_entries(z)
+        return out
+
+
+def _signal(run: RunResult, name: str) -> np.ndarray:
+    if name == "suspension_deflection":
+        return 0.5 * (run["s_l"] + run["s_r"])
+    return run[{"body_displacement": "z_b", "body_acceleration": "ddz_b", "roll_angle": "theta",
+                "roll_acceleration": "ddtheta"}[name]]
