@@ -120,50 +120,58 @@ def make_case(scenario: str, passive: RunResult, passive_metrics: dict, hold: in
     return BumpCase(scenario, passive, passive_metrics, k0, blocks, hold, starts)
 
 
-def block_function(model: BoundModel, hold: int, rk4_per_period: int) -> ca.Function:
-    """``B(s, u, road) -> (s_next, rows)``: ``hold`` control periods from carried state ``s`` (x, then
-    the applied areas with a lag) under the held commanded areas ``u`` (2) [m^2]; ``road`` (2 x
-    (hold + 1)) the heights at the periods' rows; ``rows`` (5 x hold) the table's signals
-    (:data:`SIGNALS`) at each period's row, as the engine's row records them."""
-    n_s = model.n_mech
-    s = ca.SX.sym("s", n_s)
+def period_rows_function(model: BoundModel, rk4_per_period: int) -> ca.Function:
+    """``P(s, u, r0, r1) -> (s_next, row)``: one control period from carried state ``s`` (x, then the
+    applied areas with a lag) under the commanded areas ``u`` (2) [m^2], the road heights at its
+    row and the next (2 each, absolute); ``row`` the table's signals (:data:`SIGNALS`) at the
+    period's row, as the engine's row records them (from the areas the valve has there)."""
+    s = ca.SX.sym("s", model.n_mech)
     u = ca.SX.sym("u", 2)
-    road = ca.SX.sym("road", 2, hold + 1)
+    r0 = ca.SX.sym("r0", 2)
+    r1 = ca.SX.sym("r1", 2)
     period, q = model.period_s, int(rk4_per_period)
     h = period / q
-    a_half = model.c[hy.A_HALF]
     x = s[:N_STATE]
-    applied = s[N_STATE:N_STATE + 2] if model.lag else u
-    rows = []
+    start = s[N_STATE:N_STATE + 2] if model.lag else u
+    row = _row(x, model.derivative(x, start[0], start[1], r0[0], r0[1]), model.c[hy.A_HALF])
+
+    def areas_at(frac):
+        if not model.lag:
+            return u[0], u[1]
+        decay = float(np.exp(-(frac * period) / model.tau_s))
+        return u[0] + (start[0] - u[0]) * decay, u[1] + (start[1] - u[1]) * decay
+
+    dr = r1 - r0
+    y = x
+    for j in range(q):
+        f0, fm, f1 = j / q, (j + 0.5) / q, (j + 1.0) / q
+        a0, am, a1 = areas_at(f0), areas_at(fm), areas_at(f1)
+        k1 = model.derivative(y, a0[0], a0[1], r0[0] + f0 * dr[0], r0[1] + f0 * dr[1])
+        k2 = model.derivative(y + 0.5 * h * k1, am[0], am[1], r0[0] + fm * dr[0], r0[1] + fm * dr[1])
+        k3 = model.derivative(y + 0.5 * h * k2, am[0], am[1], r0[0] + fm * dr[0], r0[1] + fm * dr[1])
+        k4 = model.derivative(y + h * k3, a1[0], a1[1], r0[0] + f1 * dr[0], r0[1] + f1 * dr[1])
+        y = y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    parts = [y]
+    if model.lag:
+        decay = float(np.exp(-period / model.tau_s))
+        parts.append(u + (start - u) * decay)
+    return ca.Function("bump_period", [s, u, r0, r1], [ca.vertcat(*parts), row], ["s", "u", "r0", "r1"],
+                       ["s_next", "row"])
+
+
+def block_function(model: BoundModel, hold: int, rk4_per_period: int, jit: bool = False) -> ca.Function:
+    """``B(s, u, road) -> (s_next, rows)``: ``hold`` periods of :func:`period_rows_function` (compiled
+    with gcc when ``jit``) under the held commanded areas ``u``; ``road`` (2 x (hold + 1)) the heights
+    at the periods' rows; ``rows`` (5 x hold) the table's signals at each period's row."""
+    period = _compiled(period_rows_function(model, rk4_per_period), jit)
+    s = ca.MX.sym("s", model.n_mech)
+    u = ca.MX.sym("u", 2)
+    road = ca.MX.sym("road", 2, hold + 1)
+    x, rows = s, []
     for i in range(hold):
-        r0, r1 = road[:, i], road[:, i + 1]
-        dx = model.derivative(x, applied[0], applied[1], r0[0], r0[1])
-        rows.append(_row(x, dx, a_half))
-        start = applied
-
-        def areas_at(frac, start=start):
-            if not model.lag:
-                return u[0], u[1]
-            decay = float(np.exp(-(frac * period) / model.tau_s))
-            return u[0] + (start[0] - u[0]) * decay, u[1] + (start[1] - u[1]) * decay
-
-        dr = r1 - r0
-        y = x
-        for j in range(q):
-            f0, fm, f1 = j / q, (j + 0.5) / q, (j + 1.0) / q
-            a0, am, a1 = areas_at(f0), areas_at(fm), areas_at(f1)
-            k1 = model.derivative(y, a0[0], a0[1], r0[0] + f0 * dr[0], r0[1] + f0 * dr[1])
-            k2 = model.derivative(y + 0.5 * h * k1, am[0], am[1], r0[0] + fm * dr[0], r0[1] + fm * dr[1])
-            k3 = model.derivative(y + 0.5 * h * k2, am[0], am[1], r0[0] + fm * dr[0], r0[1] + fm * dr[1])
-            k4 = model.derivative(y + h * k3, a1[0], a1[1], r0[0] + f1 * dr[0], r0[1] + f1 * dr[1])
-            y = y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        x = y
-        if model.lag:
-            decay = float(np.exp(-period / model.tau_s))
-            applied = u + (start - u) * decay
-    s_next = ca.vertcat(x, applied) if model.lag else x
-    return ca.Function("bump_block", [s, u, road], [s_next, ca.horzcat(*rows)], ["s", "u", "road"],
-                       ["s_next", "rows"])
+        x, row = period(x, u, road[:, i], road[:, i + 1])
+        rows.append(row)
+    return ca.Function("bump_block", [s, u, road], [x, ca.horzcat(*rows)], ["s", "u", "road"], ["s_next", "rows"])
 
 
 def last_row_function(model: BoundModel) -> ca.Function:
@@ -225,11 +233,12 @@ class BumpProblem:
         self.hold = hold
         ns = model.n_mech
         self.ns = ns
-        block = _compiled(block_function(model, hold, rk4_per_period), jit)
+        self._period_num = period_rows_function(model, rk4_per_period)
+        step = _compiled(self._period_num, jit)
         last = last_row_function(model)
         s_var = ca.MX.sym("s_margin")  # the worst margin, a fraction (margin_pct / 100)
         parts_z = [s_var]
-        self._lbz, self._ubz = [np.array([-1.0])], [np.array([10.0])]
+        self._lbz, self._ubz = [np.array([-0.5])], [np.array([10.0])]  # cap = 1 + s - R > 0
         g, lbg, ubg = [], [], []
         self._layout = []  # per case: (offset of xs, offset of v, offset of peaks, n peaks)
         self._rows_fn = []
@@ -244,27 +253,27 @@ class BumpProblem:
             scale = np.maximum(np.max(np.abs(ref), axis=1), floors)
             if model.lag:
                 scale = np.concatenate([scale, [self.nominal] * 2])
-            xs = ca.MX.sym(f"xs_{case.scenario}", ns, b + 1)
+            n_p = b * hold  # periods carried: one shooting node per period
+            xs = ca.MX.sym(f"xs_{case.scenario}", ns, n_p + 1)
             v = ca.MX.sym(f"v_{case.scenario}", 2, b)
-            road = ca.MX.sym(f"road_{case.scenario}", 2, b * hold + 1)
+            road = ca.MX.sym(f"road_{case.scenario}", 2, n_p + 1)
             params.append(ca.vec(road))
             sc = ca.DM(scale)
-            x = ca.repmat(sc, 1, b + 1) * xs
-            areas = self.a_min / ca.sqrt(v)
-            road_blocks = ca.horzcat(*[road[:, i * hold:(i + 1) * hold + 1] for i in range(b)])
-            step = block.map(b, "serial")
-            x_next, rows = step(x[:, :b], areas, road_blocks)
-            rows = ca.horzcat(rows, last(x[:, b], areas[:, b - 1], road[:, b * hold]))
+            x = ca.repmat(sc, 1, n_p + 1) * xs
+            spread = ca.DM(np.kron(np.eye(b), np.ones((1, hold))))  # block -> its periods
+            areas = self.a_min / ca.sqrt(ca.mtimes(v, ca.sparsify(spread)))
+            x_next, rows = step.map(n_p, "serial")(x[:, :n_p], areas, road[:, :n_p], road[:, 1:])
+            rows = ca.horzcat(rows, last(x[:, n_p], areas[:, n_p - 1], road[:, n_p]))
             n_rows_all = case.n + 1  # the metric's rows: those before k0 are 0
-            defects = (x_next - x[:, 1:]) / ca.repmat(sc, 1, b)
+            defects = (x_next - x[:, 1:]) / ca.repmat(sc, 1, n_p)
             g.append(ca.vec(defects))
-            lbg.append(np.zeros(ns * b))
-            ubg.append(np.zeros(ns * b))
+            lbg.append(np.zeros(ns * n_p))
+            ubg.append(np.zeros(ns * n_p))
             windows = case.impact_rows() if case.scenario == "different_time" else []
             peaks = ca.MX.sym(f"peaks_{case.scenario}", len(SIGNALS) * len(windows)) if windows else None
             z_parts = [ca.vec(xs), ca.vec(v)] + ([peaks] if windows else [])
-            lbx = np.full((ns, b + 1), -np.inf)
-            ubx = np.full((ns, b + 1), np.inf)
+            lbx = np.full((ns, n_p + 1), -np.inf)
+            ubx = np.full((ns, n_p + 1), np.inf)
             s0 = np.zeros(ns)
             s0[:N_STATE] = [case.passive[k][case.k0] for k in STATE_NAMES]
             if model.lag:
@@ -275,7 +284,7 @@ class BumpProblem:
             if windows:
                 self._lbz.append(np.zeros(peaks.numel()))
                 self._ubz.append(np.full(peaks.numel(), np.inf))
-            layout = {"xs": offset, "v": offset + ns * (b + 1), "peaks": offset + ns * (b + 1) + 2 * b,
+            layout = {"xs": offset, "v": offset + ns * (n_p + 1), "peaks": offset + ns * (n_p + 1) + 2 * b,
                       "n_peaks": 0 if not windows else peaks.numel(), "scale": scale, "s0": s0}
             offset = layout["peaks"] + layout["n_peaks"]
             self._layout.append(layout)
@@ -289,7 +298,7 @@ class BumpProblem:
                     cap = 1.0 + s_var - req  # value / passive <= 1 + s - R
                     y = rows[i, :] / p_val
                     if kind == "rms":
-                        g.append(ca.sqrt(ca.sumsqr(y) / n_rows_all + 1e-12) - cap)
+                        g.append(ca.sumsqr(y) / n_rows_all - cap**2)  # squared: a Hessian by rows, not dense
                         lbg.append([-np.inf])
                         ubg.append([0.0])
                     elif not windows:
@@ -315,7 +324,7 @@ class BumpProblem:
         self._ubg = np.concatenate([np.atleast_1d(np.asarray(a, dtype=float)) for a in ubg])
         opts = {
             "print_time": False,
-            "expand": not jit,
+            "expand": False,
             "ipopt.print_level": int(__import__("os").environ.get("BOUND_IPOPT_PRINT", "0")),
             "ipopt.sb": "yes",
             "ipopt.max_iter": int(max_iter),
@@ -338,32 +347,38 @@ class BumpProblem:
                                for c in self.cases])
 
     def initial_guess(self, runs: dict[str, tuple[RunResult, dict]]) -> np.ndarray:
-        """The decision vector of a law's engine runs of both cases: its states at the block starts,
-        its commanded areas' v averaged over each block, its peaks and worst margin."""
+        """The decision vector of a law's engine runs of both cases: its commanded areas' v averaged
+        over each block, the model's states under those held commands (from the case's first row),
+        their peaks and worst margin."""
         z = [np.array([0.0])]
-        worst = []
         for case, lay in zip(self.cases, self._layout, strict=True):
-            r, m = runs[case.scenario]
-            ks = case.k0 + case.hold * np.arange(case.blocks + 1)
-            xs = np.vstack([r[k][ks] for k in STATE_NAMES])
-            if self.model.lag:
-                xs = np.vstack([xs, r["area_l"][ks], r["area_r"][ks]])
-            xs[:, 0] = lay["s0"]
-            z.append((xs / lay["scale"][:, None]).ravel(order="F"))
-            cmd = np.vstack([r["cmd_area_l"], r["cmd_area_r"]])[:, case.k0:case.k0 + case.blocks * case.hold]
+            r, _ = runs[case.scenario]
+            n_p = case.blocks * case.hold
+            cmd = np.vstack([r["cmd_area_l"], r["cmd_area_r"]])[:, case.k0:case.k0 + n_p]
             v = np.clip((self.a_min / cmd) ** 2, self.q_min, 1.0).reshape(2, case.blocks, case.hold).mean(axis=2)
+            areas = np.repeat(self.a_min / np.sqrt(v), case.hold, axis=1)
+            road = np.vstack([case.passive["z_lr"], case.passive["z_rr"]])[:, case.k0:]
+            xs = np.empty((self.ns, n_p + 1))
+            xs[:, 0] = lay["s0"]
+            for k in range(n_p):
+                nxt, _ = self._period_num(xs[:, k], areas[:, k], road[:, k], road[:, k + 1])
+                xs[:, k + 1] = np.asarray(nxt).ravel()
+            z.append((xs / lay["scale"][:, None]).ravel(order="F"))
             z.append(v.ravel(order="F"))
+            z.append(np.zeros(lay["n_peaks"]))
+        z = np.concatenate(z)
+        rows = self._rows(z, self.road_parameter())
+        rows = [rows] if isinstance(rows, ca.DM) else rows
+        for r, case, lay in zip(rows, self.cases, self._layout, strict=True):
             if lay["n_peaks"]:
-                windows = case.impact_rows()
+                r = np.array(r)
                 pk = []
                 for name in SIGNALS:
                     p_val = float(entry_value(case.passive_metrics, case.scenario, name, "max"))
-                    sig = _signal(r, name)[case.k0:]
-                    pk += [float(np.max(np.abs(sig[w]))) / p_val for w in windows]
-                z.append(np.array(pk))
-            worst.append(worst_margin(margins_of(m, case.passive_metrics, case.scenario))["margin_pct"])
-        z[0][0] = max(worst) / 100.0
-        return np.concatenate(z)
+                    pk += [float(np.max(np.abs(r[SIGNALS.index(name)][w]))) / p_val for w in case.impact_rows()]
+                z[lay["peaks"]:lay["peaks"] + lay["n_peaks"]] = pk
+        z[0] = worst_margin(self.predicted_entries(z))["margin_pct"] / 100.0
+        return z
 
     def areas_of(self, z: np.ndarray) -> dict[str, np.ndarray]:
         """The commanded areas per scenario ((n + 1, 2) [m^2], the engine's rows) of a decision vector:
