@@ -16,6 +16,9 @@ when it keeps the constraints.
 A local optimiser: the best sequence found, not a proof of optimality. A case IPOPT cannot solve
 from any start, or whose solutions all break the constraints when replayed, is one ``error:``
 line and exit 2 (never a passive sequence in its place); so is everything sim refuses.
+
+``python -m susp_ros.bound bumps ...`` is the bump feasibility bound (:mod:`susp_ros.apps.bound_bumps`):
+the least worst margin of the paper's 16 bump targets any command sequence reaches.
 """
 
 from __future__ import annotations
@@ -82,6 +85,11 @@ def _j(metrics: dict) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["bumps"]:  # the bump feasibility bound (susp_ros.apps.bound_bumps)
+        from susp_ros.apps import bound_bumps
+
+        return bound_bumps.main(argv[1:])
     args = build_parser().parse_args(argv)
     with user_errors():
         args.controller = args.commands = None

@@ -324,7 +324,7 @@ class BumpProblem:
         self._ubg = np.concatenate([np.atleast_1d(np.asarray(a, dtype=float)) for a in ubg])
         opts = {
             "print_time": False,
-            "expand": False,
+            "expand": not jit,
             "ipopt.print_level": int(__import__("os").environ.get("BOUND_IPOPT_PRINT", "0")),
             "ipopt.sb": "yes",
             "ipopt.max_iter": int(max_iter),
