@@ -18,9 +18,9 @@ engine's:
 - the commands are held over ``hold`` control periods (one decision per strut and block, the
   ``v = (A_min / A)^2`` of :mod:`susp_ros.studies.bound`); the sequence the engine replays is
   the held one at the control rate, so the optimiser's space is exactly what is replayed;
-- one shooting node per block, ``rk4_per_period`` RK4 steps per control period inside it (the
-  engine takes ``sim.substeps``), the table's outputs at every control period's row, so the
-  RMS and maxima are over the engine's own rows;
+- one shooting node per control period, ``rk4_per_period`` RK4 steps in it (the engine takes
+  ``sim.substeps``), the table's outputs at every row, so the RMS and maxima are over the
+  engine's own rows;
 - the rows before ``lead_s`` ahead of the first impact are left out: the plant rests there
   (checked on the passive run), so no command changes them; their commands are passive's.
 
@@ -159,21 +159,6 @@ def period_rows_function(model: BoundModel, rk4_per_period: int) -> ca.Function:
                        ["s_next", "row"])
 
 
-def block_function(model: BoundModel, hold: int, rk4_per_period: int, jit: bool = False) -> ca.Function:
-    """``B(s, u, road) -> (s_next, rows)``: ``hold`` periods of :func:`period_rows_function` (compiled
-    with gcc when ``jit``) under the held commanded areas ``u``; ``road`` (2 x (hold + 1)) the heights
-    at the periods' rows; ``rows`` (5 x hold) the table's signals at each period's row."""
-    period = _compiled(period_rows_function(model, rk4_per_period), jit)
-    s = ca.MX.sym("s", model.n_mech)
-    u = ca.MX.sym("u", 2)
-    road = ca.MX.sym("road", 2, hold + 1)
-    x, rows = s, []
-    for i in range(hold):
-        x, row = period(x, u, road[:, i], road[:, i + 1])
-        rows.append(row)
-    return ca.Function("bump_block", [s, u, road], [x, ca.horzcat(*rows)], ["s", "u", "road"], ["s_next", "rows"])
-
-
 def last_row_function(model: BoundModel) -> ca.Function:
     """``L(s, u, r) -> row``: the table's signals at the run's last row (no step; the engine repeats
     the last command there)."""
@@ -240,10 +225,9 @@ class BumpProblem:
         parts_z = [s_var]
         self._lbz, self._ubz = [np.array([-0.5])], [np.array([10.0])]  # cap = 1 + s - R > 0
         g, lbg, ubg = [], [], []
-        self._layout = []  # per case: (offset of xs, offset of v, offset of peaks, n peaks)
+        self._layout = []  # per case: offsets of its states, v and peaks in the decision vector, its scale
         self._rows_fn = []
         params = []
-        self._entries = []  # (scenario, metric, kind, required fraction, passive value)
         offset = 1
         for case in cases:
             b = case.blocks
@@ -294,7 +278,6 @@ class BumpProblem:
                 for kind in ("rms", "max"):
                     p_val = float(entry_value(pm, case.scenario, name, kind))
                     req = PAPER_REDUCTIONS.get((case.scenario, name, kind), 0.0) / 100.0
-                    self._entries.append((case.scenario, name, kind, req, p_val))
                     cap = 1.0 + s_var - req  # value / passive <= 1 + s - R
                     y = rows[i, :] / p_val
                     if kind == "rms":
