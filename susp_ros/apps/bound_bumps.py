@@ -49,7 +49,8 @@ def build_parser() -> ArgumentParser:
                     help="override a params value (repeatable), e.g. vehicle.tire_contact=unilateral")
     ap.add_argument("--duration", type=float, help="run length [s] (default: road.duration)")
     ap.add_argument("--hold", type=int, default=10, help="control periods each command is held (default 10)")
-    ap.add_argument("--rk4", type=int, default=1, help="the optimiser's RK4 steps per control period (default 1)")
+    ap.add_argument("--rk4", type=int, help="the optimiser's RK4 steps per control period (default: sim.substeps, "
+                                           "the engine's; fewer diverged, docs/bound.md)")
     ap.add_argument("--lead", type=float, default=0.1,
                     help="[s] the problem starts this long before the first impact (default 0.1)")
     ap.add_argument("--starts", nargs="+", default=["passive", "bounded_hybrid"], choices=sorted(CONTROLLERS),
@@ -81,6 +82,8 @@ def main(argv: list[str] | None = None) -> int:
             params = with_overrides(params, over)
         duration = check_duration(args.duration if args.duration is not None else params.road.duration,
                                   "--duration" if args.duration is not None else "road.duration")
+        if args.rk4 is None:
+            args.rk4 = params.sim.substeps
         for opt, value, low in (("--hold", args.hold, 1), ("--rk4", args.rk4, 1), ("--max-iter", args.max_iter, 1)):
             if value < low:
                 raise UserError(f"{opt} {value}: must be >= {low}")
