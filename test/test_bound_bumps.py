@@ -20,9 +20,10 @@ for _k, _v in SETS.items():
     CASE += ["--set", f"{_k}={_v}"]
 
 
-#: IPOPT diverges on the short case from passive (the primal infeasibility grows to 1e31 by iteration
-#: 145, docs/bound.md): the result tests wait for the problem to converge.
-DIVERGES = pytest.mark.skip(reason="the bump problem does not converge yet (IPOPT diverges), docs/bound.md")
+#: With one RK4 step per period IPOPT diverged on this case; with the engine's (the default) it
+#: converges from passive in about 10 min per run (docs/bound.md): two runs with two starts have
+#: not been run to completion, so these wait until they have been, and timed.
+DIVERGES = pytest.mark.skip(reason="about 30 min and not yet run to completion, docs/bound.md")
 
 
 def _bumps(out):
