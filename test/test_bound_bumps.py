@@ -21,9 +21,10 @@ for _k, _v in SETS.items():
 
 
 #: With one RK4 step per period IPOPT diverged on this case; with the engine's (the default) it
-#: converges from passive in about 10 min per run (docs/bound.md): two runs with two starts have
-#: not been run to completion, so these wait until they have been, and timed.
-DIVERGES = pytest.mark.skip(reason="about 30 min and not yet run to completion, docs/bound.md")
+#: converges from passive in about 10 min per run (docs/bound.md): two runs with two starts take
+#: about 30 min, too long for the suite: marked load, run by hand with
+#: `.venv/bin/python -m pytest -m load test/test_bound_bumps.py`.
+LONG = pytest.mark.load
 
 
 def _bumps(out):
@@ -38,8 +39,7 @@ def two_runs(tmp_path_factory):
     return (a, *_bumps(a)), (b, *_bumps(b))
 
 
-@DIVERGES
-@pytest.mark.slow
+@LONG
 def test_the_bump_bound_is_reproducible(two_runs):
     (_, doc_a, _), (_, doc_b, _) = two_runs
     # same inputs, same margins: to 1e-6 percentage points, whatever the sign of a round-off
@@ -50,8 +50,7 @@ def test_the_bump_bound_is_reproducible(two_runs):
     assert doc_a["blocking"] == doc_b["blocking"]
 
 
-@DIVERGES
-@pytest.mark.slow
+@LONG
 def test_the_sequences_are_finite_in_the_box_and_sim_replays_their_margins(two_runs, tmp_path):
     (out, doc, done), _ = two_runs
     params = with_overrides(load_params(), {**SETS, "valve.time_constant": 0.02})
