@@ -222,12 +222,15 @@ class BoundProblem:
 
 def _compiled(period: ca.Function, jit: bool) -> ca.Function:
     """``period``, compiled to C with its first and second derivatives when ``jit`` (the sources and
-    libraries in a temporary folder; CasADi removes them when the process ends, the empty folder stays)."""
+    libraries in a temporary folder, removed with what is left in it when the process ends)."""
     if not jit:
         return period
+    import atexit
+    import shutil
     import tempfile
 
-    directory = tempfile.mkdtemp(prefix="susp_ros_bound_jit_")  # CasADi removes its files, not the folder
+    directory = tempfile.mkdtemp(prefix="susp_ros_bound_jit_")
+    atexit.register(shutil.rmtree, directory, ignore_errors=True)  # CasADi removes its files, not the folder
     jo = {"jit": True, "compiler": "shell", "jit_cleanup": True, "jit_temp_suffix": True,
           "jit_options": {"flags": ["-O1"], "verbose": False, "directory": directory + "/"}}
     opts = dict(jo, der_options=dict(jo, der_options=jo))
