@@ -20,8 +20,9 @@ import numpy as np
 import pytest
 from helpers import ROOT, assert_one_line_error, cli_env, next_domain, run_cli
 
+from susp_ros.bag import read_frame
 from susp_ros.bag.labels import recorded_label
-from susp_ros.bag.reader import read_bag
+from susp_ros.bag.reader import BagError, read_bag
 from susp_ros.bag.series import bag_columns
 from susp_ros.engine.experiment import run
 from susp_ros.engine.period import CSV_COLUMNS
@@ -112,6 +113,27 @@ def test_a_stray_joining_a_lockstep_run_changes_nothing_and_is_named(tmp_path, c
     marked = [m for m in metrics.values() if isinstance(m, dict) and m.get("foreign_publishers") == [NAME]]
     assert len(marked) == 1, metrics
     assert "Warning: foreign publishers" in (tmp_path / "report" / "report.md").read_text()
+    _assert_export(tmp_path, bag, duration, stray_from)
+
+
+def _assert_export(tmp_path, bag, duration: float, stray_from: float) -> None:
+    """``bags export`` refuses the bag in one line; with ``--allow-foreign`` the state is the offline run's
+    and each commanded area the controller's (offline), or NaN where the stray answered the same state."""
+    refused = run_cli("susp_ros.bags", "export", str(bag), "--csv", str(tmp_path / "never.csv"))
+    assert refused.returncode == 2 and not (tmp_path / "never.csv").exists()
+    assert_one_line_error(refused, str(bag), f"foreign publisher(s) {NAME}", "--allow-foreign")
+    with pytest.raises(BagError, match="foreign publisher"):
+        read_frame(bag)
+    frame = read_frame(bag, allow_foreign=True)
+    offline, _ = run(load_params(), "different_time", "fl_lqr", duration_s=duration)
+    for name in CSV_COLUMNS:
+        np.testing.assert_allclose(frame[name].to_numpy(), offline[name], rtol=0, atol=1e-9, err_msg=name)
+    for cmd, area in (("cmd_area_l", "area_l"), ("cmd_area_r", "area_r")):
+        got, want = frame[cmd].to_numpy(), offline[area]
+        mixed = np.isnan(got)
+        assert not np.any(mixed[frame["t"].to_numpy() < stray_from - 1e-9]), cmd  # before the stray joined
+        assert 0 < mixed.sum(), cmd  # the stray answered states the controller answered
+        np.testing.assert_allclose(got[~mixed], want[~mixed], rtol=1e-9, atol=0, err_msg=cmd)
 
 
 def test_a_stray_on_the_graph_at_start_up_does_not_stall_the_run_or_command_period_0(tmp_path):

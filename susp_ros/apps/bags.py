@@ -11,7 +11,8 @@ commanded areas (``cmd_area_l``, ``cmd_area_r``; :func:`susp_ros.bag.series.read
 the same as a pandas DataFrame); with ``--topics``, those topics instead as one long table (a row
 per numeric field of each message: topic, log_time_ns, sequence, field, value).
 
-Every bag is verified as it is read (the MCAP CRCs): a damaged one is refused in one line.
+A bag whose label names foreign publishers on the command topic is refused in one line unless
+``--allow-foreign``. Every bag is verified as it is read (the MCAP CRCs): a damaged one is refused in one line.
 """
 
 from __future__ import annotations
@@ -44,6 +45,9 @@ def build_parser(prog: str = PROG) -> ArgumentParser:
     out.add_argument("--csv", help="write a CSV file here")
     out.add_argument("--parquet", help="write a Parquet file here")
     export.add_argument("--topics", nargs="+", help="export these topics as one long table instead of the run's rows")
+    export.add_argument("--allow-foreign", action="store_true",
+                        help="export a bag whose label names foreign publishers on the command topic (the "
+                             "commanded areas of a state two publishers answered are then NaN)")
     for p in (info, export):
         p.error = ap.error  # one line for a bad sub-command line too
     return ap
@@ -69,7 +73,8 @@ def _umask() -> int:
     return mask
 
 
-def export(bag: Path, *, csv: str | None = None, parquet: str | None = None, topics: list[str] | None = None) -> str:
+def export(bag: Path, *, csv: str | None = None, parquet: str | None = None, topics: list[str] | None = None,
+           allow_foreign: bool = False) -> str:
     """Write the export of ``bag``; returns what was written, in one line."""
     target = check_writable(csv or parquet, "--csv" if csv else "--parquet")
     if topics:
@@ -80,7 +85,7 @@ def export(bag: Path, *, csv: str | None = None, parquet: str | None = None, top
         else:
             _write(target, lambda tmp: frame.to_parquet(tmp, index=False))
     else:
-        cols = export_columns(bag)
+        cols = export_columns(bag, allow_foreign=allow_foreign)
         rows, what = len(cols["t"]), "one row per recorded state"
         if csv:
             table = np.column_stack(list(cols.values()))
@@ -103,6 +108,7 @@ def main(argv: list[str] | None = None, prog: str = PROG) -> int:
             return 0
         if args.topics is not None and not args.topics:
             raise UserError("--topics: name at least one topic")
-        line = export(args.bag, csv=args.csv, parquet=args.parquet, topics=args.topics)
+        line = export(args.bag, csv=args.csv, parquet=args.parquet, topics=args.topics,
+                      allow_foreign=args.allow_foreign)
         print(f"[bags] {line}", file=sys.stderr)
     return 0

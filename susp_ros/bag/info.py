@@ -64,7 +64,7 @@ def _time(ns: int | None) -> str:
     if ns is None:
         return "-"
     stamp = dt.datetime.fromtimestamp(ns / 1e9, tz=dt.UTC).strftime("%b %d %Y %H:%M:%S")
-    return f"{stamp}.{ns % 10**9:09d} UTC ({seconds_text(ns)})"
+    return f"{stamp}.{ns % 10**9:09d} UTC ({ns // 10**9}.{ns % 10**9:09d})"  # nine digits, as ros2 bag info
 
 
 def info_text(bag: Bag) -> str:

@@ -19,9 +19,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from susp_ros.bag.labels import recorded_label
 from susp_ros.bag.reader import Bag, BagError, read_bag
 from susp_ros.model.layout import COMMAND_COLUMNS, ROW_COLUMNS, SIM_CSV_COLUMNS, STATE_NAMES
 from susp_ros.wire import topics as tp
+from susp_ros.wire.conventions import FOREIGN_KEY
 from susp_ros.wire.decode import road_from_msg, stamp_ns
 
 if TYPE_CHECKING:
@@ -149,7 +151,8 @@ class RecordedSeries:
 
 def read_series(bag: Bag | str | Path, *, commands: bool = False) -> RecordedSeries:
     """One pass over a bag's per-period topics (:class:`RecordedSeries`); ``commands``: also the
-    orifice commands (by the stamp of the state they answer; the last one of a stamp wins).
+    orifice commands (by the stamp of the state they answer; a stamp answered with two different
+    commands, as when a foreign publisher sent on the command topic too, has NaN areas).
 
     Raises
     ------
@@ -168,10 +171,15 @@ def read_series(bag: Bag | str | Path, *, commands: bool = False) -> RecordedSer
     commanded: dict[int, list[float]] = {}
     if commands and tp.ORIFICE_COMMAND.name in bag.topics:
         topics = (*topics, tp.ORIFICE_COMMAND.name)
+    ambiguous: set[int] = set()
     for m in bag.messages(topics):
         if m.topic == tp.ORIFICE_COMMAND.name:
             areas = [float(a) for a in m.msg.position[:2]]
-            commanded[stamp_ns(m.msg)] = areas + [math.nan] * (2 - len(areas))
+            areas += [math.nan] * (2 - len(areas))
+            ns = stamp_ns(m.msg)
+            if ns in commanded and commanded[ns] != areas:
+                ambiguous.add(ns)
+            commanded[ns] = areas
         elif m.topic == tp.ROAD.name:  # a preview: the samples of several periods
             try:
                 samples = road_from_msg(m.msg)
@@ -183,6 +191,8 @@ def read_series(bag: Bag | str | Path, *, commands: bool = False) -> RecordedSer
             values[m.topic][ns] = _FIELDS[m.topic][1](m.msg)
             if m.topic == tp.JOINT_STATES.name:
                 state_stamps.append(ns)
+    for ns in ambiguous:  # two publishers answered one state (a foreign one among them): not the controller's alone
+        commanded[ns] = [math.nan, math.nan]
     return RecordedSeries(path=bag.path, values=values, state_stamps=state_stamps, road=road, commands=commanded)
 
 
@@ -202,16 +212,28 @@ def bag_columns(bag: Bag | str | Path) -> dict[str, np.ndarray]:
     return read_series(bag).columns()
 
 
-def export_columns(bag: Bag | str | Path) -> dict[str, np.ndarray]:
+def export_columns(bag: Bag | str | Path, *, allow_foreign: bool = False) -> dict[str, np.ndarray]:
     """:data:`EXPORT_COLUMNS` at every recorded plant state (its distinct stamps, sorted): ``sim --csv``'s
     columns as the bag holds them (NaN where a view or the road was not recorded at that state: a
     realtime bag's views at their telemetry rate) and the areas its controller commanded.
 
+    A bag whose label names foreign publishers on the command topic (their commands were recorded
+    beside the controller's, the plant did not apply them) is refused unless ``allow_foreign``; then
+    the commanded areas of a state answered by two different commands are NaN.
+
     Raises
     ------
     BagError
-        A topic of the graph is missing, or no state is recorded.
+        A topic of the graph is missing, no state is recorded, or foreign publishers without
+        ``allow_foreign``.
     """
+    if not isinstance(bag, Bag):
+        bag = read_bag(bag)
+    foreign = recorded_label(bag).get(FOREIGN_KEY)
+    if foreign and not allow_foreign:
+        raise BagError(f"{bag.path}: foreign publisher(s) {foreign} on {tp.ORIFICE_COMMAND.name} during the run, "
+                       "besides its controller (their commands are in the bag; the plant did not apply them): "
+                       "allow_foreign (--allow-foreign) exports it anyway")
     series = read_series(bag, commands=True)
     stamps = series.stamps(tp.JOINT_STATES.name)
     if not stamps.size:
@@ -222,13 +244,14 @@ def export_columns(bag: Bag | str | Path) -> dict[str, np.ndarray]:
     return {name: cols[name] for name in EXPORT_COLUMNS}
 
 
-def read_frame(path: Bag | str | Path) -> pd.DataFrame:
+def read_frame(path: Bag | str | Path, *, allow_foreign: bool = False) -> pd.DataFrame:
     """A recorded run as a ``pandas.DataFrame``: one row per recorded plant state, the columns
     :data:`EXPORT_COLUMNS` (``t`` [s] of sim time, the state, ``sim --csv``'s other columns, the
-    commanded areas); see :func:`export_columns`. The bag is verified as it is read."""
+    commanded areas); see :func:`export_columns` (and its ``allow_foreign``). The bag is verified as
+    it is read."""
     import pandas as pd
 
-    return pd.DataFrame(export_columns(path))
+    return pd.DataFrame(export_columns(path, allow_foreign=allow_foreign))
 
 
 def _numbers(value, prefix: str):
