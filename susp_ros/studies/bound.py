@@ -230,8 +230,8 @@ def _compiled(period: ca.Function, jit: bool) -> ca.Function:
     import tempfile
 
     directory = tempfile.mkdtemp(prefix="susp_ros_bound_jit_")
-    atexit.register(shutil.rmtree, directory, ignore_errors=True)  # CasADi removes its files, not the folder
-    jo = {"jit": True, "compiler": "shell", "jit_cleanup": True, "jit_temp_suffix": True,
+    atexit.register(shutil.rmtree, directory, ignore_errors=True)  # with its files (jit_cleanup off)
+    jo = {"jit": True, "compiler": "shell", "jit_cleanup": False, "jit_temp_suffix": True,
           "jit_options": {"flags": ["-O1"], "verbose": False, "directory": directory + "/"}}
     opts = dict(jo, der_options=dict(jo, der_options=jo))
     ins = [ca.SX.sym(period.name_in(i), period.sparsity_in(i)) for i in range(period.n_in())]
