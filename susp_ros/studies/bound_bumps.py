@@ -129,32 +129,10 @@ def period_rows_function(model: BoundModel, rk4_per_period: int) -> ca.Function:
     u = ca.SX.sym("u", 2)
     r0 = ca.SX.sym("r0", 2)
     r1 = ca.SX.sym("r1", 2)
-    period, q = model.period_s, int(rk4_per_period)
-    h = period / q
     x = s[:N_STATE]
     start = s[N_STATE:N_STATE + 2] if model.lag else u
     row = _row(x, model.derivative(x, start[0], start[1], r0[0], r0[1]), model.c[hy.A_HALF])
-
-    def areas_at(frac):
-        if not model.lag:
-            return u[0], u[1]
-        decay = float(np.exp(-(frac * period) / model.tau_s))
-        return u[0] + (start[0] - u[0]) * decay, u[1] + (start[1] - u[1]) * decay
-
-    dr = r1 - r0
-    y = x
-    for j in range(q):
-        f0, fm, f1 = j / q, (j + 0.5) / q, (j + 1.0) / q
-        a0, am, a1 = areas_at(f0), areas_at(fm), areas_at(f1)
-        k1 = model.derivative(y, a0[0], a0[1], r0[0] + f0 * dr[0], r0[1] + f0 * dr[1])
-        k2 = model.derivative(y + 0.5 * h * k1, am[0], am[1], r0[0] + fm * dr[0], r0[1] + fm * dr[1])
-        k3 = model.derivative(y + 0.5 * h * k2, am[0], am[1], r0[0] + fm * dr[0], r0[1] + fm * dr[1])
-        k4 = model.derivative(y + h * k3, a1[0], a1[1], r0[0] + f1 * dr[0], r0[1] + f1 * dr[1])
-        y = y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    parts = [y]
-    if model.lag:
-        decay = float(np.exp(-period / model.tau_s))
-        parts.append(u + (start - u) * decay)
+    parts = model.mech_step(x, u, start, r0, r1, rk4_per_period)
     return ca.Function("bump_period", [s, u, r0, r1], [ca.vertcat(*parts), row], ["s", "u", "r0", "r1"],
                        ["s_next", "row"])
 

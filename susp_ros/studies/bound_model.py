@@ -205,24 +205,13 @@ class BoundModel:
         e_r = x[Z_RW] - x[Z_B] + a * x[THETA]
         return ca.vertcat(y, acc, tire_l, tire_r, e_l, e_r), w_next
 
-    def period_function(self) -> ca.Function:
-        """``F(s_k, u_k, r_k, r_k+1) -> (s_k+1, out_k)``: one period from carried state ``s_k``
-        (:attr:`n_carried`: x, the applied areas with a lag, the Wk states) under the commanded areas
-        ``u_k`` (2) [m^2], the road heights (2 each, absolute) at t_k and t_k+1; ``out_k`` the row's
-        :data:`OUTPUTS` at t_k (from the areas the valve has at t_k)."""
-        s = ca.SX.sym("s", self.n_carried)
-        u = ca.SX.sym("u", 2)
-        r0 = ca.SX.sym("r0", 2)
-        r1 = ca.SX.sym("r1", 2)
-        x = s[:N_STATE]
-        if self.lag:
-            start = s[N_STATE:N_STATE + 2]
-            have = start
-        else:
-            start = u
-            have = u
-        out, w_next = self._outputs(s, have[0], have[1], r0)
-        period, m = self.period_s, self.substeps
+    def mech_step(self, x, u, start, r0, r1, substeps: int) -> list:
+        """One control period of the mechanics and the valve, as the engine's stepper takes it:
+        ``substeps`` RK4 steps from ``x`` under the commanded areas ``u`` (2) [m^2], the areas at
+        each stage the valve lag's exact value from ``start`` (the areas at t_k; ``u`` without a
+        lag), the road linear from ``r0`` to ``r1``. Returns ``[x_next]``, with the areas at t_k+1
+        appended when the valve lags."""
+        period, m = self.period_s, int(substeps)
         h = period / m
         dr = r1 - r0
 
@@ -245,6 +234,21 @@ class BoundModel:
         if self.lag:
             decay = float(np.exp(-period / self.tau_s))
             parts.append(u + (start - u) * decay)
+        return parts
+
+    def period_function(self) -> ca.Function:
+        """``F(s_k, u_k, r_k, r_k+1) -> (s_k+1, out_k)``: one period from carried state ``s_k``
+        (:attr:`n_carried`: x, the applied areas with a lag, the Wk states) under the commanded areas
+        ``u_k`` (2) [m^2], the road heights (2 each, absolute) at t_k and t_k+1; ``out_k`` the row's
+        :data:`OUTPUTS` at t_k (from the areas the valve has at t_k)."""
+        s = ca.SX.sym("s", self.n_carried)
+        u = ca.SX.sym("u", 2)
+        r0 = ca.SX.sym("r0", 2)
+        r1 = ca.SX.sym("r1", 2)
+        x = s[:N_STATE]
+        start = s[N_STATE:N_STATE + 2] if self.lag else u  # the areas the valve has at t_k
+        out, w_next = self._outputs(s, start[0], start[1], r0)
+        parts = self.mech_step(x, u, start, r0, r1, self.substeps)
         parts.append(w_next)
         return ca.Function("period", [s, u, r0, r1], [ca.vertcat(*parts), out], ["s", "u", "r0", "r1"],
                            ["s_next", "out"])
