@@ -118,6 +118,7 @@ def _nodes(context, *args, **kwargs):
         run_id=new_run_id(),
         clock=value["clock"],
         controller_node=value["controller_node"],
+        params=params,
     )
     actions = []
     nodes = {}

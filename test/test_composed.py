@@ -183,7 +183,8 @@ def test_graph_executable_parameter_rules(tmp_path):
     prefix or section naming no node of the process, a section key its node lacks, a value its node
     refuses, a wrong --nodes."""
     sections = tmp_path / "nodes.yaml"
-    sections.write_text(yaml.safe_dump({"road": {"ros__parameters": {"scenario": "iso8608:C:2", "preview": 7}},
+    road_section = {"scenario": "iso8608:C:2", "samples_per_message": 7}
+    sections.write_text(yaml.safe_dump({"road": {"ros__parameters": road_section},
                                         "controller": {"ros__parameters": {"controller_type": "skyhook"}}}))
     env = cli_env(ros_env(next_domain()))
     cmd = _graph("--nodes", "road,controller", "--ros-args", "--params-file", CONFIG, "--params-file", str(sections),
@@ -192,7 +193,8 @@ def test_graph_executable_parameter_rules(tmp_path):
     try:
         params = probe(env, "surface", "road", "controller")["parameters"]
         road, controller = params["road"], params["controller"]
-        assert (road["scenario"], road["preview"], controller["controller_type"]) == ("iso8608:C:2", 7, "skyhook")
+        assert (road["scenario"], road["samples_per_message"]) == ("iso8608:C:2", 7)
+        assert controller["controller_type"] == "skyhook"
         assert controller["min_subscribers"] == 3 and road["min_subscribers"] == 1  # the -p was the controller's
         assert road["startup_timeout"] == controller["startup_timeout"] == 0.0  # the -p without prefix: both
         assert road["vehicle.body_mass"] == controller["vehicle.body_mass"] == load_params().vehicle.body_mass

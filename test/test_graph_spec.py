@@ -23,7 +23,7 @@ def test_graph_spec_wires_the_request_into_the_nodes_that_use_it():
     assert nodes["recorder"]["bag"] == "/tmp/b"
     # the recorder is one more subscriber of everything; realtime sends road ahead
     assert nodes["plant"]["min_subscribers"] == 1 and nodes["controller"]["min_subscribers"] == 2
-    assert nodes["road"]["min_subscribers"] == 2 and nodes["road"]["lookahead"] > 1
+    assert nodes["road"]["min_subscribers"] == 2 and nodes["road"]["ahead_periods"] > 1
     # the label is never handed to the recorder: it takes it from the nodes
     assert "custom_data" not in nodes["recorder"]
 
@@ -32,7 +32,7 @@ def test_graph_spec_without_bag_has_no_recorder_and_no_extra_subscribers():
     nodes = {n.name: n.parameters for n in graph_spec("same_time", "fl_lqr", "lockstep", "0", None)}
     assert list(nodes) == ["road", "controller", "plant"]
     assert nodes["plant"]["min_subscribers"] == 0 and nodes["controller"]["min_subscribers"] == 1
-    assert nodes["road"]["lookahead"] == LOOKAHEAD["lockstep"] and nodes["plant"]["duration"] == 0.0
+    assert nodes["road"]["ahead_periods"] == LOOKAHEAD["lockstep"] and nodes["plant"]["duration"] == 0.0
 
 
 def test_cpus_auto_gives_the_control_loop_and_the_recording_a_cpu_each():
@@ -325,25 +325,38 @@ def test_launch_file_checks_every_argument_before_any_node_and_ends_on_a_node_fa
     assert module._ended("road", Exited(), LaunchContext()) is None
 
 
-def test_a_law_that_reads_the_road_ahead_is_refused_by_the_graph_not_run_without_it():
-    """The ROS controller node does not receive the road ahead: the graph (run, launch, the node's own
-    parameter rule) refuses such a law in one line instead of running its no-preview form under its name."""
-    from susp_ros.control import CONTROLLERS, OFFLINE_ONLY, ROS_CONTROLLERS
+def test_a_law_the_graph_cannot_run_as_itself_is_refused_not_run_in_another_form(monkeypatch):
+    """A law in OFFLINE_ONLY is refused by the graph (run, launch) in one line instead of running in
+    another form under its name; none is today: every law runs on the graph, the laws that read the
+    road ahead included (their road node sends far enough ahead for them)."""
+    import susp_ros.control as control
+    from susp_ros.control import CONTROLLERS, OFFLINE_ONLY, ROS_CONTROLLERS, reads_road_ahead
     from susp_ros.model.params import load_params
     from susp_ros.ros.nodes.controller import NODE_PARAMS
-    from susp_ros.ros.spec import check_request
+    from susp_ros.ros.spec import LOOKAHEAD, check_request, road_ahead_of
 
-    assert OFFLINE_ONLY and all(getattr(CONTROLLERS[name], "road_ahead_periods", None) is not None
-                                for name in OFFLINE_ONLY)
-    assert set(ROS_CONTROLLERS) | set(OFFLINE_ONLY) == set(CONTROLLERS)
-    for name in OFFLINE_ONLY:
-        with pytest.raises(InputError, match=f"controller: '{name}' reads the road ahead") as err:
-            check_request(load_params(), "same_time", name, prefix="--")
-        assert "\n" not in str(err.value)
-        with pytest.raises(InputError, match="controller: "):
-            graph_spec("same_time", name)
-        rule = next(p for p in NODE_PARAMS if p.name == "controller_type").rule
-        with pytest.raises(InputError):
-            rule.check("controller_type", name)
+    assert OFFLINE_ONLY == () and set(ROS_CONTROLLERS) == set(CONTROLLERS)
+    readers = [name for name, cls in CONTROLLERS.items() if reads_road_ahead(cls)]
+    assert "preview_lqr" in readers and "fl_lqr" not in readers
+    rule = next(p for p in NODE_PARAMS if p.name == "controller_type").rule
+    params = load_params()
+    for name in readers:
+        rule.check("controller_type", name)
+        check_request(params, "same_time", name, prefix="--")
+        n = road_ahead_of(name, params)
+        assert n == int(round(params.control.preview_horizon * params.sim.control_rate)) > 0
+        for mode in ("lockstep", "realtime"):
+            specs = graph_spec("same_time", name, mode, bag="/tmp/b", params=params)
+            road = {s.name: s.parameters for s in specs}["road"]
+            assert road["ahead_periods"] == LOOKAHEAD[mode] + n
+            assert road["min_subscribers"] == 3  # plant, recorder and the controller, which reads it
+    # the mechanism: a law put in OFFLINE_ONLY is refused by run and launch in one line naming the argument
+    monkeypatch.setattr(control, "OFFLINE_ONLY", ("preview_lqr",))
+    with pytest.raises(InputError, match="--controller: 'preview_lqr' cannot run on the ROS graph") as err:
+        check_request(params, "same_time", "preview_lqr", prefix="--")
+    assert "\n" not in str(err.value)
+    with pytest.raises(InputError, match="controller: "):
+        graph_spec("same_time", "preview_lqr")
+    check_request(params, "same_time", "fl_lqr", prefix="--")
     for name in ROS_CONTROLLERS:
         rule.check("controller_type", name)

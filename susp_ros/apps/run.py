@@ -138,7 +138,7 @@ def run_graph(
     if timeout_s is None:
         timeout_s = 120.0 + 30.0 * duration * (2.0 if mode == "lockstep" else 1.5)
     nodes = graph_spec(scenario, controller, mode, duration, bag.resolve() if recorded else None, cpus=cpus,
-                       clock=clock, controller_node=controller_node)
+                       clock=clock, controller_node=controller_node, params=params)
     if foxglove is not None:
         Rule.integer(1, 65535).check("--foxglove", foxglove)
         bridge = add_foxglove(nodes, foxglove)  # (every node waiting for subscribers counts it)

@@ -32,21 +32,33 @@ CONTROLLERS: dict[str, type[Controller]] = {
 }
 
 
-#: The laws that read the road ahead (``road_ahead_periods`` > 0): the offline engine hands it to
-#: them; the ROS controller node does not receive it yet, so the graph refuses them rather than
-#: run their no-preview form under their name.
-OFFLINE_ONLY: tuple[str, ...] = ("preview_lqr",)
+#: The laws the ROS graph cannot run as themselves, refused by it in one line (:func:`check_ros_controller`)
+#: rather than run in another form under their name. None today: the controller node hands a law that
+#: reads the road ahead (``road_ahead_periods`` > 0) the road from ``/suspension/road`` as the offline
+#: engine does from the scenario (docs/ros.md, "The road ahead").
+OFFLINE_ONLY: tuple[str, ...] = ()
 
 #: The laws the ROS controller node runs.
 ROS_CONTROLLERS: tuple[str, ...] = tuple(name for name in CONTROLLERS if name not in OFFLINE_ONLY)
 
 
 def check_ros_controller(name: object, key: str = "controller_type") -> None:
-    """Refuse a law the ROS graph cannot run as itself (one line naming ``key``): an unknown name,
-    or one of :data:`OFFLINE_ONLY`."""
+    """Refuse a law the ROS graph cannot run as itself (one line naming ``key``): one of
+    :data:`OFFLINE_ONLY`."""
     if isinstance(name, str) and name in OFFLINE_ONLY:
-        raise InputError(f"{key}: {name!r} reads the road ahead, which the ROS controller node does not receive "
-                         f"yet; run it offline (python -m susp_ros.sim --controller {name})")
+        raise InputError(f"{key}: {name!r} cannot run on the ROS graph as itself; run it offline "
+                         f"(python -m susp_ros.sim --controller {name})")
+
+
+def reads_road_ahead(law: type[Controller] | Controller) -> bool:
+    """Whether a law (its class or an instance) reads the road ahead: it says how far with
+    ``road_ahead_periods`` (which may be 0 for a design with no horizon)."""
+    return hasattr(law if isinstance(law, type) else type(law), "road_ahead_periods")
+
+
+def road_ahead_periods(controller: Controller) -> int:
+    """N: the periods of road ahead of t_k that ``controller`` reads (0: none)."""
+    return int(getattr(controller, "road_ahead_periods", 0) or 0)
 
 
 def make_controller(name: str, params: Params, plant: Plant | None = None) -> Controller:
@@ -59,4 +71,4 @@ def make_controller(name: str, params: Params, plant: Plant | None = None) -> Co
 
 
 __all__ = ["CONTROLLERS", "OFFLINE_ONLY", "ROS_CONTROLLERS", "Command", "Controller", "check_ros_controller",
-           "make_controller"]
+           "make_controller", "reads_road_ahead", "road_ahead_periods"]

@@ -29,10 +29,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from susp_ros.control import ROS_CONTROLLERS, check_ros_controller
+from susp_ros.control import CONTROLLERS, ROS_CONTROLLERS, check_ros_controller, make_controller, reads_road_ahead
+from susp_ros.control import road_ahead_periods as law_periods_ahead
 from susp_ros.errors import InputError, UserError
 from susp_ros.files import check_new_dir
-from susp_ros.model.params import Params
+from susp_ros.model.params import Params, load_params
 from susp_ros.model.rules import Rule, check_duration
 from susp_ros.model.scenarios import make_road
 from susp_ros.ros.runtime.command_source import check_node_name
@@ -43,8 +44,10 @@ from susp_ros.wire.conventions import CLOCKS, EXTERNAL, MODES, NO_BAG, RUN_ID_KE
 NODE_ORDER = ("recorder", "road", "controller", "plant")
 #: The package's controller node as the graph names it: the plant applies its commands only.
 PACKAGE_CONTROLLER = "/controller"
-# Road periods sent ahead of each /clock: lock-step needs only t_k+1, but a sample that is already
-# there never makes the plant wait; realtime must cover the graph's latency.
+# Road periods sent ahead of each /clock beyond what the law reads ahead (the road node's
+# ahead_periods is this plus the law's road_ahead_periods): lock-step needs only t_k+1, but a sample
+# that is already there never makes the plant wait; realtime must cover the graph's latency (and
+# the 10 periods between two /clock messages at the telemetry rate).
 LOOKAHEAD = {"lockstep": 20, "realtime": 50}
 # Realtime: /clock and the per-quantity views at 100 Hz, each in its own period (joint_states
 # every period): one or two publishes per tick instead of eight lets the plant keep its 1 kHz clock.
@@ -147,6 +150,15 @@ def check_request(
     return duration, target
 
 
+def road_ahead_of(controller: str, params: Params | None = None) -> int:
+    """N: the periods of road ahead of t_k that law ``controller`` reads with the model ``params``
+    (None: the shipped params file); 0 for a law that reads none, ``external`` and an unknown name."""
+    cls = CONTROLLERS.get(controller) if isinstance(controller, str) else None
+    if cls is None or not reads_road_ahead(cls):
+        return 0
+    return law_periods_ahead(make_controller(controller, params if params is not None else load_params()))
+
+
 def graph_spec(
     scenario: str,
     controller: str,
@@ -159,6 +171,7 @@ def graph_spec(
     run_id: str | None = None,
     clock: str = "timer",
     controller_node: str = "",
+    params: Params | None = None,
 ) -> list[NodeSpec]:
     """The nodes of one run, in start order, with their node parameters.
 
@@ -191,6 +204,10 @@ def graph_spec(
         With ``external``: the node whose commands the plant applies (its ``controller_node``, e.g.
         ``/my_controller``); ``""``: the first node to answer x_0. The package's controller is
         ``/controller``; a name given with a built-in controller is refused.
+    params
+        The model of the run's params file (None: the shipped one), for a law that reads the road ahead:
+        the road node's ``ahead_periods`` is :data:`LOOKAHEAD` of the mode plus the law's
+        ``road_ahead_periods`` (:func:`road_ahead_of`), so the controller has its horizon.
     """
     Rule.one_of(MODES).check("mode", mode)
     if not isinstance(scenario, str) or not scenario:
@@ -217,15 +234,19 @@ def graph_spec(
     extra = 1 if recorded else 0  # the recorder is one more subscriber of every topic
     nodes = []
     if recorded:
-        params: dict[str, Any] = {"bag": str(bag)}
+        recorder: dict[str, Any] = {"bag": str(bag)}
         if custom_data:
-            params["custom_data"] = custom_data
-        nodes.append(NodeSpec("recorder", params))
+            recorder["custom_data"] = custom_data
+        nodes.append(NodeSpec("recorder", recorder))
+    ahead = road_ahead_of(controller, params)
+    reader = controller in CONTROLLERS and reads_road_ahead(CONTROLLERS[controller])  # the controller subscribes
     nodes.append(
         NodeSpec(
             "road",
-            # the road runs ahead of the plant's clock, off the critical path of each period
-            {"scenario": scenario, "min_subscribers": 1 + extra, "lookahead": LOOKAHEAD[mode]},
+            # the road runs ahead of the plant's clock, off the critical path of each period; far enough
+            # ahead for the law, and it waits for the controller's subscription when the law reads it
+            {"scenario": scenario, "min_subscribers": 1 + extra + (1 if reader else 0),
+             "ahead_periods": LOOKAHEAD[mode] + ahead},
         )
     )
     if controller != EXTERNAL:

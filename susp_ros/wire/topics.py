@@ -104,14 +104,15 @@ ROAD = Topic(
     "a preview of the road, frame road: poses = the tire contact points [left, right] for each of the next "
     "times t_k, t_k+1, ..., each PoseStamped stamped with its time: position.x = distance travelled [m], "
     "y = +-a [m], z = road height under the tire [m, absolute]; header.stamp = the first time",
-    "on /clock: the samples up to t_k + lookahead not sent yet, preview of them per message",
+    "on /clock: the samples up to t_k + ahead_periods periods not sent yet, samples_per_message of them per "
+    "message (read by the plant, and by the controller when its law reads the road ahead)",
 )
 DIAGNOSTICS = Topic(
     "/diagnostics",
     "diagnostic_msgs/msg/DiagnosticArray",
     "plant, controller",
     "status of the plant (fallbacks, rejected commands, late commands, road hold, run complete) "
-    "and of the controller (fallbacks, gain)",
+    "and of the controller (fallbacks, gain; a law that reads the road ahead: road ahead lost, road ahead back)",
     "1 Hz of sim time, on events and at the end of a run",
 )
 

@@ -336,7 +336,8 @@ class SuspNode(Node):
     of them fixed while it runs; None: all); the model is ``self.params``. ``NODE_PARAMS``: its
     node parameters (the common ones from here: :data:`CPU_AFFINITY`, :data:`RT_PRIORITY`,
     :data:`RUN_ID`, :func:`min_subscribers`, :func:`startup_timeout`), declared and checked, their
-    values ``self.values``. A change of a parameter while it runs is checked in the on-set callback
+    values ``self.values``; ``RENAMED_PARAMS`` (old name -> new) the names it had before, refused
+    with the new one when given. A change of a parameter while it runs is checked in the on-set callback
     (the rules, then :meth:`check_model`) and applied after it is set (:meth:`apply_model`,
     :meth:`apply_params`).
 
@@ -351,6 +352,7 @@ class SuspNode(Node):
     MODEL_GROUPS: tuple[str, ...] = ()
     READ_ONLY_GROUPS: tuple[str, ...] | None = None
     NODE_PARAMS: tuple[NodeParam, ...] = ()
+    RENAMED_PARAMS: Mapping[str, str] = {}
 
     def __init__(self, name: str, **kwargs) -> None:
         super().__init__(name, **kwargs)
@@ -367,7 +369,7 @@ class SuspNode(Node):
             raise ValueError(f"{type(self).__name__}.MODEL_GROUPS: no model group {', '.join(unknown)}")
         self.params: Params | None = (
             declare_model_parameters(self, groups=groups, read_only_groups=read_only) if groups else None)
-        self.values = declare_node_parameters(self, self.NODE_PARAMS)
+        self.values = declare_node_parameters(self, self.NODE_PARAMS, self.RENAMED_PARAMS)
         install_validation(self, on_model_change=self.check_model, on_model_applied=self.apply_model,
                            node_specs=self.NODE_PARAMS, on_node_change=self.apply_params)
 

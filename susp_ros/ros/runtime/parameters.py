@@ -208,12 +208,34 @@ def declare_model_parameters(
     return model_params(node, base=defaults)
 
 
-def declare_node_parameters(node: Node, specs: Sequence[NodeParam]) -> dict[str, Any]:
+_NOT_GIVEN = "\x00not given"
+
+
+def refuse_renamed(node: Node, renamed: Mapping[str, str]) -> None:
+    """Refuse a parameter the node had under an older name (``renamed``: old -> new), given by ``-p``
+    or a params file: one line naming both (rcl would drop it without a word, or :func:`check_overrides`
+    would say only that there is no such parameter).
+
+    Raises
+    ------
+    ConfigError
+        ``<node>: parameter <old> is now <new>``.
+    """
+    for old, new in renamed.items():
+        if _given(node, old, _NOT_GIVEN) != _NOT_GIVEN:
+            raise ConfigError(f"{node.get_name()}: parameter {old} is now {new} (write {new}:=..., "
+                              "docs/ros.md#parameters)")
+
+
+def declare_node_parameters(node: Node, specs: Sequence[NodeParam], renamed: Mapping[str, str] | None = None
+                            ) -> dict[str, Any]:
     """Declare node-specific parameters from ``specs``; their values, each checked by its rules.
 
     The node's parameters are all declared then (each node declares its model first): the ``-p``
     overrides of the process's command line (:func:`start_overrides`) are checked against them
-    here, before the node does anything (:func:`check_overrides`)."""
+    here, before the node does anything (:func:`check_overrides`). ``renamed``: the names the node
+    had before (old -> new), refused when given (:func:`refuse_renamed`)."""
+    refuse_renamed(node, renamed or {})
     values = {}
     for spec in specs:
         values[spec.name] = _declare(node, spec.name, spec.default, spec.rule, spec.descriptor())
