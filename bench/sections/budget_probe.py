@@ -1,6 +1,6 @@
 """Run a node module with its per-period work timed: where a period's CPU time goes.
 
-    python bench/sections/budget_probe.py OUT_DIR -m susp_ros.ros.nodes.plant --ros-args ...
+    python bench/sections/budget_probe.py OUT_DIR [--samples KEY,...] -m susp_ros.ros.nodes.plant --ros-args ...
 
 Starts ``python -m MODULE ARGS`` in this process after wrapping, by their public names, what a
 period calls: rclpy's ``Publisher.publish`` (per topic), every subscription callback of the graph's
@@ -11,6 +11,11 @@ step), each part's CPU time (its thread's) without the timed parts it calls. At 
 (every thread) and wall seconds from its first to its last call of a part of a period. The
 benchmark divides by the periods of the run: what is left of the CPU time once the timed parts are
 taken off is the executor's and DDS's (the wait sets, the wake-ups, the receive threads).
+
+``--samples KEY,...``: the timed parts of which every call is kept too, under ``samples`` in the
+JSON: per call its thread CPU time and wall time [s], each with the timed parts it calls (the whole
+call). The key ``preview_lqr command`` times the law's command itself
+(``PreviewLqrController.command``, which the controller's answer to a state calls).
 """
 
 from __future__ import annotations
@@ -32,11 +37,16 @@ def _IN_RUN(key: str) -> bool:  # noqa: N802 - a predicate used like a constant
 
 def main() -> None:
     out_dir = Path(sys.argv[1])
-    if sys.argv[2] != "-m":
-        raise SystemExit("usage: budget_probe.py OUT_DIR -m MODULE [ARGS...]")
-    module = sys.argv[3]
-    sys.argv = [module, *sys.argv[4:]]
+    rest = sys.argv[2:]
+    sampled: set[str] = set()
+    if rest[:1] == ["--samples"] and len(rest) > 1:
+        sampled, rest = set(rest[1].split(",")), rest[2:]
+    if rest[:1] != ["-m"] or len(rest) < 2:
+        raise SystemExit("usage: budget_probe.py OUT_DIR [--samples KEY,...] -m MODULE [ARGS...]")
+    module = rest[1]
+    sys.argv = [module, *rest[2:]]
     parts: dict[str, list[float]] = {}
+    samples: dict[str, list[tuple[float, float]]] = {key: [] for key in sampled}
 
     inner = [0.0]  # time of the timed parts inside the one running now: each part counts its own time only
     window = {"cpu0": None, "wall0": None, "cpu1": 0.0, "wall1": 0.0}  # first and last timed call of the run
@@ -46,6 +56,7 @@ def main() -> None:
         outer, inner[0] = inner[0], 0.0
         if window["cpu0"] is None and _IN_RUN(key):
             window["cpu0"], window["wall0"] = time.process_time(), time.perf_counter()
+        w0 = time.perf_counter()
         t0 = time.thread_time()
         try:
             return func(*args, **kwargs)
@@ -54,6 +65,8 @@ def main() -> None:
             if window["cpu0"] is not None:  # (only what runs within the run's window counts)
                 entry[0] += 1
                 entry[1] += spent - inner[0]
+                if key in samples:
+                    samples[key].append((spent, time.perf_counter() - w0))
             inner[0] = outer + spent
             if window["cpu0"] is not None and _IN_RUN(key):
                 window["cpu1"], window["wall1"] = time.process_time(), time.perf_counter()
@@ -83,6 +96,10 @@ def main() -> None:
         return subscription(node, topic, timed(f"{node.get_name()} takes {topic.name}", callback), **kwargs)
 
     topics.subscription = timed_subscription
+    if "preview_lqr command" in sampled:
+        from susp_ros.control.preview import PreviewLqrController
+
+        PreviewLqrController.command = timed("preview_lqr command", PreviewLqrController.command)
     for name in ("plant", "controller", "road", "recorder"):  # the nodes import it by name
         mod = sys.modules.get(f"susp_ros.ros.nodes.{name}")
         if mod is not None:
@@ -99,7 +116,8 @@ def main() -> None:
         wall0 = window["wall0"] if window["wall0"] is not None else 0.0
         data = {"parts": {k: {"n": n, "s": s} for k, (n, s) in parts.items()},
                 "cpu_s": max(0.0, window["cpu1"] - cpu0), "wall_s": max(0.0, window["wall1"] - wall0),
-                "process_wall_s": time.perf_counter() - started, "pid": os.getpid()}
+                "process_wall_s": time.perf_counter() - started, "pid": os.getpid(),
+                "samples": {k: {"cpu_s": [c for c, _ in v], "wall_s": [w for _, w in v]} for k, v in samples.items()}}
         (out_dir / f"{name}.json").write_text(json.dumps(data, indent=1) + "\n")
 
     atexit.register(write)

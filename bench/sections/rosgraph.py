@@ -57,8 +57,10 @@ def graph_run(
     clock: str = "timer",
     python: tuple[str, ...] | None = None,
     foxglove: int | None = None,
+    controller: str = "fl_lqr",
 ) -> tuple[dict, dict]:
-    """One recorded ``different_time`` / ``fl_lqr`` graph run; (final plant diagnostic, counts per topic).
+    """One recorded ``different_time`` / ``fl_lqr`` (``controller``) graph run; (final plant diagnostic,
+    counts per topic).
 
     ``config`` is the params file (default: the package's), ``timeout_s`` the bound of
     :func:`susp_ros.apps.run.run_graph` (default: its own), ``composed``: every node in one process
@@ -73,7 +75,7 @@ def graph_run(
 
     bag = keep_bag or Path(tempfile.mkdtemp(prefix="bench_ros_")) / f"{mode}"
     with DomainLease() as lease:  # a domain of its own for this one graph
-        status = run_graph("different_time", "fl_lqr", bag, mode=mode, duration_s=duration, config=config,
+        status = run_graph("different_time", controller, bag, mode=mode, duration_s=duration, config=config,
                            domain_id=lease.domain_id, timeout_s=timeout_s, quiet=True, composed=composed,
                            clock=clock, foxglove=foxglove, **({"python": python} if python else {}))
     if status != 0:
