@@ -125,7 +125,9 @@ class RoadNode(SuspNode):
     def _send(self, first_ns: int, n: int) -> None:
         """One message: the samples of the n periods from ``first_ns`` on."""
         stamps = [first_ns + i * self.period_ns for i in range(n)]
-        times = np.array(stamps, dtype=float) / 1e9
+        # t_k = k T as the offline engine's grid has it (np.arange(n) * T): stamp / 1e9 differs from it
+        # in the last bit at some k, and so would the road height there
+        times = np.arange(first_ns // self.period_ns, first_ns // self.period_ns + n) * self.params.control_period_s
         zl, zr = road_on_grid(self.road, times)
         dist = (self.params.road.speed * times).tolist()
         self.pub.publish(

@@ -1,0 +1,241 @@
+"""A law that reads the road ahead (preview_lqr) on the ROS graph: the controller node takes the road
+from /suspension/road. Lock-step equals the offline engine, the road past the end included; a road
+that sends less than the horizon is refused at start; in realtime a road ahead that stops is a lost
+sensor (the no-preview form, WARN) until it is back (OK); a runtime change of the horizon and the
+weights is used from the next period, checked against the offline law fed the recorded states and
+road."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from helpers import ROOT, Graph, cli_env, next_domain, run_cli
+
+from susp_ros.bag.reader import read_bag
+from susp_ros.bag.series import bag_columns
+from susp_ros.control import make_controller
+from susp_ros.control.preview import PreviewLqrController
+from susp_ros.engine.experiment import run
+from susp_ros.engine.period import CSV_COLUMNS
+from susp_ros.model.params import default_config_path, load_params, with_overrides
+from susp_ros.model.road import road_on_grid
+from susp_ros.model.scenarios import make_road
+from susp_ros.ros.runtime.env import ros_env
+from susp_ros.ros.spec import graph_spec, node_command
+from susp_ros.wire import topics as tp
+from susp_ros.wire.decode import joint_state_to_state, orifice_from_msg, road_from_msg, stamp_ns
+
+pytestmark = pytest.mark.ros
+CONFIG = str(default_config_path())
+LAW = "preview_lqr"
+CONTROLLER = "susp_ros: controller"
+PAUSABLE_ROAD = Path(__file__).with_name("pausable_road_node.py")
+
+
+def _recorded(bag: Path):
+    """(states {stamp: x}, commands [(stamp, areas)], road {period: (z_lr, z_rr)}) of a bag."""
+    recorded = read_bag(bag)
+    states = {stamp_ns(m.msg): joint_state_to_state(m.msg) for m in recorded[tp.JOINT_STATES.name]}
+    commands = [(stamp_ns(m.msg), orifice_from_msg(m.msg)[0]) for m in recorded[tp.ORIFICE_COMMAND.name]]
+    period_ns = int(round(1e9 / load_params().sim.control_rate))
+    road = {}
+    for m in recorded[tp.ROAD.name]:
+        for ns, heights in road_from_msg(m.msg):
+            assert ns % period_ns == 0
+            road[ns // period_ns] = heights
+    return states, commands, road, period_ns
+
+
+def _road_ahead(road: dict, k: int, n: int):
+    """The road at periods k..k+n from the bag's samples, as the law takes it (None: not all there)."""
+    if any(j not in road for j in range(k, k + n + 1)):
+        return None
+    pairs = np.array([road[j] for j in range(k, k + n + 1)])
+    return np.ascontiguousarray(pairs[:, 0]), np.ascontiguousarray(pairs[:, 1])
+
+
+def _stop(g: Graph) -> None:
+    g.procs["plant"].send_signal(signal.SIGINT)
+    assert g.procs["plant"].wait(timeout=30) == 0
+    g.procs["recorder"].send_signal(signal.SIGINT)
+    assert g.procs["recorder"].wait(timeout=30) == 0
+
+
+def test_lockstep_bag_of_preview_lqr_equals_offline_the_road_past_the_end_included(tmp_path):
+    """``run --controller preview_lqr``, lock-step: every column of the bag equals the offline run to
+    1e-9. The run ends 0.1 s before the right wheel's bump, so the last commands read the scenario's
+    road past the end (the bump), as offline."""
+    p = load_params()
+    duration = round(p.road.second_bump_time - 0.1, 3)
+    h = p.control.preview_horizon
+    past_end = road_on_grid(make_road(p, "different_time"), np.arange(duration, duration + h, 1e-3))[1]
+    assert np.max(np.abs(past_end)) > 0.1 * p.road.bump_height  # the road ahead of the end has the bump
+    bag = tmp_path / "preview_lockstep"
+    proc = run_cli("susp_ros.run", "--scenario", "different_time", "--controller", LAW, "--bag", str(bag),
+                   "--duration", str(duration), "--domain-id", str(next_domain()), timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    cols = bag_columns(bag)
+    result, _ = run(p, "different_time", LAW, duration_s=duration)
+    assert len(cols["t"]) == len(result["t"]) == int(round(duration * 1000)) + 1
+    for name in CSV_COLUMNS:
+        np.testing.assert_allclose(cols[name], result[name], rtol=0, atol=1e-9, err_msg=name)
+    # which the equality above tells apart from a road that ends with the run: the same law seeing a
+    # flat road past the end commands otherwise in the last periods
+    flat_end, _ = run(p, "different_time", _FlatPastTheEnd(p, len(result["t"]) - 1), duration_s=duration)
+    end = result["t"] > duration - h
+    assert np.array_equal(flat_end["area_r"][~end], result["area_r"][~end])
+    assert np.max(np.abs(cols["area_r"][end] - flat_end["area_r"][end])) > 1e-6
+
+
+class _FlatPastTheEnd(PreviewLqrController):
+    """preview_lqr handed a road ahead that is flat (0) past period ``last``, the run's end."""
+
+    def __init__(self, params, last: int) -> None:
+        super().__init__(params)
+        self.k, self.last = 0, last
+
+    def command(self, x, road_ahead=None):
+        zl, zr = (np.array(a, dtype=float) for a in road_ahead)
+        cut = max(0, self.last - self.k + 1)
+        zl[cut:] = zr[cut:] = 0.0
+        self.k += 1
+        return super().command(x, road_ahead=(zl, zr))
+
+
+def _node(name: str, domain: int, *params: str, module: list[str] | None = None) -> subprocess.CompletedProcess:
+    cmd = module or [sys.executable, "-m", f"susp_ros.ros.nodes.{name}"]
+    return subprocess.run([*cmd, "--ros-args", "--params-file", CONFIG, *sum((["-p", x] for x in params), [])],
+                          env=cli_env(ros_env(domain)), capture_output=True, text=True, timeout=120)
+
+
+def _one_error_line(proc: subprocess.CompletedProcess) -> str:
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    err = [ln for ln in proc.stderr.splitlines() if ln.startswith("error:")]
+    assert len(err) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    return err[0]
+
+
+def test_a_road_that_sends_less_than_the_horizon_is_refused_in_one_line():
+    """A road node sending 5 periods ahead, a preview_lqr controller reading 250: the controller
+    refuses to start (one error line naming both and the parameter, exit 2)."""
+    domain = next_domain()
+    env = cli_env(ros_env(domain))
+    road = subprocess.Popen(node_command("road", Path(CONFIG), {"ahead_periods": 5, "startup_timeout": 0.0}), env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        n = int(round(load_params().control.preview_horizon * load_params().sim.control_rate))
+        line = _one_error_line(_node("controller", domain, f"controller_type:={LAW}", "startup_timeout:=60.0"))
+        assert f"reads the road {n} periods" in line and "sends 5 periods ahead" in line, line
+        assert f"ahead_periods >= {n}" in line, line
+    finally:
+        road.send_signal(signal.SIGINT)
+        road.wait(timeout=30)
+
+
+@pytest.mark.parametrize(("old", "new"), [("lookahead", "ahead_periods"), ("preview", "samples_per_message")])
+def test_the_road_nodes_old_parameter_names_are_refused_naming_the_new_one(old, new):
+    line = _one_error_line(_node("road", next_domain(), f"{old}:=5"))
+    assert f"parameter {old} is now {new}" in line, line
+
+
+@pytest.mark.slow
+def test_realtime_road_ahead_that_stops_is_a_lost_sensor_and_comes_back(tmp_path):
+    """Realtime, recorded; the road node is stopped (SIGUSR1) mid-run and started again (SIGUSR2): the
+    controller says "road ahead lost" (WARN) and "road ahead back" (OK) on /diagnostics, once each;
+    every command between the two is the law's no-preview form at the recorded state, every other
+    one its preview form with the recorded road."""
+    bag = tmp_path / "preview_realtime"
+    nodes = {s.name: s.parameters for s in graph_spec("iso8608:C:1", LAW, "realtime", 600.0, bag)}
+    road_params = nodes.pop("road")
+    with Graph(nodes, next_domain()) as g:
+        log = open(g.logs / "road.log", "a")  # noqa: SIM115 - closed with the process
+        cmd = node_command("road", default_config_path(), road_params)
+        g.procs["road"] = subprocess.Popen([sys.executable, str(PAUSABLE_ROAD), *cmd[cmd.index("--ros-args"):]],
+                                           env=g.env, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT,
+                                           start_new_session=True)
+        t_pause = g.wait_sim_time(1.0, timeout=120)
+        g.procs["road"].send_signal(signal.SIGUSR1)
+        lost = g.wait_event(lambda e: e["name"] == CONTROLLER and e["message"].startswith("road ahead lost")
+                            and e["stamp_ns"] > t_pause * 1e9 - 1e6)
+        assert lost["why"] == "the road ahead of this state has not arrived", lost
+        g.procs["road"].send_signal(signal.SIGUSR2)
+        back = g.wait_event(lambda e: e["name"] == CONTROLLER and e["message"].startswith("road ahead back")
+                            and e["stamp_ns"] > lost["stamp_ns"])
+        assert int(back["no_preview_answers"]) > 0
+        g.wait_sim_time(g.sim_time() + 1.0)
+        _stop(g)
+        events = [e for e in g.events if e["name"] == CONTROLLER and e["message"].startswith("road ahead")]
+    # the lost and back intervals, as the controller said them (a second pair would be a lag it also said)
+    kinds = [e["message"].startswith("road ahead lost") for e in events]
+    assert kinds == [True, False] * (len(kinds) // 2), kinds
+    spans = [(events[i]["stamp_ns"], events[i + 1]["stamp_ns"]) for i in range(0, len(events), 2)]
+    assert any(a == lost["stamp_ns"] and b == back["stamp_ns"] for a, b in spans)
+    states, commands, road, period_ns = _recorded(bag)
+    law = make_controller(LAW, load_params())
+    n = law.road_ahead_periods
+    counts = {"preview": 0, "no-preview": 0}
+    for ns, areas in commands:
+        x = states[ns]
+        if any(a <= ns < b for a, b in spans):
+            assert areas == law.command(x).areas_m2, ns
+            counts["no-preview"] += 1
+        else:
+            ahead = _road_ahead(road, ns // period_ns, n)
+            assert ahead is not None, ns
+            assert areas == law.command(x, road_ahead=ahead).areas_m2, ns
+            counts["preview"] += 1
+    assert counts["no-preview"] == sum(int(e["no_preview_answers"]) - int(s["no_preview_answers"])
+                                       for s, e in zip(events[::2], events[1::2], strict=True)) + len(spans)
+    assert counts["preview"] > 1000 and counts["no-preview"] > 0, counts
+
+
+@pytest.mark.slow
+def test_runtime_param_set_of_horizon_and_weights_is_used_from_the_next_period(tmp_path):
+    """Lock-step, recorded: ``ros2 param set /controller control.preview_horizon 0.15``, then
+    ``control.preview_q``: the commands are the law as started, then with the new horizon, then with
+    the new weights too, each switch at one period (recomputed offline from the recorded states and
+    road); a horizon longer than the road sends is refused naming the road's ahead_periods."""
+    bag = tmp_path / "preview_param_set"
+    base = load_params()
+    nodes = {s.name: s.parameters for s in graph_spec("iso8608:C:1", LAW, "lockstep", 600.0, bag, params=base)}
+    sends = nodes["road"]["ahead_periods"]
+    new_q = [2.0 * v for v in base.control.preview_q]
+    new_q[1] = 5.0 * base.control.preview_q[1]
+    with Graph(nodes, next_domain()) as g:
+        g.wait_sim_time(0.5)
+        far = g.probe("set-param", "/controller", "control.preview_horizon", json.dumps((sends + 10) / 1000.0))
+        assert not far["successful"] and f"sends {sends} periods ahead" in far["reason"], far
+        assert "ahead_periods" in far["reason"], far
+        ok = g.probe("set-param", "/controller", "control.preview_horizon", json.dumps(0.15))
+        assert ok["successful"], ok
+        g.wait_event(lambda e: e["name"] == "susp_ros: controller configuration"
+                     and float(e.get("preview_horizon", "nan")) == 0.15 and e["road_ahead_periods"] == "150")
+        g.wait_sim_time(g.sim_time() + 0.5)
+        ok = g.probe("set-param", "/controller", "control.preview_q", json.dumps(new_q))
+        assert ok["successful"], ok
+        g.wait_event(lambda e: e["name"] == "susp_ros: controller configuration"
+                     and json.loads(e.get("preview_q", "[]")) == new_q)
+        g.wait_sim_time(g.sim_time() + 0.5)
+        _stop(g)
+    states, commands, road, period_ns = _recorded(bag)
+    short = with_overrides(base, {"control.preview_horizon": 0.15})
+    laws = [make_controller(LAW, base), make_controller(LAW, short),
+            make_controller(LAW, with_overrides(short, {"control.preview_q": new_q}))]
+    seen = []
+    for ns, areas in commands:
+        x, k = states[ns], ns // period_ns
+        answers = [law.command(x, road_ahead=_road_ahead(road, k, law.road_ahead_periods)).areas_m2 for law in laws]
+        matches = [i for i, a in enumerate(answers) if a == areas]
+        assert matches, ns  # one of the three laws, exactly
+        if len(matches) == 1:
+            seen.append(matches[0])
+    assert seen == sorted(seen), "commands mix the laws"
+    assert all(seen.count(i) > 100 for i in range(3)), [seen.count(i) for i in range(3)]
+    assert os.path.isdir(bag)
