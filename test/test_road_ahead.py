@@ -48,3 +48,31 @@ def test_a_sample_off_the_period_grid_is_counted_not_kept():
     road = RoadAhead(T)
     assert road.add([(T + 1, (1.0, 1.0)), (2 * T, (2.0, 2.0))]) == 1
     assert road.off_grid == 1 and road.window(1, 0) is None and road.window(2, 0)[0][0] == 2.0
+
+
+def test_window_equals_a_plain_dict_of_the_samples_over_random_messages():
+    """Messages of random size, order, gaps and repeats, states moving the floor on: the window is
+    the heights a plain {period: heights} of every sample kept gives, or None exactly when one is missing."""
+    rng = np.random.default_rng(7)
+    road, held = RoadAhead(T, capacity=4), {}
+    floor = 0
+    for _ in range(400):
+        first = floor + int(rng.integers(-5, 60))
+        size = int(rng.integers(1, 25))
+        chunk = [(k * T, (float(rng.normal()), float(rng.normal()))) for k in range(first, first + size)]
+        if rng.random() < 0.3:
+            chunk.reverse()
+        road.add(chunk)
+        held.update({ns // T: z for ns, z in chunk if ns // T >= floor})
+        floor += int(rng.integers(0, 4))
+        road.forget_before(floor)
+        held = {k: z for k, z in held.items() if k >= floor}
+        for k in (floor, floor + int(rng.integers(0, 10))):
+            n = int(rng.integers(0, 40))
+            want = [held.get(j) for j in range(k, k + n + 1)]
+            got = road.window(k, n)
+            if any(w is None for w in want):
+                assert got is None, (k, n)
+            else:
+                assert got is not None, (k, n)
+                np.testing.assert_array_equal(np.stack(got, axis=1), np.array(want))

@@ -31,6 +31,7 @@ class RoadAhead:
         self._alloc(size)
         self.floor = 0  # the oldest period kept
         self.newest = -1  # the newest period received (-1: none)
+        self.complete = -1  # every period from floor to this one is held (floor - 1: not floor itself)
         self.off_grid = 0
 
     def _alloc(self, size: int) -> None:
@@ -68,7 +69,16 @@ class RoadAhead:
             if k > self.newest:
                 self.newest = k
             kept += 1
+        self._extend()
         return kept
+
+    def _extend(self) -> None:
+        """Move :attr:`complete` up over the periods held from there on."""
+        mask, periods = self.size - 1, self.periods
+        nxt = max(self.complete + 1, self.floor)
+        while nxt <= self.newest and periods[nxt & mask] == nxt:
+            nxt += 1
+        self.complete = nxt - 1
 
     def forget_before(self, k: int) -> None:
         """Periods before ``k`` are no longer needed (the state of period k has arrived). A ``k``
@@ -77,20 +87,26 @@ class RoadAhead:
             self.clear(k)
         else:
             self.floor = k
+            self._extend()
 
     def clear(self, floor: int = 0) -> None:
         """Nothing held; periods from ``floor`` on are kept from now."""
         self.periods[:] = -1
         self.floor = floor
         self.newest = -1
+        self.complete = floor - 1
 
     def window(self, k: int, n: int) -> tuple[np.ndarray, np.ndarray] | None:
         """(z_lr, z_rr) at periods k, ..., k + n (each n + 1 heights [m], contiguous), or None when
         one of them has not arrived."""
-        if k < self.floor or k + n > self.newest:
-            return None
-        idx = np.arange(k, k + n + 1, dtype=np.int64)
-        slots = idx & (self.size - 1)
-        if n + 1 > self.size or not np.array_equal(self.periods[slots], idx):
-            return None
-        return self.zl[slots], self.zr[slots]
+        if k < self.floor or k + n > self.newest or self.complete >= k > self.complete - n:
+            return None  # (the last: periods held from k on, but not up to k + n)
+        first, last = k & (self.size - 1), (k + n) & (self.size - 1)
+        if k > self.complete:  # a gap before k (the node asks at its floor, where complete is kept)
+            idx = np.arange(k, k + n + 1, dtype=np.int64)
+            if not np.array_equal(self.periods[idx & (self.size - 1)], idx):
+                return None
+        zl, zr = self.zl, self.zr
+        if first <= last:  # (copies: the ring's slots are written again later)
+            return zl[first:last + 1].copy(), zr[first:last + 1].copy()
+        return np.concatenate((zl[first:], zl[:last + 1])), np.concatenate((zr[first:], zr[:last + 1]))
