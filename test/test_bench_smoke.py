@@ -216,6 +216,7 @@ def check_report(data: dict, started: dt.datetime, wall: float) -> None:
     assert _count(data["realtime_missed_steps"], "realtime_missed_steps") <= run_s * rate_hz + 1
     assert _count(data["recorder_drops_1khz"], "recorder_drops_1khz") == 0
     assert _count(realtime["drops"], "realtime drops") == 0
+    _check_preview_figure(realtime["preview_lqr"], rate_hz)
 
     # the composed graph beside the separate one: the same work, fewer processes; RSS of all of them
     composed = data["ros_composed"]
@@ -367,6 +368,20 @@ def test_lockstep_figures_agree_with_its_bag_and_the_engine(quick_run):
     result, _ = run(load_params(), "different_time", "fl_lqr", duration_s=lockstep["duration_s"])
     np.testing.assert_allclose(cols["z_b"], result["z_b"], rtol=0, atol=1e-9)
     np.testing.assert_allclose(cols["area_l"], result["area_l"], rtol=0, atol=1e-12)
+
+
+def _check_preview_figure(preview: dict, rate_hz: float) -> None:
+    """ros_realtime's preview_lqr run: one command per state answered, the law's command inside the
+    node's answer (each call's time), the target's verdict from its own p99."""
+    steps = int(preview["steps"])
+    assert steps == round(preview["duration_s"] * rate_hz) + 1
+    command, answer = preview["command"], preview["answer"]
+    for timing in (command["cpu"], command["wall"], answer["cpu"], answer["wall"]):
+        assert 0 < timing["p50_ms"] <= timing["p99_ms"] <= timing["max_ms"], timing
+    # the controller answers each state at least once (x_0 may be offered more than once)
+    assert steps <= command["cpu"]["n"] == answer["cpu"]["n"] <= steps + 100
+    assert answer["cpu"]["p50_ms"] > command["cpu"]["p50_ms"]  # the answer calls the command
+    assert preview["command_p99_met"] == (command["cpu"]["p99_ms"] <= preview["command_p99_target_ms"])
 
 
 def test_realtime_figures_agree_with_its_bag(quick_run):
