@@ -116,6 +116,23 @@ def test_declared_arguments_pass_and_the_nodes_are_made(launch_file, tmp_path):
     assert sorted(n.kwargs["name"] for n in nodes) == ["controller", "plant", "recorder", "road"]
 
 
+@pytest.mark.skipif(importlib.util.find_spec("launch_ros") is not None,
+                    reason="the stand-ins' node record; with launch_ros installed test_graph_spec checks the nodes")
+def test_a_law_that_reads_the_road_ahead_gets_a_road_that_sends_that_far(launch_file, tmp_path):
+    """controller:=preview_lqr: the road node's ahead_periods covers the law's horizon of the params file."""
+    from susp_ros.model.params import load_params
+    from susp_ros.ros.spec import LOOKAHEAD
+
+    module, _ = launch_file
+    values = _values(tmp_path, controller="preview_lqr")
+    actions = module._nodes(_Context([f"{name}:={value}" for name, value in values.items()], values))
+    nodes = {a.kwargs["name"]: a.kwargs["parameters"][-1] for a in actions if isinstance(a, _Node)}
+    p = load_params()
+    n = int(round(p.control.preview_horizon * p.sim.control_rate))
+    assert nodes["controller"]["controller_type"] == "preview_lqr"
+    assert nodes["road"]["ahead_periods"] == LOOKAHEAD["lockstep"] + n and n > 0
+
+
 def test_an_including_launch_files_command_line_is_not_this_files(launch_file, tmp_path, monkeypatch):
     """Included from another launch file, the command line (and the context's argv) is that file's: its
     own arguments are not this file's to refuse; the values this file reads are still checked."""
