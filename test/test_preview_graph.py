@@ -239,3 +239,23 @@ def test_runtime_param_set_of_horizon_and_weights_is_used_from_the_next_period(t
     assert seen == sorted(seen), "commands mix the laws"
     assert all(seen.count(i) > 100 for i in range(3)), [seen.count(i) for i in range(3)]
     assert os.path.isdir(bag)
+
+
+@pytest.mark.slow
+def test_a_road_lowered_below_the_horizon_mid_run_is_a_lost_road_ahead_until_raised():
+    """Lock-step: ``ros2 param set /road ahead_periods 5`` mid-run makes the road ahead lost (WARN, the
+    road sends less than the law reads: the controller answers in the no-preview form instead of
+    waiting for samples that will not come), and raising it again brings it back (OK)."""
+    nodes = {s.name: s.parameters for s in graph_spec("iso8608:C:1", LAW, "lockstep", 600.0, None)}
+    sends = nodes["road"]["ahead_periods"]
+    with Graph(nodes, next_domain()) as g:
+        g.wait_sim_time(0.3)
+        ok = g.probe("set-param", "/road", "ahead_periods", json.dumps(5))
+        assert ok["successful"], ok
+        lost = g.wait_event(lambda e: e["name"] == CONTROLLER and e["message"].startswith("road ahead lost"))
+        assert lost["why"] == "the road sends less than the law reads ahead" and lost["road_sends"] == "5", lost
+        ok = g.probe("set-param", "/road", "ahead_periods", json.dumps(sends))
+        assert ok["successful"], ok
+        back = g.wait_event(lambda e: e["name"] == CONTROLLER and e["message"].startswith("road ahead back"))
+        assert back["stamp_ns"] > lost["stamp_ns"] and int(back["no_preview_answers"]) > 0, back
+        g.wait_sim_time(float(back["t"]) + 0.2)  # and the run goes on
