@@ -25,6 +25,7 @@ _COMPILED_SOURCES = (
     "engine/fastloop.py",
     "control/kernels.py",
     "control/preview.py",
+    "control/preview_hybrid.py",
 )
 
 

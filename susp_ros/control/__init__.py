@@ -14,6 +14,7 @@ from susp_ros.control.bounded_hybrid import BoundedHybridController
 from susp_ros.control.fl_lqr import FlLqrController
 from susp_ros.control.knee_hybrid import KneeHybridController
 from susp_ros.control.preview import PreviewLqrController
+from susp_ros.control.preview_hybrid import PreviewHybridController
 from susp_ros.errors import InputError
 from susp_ros.model.params import Params
 from susp_ros.model.plant import Plant
@@ -29,13 +30,14 @@ CONTROLLERS: dict[str, type[Controller]] = {
     "shadd": MixedShAddController,
     "knee_hybrid": KneeHybridController,
     "preview_lqr": PreviewLqrController,
+    "preview_hybrid": PreviewHybridController,
 }
 
 
 #: The laws that read the road ahead (``road_ahead_periods`` > 0): the offline engine hands it to
 #: them; the ROS controller node does not receive it yet, so the graph refuses them rather than
 #: run their no-preview form under their name.
-OFFLINE_ONLY: tuple[str, ...] = ("preview_lqr",)
+OFFLINE_ONLY: tuple[str, ...] = ("preview_lqr", "preview_hybrid")
 
 #: The laws the ROS controller node runs.
 ROS_CONTROLLERS: tuple[str, ...] = tuple(name for name in CONTROLLERS if name not in OFFLINE_ONLY)

@@ -13,7 +13,7 @@ Arguments shared by the kernels:
           built by :func:`pack_controller_constants`.
 ``gain``  state-feedback gain, shape (2, 8), C-contiguous (zeros when unused).
 ``kind``  which control law, one of the ``KIND_*`` codes (its index in :data:`KIND_NAMES`).
-``law``   first slot of a hybrid law's block of ``kp`` (:data:`BH`, :data:`KH`).
+``law``   first slot of a hybrid law's block of ``kp`` (:data:`BH`, :data:`KH`, :data:`PH`).
 
 Every slot of a packed vector is derived from its tuple of names
 (:func:`susp_ros.model.layout.slots`), never numbered by hand.
@@ -66,6 +66,7 @@ SHADD_ALPHA = KP["shadd_alpha"]
 #: First slot of each hybrid law's block (the ``law`` argument of :func:`knee_hybrid_forces`).
 BH = KP[f"{HYBRID_LAWS['bounded_hybrid']}_{next(iter(HYBRID_TERMS))}"]
 KH = KP[f"{HYBRID_LAWS['knee_hybrid']}_{next(iter(HYBRID_TERMS))}"]
+PH = KP[f"{HYBRID_LAWS['preview_hybrid']}_{next(iter(HYBRID_TERMS))}"]
 # A term's offset in a block.
 _TERM = slots(tuple(HYBRID_TERMS))
 PASSIVE_SCALE, PASSIVE_KNEE = _TERM["passive_scale"], _TERM["passive_knee"]

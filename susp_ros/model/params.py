@@ -243,7 +243,9 @@ HYBRID_TERMS: dict[str, tuple[Rule, str, str]] = {
 #: (susp_ros/control/bounded_hybrid.py, set by ``python -m susp_ros.tune --controller bounded_hybrid``)
 #: and knee_hybrid (susp_ros/control/knee_hybrid.py, designed by ``python -m susp_ros.tune --controller
 #: knee_hybrid --objective robust``).
-HYBRID_LAWS: dict[str, str] = {"bounded_hybrid": "bh", "knee_hybrid": "kh"}
+#: preview_hybrid (susp_ros/control/preview_hybrid.py) runs the kernel twice: on its own road design,
+#: ``control.phr_*``, and on bounded_hybrid's values, blended by the road ahead (``control.ph_*``).
+HYBRID_LAWS: dict[str, str] = {"bounded_hybrid": "bh", "knee_hybrid": "kh", "preview_hybrid": "phr"}
 #: bounded_hybrid is the knee law with its knees off and mu = (m_b / m_ref)^p = 1: these terms are
 #: fixed for it (no key); knee_hybrid has a key for every term.
 KNEES_OFF: dict[str, float] = {"passive_knee": 0.0, "stroke_knee": 0.0, "reference_mass": 1.0, "mass_exponent": 0.0}
@@ -278,7 +280,8 @@ def _with_hybrid_law_keys(cls: type) -> type:
 @_with_hybrid_law_keys
 class ControlParams(_Group):
     """Controller weights and gains (docs/model.md sections 5 and 6); the keys of the hybrid laws,
-    ``bh_*`` and ``kh_*``, come from :data:`HYBRID_TERMS` (:func:`_with_hybrid_law_keys`)."""
+    ``bh_*``, ``kh_*`` and ``phr_*`` (preview_hybrid's road design), come from :data:`HYBRID_TERMS`
+    (:func:`_with_hybrid_law_keys`); preview_hybrid's schedule keys, ``ph_*``, are below."""
 
     GROUP = "control"
     q: tuple = _f(Rule.list_of(5, _NONNEG), "LQR output weights (z_b, theta, mean deflection, wheel acc l, r)", "")
@@ -287,7 +290,7 @@ class ControlParams(_Group):
     velocity_threshold: float = _f(_POS, "|s_dot| below which the inverter uses the nominal k", "m/s")
     inverter: str = _f(
         Rule.one_of(("least_squares", "per_strut")),
-        "inverter of fl_lqr, bounded_hybrid and knee_hybrid: "
+        "inverter of fl_lqr, bounded_hybrid, knee_hybrid and preview_hybrid: "
         "least_squares = the feasible strut forces closest to the demand (body accelerations "
         "weighted by heave_priority); per_strut = each strut's force clipped on its own (the "
         "paper's; the baselines always do this)",
@@ -313,6 +316,46 @@ class ControlParams(_Group):
         Rule.list_of(5, _NONNEG), "preview_lqr output weights (z_b, theta, mean deflection, wheel acc l, r)", ""
     )
     preview_r: tuple = _f(Rule.list_of(2, _POS), "preview_lqr input weights (nu1, nu2)", "")
+    ph_horizon: float = _f(
+        Rule.between(0.0, 2.0),
+        "preview_hybrid: how far ahead the law reads the road under both tires (0 = its no-preview form)",
+        "s",
+    )
+    ph_obstacle_length: float = _f(
+        Rule.between(0.01, 10.0),
+        "preview_hybrid d: the obstacle indicator is the largest road height change over this distance "
+        "ahead, either tire",
+        "m",
+    )
+    ph_onset_height: float = _f(
+        Rule.between(0.0, 0.5), "preview_hybrid: indicator at which the blend toward bounded_hybrid starts", "m"
+    )
+    ph_full_height: float = _f(
+        Rule.between(0.0, 0.5), "preview_hybrid: indicator at which the blend is all bounded_hybrid (> onset)", "m"
+    )
+    ph_attack_time: float = _f(
+        Rule.between(0.0, 2.0), "preview_hybrid: time the blend takes at least from 0 to 1 (0 = at once)", "s"
+    )
+    ph_hold_time: float = _f(
+        Rule.between(0.0, 20.0), "preview_hybrid: time the blend holds after the indicator falls below it", "s"
+    )
+    ph_release_time: float = _f(
+        Rule.between(0.0, 20.0), "preview_hybrid: time the blend takes at least from 1 back to 0 after the hold", "s"
+    )
+    ph_valve_lead: str = _f(
+        Rule.one_of(("first_order", "none")),
+        "preview_hybrid: first_order = command the area that brings a valve of valve.time_constant to the law's "
+        "area by the period's end, as near as [A_min, A_max] allows; none = command the law's area",
+        "",
+    )
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not self.ph_full_height > self.ph_onset_height:
+            raise ConfigError(
+                "control.ph_full_height: must be greater than control.ph_onset_height "
+                f"(got {self.ph_full_height} <= {self.ph_onset_height})"
+            )
 
 
 _GROUPS: dict[str, type] = {
