@@ -59,8 +59,9 @@ MEMORY_NAMES = ("blend", "hold_left", "valve_l", "valve_r")
 _M = slots(MEMORY_NAMES)
 BLEND, HOLD_LEFT, VALVE_L, VALVE_R = _M["blend"], _M["hold_left"], _M["valve_l"], _M["valve_r"]
 
-#: Search space of ``python -m susp_ros.tune --controller preview_hybrid``: the road design's terms
-#: (those of knee_hybrid's search) and the schedule's, (config key, low, high), linear.
+#: Search space of ``python -m susp_ros.tune --controller preview_hybrid``: the road design's terms, in
+#: knee_hybrid's box (config key, low, high), linear. The schedule is not searched: on the design's
+#: roads the blend stays 0 and on its bumps it is 1, so the robust objective does not see it.
 TUNING_SPACE: tuple[tuple[str, float, float], ...] = (
     ("control.phr_passive_scale", 0.0, 8.0),
     ("control.phr_passive_knee", 0.0, 0.8),
@@ -74,8 +75,6 @@ TUNING_SPACE: tuple[tuple[str, float, float], ...] = (
     ("control.phr_force_compression", 1.0e4, 1.5e5),
     ("control.phr_force_rebound", 1.0e4, 1.5e5),
     ("control.phr_mass_exponent", -2.0, 2.0),
-    ("control.ph_hold_time", 0.0, 3.0),
-    ("control.ph_release_time", 0.0, 2.0),
 )
 
 
