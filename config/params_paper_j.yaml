@@ -103,8 +103,8 @@
       # shows an obstacle; docs/model.md, "Preview hybrid".
       ph_horizon: 0.1                # h [s] road ahead under both tires the law reads; 0 = no preview
       ph_obstacle_length: 0.2        # d [m] indicator: the largest road height change over d ahead, either tire
-      ph_onset_height: 0.025         # [m] indicator at which the blend starts (class D roads reach about 0.022)
-      ph_full_height: 0.035          # [m] indicator at which the blend is all bounded_hybrid (the bumps: 0.04)
+      ph_onset_height: 0.028         # [m] indicator at which the blend starts (the study's class D roads reach 0.0245)
+      ph_full_height: 0.036          # [m] indicator at which the blend is all bounded_hybrid (the bumps: 0.04)
       ph_attack_time: 0.03           # [s] least time of the blend from 0 to 1
       ph_hold_time: 1.0              # [s] the blend holds this long once the obstacle has left the horizon
       ph_release_time: 0.5           # [s] least time of the blend from 1 back to 0 after the hold
