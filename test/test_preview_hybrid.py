@@ -115,7 +115,8 @@ def test_kernel_equals_a_plain_python_transcription(params, tau):
     """A sequence of commands on states and roads ahead (flat, rough, bumps coming in, none): the compiled
     law's areas and blend equal the transcription's, the blend sweeping its whole range."""
     p = with_overrides(params, {"valve.time_constant": tau, "control.ph_hold_time": 0.005,
-                                "control.ph_release_time": 0.004})
+                                "control.ph_release_time": 0.004, "control.ph_attack_time": 0.003,
+                                "control.ph_onset_height": 0.02, "control.ph_full_height": 0.035})
     law, ref = PreviewHybridController(p), _Transcription(p)
     n = law.road_ahead_periods + 1
     roads = _bumpy_roads(n, 240)
