@@ -14,6 +14,7 @@ from susp_ros.control import CONTROLLERS, OFFLINE_ONLY, kernels, make_controller
 from susp_ros.control.bounded_hybrid import BoundedHybridController
 from susp_ros.control.knee_hybrid import KneeHybridController
 from susp_ros.control.preview_hybrid import PreviewHybridController
+from susp_ros.engine.fastloop import supports
 from susp_ros.engine.simulate import simulate
 from susp_ros.model.layout import ROW_AREA_L, ROW_AREA_R, ROW_CMD_AREA_L, ROW_CMD_AREA_R, ROW_COLUMNS, STATE_NAMES
 from susp_ros.model.params import HYBRID_TERMS, ConfigError, load_params, with_overrides
@@ -233,6 +234,23 @@ def test_valve_lead_brings_the_plants_valve_to_the_laws_area(params):
     lagged = PreviewHybridController(with_overrides(p, {"control.ph_valve_lead": "none"}))
     x = states[200]
     assert lagged.command(x) == knee.command(x)
+
+
+@pytest.mark.parametrize(("scenario", "tau"), [("different_time", 0.0), ("iso8608:C:3", 0.02)])
+def test_compiled_loop_equals_the_python_loop(params, scenario, tau):
+    """The engine runs preview_hybrid compiled (its road_ahead_kernel) with the Python loop's numbers:
+    every column, and the law's memory at the end."""
+    p = with_overrides(params, {"valve.time_constant": tau, "road.speed": 15.0, "control.ph_hold_time": 0.3})
+    plant = Plant(p)
+    road = make_road(p, scenario)
+    fast, slow = PreviewHybridController(p, plant), PreviewHybridController(p, plant)
+    assert supports(fast)
+    a = simulate(plant, fast, road, 2.0, engine="compiled")
+    b = simulate(plant, slow, road, 2.0, engine="python")
+    for col in a.columns:
+        np.testing.assert_array_equal(a.columns[col], b.columns[col])
+    np.testing.assert_array_equal(fast.memory, slow.memory)
+    assert not supports(_recording(p))  # a subclass with its own command runs in the Python loop
 
 
 def test_reset_starts_a_run_again(params):

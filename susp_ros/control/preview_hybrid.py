@@ -36,6 +36,7 @@ road design (sigma = 0), with no jump in the command.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
@@ -186,6 +187,16 @@ def preview_hybrid_command(x: np.ndarray, c: np.ndarray, kp: np.ndarray, sched: 
 _NO_ROAD = np.zeros(0)
 
 
+@dataclass(frozen=True)
+class RoadAheadKernel:
+    """What the compiled closed loop needs to run preview_hybrid: the controller constants, the schedule
+    and the law's memory (the same array the controller carries, updated in place)."""
+
+    kp: np.ndarray
+    schedule: np.ndarray
+    memory: np.ndarray
+
+
 class PreviewHybridController(Controller):
     """The knee hybrid law on a road design, blended toward bounded_hybrid when the road ahead shows an
     obstacle (module docstring); knee_hybrid's inverter.
@@ -211,11 +222,23 @@ class PreviewHybridController(Controller):
         """N: the command at t_k takes the road at t_k, ..., t_k + N T (0: no road)."""
         return self._periods_ahead
 
+    @property
+    def road_ahead_kernel(self) -> RoadAheadKernel | None:
+        """The compiled loop's view of this law (:func:`susp_ros.engine.fastloop.run_periods_preview_hybrid`),
+        or None when a subclass overrides :meth:`command` (its law then runs in the Python loop)."""
+        if type(self).command is not PreviewHybridController.command:
+            return None
+        return RoadAheadKernel(self.kp, self.schedule, self.memory)
+
     def reset(self) -> None:
         """Forget the memory: the next command starts a run (blend 0, no hold, the valve at nominal)."""
         self.memory[:] = 0.0
         self.memory[VALVE_L] = self.memory[VALVE_R] = self.area_nominal
-        self.blend = 0.0  # the blend of the last command
+
+    @property
+    def blend(self) -> float:
+        """The blend of the last command (0 before the first)."""
+        return float(self.memory[BLEND])
 
     def desired_forces(self, x: np.ndarray, blend: float = 0.0) -> tuple[float, float]:
         """Damping force demands (Fd_l*, Fd_r*) [N] before the inverter at blend ``blend`` (no memory)."""
@@ -252,6 +275,5 @@ class PreviewHybridController(Controller):
         x = np.ascontiguousarray(x)
         road = self._road(road_ahead)
         zl, zr = (_NO_ROAD, _NO_ROAD) if road is None else road
-        a_l, a_r, u1, u2, self.blend = preview_hybrid_command(x, self.c, self.kp, self.schedule, zl, zr,
-                                                              self.memory)
+        a_l, a_r, u1, u2, _ = preview_hybrid_command(x, self.c, self.kp, self.schedule, zl, zr, self.memory)
         return Command((a_l, a_r), (u1, u2))
