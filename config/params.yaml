@@ -106,19 +106,19 @@
       ph_hold_time: 1.0              # [s] the blend holds this long once the obstacle has left the horizon
       ph_release_time: 0.5           # [s] least time of the blend from 1 back to 0 after the hold
       ph_valve_lead: first_order     # command what brings the lagging valve (valve.time_constant) to the law's area | none
-      phr_passive_scale: 1.4261       # beta [-], multiple of the passive force beyond the rate knee
-      phr_passive_knee: 0.178541      # v_k [m/s] strut rate below which the passive-like term is silent
-      phr_relative_damping: -5457.95  # c_rel [N s/m] on the strut rate
-      phr_roll_relative_damping: 33175.7 # c_rr [N s/m] on (s_dot_l - s_dot_r)/2
-      phr_heave_skyhook: 71730.0      # c_h [N s/m] on z_b'
-      phr_roll_skyhook: 10107.4       # c_r [N s/m] on a theta'
+      phr_passive_scale: 0.900912     # beta [-], multiple of the passive force beyond the rate knee
+      phr_passive_knee: 0.238019      # v_k [m/s] strut rate below which the passive-like term is silent
+      phr_relative_damping: 4170.14   # c_rel [N s/m] on the strut rate
+      phr_roll_relative_damping: 48834.8 # c_rr [N s/m] on (s_dot_l - s_dot_r)/2
+      phr_heave_skyhook: 87238.1      # c_h [N s/m] on z_b'
+      phr_roll_skyhook: 9870.09       # c_r [N s/m] on a theta'
       phr_groundhook: 0.0             # c_g [N s/m] on the wheel velocity
-      phr_deflection_stiffness: 356127.0 # k_e [N/m] on the strut compression beyond the stroke knee
-      phr_stroke_knee: 0.0232338      # e_k [m] strut compression below which the stiffening is silent
-      phr_force_compression: 99884.5  # F_comp [N] bound on the total dynamic strut force (up)
-      phr_force_rebound: 105544.0     # F_reb [N] bound on the total dynamic strut force (down)
+      phr_deflection_stiffness: 1087910.0 # k_e [N/m] on the strut compression beyond the stroke knee
+      phr_stroke_knee: 0.0195947      # e_k [m] strut compression below which the stiffening is silent
+      phr_force_compression: 103705.0 # F_comp [N] bound on the total dynamic strut force (up)
+      phr_force_rebound: 116165.0     # F_reb [N] bound on the total dynamic strut force (down)
       phr_reference_mass: 12000.0     # m_ref [kg] the body mass the gains and bounds hold for
-      phr_mass_exponent: 1.0          # p [-] the gains and bounds scale with (body_mass / m_ref)^p
+      phr_mass_exponent: 0.252178     # p [-] the gains and bounds scale with (body_mass / m_ref)^p
 
 # Node parameters (plant mode/duration, controller_type, road scenario, ...) are not set here:
 # they keep their declared defaults unless given on the command line or by a launch file, so
