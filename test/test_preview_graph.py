@@ -22,6 +22,7 @@ from susp_ros.bag.reader import read_bag
 from susp_ros.bag.series import bag_columns
 from susp_ros.control import make_controller
 from susp_ros.control.preview import PreviewLqrController
+from susp_ros.control.preview_hybrid import PreviewHybridController
 from susp_ros.engine.experiment import run
 from susp_ros.engine.period import CSV_COLUMNS
 from susp_ros.model.params import default_config_path, load_params, with_overrides
@@ -259,3 +260,36 @@ def test_a_road_lowered_below_the_horizon_mid_run_is_a_lost_road_ahead_until_rai
         back = g.wait_event(lambda e: e["name"] == CONTROLLER and e["message"].startswith("road ahead back"))
         assert back["stamp_ns"] > lost["stamp_ns"] and int(back["no_preview_answers"]) > 0, back
         g.wait_sim_time(float(back["t"]) + 0.2)  # and the run goes on
+
+
+class _BlendSeen(PreviewHybridController):
+    """preview_hybrid that keeps the largest blend of its commands."""
+
+    def __init__(self, params) -> None:
+        super().__init__(params)
+        self.most = 0.0
+
+    def command(self, x, road_ahead=None):
+        cmd = super().command(x, road_ahead=road_ahead)
+        self.most = max(self.most, self.blend)
+        return cmd
+
+
+@pytest.mark.slow
+def test_lockstep_bag_of_preview_hybrid_equals_offline_through_the_bump(tmp_path):
+    """``run --controller preview_hybrid``, lock-step, same_time through the bump: the law's memory
+    (blend, hold, valve model) is carried command to command in the node as offline, so every column of
+    the bag equals the offline run to 1e-9; the blend reaches 1 on the bump, so its scheduled part ran."""
+    p = load_params()
+    duration = round(p.road.first_bump_time + 0.3, 3)
+    bag = tmp_path / "preview_hybrid_lockstep"
+    proc = run_cli("susp_ros.run", "--scenario", "same_time", "--controller", "preview_hybrid", "--bag", str(bag),
+                   "--duration", str(duration), "--domain-id", str(next_domain()), timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    cols = bag_columns(bag)
+    law = _BlendSeen(p)
+    result, _ = run(p, "same_time", law, duration_s=duration)
+    assert law.most == 1.0
+    assert len(cols["t"]) == len(result["t"]) == int(round(duration * 1000)) + 1
+    for name in CSV_COLUMNS:
+        np.testing.assert_allclose(cols[name], result[name], rtol=0, atol=1e-9, err_msg=name)

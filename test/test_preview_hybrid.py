@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-from susp_ros.control import CONTROLLERS, OFFLINE_ONLY, kernels, make_controller
+from susp_ros.control import CONTROLLERS, OFFLINE_ONLY, ROS_CONTROLLERS, kernels, make_controller
 from susp_ros.control.bounded_hybrid import BoundedHybridController
 from susp_ros.control.knee_hybrid import KneeHybridController
 from susp_ros.control.preview_hybrid import PreviewHybridController
@@ -105,8 +105,9 @@ def _bumpy_roads(n: int, count: int, seed: int = 0):
     return out
 
 
-def test_listed_with_the_other_laws_and_offline_only(params):
-    assert CONTROLLERS["preview_hybrid"] is PreviewHybridController and "preview_hybrid" in OFFLINE_ONLY
+def test_listed_with_the_other_laws_and_run_by_the_ros_graph(params):
+    assert CONTROLLERS["preview_hybrid"] is PreviewHybridController
+    assert "preview_hybrid" in ROS_CONTROLLERS and "preview_hybrid" not in OFFLINE_ONLY
     law = make_controller("preview_hybrid", params)
     assert law.road_ahead_periods == round(params.control.ph_horizon / params.control_period_s) > 0
 
