@@ -46,6 +46,14 @@
     tail 0.56 s of one topic of a 3 s run missing). So: writers send heartbeats every 50 ms
     (default profile "susp_writer"), and each SHM segment holds 4 MB with a port queue of 8192
     messages (defaults 512 kB and 512), so a lagging recorder rarely drops at all.
+  * Fewer wake-ups of each process's DDS event thread: a writer ignores a reader's NACK of a
+    sample for nackSupressionDuration after sending it, and Fast DDS restarts that timer for
+    every sample and every reliable reader in another process (ReaderProxy::add_change). At the
+    default of 0 it fires at once, so every publish woke the writer's event thread once per such
+    reader, and that thread then took the writer's lock from the publishing thread (perf, lock-step
+    plant: its dds.ev thread held a sixth of its CPU samples; with 5 ms a tenth). 5 ms is well
+    below the 50 ms heartbeat, so a sample lost in a port queue is resent at the next heartbeat
+    as before. Lock-step, separate processes: more periods/s (docs/benchmarks.md).
   * Why not ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST: with it, rmw_fastrtps_cpp 8.4.x
     (rmw_fastrtps_shared_cpp/src/participant.cpp) appends its own SHM transport and a UDPv4
     transport WITHOUT an interface allowlist to the transports of this profile.  Measured with
@@ -79,6 +87,11 @@
           <sec>0</sec>
           <nanosec>50000000</nanosec>
         </heartbeatPeriod>
+        <!-- fewer event-thread wake-ups per publish: see the header -->
+        <nackSupressionDuration>
+          <sec>0</sec>
+          <nanosec>5000000</nanosec>
+        </nackSupressionDuration>
       </times>
     </data_writer>
     <participant profile_name="susp_loopback" is_default_profile="true">
