@@ -6,6 +6,7 @@ Replaces the text between ``<!-- NAME:begin -->`` and ``<!-- NAME:end -->``:
 
 - ``results`` in README.md, from the reference ``report/metrics.json`` (the main job's offline comparison);
 - ``robustness`` in README.md, from ``report/robustness/summary.json`` (``bash scripts/robustness.sh``);
+- ``bound`` in README.md, from ``report/bound/summary.json`` (``bash scripts/bound.sh``);
 - ``model_params`` in docs/model.md, from the model's parameter rules and the shipped values;
 - ``topics``, ``params`` and ``model_groups`` in docs/ros.md, from the topic table, the nodes'
   parameter specs and the model groups each node declares;
@@ -136,6 +137,43 @@ def robustness_verdict(ctls: dict) -> list[str]:
         f"- All 16 bump targets with the ideal valve: {_names(bumps)}. Bump and road targets together: "
         f"{_names(both)}.",
     ]
+
+
+def _g(value) -> str:
+    return "-" if value is None else f"{float(value):+.2f}"
+
+
+def bound_table(summary: dict) -> str:
+    """README's bound table: per law of the bound study, the mean / worst gap closure G over the
+    cases where G is defined, and in how many solved cases the law breaks the bound's constraints;
+    above it, which cases the study holds (whole study file or not)."""
+    whole = "the whole study file" if summary["whole_study"] else (
+        f"not the whole study file: {summary['not_run']} of its {summary['cases_in_study']} cases not run")
+    wall = sum(float(r.get("wall_s", 0.0)) for r in summary["runs"])
+    workers = sorted({r.get("workers") for r in summary["runs"]} - {None})
+    lead = (
+        f"Bound study `{summary['study']}` (`report/bound/`, made by `bash scripts/bound.sh`): "
+        f"{summary['cases_stored']} cases ({whole}), {summary['solved']} solved, {summary['unsolved']} unsolved, "
+        f"{summary['errors']} failed; G defined on {summary['g_defined_cases']}; {wall / 60:.0f} min of wall time on "
+        f"{'/'.join(str(w) for w in workers) or '?'} workers of a shared 2-core machine. "
+        "G = (J_passive - J_law) / (J_passive - J_bound) on the Wk-weighted RMS body acceleration, the bound "
+        "being the best command sequence a local optimiser found with the whole road known, under passive's tire "
+        "load RMS and strut travel ([docs/bound.md](docs/bound.md)): 1 reaches the bound, 0 is passive. Worst = "
+        "the least G. A law that breaks those constraints on a case still has its G counted; the last column "
+        "says on how many cases it does."
+    )
+    lines = [
+        *textwrap.wrap(lead, 96, break_on_hyphens=False),
+        "",
+        "| law | G mean / worst | cases | breaks the constraints in |",
+        "|---|---|---|---|",
+    ]
+    for name, e in summary["laws"].items():
+        if name == "passive":
+            continue
+        lines.append(f"| `{name}` | {_g(e['mean_g'])} / {_g(e['worst_g'])} | {e['cases']} "
+                     f"| {e['breaks_constraints']}/{summary['solved']} |")
+    return "\n".join(lines)
 
 
 # Headline figures of bench/run.py: (target, test on the value); "" and None: reported, no target.
@@ -283,7 +321,7 @@ def replace_block(text: str, name: str, body: str, where: str) -> str:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--report", default=str(ROOT / "report"),
-                    help="folder of metrics.json and robustness/summary.json (default: report)")
+                    help="folder of metrics.json, robustness/summary.json and bound/summary.json (default: report)")
     ap.add_argument("--add-bench", type=Path, metavar="FILE",
                     help="first copy this benchmark JSON (bench/run.py's bench/results/latest.json) into "
                     "bench/results/ as <date>.json, to be committed")
@@ -300,6 +338,7 @@ def main() -> int:
             "robustness": lambda: robustness_table(
                 json.loads((Path(args.report) / "robustness" / "summary.json").read_text())
             ),
+            "bound": lambda: bound_table(json.loads((Path(args.report) / "bound" / "summary.json").read_text())),
         },
         "docs/model.md": {"model_params": markdown_table},
         "docs/ros.md": {"topics": readme_table, "params": node_markdown_table,

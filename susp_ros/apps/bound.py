@@ -19,6 +19,8 @@ line and exit 2 (never a passive sequence in its place); so is everything sim re
 
 ``python -m susp_ros.bound bumps ...`` is the bump feasibility bound (:mod:`susp_ros.apps.bound_bumps`):
 the least worst margin of the paper's 16 bump targets any command sequence reaches.
+``python -m susp_ros.bound study FILE --out DIR ...`` is the bound study (:mod:`susp_ros.apps.bound_study`):
+every law against the bound on every case of a study file.
 """
 
 from __future__ import annotations
@@ -26,19 +28,15 @@ from __future__ import annotations
 import json
 import os
 import sys
-import time
 
 import numpy as np
 
 from susp_ros.apps import sim
 from susp_ros.apps.cli import UserError, user_errors, warn
 from susp_ros.control import CONTROLLERS
-from susp_ros.control.replay import COMMAND_COLUMNS, ReplayController
-from susp_ros.engine.experiment import run
+from susp_ros.control.replay import COMMAND_COLUMNS
 from susp_ros.files import check_writable, write_atomic
-from susp_ros.model.layout import STATE_NAMES
-from susp_ros.studies.bound import BoundProblem, Limits
-from susp_ros.studies.bound_model import BoundModel
+from susp_ros.studies.bound import DEFAULT_STARTS, solve_case
 
 #: The starts ``--starts`` takes; ``best`` is the shipped law (other than passive and skyhook) with
 #: the least J among those that keep the constraints (the least J of all when none does).
@@ -56,7 +54,7 @@ def build_parser():
             for opt in action.option_strings:
                 ap._option_string_actions.pop(opt, None)
     ap.add_argument("--commands-out", help="write the bound's sequence here (t, area_l, area_r; .parquet or CSV)")
-    ap.add_argument("--starts", nargs="+", default=["passive", "skyhook", "best"], choices=START_CHOICES,
+    ap.add_argument("--starts", nargs="+", default=list(DEFAULT_STARTS), choices=START_CHOICES,
                     help="the laws whose runs start the optimiser (default: passive skyhook best)")
     ap.add_argument("--max-iter", type=int, default=300, help="IPOPT's iteration limit per start (default 300)")
     return ap
@@ -80,16 +78,16 @@ def _write_commands(path, times: np.ndarray, areas: np.ndarray) -> None:
         write_atomic(path, _commands_text(times, areas))
 
 
-def _j(metrics: dict) -> float:
-    return float(metrics["wk_rms_body_acceleration"])
-
-
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["bumps"]:  # the bump feasibility bound (susp_ros.apps.bound_bumps)
         from susp_ros.apps import bound_bumps
 
         return bound_bumps.main(argv[1:])
+    if argv[:1] == ["study"]:  # the bound study (susp_ros.apps.bound_study)
+        from susp_ros.apps import bound_study
+
+        return bound_study.main(argv[1:])
     args = build_parser().parse_args(argv)
     with user_errors():
         args.controller = args.commands = None
@@ -103,89 +101,22 @@ def main(argv: list[str] | None = None) -> int:
         if params.sim.control_rate < 400.0:
             raise UserError(f"sim.control_rate {params.sim.control_rate:g} Hz: bound needs >= 400 Hz "
                             "(its cost is the Wk filter at the control rate)")
-        model = BoundModel(params)  # refuses what it has no smooth model for
-        scenario = args.scenario
-        laws = {}
-        for name in CONTROLLERS:
-            laws[name] = run(params, scenario, name, duration_s=duration)
-        passive_run, passive_metrics = laws["passive"]
-        limits = Limits.of(passive_metrics)
-        j_passive = _j(passive_metrics)
-        keeps = {name: limits.kept_by(m) for name, (_, m) in laws.items()}
-        starts = []
-        for s in args.starts:
-            if s == "best":
-                pool = [n for n in CONTROLLERS if n not in ("passive", "skyhook")]
-                kept = [n for n in pool if keeps[n]] or pool
-                s = min(kept, key=lambda n: _j(laws[n][1]))
-            if s not in starts:
-                starts.append(s)
-        n_periods = len(passive_run["t"]) - 1
-        t0 = time.perf_counter()
-        x0 = np.array([passive_run[k][0] for k in STATE_NAMES])
-        problem = BoundProblem(model, n_periods, x0, limits, passive_run, max_iter=args.max_iter)
-        build_s = time.perf_counter() - t0
-        road = np.vstack([passive_run["z_lr"], passive_run["z_rr"]])
-        tried = []
-        lines = []  # what each start gave: printed at the end (a refusal stays one line)
-        candidates = []  # (J replayed, label, run, metrics, areas)
-        for name in starts:
-            sol = problem.solve(name, laws[name][0], road)
-            entry = {"start": name, "status": sol.status, "iterations": sol.iterations, "wall_s": sol.wall_s,
-                     "predicted_j": sol.predicted_j if sol.success else None}
-            if sol.success:
-                rep, rep_metrics = run(params, scenario, ReplayController(params, areas=sol.areas), duration_s=duration)
-                entry["replayed_j"] = _j(rep_metrics)
-                entry["keeps_constraints"] = limits.kept_by(rep_metrics)
-                entry["prediction_error"] = sol.predicted_j - _j(rep_metrics)
-                if entry["keeps_constraints"]:
-                    candidates.append((_j(rep_metrics), f"optimised from {name}", rep, rep_metrics, sol.areas))
-            tried.append(entry)
-            lines.append(f"start {name}: {sol.status}, {sol.iterations} iterations, {sol.wall_s:.1f} s"
-                         + (f", J predicted {sol.predicted_j:.6g}, replayed {entry['replayed_j']:.6g} m/s^2 "
-                            f"(prediction - replay {entry['prediction_error']:+.3g})"
-                            + ("" if entry["keeps_constraints"] else ", breaks the constraints when replayed")
-                            if sol.success else ""))
-            if sys.stderr.isatty():
-                print(lines[-1], file=sys.stderr, flush=True)
-        if not any(e["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level") for e in tried):
-            statuses = ", ".join(f"{e['start']}: {e['status']}" for e in tried)
-            raise UserError(f"bound {scenario}: IPOPT found no solution from any start ({statuses})")
-        if not candidates:
-            raise UserError(f"bound {scenario}: no start's solution keeps the constraints when replayed "
-                            "(tire load RMS and strut travel within passive's)")
-        for name in starts:  # a start law's own sequence is a sequence too
-            if keeps[name]:
-                r, m = laws[name]
-                candidates.append((_j(m), f"the start law {name} itself", r, m,
-                                   np.column_stack([r["cmd_area_l"], r["cmd_area_r"]])))
-        j_bound, label, result, metrics, areas = min(candidates, key=lambda c: c[0])  # (first of a tie)
-        gap = j_passive - j_bound
-        table = {}
-        for name, (_, m) in laws.items():
-            g = (j_passive - _j(m)) / gap if gap > 0 else None
-            table[name] = {"j": _j(m), "keeps_constraints": keeps[name], "gap_closure": g}
-            if keeps[name] and _j(m) < j_bound * (1.0 - 1e-9):
-                warn(f"law {name} keeps the constraints with J {_j(m):.6g} < the bound's {j_bound:.6g}: "
+        tty = sys.stderr.isatty()
+        case = solve_case(params, args.scenario, duration, starts=args.starts, max_iter=args.max_iter,
+                          on_start=(lambda line: print(line, file=sys.stderr, flush=True)) if tty else None)
+        result, metrics, areas, block = case.result, case.metrics, case.areas, case.block
+        scenario, j_bound, table = args.scenario, block["j_bound"], block["laws"]
+        for name, row in table.items():
+            if row["keeps_constraints"] and row["j"] < j_bound * (1.0 - 1e-9):
+                warn(f"law {name} keeps the constraints with J {row['j']:.6g} < the bound's {j_bound:.6g}: "
                      "the optimiser's sequence is not the best")
-        replayed = [e["replayed_j"] for e in tried if e.get("replayed_j") is not None]
         doc = sim.metrics_document(metrics, result)
         doc["run"]["controller"] = "bound"
-        doc["bound"] = {
-            "j_passive": j_passive,
-            "j_bound": j_bound,
-            "source": label,
-            "limits": {"tire_rms_ratio": limits.tire_rms_ratio, "travel_ratio": limits.travel_ratio},
-            "starts": tried,
-            "starts_spread_j": (max(replayed) - min(replayed)) if replayed else None,
-            "laws": table,
-            "problem_build_s": build_s,
-            "periods": n_periods,
-            "note": "a local optimiser: the best sequence found, not a proof of optimality",
-        }
-        if not sys.stderr.isatty():
-            print("\n".join(lines), file=sys.stderr)
-        print(f"bound {scenario}: J {j_bound:.6g} m/s^2 ({label}); passive {j_passive:.6g}", file=sys.stderr)
+        doc["bound"] = block
+        if not tty:
+            print("\n".join(case.lines), file=sys.stderr)
+        print(f"bound {scenario}: J {j_bound:.6g} m/s^2 ({block['source']}); passive {block['j_passive']:.6g}",
+              file=sys.stderr)
         for name, row in table.items():
             g = "-" if row["gap_closure"] is None else f"{row['gap_closure']:.3f}"
             print(f"  {name:15s} J {row['j']:.6g}  G {g}" + ("" if row["keeps_constraints"] else

@@ -21,22 +21,38 @@ A local optimiser: the result is the best sequence found, not a proof of optimal
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
+from susp_ros.control import CONTROLLERS
+from susp_ros.control.replay import ReplayController
+from susp_ros.engine.experiment import run
 from susp_ros.engine.period import RunResult
+from susp_ros.errors import UserError
 from susp_ros.model.layout import N_STATE, STATE_NAMES
+from susp_ros.model.params import Params
 from susp_ros.studies.bound_model import OUTPUTS, BoundModel
 
-__all__ = ["CONSTRAINT_MARGIN", "BoundProblem", "Limits", "Solution", "carried_trajectory"]
+__all__ = ["CONSTRAINT_MARGIN", "DEFAULT_STARTS", "BoundProblem", "BoundUnsolved", "CaseBound", "Limits",
+           "Solution", "carried_trajectory", "solve_case"]
 
 #: The optimiser's constraints are the limits times (1 - this): the smoothing and the solver's
 #: tolerance leave the replay a little off the prediction, and the replay must keep the limits.
 CONSTRAINT_MARGIN = 2e-3
 
 _OK_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+#: The laws whose runs start the optimiser by default; ``best`` is the shipped law other than passive
+#: and skyhook with the least J among those that keep the constraints (the least J of all when none does).
+DEFAULT_STARTS = ("passive", "skyhook", "best")
+
+
+class BoundUnsolved(UserError):
+    """A case with no bound: IPOPT solved it from no start, or every solution broke the constraints
+    when replayed (one line naming the case and the statuses)."""
 
 
 @dataclass(frozen=True)
@@ -243,3 +259,113 @@ def _wk(model: BoundModel, result: RunResult) -> np.ndarray:
     from scipy import signal
 
     return signal.sosfilt(model.sos, result["ddz_b"])
+
+
+def _j(metrics: dict) -> float:
+    return float(metrics["wk_rms_body_acceleration"])
+
+
+@dataclass
+class CaseBound:
+    """The bound of one case (:func:`solve_case`): the replayed run of the best sequence, its
+    metrics and commanded areas ((n + 1, 2) [m^2]), the ``bound`` block of the metrics JSON
+    (docs/bound.md) and one line per start."""
+
+    result: RunResult
+    metrics: dict
+    areas: np.ndarray
+    block: dict
+    lines: list[str] = field(default_factory=list)
+
+
+def solve_case(params: Params, scenario: str, duration_s: float | None = None,
+               starts: Sequence[str] = DEFAULT_STARTS, max_iter: int = 300,
+               on_start: Callable[[str], None] | None = None) -> CaseBound:
+    """The bound of one case (``python -m susp_ros.bound``'s computation, docs/bound.md).
+
+    Every law of :data:`~susp_ros.control.CONTROLLERS` runs on the case; the problem is solved from
+    each of ``starts`` (law names or ``best``); each solution is replayed through the engine and the
+    best replay that keeps passive's limits (a start law's own sequence is a candidate too) is the
+    bound. ``on_start(line)`` after each start's solve and replay.
+
+    Raises
+    ------
+    BoundUnsolved
+        IPOPT solved from no start, or no replayed solution keeps the constraints.
+    InputError, UserError
+        What the model or the engine refuse (for example ``valve.friction_model: reynolds``).
+    """
+    model = BoundModel(params)  # refuses what it has no smooth model for
+    laws = {name: run(params, scenario, name, duration_s=duration_s) for name in CONTROLLERS}
+    passive_run, passive_metrics = laws["passive"]
+    limits = Limits.of(passive_metrics)
+    j_passive = _j(passive_metrics)
+    keeps = {name: limits.kept_by(m) for name, (_, m) in laws.items()}
+    chosen: list[str] = []
+    for s in starts:
+        if s == "best":
+            pool = [n for n in CONTROLLERS if n not in ("passive", "skyhook")]
+            kept = [n for n in pool if keeps[n]] or pool
+            s = min(kept, key=lambda n: _j(laws[n][1]))
+        if s not in chosen:
+            chosen.append(s)
+    n_periods = len(passive_run["t"]) - 1
+    t0 = time.perf_counter()
+    x0 = np.array([passive_run[k][0] for k in STATE_NAMES])
+    problem = BoundProblem(model, n_periods, x0, limits, passive_run, max_iter=max_iter)
+    build_s = time.perf_counter() - t0
+    road = np.vstack([passive_run["z_lr"], passive_run["z_rr"]])
+    tried: list[dict] = []
+    lines: list[str] = []
+    candidates = []  # (J replayed, label, run, metrics, areas)
+    for name in chosen:
+        sol = problem.solve(name, laws[name][0], road)
+        entry = {"start": name, "status": sol.status, "iterations": sol.iterations, "wall_s": sol.wall_s,
+                 "predicted_j": sol.predicted_j if sol.success else None}
+        if sol.success:
+            rep, rep_metrics = run(params, scenario, ReplayController(params, areas=sol.areas), duration_s=duration_s)
+            entry["replayed_j"] = _j(rep_metrics)
+            entry["keeps_constraints"] = limits.kept_by(rep_metrics)
+            entry["prediction_error"] = sol.predicted_j - _j(rep_metrics)
+            if entry["keeps_constraints"]:
+                candidates.append((_j(rep_metrics), f"optimised from {name}", rep, rep_metrics, sol.areas))
+        tried.append(entry)
+        lines.append(f"start {name}: {sol.status}, {sol.iterations} iterations, {sol.wall_s:.1f} s"
+                     + (f", J predicted {sol.predicted_j:.6g}, replayed {entry['replayed_j']:.6g} m/s^2 "
+                        f"(prediction - replay {entry['prediction_error']:+.3g})"
+                        + ("" if entry["keeps_constraints"] else ", breaks the constraints when replayed")
+                        if sol.success else ""))
+        if on_start is not None:
+            on_start(lines[-1])
+    if not any(e["status"] in _OK_STATUSES for e in tried):
+        statuses = ", ".join(f"{e['start']}: {e['status']}" for e in tried)
+        raise BoundUnsolved(f"bound {scenario}: IPOPT found no solution from any start ({statuses})")
+    if not candidates:
+        raise BoundUnsolved(f"bound {scenario}: no start's solution keeps the constraints when replayed "
+                            "(tire load RMS and strut travel within passive's)")
+    for name in chosen:  # a start law's own sequence is a sequence too
+        if keeps[name]:
+            r, m = laws[name]
+            candidates.append((_j(m), f"the start law {name} itself", r, m,
+                               np.column_stack([r["cmd_area_l"], r["cmd_area_r"]])))
+    j_bound, label, result, metrics, areas = min(candidates, key=lambda c: c[0])  # (first of a tie)
+    gap = j_passive - j_bound
+    table = {}
+    for name, (_, m) in laws.items():
+        g = (j_passive - _j(m)) / gap if gap > 0 else None
+        table[name] = {"j": _j(m), "keeps_constraints": keeps[name], "gap_closure": g,
+                       "tire_rms_ratio": Limits.of(m).tire_rms_ratio, "travel_ratio": Limits.of(m).travel_ratio}
+    replayed = [e["replayed_j"] for e in tried if e.get("replayed_j") is not None]
+    block = {
+        "j_passive": j_passive,
+        "j_bound": j_bound,
+        "source": label,
+        "limits": {"tire_rms_ratio": limits.tire_rms_ratio, "travel_ratio": limits.travel_ratio},
+        "starts": tried,
+        "starts_spread_j": (max(replayed) - min(replayed)) if replayed else None,
+        "laws": table,
+        "problem_build_s": build_s,
+        "periods": n_periods,
+        "note": "a local optimiser: the best sequence found, not a proof of optimality",
+    }
+    return CaseBound(result=result, metrics=metrics, areas=areas, block=block, lines=lines)

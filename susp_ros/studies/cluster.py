@@ -13,6 +13,8 @@ import importlib
 import logging
 import os
 import time
+from collections.abc import Callable, Sequence
+from typing import Any
 
 from susp_ros.engine import study
 from susp_ros.errors import UserError
@@ -21,15 +23,15 @@ from susp_ros.errors import UserError
 TASK_MODULE = study.run_batch.__module__
 
 
-def connect(address: str, timeout_s: float = 20.0):
+def connect(address: str, timeout_s: float = 20.0, module: str = TASK_MODULE):
     """A ``distributed.Client`` of the scheduler at ``address`` whose scheduler and workers can run
-    the sweep's tasks.
+    the tasks of ``module`` (default the sweep's).
 
     Raises
     ------
     UserError
         The scheduler cannot be reached, or it or one of its workers cannot import
-        :data:`TASK_MODULE` (one line, see :func:`cluster_problem`).
+        ``module`` (one line, see :func:`cluster_problem`).
     """
     from distributed import Client
 
@@ -38,7 +40,7 @@ def connect(address: str, timeout_s: float = 20.0):
     except OSError as exc:
         raise UserError(f"--scheduler {address}: cannot connect ({exc})") from None
     try:
-        problem = cluster_problem(client)
+        problem = cluster_problem(client, module)
     except BaseException:
         client.close()
         raise
@@ -48,22 +50,23 @@ def connect(address: str, timeout_s: float = 20.0):
     return client
 
 
-def cluster_problem(client) -> str | None:
-    """What keeps ``client``'s cluster from running the sweep's tasks, in one line, or None.
+def cluster_problem(client, module: str = TASK_MODULE) -> str | None:
+    """What keeps ``client``'s cluster from running the tasks of ``module`` (default the sweep's),
+    in one line, or None.
 
-    The scheduler and every worker connected now import :data:`TASK_MODULE` (with it this
-    package and its requirements); the first import error of each side is named.
+    The scheduler and every worker connected now import ``module`` (with it this package and its
+    requirements); the first import error of each side is named.
     """
     problems = []
     try:
-        client.run_on_scheduler(importlib.import_module, TASK_MODULE)
+        client.run_on_scheduler(importlib.import_module, module)
     except Exception as exc:  # the scheduler's ImportError, raised again here
-        problems.append(f"the scheduler cannot import {TASK_MODULE} ({_reason(exc)})")
-    results = client.run(importlib.import_module, TASK_MODULE, on_error="return")
+        problems.append(f"the scheduler cannot import {module} ({_reason(exc)})")
+    results = client.run(importlib.import_module, module, on_error="return")
     failed = {worker: r for worker, r in results.items() if isinstance(r, BaseException)}
     if failed:
         first = _reason(next(iter(failed.values())))
-        problems.append(f"{len(failed)} of {len(results)} workers cannot import {TASK_MODULE} "
+        problems.append(f"{len(failed)} of {len(results)} workers cannot import {module} "
                         f"({', '.join(sorted(failed))}: {first})")
     if not problems:
         return None
@@ -117,3 +120,41 @@ def map_runs(client, params, specs: list[dict], duration_s: float | None, batch:
         client.cancel(futures)
         raise
     return [row for rows in results for row in rows]
+
+
+def map_calls(client, fn, calls: Sequence[tuple], on_result: Callable[[int, Any], None],
+              time_limit_s: float | None = None, on_error: Callable[[int, BaseException], None] | None = None) -> int:
+    """``fn(*call)`` for each of ``calls`` as one task each on ``client``'s cluster, submitted in
+    order (the scheduler starts them in that order); ``on_result(index, result)`` as each finishes;
+    a task that raised (or whose workers died, ``KilledWorker``) goes to ``on_error(index, exception)``
+    (raised here when there is none).
+
+    After ``time_limit_s`` what has not finished is cancelled (a running task's worker keeps
+    computing it until the cluster closes) and the count of finished calls is returned. Ctrl-C
+    (KeyboardInterrupt) cancels what is left before it propagates.
+    """
+    from distributed import as_completed
+
+    futures = [client.submit(fn, *call, pure=False, key=f"susp-call-{i}-{os.getpid()}-{time.monotonic_ns()}")
+               for i, call in enumerate(calls)]
+    index = {f.key: i for i, f in enumerate(futures)}
+    done = 0
+    deadline = None if time_limit_s is None else time.monotonic() + time_limit_s
+    try:
+        pending = as_completed(futures, timeout=None if deadline is None else max(0.0, deadline - time.monotonic()))
+        for fut in pending:
+            try:
+                result = fut.result()
+            except Exception as exc:
+                if on_error is None:
+                    raise
+                on_error(index[fut.key], exc)
+            else:
+                on_result(index[fut.key], result)
+            done += 1
+    except TimeoutError:
+        client.cancel([f for f in futures if not f.done()])
+    except BaseException:
+        client.cancel(futures)
+        raise
+    return done

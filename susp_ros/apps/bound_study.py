@@ -1,0 +1,142 @@
+"""The bound study: ``python -m susp_ros.bound study FILE --out DIR [--workers N | --scheduler ADDR] [...]``.
+
+Every case of the study file (``config/studies/bound.yaml``; :mod:`susp_ros.studies.bound_study`)
+is one task on a Dask cluster (a local one on 127.0.0.1 with ``--workers`` processes, or
+``--scheduler``): the bound of the case from its starts, replayed through the engine, and every
+shipped law's J and gap closure G on it. Each case's record is stored in ``DIR/cases/`` as it
+finishes; run again on the same folder, the study computes only the cases not stored (a folder
+holding another study, or another config, is refused). Then ``DIR/summary.json``,
+``DIR/report.md`` and ``DIR/g_vs_speed.png`` are written from every stored record, counting the
+cases solved, unsolved (IPOPT from no start), failed and not run.
+
+``--cases N`` runs only the first N cases of the file; ``--time-limit S`` stops after S seconds
+(what has not finished is not run; the report is written all the same); ``--report-only`` runs
+nothing and writes the report of what is stored; ``--retry-failed`` computes the stored cases
+whose status is not ``solved`` again.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+from susp_ros.apps.cli import user_errors
+from susp_ros.errors import InputError, UserError
+from susp_ros.model.params import default_config_path, load_params
+from susp_ros.studies import bound_study as bs
+from susp_ros.studies.cluster import connect, local_cluster, map_calls
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m susp_ros.bound study", description=__doc__.splitlines()[0])
+    ap.add_argument("study", help="the bound study file (e.g. config/studies/bound.yaml)")
+    ap.add_argument("--out", required=True, help="the study folder: cases/, summary.json, report.md, g_vs_speed.png")
+    ap.add_argument("--config", help="the params file (default config/params.yaml)")
+    ap.add_argument("--workers", type=int, help="local Dask worker processes on 127.0.0.1 (default 2)")
+    ap.add_argument("--scheduler", help="an existing Dask scheduler (tcp://HOST:PORT) instead of a local cluster")
+    ap.add_argument("--cases", type=int, help="run only the first N cases of the study file")
+    ap.add_argument("--time-limit", type=float, help="stop after this many seconds; the report covers what finished")
+    ap.add_argument("--report-only", action="store_true", help="run nothing: the report of the stored cases")
+    ap.add_argument("--retry-failed", action="store_true", help="compute the stored unsolved and failed cases again")
+    return ap
+
+
+def _config(args) -> tuple[str, str]:
+    name = args.config or "config/params.yaml"
+    path = Path(args.config) if args.config else default_config_path()
+    try:
+        return name, path.read_text()
+    except OSError as exc:
+        raise InputError(f"--config {name}: cannot be read ({exc.strerror or type(exc).__name__})") from None
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    with user_errors():
+        if args.workers is not None and not 1 <= args.workers <= 64:
+            raise InputError(f"--workers {args.workers}: must be in [1, 64]")
+        if args.workers is not None and args.scheduler:
+            raise InputError("--workers and --scheduler: give one (a local cluster, or an existing one)")
+        if args.scheduler is not None and not str(args.scheduler).startswith(("tcp://", "tls://")):
+            raise InputError(f"--scheduler {args.scheduler!r}: must be an address such as tcp://127.0.0.1:8786")
+        if args.cases is not None and args.cases < 1:
+            raise InputError(f"--cases {args.cases}: must be >= 1")
+        if args.time_limit is not None and not args.time_limit > 0:
+            raise InputError(f"--time-limit {args.time_limit:g}: must be > 0 s")
+        params = load_params(args.config)
+        config_name, config_text = _config(args)
+        study = bs.load_bound_study(args.study, params)
+        out = Path(args.out)
+        if out.exists() and not out.is_dir():
+            raise UserError(f"--out {out}: exists and is not a folder")
+        store = bs.CaseStore(out)
+        store.open(study, config_text, config_name)
+        selected = study.cases[: args.cases] if args.cases else study.cases
+        stored = store.records()
+        todo = [c for c in selected if bs.case_id(c) not in stored
+                or args.retry_failed and stored[bs.case_id(c)]["status"] != "solved"]
+        if args.report_only:
+            todo = []
+        sys.stderr.write(f"[bound study] {study.path}: {len(study.cases)} cases, {len(selected)} selected, "
+                         f"{len(selected) - len(todo)} stored, {len(todo)} to run\n")
+        if todo:
+            _run(args, params, study, store, todo)
+        summary = bs.write_report(study, store, selected=len(selected))
+        print(f"[bound study] wrote {out / 'report.md'}: {summary['cases_stored']}/{summary['cases_in_study']} cases "
+              f"({summary['solved']} solved, {summary['unsolved']} unsolved, {summary['errors']} failed, "
+              f"{summary['not_run']} not run)")
+    return 0
+
+
+def _run(args, params, study: bs.BoundStudy, store: bs.CaseStore, todo: list[dict]) -> None:
+    import dask
+    from distributed import Client
+
+    started, started_utc = time.monotonic(), time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+    finished = []
+    # a case holds its worker in CasADi and IPOPT for minutes: no heartbeat deadline for the workers
+    with dask.config.set({"distributed.scheduler.worker-ttl": None}):
+        cluster = None
+        if args.scheduler:
+            client = connect(args.scheduler, module=bs.run_case.__module__)
+        else:
+            cluster = local_cluster(args.workers or 2)
+            client = Client(cluster)
+        try:
+            n_workers = max(1, len(client.scheduler_info()["workers"]))
+            sys.stderr.write(f"[bound study] {len(todo)} cases on {n_workers} workers "
+                             f"({args.scheduler or 'local cluster on 127.0.0.1'})\n")
+
+            def done(i: int, record: dict) -> None:
+                store.write(record)
+                finished.append(record["case"])
+                b = record.get("bound") or {}
+                what = (f"J_passive {b['j_passive']:.4g}, J_bound {b['j_bound']:.4g}" if record["status"] == "solved"
+                        else record["reason"])
+                sys.stderr.write(f"[bound study] {len(finished)}/{len(todo)} {record['case']}: {record['status']} "
+                                 f"({what}) in {record['wall_s'] or 0:.0f} s, "
+                                 f"{time.monotonic() - started:.0f} s in all\n")
+                sys.stderr.flush()
+
+            def failed(i: int, exc: BaseException) -> None:  # the task itself died (its worker lost)
+                case = todo[i]
+                done(i, {"case": bs.case_id(case), "inputs": dict(case), "status": "error", "bound": None,
+                         "reason": f"{type(exc).__name__}: {' '.join(str(exc).split())}"[:500], "wall_s": None})
+
+            try:
+                map_calls(client, bs.run_case, [(params, c, study.starts, study.max_iter) for c in todo], done,
+                          time_limit_s=args.time_limit, on_error=failed)
+            finally:
+                store.add_run({"started_utc": started_utc, "wall_s": time.monotonic() - started,
+                               "workers": n_workers, "cases_run": len(finished),
+                               "cases_asked": len(todo), "pid": os.getpid(),
+                               "time_limit_s": args.time_limit})
+            if len(finished) < len(todo):
+                sys.stderr.write(f"[bound study] time limit: {len(todo) - len(finished)} cases not run\n")
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()

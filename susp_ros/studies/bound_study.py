@@ -1,0 +1,486 @@
+"""The bound study: every law of :data:`~susp_ros.control.CONTROLLERS` against the bound, case by case.
+
+A bound study file (``config/studies/bound.yaml``) names ``grids`` in the robustness study's
+format (:func:`susp_ros.engine.study.study_specs`: ``roads`` classes x seeds and/or ``scenarios``,
+and ``set`` values; grids one after the other), but no controllers: every case is solved by
+:func:`susp_ros.studies.bound.solve_case`, which runs every shipped law on it. Optional keys:
+``starts`` (default passive, skyhook, best) and ``max_iter`` (IPOPT's limit per start, default 300).
+
+A case's result is a record (:func:`run_case`, one Dask task), stored as one JSON file per case
+in ``DIR/cases/`` as it comes in (:class:`CaseStore`): a study run again on the same folder
+computes only the cases not stored. A case IPOPT cannot solve (:class:`~susp_ros.studies.bound.BoundUnsolved`)
+is a record with status ``unsolved`` and the reason; any other failure is status ``error``: never a
+lost case. :func:`summarize` makes ``summary.json`` from the records (counting what was solved,
+unsolved, failed and not run), :func:`markdown` ``report.md``, :func:`plot_g_vs_speed` the plot.
+
+The gap closure of a law on a case is G = (J_passive - J_law) / (J_passive - J_bound); it is left
+undefined (None) when the bound improves on passive by less than :data:`GAP_MIN_REL` of J_passive,
+where G would be the ratio of two small, noisy differences.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import re
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from susp_ros.control import CONTROLLERS
+from susp_ros.engine.study import INPUT_COLUMNS, study_specs
+from susp_ros.errors import InputError, UserError
+from susp_ros.files import write_atomic
+from susp_ros.model.params import Params, YamlValueLoader, with_overrides
+from susp_ros.studies.bound import DEFAULT_STARTS, BoundUnsolved, solve_case
+
+__all__ = ["GAP_MIN_REL", "BoundStudy", "CaseStore", "case_id", "load_bound_study", "markdown", "plot_g_vs_speed",
+           "run_case", "summarize", "write_report"]
+
+#: G is undefined on a case whose bound improves on passive by less than this fraction of J_passive.
+GAP_MIN_REL = 1e-3
+STUDY_KEYS = ("grids", "starts", "max_iter")
+#: What a case record holds from the bound block (the rest of the block stays out of the summary).
+SPEED, MASS, TAU = "road.speed", "vehicle.body_mass", "valve.time_constant"
+
+
+@dataclass(frozen=True)
+class BoundStudy:
+    """A bound study file, expanded: its cases (params overrides with the scenario), their input
+    columns, the starts and IPOPT's iteration limit."""
+
+    path: str
+    cases: list[dict]
+    inputs: list[str]
+    starts: tuple[str, ...]
+    max_iter: int
+
+
+def load_bound_study(path: str | Path, params: Params) -> BoundStudy:
+    """The study file ``path``; InputError (one line naming the file and the key) for what the
+    sweep would refuse, a key of its own out of range, or a case the bound refuses (its control
+    rate below 400 Hz, ``valve.friction_model: reynolds``)."""
+    path = Path(path)
+    try:
+        data = yaml.load(path.read_text(), Loader=YamlValueLoader)
+    except OSError as exc:
+        raise InputError(f"{path}: cannot be read ({exc.strerror or type(exc).__name__})") from None
+    except yaml.YAMLError as exc:
+        raise InputError(f"{path}: not YAML ({' '.join(str(exc).split())[:160]})") from None
+    if not isinstance(data, Mapping):
+        raise InputError(f"{path}: must be a mapping with the key grids (and optionally starts, max_iter)")
+    extra = [str(k) for k in data if k not in STUDY_KEYS]
+    if extra:
+        raise InputError(f"{path}: {extra[0]}: unknown key (allowed: {', '.join(STUDY_KEYS)}; the laws are "
+                         "every shipped law)")
+    if "grids" not in data:
+        raise InputError(f"{path}: grids: missing")
+    try:
+        specs, inputs = study_specs({"controllers": ["passive"], "grids": data["grids"]}, params)
+    except InputError as exc:
+        raise InputError(f"{path}: {exc}") from None
+    starts = data.get("starts", list(DEFAULT_STARTS))
+    allowed = ("best", *CONTROLLERS)
+    if (not isinstance(starts, list) or not starts
+            or any(not isinstance(s, str) or s not in allowed for s in starts)):
+        raise InputError(f"{path}: starts: must be a non-empty list of {', '.join(allowed)}")
+    max_iter = data.get("max_iter", 300)
+    if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
+        raise InputError(f"{path}: max_iter: must be an integer >= 1 (got {max_iter!r})")
+    cases = []
+    for spec in specs:
+        case = {k: v for k, v in spec.items() if k != "controller"}
+        p = _case_params(params, case)
+        if p.sim.control_rate < 400.0:
+            raise InputError(f"{path}: case {case_id(case)}: sim.control_rate {p.sim.control_rate:g} Hz: "
+                             "the bound needs >= 400 Hz")
+        if p.valve.friction_model == "reynolds":
+            raise InputError(f"{path}: case {case_id(case)}: valve.friction_model reynolds has no smooth model "
+                             "in the bound")
+        cases.append(case)
+    ids = [case_id(c) for c in cases]
+    if len(set(ids)) < len(ids):
+        dup = next(i for i in ids if ids.count(i) > 1)
+        raise InputError(f"{path}: the case {dup} comes twice")
+    return BoundStudy(path=str(path), cases=cases, inputs=[k for k in inputs if k != "controller"],
+                      starts=tuple(starts), max_iter=int(max_iter))
+
+
+def _case_params(params: Params, case: Mapping[str, Any]) -> Params:
+    overrides = {k: v for k, v in case.items() if k not in INPUT_COLUMNS}
+    return with_overrides(params, overrides) if overrides else params
+
+
+def case_id(case: Mapping[str, Any]) -> str:
+    """A file name for a case, made of its inputs (the same case gives the same name)."""
+    parts = [str(case["scenario"])] + [f"{k}={v if isinstance(v, str) else repr(v)}" for k, v in case.items()
+                                       if k != "scenario"]
+    return re.sub(r"[^A-Za-z0-9._=+-]", "-", "__".join(parts))
+
+
+def run_case(params: Params, case: Mapping[str, Any], starts: Sequence[str], max_iter: int) -> dict:
+    """One case's record (one Dask task): its inputs, status (``solved``, ``unsolved``: IPOPT from
+    no start, or no solution keeping the constraints; ``error``: anything else, with its reason),
+    the bound block of :func:`~susp_ros.studies.bound.solve_case` and the wall time."""
+    import os
+
+    record: dict[str, Any] = {"case": case_id(case), "inputs": dict(case), "status": None, "reason": None,
+                              "bound": None, "pid": os.getpid(),
+                              "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    t0 = time.perf_counter()
+    try:
+        result = solve_case(_case_params(params, case), str(case["scenario"]), None, starts=starts,
+                            max_iter=max_iter)
+        record["status"] = "solved"
+        record["bound"] = result.block
+        m = result.metrics
+        record["replay"] = {"wk_rms_body_acceleration": float(m["wk_rms_body_acceleration"]),
+                            "dynamic_tire_load_rms_ratio_max": float(m["dynamic_tire_load_rms_ratio"]["max"]),
+                            "peak_strut_travel_ratio": float(m["peak_strut_travel_ratio"])}
+    except BoundUnsolved as exc:
+        record["status"], record["reason"] = "unsolved", " ".join(str(exc).split())
+    except Exception as exc:  # a failed case is a record, never a lost one
+        record["status"] = "error"
+        record["reason"] = f"{type(exc).__name__}: {' '.join(str(exc).split())}"[:500]
+    record["wall_s"] = time.perf_counter() - t0
+    return record
+
+
+class CaseStore:
+    """The per-case records of a study folder: ``DIR/cases/<case id>.json``, and ``DIR/study.json``
+    (the cases, starts, iteration limit and the config's digest: a folder holds one study)."""
+
+    def __init__(self, out: Path) -> None:
+        self.out = Path(out)
+        self.cases_dir = self.out / "cases"
+        self.manifest = self.out / "study.json"
+
+    @staticmethod
+    def identity(study: BoundStudy, config_text: str) -> dict:
+        """What must be equal for stored records to belong to ``study``."""
+        return {"cases": [case_id(c) for c in study.cases], "starts": list(study.starts), "max_iter": study.max_iter,
+                "config_sha256": hashlib.sha256(config_text.encode()).hexdigest()}
+
+    def open(self, study: BoundStudy, config_text: str, config_name: str) -> dict:
+        """Create the folder, or check that it holds this study; the manifest's content."""
+        ident = self.identity(study, config_text)
+        if self.out.exists() and not self.manifest.exists():
+            if any(self.out.iterdir()):
+                raise UserError(f"--out {self.out}: exists and is not a bound study folder (no study.json); "
+                                "nothing is overwritten")
+        if self.manifest.exists():
+            try:
+                old = json.loads(self.manifest.read_text())
+            except (OSError, ValueError) as exc:
+                raise UserError(f"--out {self.out}: study.json unreadable ({exc})") from None
+            for key, value in ident.items():
+                if old.get(key) != value:
+                    raise UserError(f"--out {self.out}: holds another study ({key} differs from {study.path} and "
+                                    f"the config); a new --out, or remove the folder")
+            return old
+        self.cases_dir.mkdir(parents=True, exist_ok=True)
+        doc = {"study": study.path, "config": config_name, **ident, "inputs": study.inputs,
+               "case_inputs": study.cases, "runs": []}
+        write_atomic(self.manifest, json.dumps(doc, indent=1) + "\n")
+        return doc
+
+    def add_run(self, entry: dict) -> None:
+        """Append one invocation's timing to the manifest."""
+        doc = json.loads(self.manifest.read_text())
+        doc.setdefault("runs", []).append(entry)
+        write_atomic(self.manifest, json.dumps(doc, indent=1) + "\n")
+
+    def runs(self) -> list[dict]:
+        return json.loads(self.manifest.read_text()).get("runs", []) if self.manifest.exists() else []
+
+    def write(self, record: dict) -> None:
+        write_atomic(self.cases_dir / f"{record['case']}.json", json.dumps(_json_safe(record), indent=1) + "\n")
+
+    def records(self) -> dict[str, dict]:
+        """Every stored record by case id."""
+        out = {}
+        if self.cases_dir.is_dir():
+            for p in sorted(self.cases_dir.glob("*.json")):
+                rec = json.loads(p.read_text())
+                out[rec["case"]] = rec
+        return out
+
+
+def _json_safe(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    return value
+
+
+def gap_closure(j_passive: float, j_bound: float, j_law: float) -> float | None:
+    """G of a law on a case, None when the bound's gain is below :data:`GAP_MIN_REL` of J_passive."""
+    gap = j_passive - j_bound
+    if not gap > GAP_MIN_REL * j_passive:
+        return None
+    return (j_passive - j_law) / gap
+
+
+def _case_row(rec: Mapping) -> dict:
+    """A case of the summary: inputs, status and, when solved, J_passive, J_bound, the starts and
+    every law's J, G and whether it keeps the constraints."""
+    inputs = rec["inputs"]
+    scenario = str(inputs["scenario"])
+    parts = scenario.split(":")
+    row: dict[str, Any] = {
+        "case": rec["case"], "scenario": scenario,
+        "road_class": parts[1] if parts[0] == "iso8608" and len(parts) > 1 else None,
+        "speed": inputs.get(SPEED), "mass": inputs.get(MASS), "tau": inputs.get(TAU),
+        "inputs": inputs, "status": rec["status"], "reason": rec.get("reason"), "wall_s": rec.get("wall_s"),
+    }
+    b = rec.get("bound")
+    if rec["status"] != "solved" or not b:
+        return row
+    jp, jb = float(b["j_passive"]), float(b["j_bound"])
+    row.update({
+        "j_passive": jp, "j_bound": jb, "gap_rel": (jp - jb) / jp if jp > 0 else None,
+        "g_defined": gap_closure(jp, jb, jp) is not None, "source": b.get("source"),
+        "periods": b.get("periods"), "problem_build_s": b.get("problem_build_s"),
+        "starts": [{"start": s["start"], "status": s["status"], "iterations": s["iterations"],
+                    "wall_s": s["wall_s"], "replayed_j": s.get("replayed_j"),
+                    "prediction_error": s.get("prediction_error"),
+                    "keeps_constraints": s.get("keeps_constraints")} for s in b["starts"]],
+        "starts_spread_j": b.get("starts_spread_j"),
+        "laws": {name: {"j": float(law["j"]), "keeps_constraints": bool(law["keeps_constraints"]),
+                        "g": gap_closure(jp, jb, float(law["j"]))}
+                 for name, law in b["laws"].items()},
+    })
+    return row
+
+
+def _mean(values: Sequence[float]) -> float | None:
+    return sum(values) / len(values) if values else None
+
+
+def summarize(study: BoundStudy, records: Mapping[str, Mapping], runs: Sequence[Mapping] = (),
+              selected: int | None = None) -> dict:
+    """The content of ``summary.json``: the counts (cases of the study file, stored, solved,
+    unsolved, failed, not run), per law the mean and worst (least) G over the solved cases where G
+    is defined (all of them; and those where the law keeps the constraints), the cases where it
+    breaks them, and any case where a law keeps them with a J below the bound's (the bound is then
+    not the best); and every case's row."""
+    ids = [case_id(c) for c in study.cases]
+    rows = [_case_row(records[i]) for i in ids if i in records]
+    solved = [r for r in rows if r["status"] == "solved"]
+    defined = [r for r in solved if r["g_defined"]]
+    laws = list(dict.fromkeys([*CONTROLLERS, *(n for r in solved for n in r["laws"])]))
+    per_law: dict[str, dict] = {}
+    for name in laws:
+        have = [r for r in defined if name in r["laws"]]
+        gs = [r["laws"][name]["g"] for r in have]
+        kept = [r["laws"][name]["g"] for r in have if r["laws"][name]["keeps_constraints"]]
+        per_law[name] = {
+            "cases": len(gs), "mean_g": _mean(gs), "worst_g": min(gs) if gs else None,
+            "best_g": max(gs) if gs else None,
+            "breaks_constraints": sum(not r["laws"][name]["keeps_constraints"] for r in solved if name in r["laws"]),
+            "cases_keeping": len(kept), "mean_g_keeping": _mean(kept), "worst_g_keeping": min(kept) if kept else None,
+            "below_bound_keeping": [r["case"] for r in solved if name in r["laws"]
+                                    and r["laws"][name]["keeps_constraints"]
+                                    and r["laws"][name]["j"] < r["j_bound"] * (1.0 - 1e-9)],
+        }
+    spreads = [r["starts_spread_j"] for r in solved if r["starts_spread_j"] is not None]
+    walls = [float(r["wall_s"]) for r in rows if r.get("wall_s") is not None]
+    return {
+        "study": study.path,
+        "starts": list(study.starts),
+        "max_iter": study.max_iter,
+        "cases_in_study": len(ids),
+        "cases_selected": len(ids) if selected is None else min(selected, len(ids)),
+        "cases_stored": len(rows),
+        "solved": len(solved),
+        "unsolved": sum(r["status"] == "unsolved" for r in rows),
+        "errors": sum(r["status"] == "error" for r in rows),
+        "not_run": len(ids) - len(rows),
+        "whole_study": len(rows) == len(ids),
+        "g_defined_cases": len(defined),
+        "g_undefined_cases": [r["case"] for r in solved if not r["g_defined"]],
+        "gap_min_rel": GAP_MIN_REL,
+        "g_rule": "G = (J_passive - J_law) / (J_passive - J_bound); undefined when J_passive - J_bound < "
+                  f"{GAP_MIN_REL:g} J_passive; worst = the least G",
+        "starts_spread_j": {"max": max(spreads) if spreads else None, "mean": _mean(spreads)},
+        "case_wall_s": {"sum": sum(walls), "mean": _mean(walls), "max": max(walls) if walls else None},
+        "runs": list(runs),
+        "laws": per_law,
+        "cases": rows,
+    }
+
+
+def _g(value) -> str:
+    return "-" if value is None else f"{value:+.3f}"
+
+
+def _case_label(r: Mapping) -> str:
+    bits = [r["scenario"]]
+    if r["speed"] is not None:
+        bits.append(f"{float(r['speed']):g} m/s")
+    if r["mass"] is not None:
+        bits.append(f"{float(r['mass']) / 1000:g} t")
+    if r["tau"] is not None:
+        bits.append(f"tau {1000 * float(r['tau']):g} ms")
+    dur = r["inputs"].get("road.duration")
+    if dur is not None:
+        bits.append(f"{float(dur):g} s")
+    return ", ".join(bits)
+
+
+def markdown(summary: Mapping, png: str | None) -> str:
+    """``report.md`` from :func:`summarize`'s content."""
+    s = summary
+    laws = s["laws"]
+    runs = s["runs"]
+    label = {r["case"]: _case_label(r) for r in s["cases"]}
+    wall = sum(float(r.get("wall_s", 0.0)) for r in runs)
+    lines = [
+        "# The bound study: every law against the best command sequence found",
+        "",
+        f"Study `{s['study']}`: **{s['cases_stored']} of its {s['cases_in_study']} cases** "
+        + ("(the whole study file)" if s["whole_study"] else "(**not the whole study file**: "
+           f"{s['not_run']} cases not run)")
+        + f"; {s['solved']} solved, {s['unsolved']} that IPOPT could not solve, {s['errors']} failed. "
+        f"Starts {', '.join(s['starts'])}; IPOPT at most {s['max_iter']} iterations per start.",
+        "",
+        f"{s['g_rule']}. G = 1: the law reaches the bound; 0: passive; < 0: worse than passive. "
+        "The bound is a local optimiser's best sequence (replayed through the engine), not a proof of optimality; "
+        "the constraints are passive's dynamic tire load RMS (either tire) and peak strut travel on the same case. "
+        "A law marked `*` breaks them on that case: its G is shown but it buys comfort the bound may not.",
+        "",
+        f"Wall time: {wall:.0f} s over {len(runs)} invocation(s) "
+        + ", ".join(f"{r.get('cases_run', 0)} cases on {r.get('workers', '?')} workers in "
+                    f"{float(r.get('wall_s', 0)):.0f} s (from {r.get('started_utc', '?')})" for r in runs)
+        + f"; per case {s['case_wall_s']['mean'] or 0:.0f} s on average, {s['case_wall_s']['max'] or 0:.0f} s at most "
+        "(one worker, one thread; the machine is shared with other sessions, so these are not clean timings).",
+        "",
+        "## Per law, over the cases where G is defined",
+        "",
+        f"{s['g_defined_cases']} of the {s['solved']} solved cases have G defined"
+        + (f" (undefined, the bound within {100 * s['gap_min_rel']:g} % of J_passive, on "
+           f"{'; '.join(label[c] for c in s['g_undefined_cases'])})" if s["g_undefined_cases"] else "") + ".",
+        "",
+        "| law | cases | mean G | worst G | best G | breaks the constraints in | mean / worst G where it keeps them |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, e in laws.items():
+        lines.append(f"| `{name}` | {e['cases']} | {_g(e['mean_g'])} | {_g(e['worst_g'])} | {_g(e['best_g'])} "
+                     f"| {e['breaks_constraints']}/{s['solved']} | {_g(e['mean_g_keeping'])} / "
+                     f"{_g(e['worst_g_keeping'])} ({e['cases_keeping']} cases) |")
+    wrong = {n: e["below_bound_keeping"] for n, e in laws.items() if e["below_bound_keeping"]}
+    lines += ["", ("**The bound is not the best on some cases**: a law keeps the constraints with a lower J: "
+                   + "; ".join(f"`{n}` on {'; '.join(label[x] for x in c)}" for n, c in wrong.items())) if wrong else
+              "No law keeps the constraints with a J below the bound's on any solved case.", ""]
+    sp = s["starts_spread_j"]
+    if sp["max"] is not None:
+        lines += [f"Spread of the starts' replayed J (max - min over the starts that IPOPT solved) per case: "
+                  f"mean {sp['mean']:.3g}, largest {sp['max']:.3g} m/s^2.", ""]
+    if png:
+        lines += ["## G against speed", "", f"![G against speed per ISO 8608 class]({png})", ""]
+    lines += ["## Per case", "",
+              "J in m/s^2 (Wk-weighted RMS body acceleration); each law's cell is J / G, `*` when it breaks the "
+              "constraints; spread = max - min of the starts' replayed J.", ""]
+    names = list(laws)
+    lines += ["| case | status | J_passive | J_bound | spread | " + " | ".join(f"`{n}`" for n in names) + " |",
+              "|---|---|---|---|---|" + "---|" * len(names)]
+    for r in s["cases"]:
+        if r["status"] != "solved":
+            lines.append(f"| {_case_label(r)} | **{r['status']}**: {r['reason']} | | | |" + " |" * len(names))
+            continue
+        cells = []
+        for n in names:
+            law = r["laws"].get(n)
+            cells.append("-" if law is None else
+                         f"{law['j']:.4g} / {_g(law['g'])}{'' if law['keeps_constraints'] else ' *'}")
+        spread = "-" if r["starts_spread_j"] is None else f"{r['starts_spread_j']:.2g}"
+        lines.append(f"| {_case_label(r)} | solved | {r['j_passive']:.4g} | {r['j_bound']:.4g} | {spread} | "
+                     + " | ".join(cells) + " |")
+    lines += ["", "## Starts and timings per case", "",
+              "| case | periods | build [s] | starts: status, iterations, wall [s], replayed J | case wall [s] |",
+              "|---|---|---|---|---|"]
+    for r in s["cases"]:
+        if r["status"] != "solved":
+            lines.append(f"| {_case_label(r)} | | | {r['status']} | {r['wall_s'] or 0:.0f} |")
+            continue
+        st = "; ".join(f"{x['start']}: {x['status']}, {x['iterations']}, {x['wall_s']:.0f}, "
+                       + ("-" if x["replayed_j"] is None else f"{x['replayed_j']:.5g}") for x in r["starts"])
+        lines.append(f"| {_case_label(r)} | {r['periods']} | {r['problem_build_s']:.0f} | {st} | {r['wall_s']:.0f} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_g_vs_speed(summary: Mapping, path: Path) -> bool:
+    """G against speed, a column per ISO 8608 class and a row per valve time constant, a line per law
+    (mean over the cases at that speed: loads, seeds); hollow markers where the law breaks the
+    constraints on some of them. False (no file) when no solved road case has G defined."""
+    rows = [r for r in summary["cases"] if r["status"] == "solved" and r["g_defined"] and r["road_class"]
+            and r["speed"] is not None]
+    if not rows:
+        return False
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    classes = sorted({r["road_class"] for r in rows})
+    taus = sorted({r["tau"] for r in rows}, key=lambda t: -1.0 if t is None else float(t))
+    laws = [n for n in summary["laws"] if n != "passive"]
+    fig, axes = plt.subplots(len(taus), len(classes), figsize=(3.8 * len(classes) + 1.5, 3.2 * len(taus) + 0.8),
+                             squeeze=False, sharex=True, sharey=True)
+    cmap = plt.get_cmap("tab10")
+    low = 0.0
+    for i, tau in enumerate(taus):
+        for j, cls in enumerate(classes):
+            ax = axes[i][j]
+            for k, name in enumerate(laws):
+                sel = [r for r in rows if r["road_class"] == cls and r["tau"] == tau and name in r["laws"]]
+                speeds = sorted({float(r["speed"]) for r in sel})
+                if not speeds:
+                    continue
+                mean = [_mean([r["laws"][name]["g"] for r in sel if float(r["speed"]) == v]) for v in speeds]
+                broken = [any(not r["laws"][name]["keeps_constraints"] for r in sel if float(r["speed"]) == v)
+                          for v in speeds]
+                low = min(low, *mean)
+                color = cmap(k % 10)
+                ax.plot(speeds, mean, color=color, lw=1, label=name)
+                ax.scatter(speeds, mean, s=18, edgecolors=color,
+                           facecolors=["none" if b else color for b in broken], zorder=3)
+            ax.axhline(1.0, color="k", lw=0.6, ls="--")
+            ax.axhline(0.0, color="k", lw=0.4)
+            ax.grid(True, lw=0.3)
+            if i == 0:
+                ax.set_title(f"ISO 8608 class {cls}", fontsize=9)
+            if j == 0:
+                label = "config" if tau is None else f"{1000 * float(tau):g} ms"
+                ax.set_ylabel(f"G, valve tau {label}", fontsize=8)
+            if i == len(taus) - 1:
+                ax.set_xlabel("speed [m/s]", fontsize=8)
+            ax.tick_params(labelsize=7)
+    axes[0][0].set_ylim(max(low, -3.0) - 0.1, 1.15)
+    axes[0][-1].legend(fontsize=6, loc="lower right")
+    fig.suptitle("Gap closure G against speed (mean over loads and seeds; hollow: breaks the constraints on "
+                 "some case; below -3 off the plot)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return True
+
+
+def write_report(study: BoundStudy, store: CaseStore, selected: int | None = None, plot: bool = True) -> dict:
+    """``summary.json``, ``report.md`` and ``g_vs_speed.png`` of the stored records in the store's
+    folder; returns the summary."""
+    summary = summarize(study, store.records(), store.runs(), selected)
+    png = None
+    if plot and plot_g_vs_speed(summary, store.out / "g_vs_speed.png"):
+        png = "g_vs_speed.png"
+    write_atomic(store.out / "summary.json", json.dumps(_json_safe(summary), indent=1, allow_nan=False) + "\n")
+    write_atomic(store.out / "report.md", markdown(summary, png))
+    return summary
