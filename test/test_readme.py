@@ -6,7 +6,8 @@ committed reference results), or named in ``NOT_RUN_HERE`` with the reason; the 
 external-controller section run together (graph and the user's node at once); those of the ROS way
 (a system ROS install) are checked for what they name. The generated
 results table must be what ``scripts/update_readme.py`` makes from ``report/metrics.json``, the
-robustness table what it makes from ``report/robustness/summary.json``.
+robustness table what it makes from ``report/robustness/summary.json``, the bound table what it
+makes from ``report/bound/summary.json``.
 """
 
 from __future__ import annotations
@@ -226,6 +227,22 @@ def test_readme_robustness_table_is_the_robustness_summary():
     text = README.read_text(encoding="utf-8")
     assert "<!-- robustness:begin -->" in text
     assert mod.replace_block(text, "robustness", table, "README.md") == text, "run python scripts/update_readme.py"
+
+
+def test_readme_bound_table_is_the_bound_summary():
+    """The README's generated bound table equals what update_readme.py makes of report/bound/summary.json,
+    and names every law of the summary but passive with its mean / worst G."""
+    spec = importlib.util.spec_from_file_location("update_readme", ROOT / "scripts" / "update_readme.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    summary = json.loads((ROOT / "report" / "bound" / "summary.json").read_text())
+    table = mod.bound_table(summary)
+    text = README.read_text(encoding="utf-8")
+    assert "<!-- bound:begin -->" in text
+    assert mod.replace_block(text, "bound", table, "README.md") == text, "run python scripts/update_readme.py"
+    for name, e in summary["laws"].items():
+        if name != "passive":
+            assert f"| `{name}` | {mod._g(e['mean_g'])} / {mod._g(e['worst_g'])} |" in table, name
 
 
 def _words(command: str) -> list[str]:

@@ -236,14 +236,25 @@ class BoundProblem:
                         areas=self.areas_of(z) if finite else np.empty((0, 2)), predicted_j=j, predicted_limits=lim)
 
 
+#: The compiled period maps of this process by the digest of the period's expression graph: cases
+#: whose model is the same (a study's cases differing only in road or speed) share one gcc compile.
+_COMPILED: dict[str, ca.Function] = {}
+
+
 def _compiled(period: ca.Function, jit: bool) -> ca.Function:
     """``period``, compiled to C with its first and second derivatives when ``jit`` (the sources and
-    libraries in a temporary folder, removed with what is left in it when the process ends)."""
+    libraries in a temporary folder, removed with what is left in it when the process ends); a
+    period of the same expressions as one compiled before in this process is that one."""
     if not jit:
         return period
     import atexit
+    import hashlib
     import shutil
     import tempfile
+
+    key = hashlib.sha256(period.serialize().encode()).hexdigest()
+    if key in _COMPILED:
+        return _COMPILED[key]
 
     directory = tempfile.mkdtemp(prefix="susp_ros_bound_jit_")
     atexit.register(shutil.rmtree, directory, ignore_errors=True)  # with its files (jit_cleanup off)
@@ -251,7 +262,8 @@ def _compiled(period: ca.Function, jit: bool) -> ca.Function:
           "jit_options": {"flags": ["-O1"], "verbose": False, "directory": directory + "/"}}
     opts = dict(jo, der_options=dict(jo, der_options=jo))
     ins = [ca.SX.sym(period.name_in(i), period.sparsity_in(i)) for i in range(period.n_in())]
-    return ca.Function("period_c", ins, period(*ins), list(period.name_in()), list(period.name_out()), opts)
+    _COMPILED[key] = ca.Function("period_c", ins, period(*ins), list(period.name_in()), list(period.name_out()), opts)
+    return _COMPILED[key]
 
 
 def _wk(model: BoundModel, result: RunResult) -> np.ndarray:

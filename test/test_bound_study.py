@@ -1,0 +1,235 @@
+"""The bound study (``python -m susp_ros.bound study``): its summary is what its per-case records
+say, recomputed here from the J values; a law that keeps the constraints is never below the bound;
+a case IPOPT cannot solve is a record, counted; a tiny study runs end to end on 2 Dask workers and
+resumes; the committed ``report/bound/`` is its own cases."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+from helpers import ROOT, assert_one_line_error, run_cli
+
+from susp_ros.control import CONTROLLERS
+from susp_ros.errors import InputError
+from susp_ros.model.params import load_params
+from susp_ros.studies import bound_study as bs
+
+TINY = """\
+grids:
+  bump:
+    scenarios: [same_time]
+    set:
+      road.first_bump_time: 0.02
+      road.duration: 0.2
+      valve.time_constant: [0.0, 0.02]
+"""
+
+
+def _recomputed(cases_dir: Path) -> dict:
+    """Per law, the G of every solved case with a bound gain above the threshold, from the records'
+    J values alone; and the counts by status."""
+    gs: dict[str, list[float]] = {}
+    status: dict[str, int] = {}
+    breaks: dict[str, int] = {}
+    for p in sorted(cases_dir.glob("*.json")):
+        rec = json.loads(p.read_text())
+        status[rec["status"]] = status.get(rec["status"], 0) + 1
+        if rec["status"] != "solved":
+            continue
+        b = rec["bound"]
+        jp, jb = b["j_passive"], b["j_bound"]
+        for name, law in b["laws"].items():
+            breaks[name] = breaks.get(name, 0) + (not law["keeps_constraints"])
+            if jp - jb > bs.GAP_MIN_REL * jp:
+                gs.setdefault(name, []).append((jp - law["j"]) / (jp - jb))
+    return {"gs": gs, "status": status, "breaks": breaks}
+
+
+def _check_summary_against_cases(out: Path) -> dict:
+    summary = json.loads((out / "summary.json").read_text())
+    again = _recomputed(out / "cases")
+    st = again["status"]
+    assert summary["solved"] == st.get("solved", 0)
+    assert summary["unsolved"] == st.get("unsolved", 0)
+    assert summary["errors"] == st.get("error", 0)
+    assert summary["cases_stored"] == sum(st.values())
+    assert summary["not_run"] == summary["cases_in_study"] - summary["cases_stored"]
+    for name, e in summary["laws"].items():
+        gs = again["gs"].get(name, [])
+        assert e["cases"] == len(gs), name
+        if gs:
+            assert e["mean_g"] == pytest.approx(sum(gs) / len(gs), rel=1e-12, abs=1e-12), name
+            assert e["worst_g"] == pytest.approx(min(gs), rel=1e-12, abs=1e-12), name
+        else:
+            assert e["mean_g"] is None and e["worst_g"] is None
+        assert e["breaks_constraints"] == again["breaks"].get(name, 0), name
+    return summary
+
+
+def _check_bound_below_keeping_laws(out: Path) -> int:
+    """Every law keeping passive's limits on a solved case (recomputed from its ratios) has J >= the
+    bound's; the number of (case, law) pairs checked."""
+    checked = 0
+    for p in sorted((out / "cases").glob("*.json")):
+        rec = json.loads(p.read_text())
+        if rec["status"] != "solved":
+            continue
+        b = rec["bound"]
+        lim = b["limits"]
+        assert rec["replay"]["dynamic_tire_load_rms_ratio_max"] <= lim["tire_rms_ratio"] * (1 + 1e-9)
+        assert rec["replay"]["peak_strut_travel_ratio"] <= lim["travel_ratio"] * (1 + 1e-9)
+        assert b["j_bound"] <= b["j_passive"] * (1 + 1e-12)
+        for name, law in b["laws"].items():
+            keeps = (law["tire_rms_ratio"] <= lim["tire_rms_ratio"] * (1 + 1e-9)
+                     and law["travel_ratio"] <= lim["travel_ratio"] * (1 + 1e-9))
+            assert keeps == law["keeps_constraints"], (rec["case"], name)
+            if keeps:
+                checked += 1
+                assert b["j_bound"] <= law["j"] * (1 + 1e-9), (rec["case"], name, law["j"], b["j_bound"])
+    return checked
+
+
+def _record(case: dict, status: str, jp: float = 0.0, jb: float = 0.0, laws: dict | None = None) -> dict:
+    bound = None
+    if status == "solved":
+        bound = {"j_passive": jp, "j_bound": jb, "source": "x", "periods": 10, "problem_build_s": 1.0,
+                 "limits": {"tire_rms_ratio": 0.1, "travel_ratio": 0.1}, "starts_spread_j": 0.0,
+                 "starts": [{"start": "passive", "status": "Solve_Succeeded", "iterations": 3, "wall_s": 1.0,
+                             "replayed_j": jb}],
+                 "laws": {n: {"j": j, "keeps_constraints": k, "tire_rms_ratio": 0.1, "travel_ratio": 0.1}
+                          for n, (j, k) in (laws or {}).items()}}
+    return {"case": bs.case_id(case), "inputs": case, "status": status, "bound": bound, "wall_s": 2.0,
+            "reason": None if status == "solved" else f"{status}: why"}
+
+
+def test_summary_counts_every_case_and_means_over_defined_g(tmp_path):
+    """Records written by hand: two solved cases (one whose bound gains nothing: G undefined), one
+    unsolved, one failed, one not run; the summary counts each and averages G over the one case
+    where it is defined."""
+    study_file = tmp_path / "s.yaml"
+    study_file.write_text(TINY.replace("[0.0, 0.02]", "[0.0, 0.005, 0.01, 0.015, 0.02]"))
+    study = bs.load_bound_study(study_file, load_params())
+    assert len(study.cases) == 5 and "controller" not in study.cases[0]
+    store = bs.CaseStore(tmp_path / "out")
+    store.open(study, "config text", "cfg")
+    c = study.cases
+    store.write(_record(c[0], "solved", 4.0, 3.0, {"passive": (4.0, True), "skyhook": (3.5, True),
+                                                   "hybrid": (2.5, False)}))
+    store.write(_record(c[1], "solved", 4.0, 4.0 * (1 - bs.GAP_MIN_REL / 2), {"passive": (4.0, True),
+                                                                               "skyhook": (3.0, False)}))
+    store.write(_record(c[2], "unsolved"))
+    store.write(_record(c[3], "error"))
+    summary = bs.write_report(study, store)
+    assert (summary["cases_in_study"], summary["cases_stored"], summary["solved"], summary["unsolved"],
+            summary["errors"], summary["not_run"], summary["whole_study"]) == (5, 4, 2, 1, 1, 1, False)
+    assert summary["g_defined_cases"] == 1 and summary["g_undefined_cases"] == [bs.case_id(c[1])]
+    law = summary["laws"]
+    assert law["skyhook"]["mean_g"] == pytest.approx(0.5) and law["skyhook"]["worst_g"] == pytest.approx(0.5)
+    assert law["hybrid"]["mean_g"] == pytest.approx(1.5) and law["hybrid"]["mean_g_keeping"] is None
+    assert law["skyhook"]["breaks_constraints"] == 1 and law["hybrid"]["breaks_constraints"] == 1
+    assert law["passive"]["mean_g"] == 0.0
+    assert all(not e["below_bound_keeping"] for e in law.values())
+    _check_summary_against_cases(store.out)
+    md = (store.out / "report.md").read_text()
+    assert "4 of its 5 cases" in md and "not the whole study file" in md and "**unsolved**" in md
+    assert "2.5 / +1.500 *" in md  # hybrid's J / G, marked: it breaks the constraints
+    # a law keeping the constraints below the bound is reported as the bound being wrong
+    store.write(_record(c[4], "solved", 4.0, 3.0, {"passive": (4.0, True), "skyhook": (2.9, True)}))
+    summary = bs.write_report(study, store)
+    assert summary["laws"]["skyhook"]["below_bound_keeping"] == [bs.case_id(c[4])]
+    assert "The bound is not the best on some cases" in (store.out / "report.md").read_text()
+
+
+def test_study_file_refusals(tmp_path):
+    params = load_params()
+    for text, needle in ((TINY + "controllers: [passive]\n", "controllers: unknown key"),
+                         (TINY + "starts: [nobody]\n", "starts:"),
+                         (TINY + "max_iter: 0\n", "max_iter"),
+                         (TINY.replace("road.duration: 0.2", "road.duration: 0.2\n      sim.control_rate: 200.0"),
+                          "400 Hz"),
+                         (TINY.replace("same_time", "nowhere"), "nowhere"),
+                         ("grids: {}\n", "grids")):
+        f = tmp_path / "bad.yaml"
+        f.write_text(text)
+        with pytest.raises(InputError, match=needle):
+            bs.load_bound_study(f, params)
+    f.write_text(TINY)
+    (tmp_path / "busy").mkdir()
+    (tmp_path / "busy" / "x.txt").write_text("mine")
+    done = run_cli("susp_ros.bound", "study", str(f), "--out", str(tmp_path / "busy"))
+    assert_one_line_error(done, "not a bound study folder")
+    assert done.returncode == 2 and (tmp_path / "busy" / "x.txt").read_text() == "mine"
+    done = run_cli("susp_ros.bound", "study", str(f), "--out", str(tmp_path / "o"), "--cases", "0")
+    assert_one_line_error(done, "--cases")
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_folder_of_another_study_is_refused(tmp_path):
+    params = load_params()
+    a, b = tmp_path / "a.yaml", tmp_path / "b.yaml"
+    a.write_text(TINY)
+    b.write_text(TINY.replace("[0.0, 0.02]", "[0.0]"))
+    bs.CaseStore(tmp_path / "out").open(bs.load_bound_study(a, params), "cfg", "cfg")
+    with pytest.raises(Exception, match="holds another study"):
+        bs.CaseStore(tmp_path / "out").open(bs.load_bound_study(b, params), "cfg", "cfg")
+    with pytest.raises(Exception, match="holds another study"):  # another config
+        bs.CaseStore(tmp_path / "out").open(bs.load_bound_study(a, params), "other cfg", "cfg")
+
+
+def test_the_committed_bound_report_is_its_cases_and_no_law_beats_the_bound():
+    """report/bound/: summary.json is what its cases/*.json say, and on every solved case no law that
+    keeps the constraints has a J below the bound's (that would make the bound wrong)."""
+    out = ROOT / "report" / "bound"
+    summary = _check_summary_against_cases(out)
+    assert summary["study"] == "config/studies/bound.yaml"
+    assert summary["solved"] > 0
+    assert _check_bound_below_keeping_laws(out) > 0
+    assert set(summary["laws"]) >= set(CONTROLLERS)
+    study = bs.load_bound_study(ROOT / summary["study"], load_params())
+    assert summary["cases_in_study"] == len(study.cases)
+
+
+@pytest.mark.slow  # IPOPT from one start, the gcc compile: about a minute
+def test_a_case_ipopt_cannot_solve_is_a_record():
+    case = {"scenario": "same_time", "road.first_bump_time": 0.02, "road.duration": 0.2}
+    rec = bs.run_case(load_params(), case, ["passive"], max_iter=1)
+    assert rec["status"] == "unsolved" and rec["bound"] is None
+    assert "IPOPT found no solution" in rec["reason"] and "Maximum_Iterations_Exceeded" in rec["reason"]
+
+
+@pytest.mark.slow  # two bound cases of 0.2 s on 2 Dask workers: a few minutes
+def test_a_tiny_study_runs_end_to_end_and_resumes(tmp_path):
+    study = tmp_path / "tiny.yaml"
+    study.write_text(TINY)
+    out = tmp_path / "out"
+    done = run_cli("susp_ros.bound", "study", str(study), "--out", str(out), "--workers", "2", timeout=1800)
+    assert done.returncode == 0, done.stderr
+    summary = _check_summary_against_cases(out)
+    assert (summary["cases_in_study"], summary["solved"], summary["not_run"], summary["whole_study"]) == (2, 2, 0, True)
+    assert _check_bound_below_keeping_laws(out) >= 2  # passive keeps its own limits, on both cases
+    for rec in (json.loads(p.read_text()) for p in (out / "cases").glob("*.json")):
+        b = rec["bound"]
+        assert b["j_bound"] < b["j_passive"] * 0.99, rec["case"]  # the bump leaves room
+        assert set(b["laws"]) == set(CONTROLLERS)
+        assert math.isfinite(b["starts_spread_j"]) and b["starts_spread_j"] >= 0.0
+    md = (out / "report.md").read_text()
+    assert "2 of its 2 cases" in md and "(the whole study file)" in md
+    first = (out / "summary.json").read_text()
+    # run again: nothing to compute, the same summary
+    again = run_cli("susp_ros.bound", "study", str(study), "--out", str(out), "--workers", "1", timeout=300)
+    assert again.returncode == 0, again.stderr
+    assert "2 stored, 0 to run" in again.stderr
+    assert (out / "summary.json").read_text() == first
+    # --cases 1 on a new folder runs the first case only; the other is counted as not run
+    part = tmp_path / "part"
+    done = run_cli("susp_ros.bound", "study", str(study), "--out", str(part), "--workers", "1", "--cases", "1",
+                   timeout=1800)
+    assert done.returncode == 0, done.stderr
+    s = _check_summary_against_cases(part)
+    assert (s["cases_stored"], s["not_run"], s["whole_study"]) == (1, 1, False)
+    ours = json.loads(next((part / "cases").glob("*.json")).read_text())
+    theirs = json.loads((out / "cases" / f"{ours['case']}.json").read_text())
+    assert ours["bound"]["j_bound"] == theirs["bound"]["j_bound"]  # the same case, the same bound
