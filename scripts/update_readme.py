@@ -159,20 +159,21 @@ def bound_table(summary: dict) -> str:
         "G = (J_passive - J_law) / (J_passive - J_bound) on the Wk-weighted RMS body acceleration, the bound "
         "being the best command sequence a local optimiser found with the whole road known, under passive's tire "
         "load RMS and strut travel ([docs/bound.md](docs/bound.md)): 1 reaches the bound, 0 is passive. Worst = "
-        "the least G. A law that breaks those constraints on a case still has its G counted; the last column "
-        "says on how many cases it does."
+        "the least G. A law that breaks those constraints on a case still has its G counted in the first "
+        "column; the last two say on how many cases it does, and its G over the cases where it keeps them."
     )
     lines = [
         *textwrap.wrap(lead, 96, break_on_hyphens=False),
         "",
-        "| law | G mean / worst | cases | breaks the constraints in |",
-        "|---|---|---|---|",
+        "| law | G mean / worst | cases | breaks the constraints in | G mean / worst where it keeps them |",
+        "|---|---|---|---|---|",
     ]
     for name, e in summary["laws"].items():
         if name == "passive":
             continue
         lines.append(f"| `{name}` | {_g(e['mean_g'])} / {_g(e['worst_g'])} | {e['cases']} "
-                     f"| {e['breaks_constraints']}/{summary['solved']} |")
+                     f"| {e['breaks_constraints']}/{summary['solved']} "
+                     f"| {_g(e['mean_g_keeping'])} / {_g(e['worst_g_keeping'])} ({e['cases_keeping']}) |")
     return "\n".join(lines)
 
 
