@@ -168,7 +168,7 @@ def test_study_file_refusals(tmp_path):
     # --cases 1 --report-only: nothing run, both cases counted as not run
     done = run_cli("susp_ros.bound", "study", str(f), "--out", str(tmp_path / "o"), "--cases", "1", "--report-only")
     assert done.returncode == 0, done.stderr
-    assert "2 cases, 1 selected, 0 stored, 0 to run" in done.stderr
+    assert "2 cases, 1 selected, 0 of them stored, 0 to run" in done.stderr
     s = json.loads((tmp_path / "o" / "summary.json").read_text())
     assert (s["cases_in_study"], s["cases_selected"], s["cases_stored"], s["not_run"]) == (2, 1, 0, 2)
 
@@ -238,5 +238,5 @@ def test_a_tiny_study_runs_end_to_end_and_resumes(tmp_path):
     # run again: nothing to compute, the same summary
     again = run_cli("susp_ros.bound", "study", str(study), "--out", str(out), "--workers", "1", timeout=300)
     assert again.returncode == 0, again.stderr
-    assert "2 stored, 0 to run" in again.stderr
+    assert "2 of them stored, 0 to run" in again.stderr
     assert (out / "summary.json").read_text() == first

@@ -80,8 +80,9 @@ def main(argv: list[str] | None = None) -> int:
                 or args.retry_failed and stored[bs.case_id(c)]["status"] != "solved"]
         if args.report_only:
             todo = []
+        n_stored = sum(bs.case_id(c) in stored for c in selected)
         sys.stderr.write(f"[bound study] {study.path}: {len(study.cases)} cases, {len(selected)} selected, "
-                         f"{len(selected) - len(todo)} stored, {len(todo)} to run\n")
+                         f"{n_stored} of them stored, {len(todo)} to run\n")
         if todo:
             _run(args, params, study, store, todo)
         summary = bs.write_report(study, store, selected=len(selected))
@@ -92,51 +93,49 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _run(args, params, study: bs.BoundStudy, store: bs.CaseStore, todo: list[dict]) -> None:
-    import dask
     from distributed import Client
 
     started, started_utc = time.monotonic(), time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     finished = []
-    # a case holds its worker in CasADi and IPOPT for minutes: no heartbeat deadline for the workers
-    with dask.config.set({"distributed.scheduler.worker-ttl": None}):
-        cluster = None
-        if args.scheduler:
-            client = connect(args.scheduler, module=bs.run_case.__module__)
-        else:
-            cluster = local_cluster(args.workers or 2)
-            client = Client(cluster)
+    cluster = None
+    if args.scheduler:
+        client = connect(args.scheduler, module=bs.run_case.__module__)
+    else:
+        # a case holds its worker in CasADi and IPOPT for minutes: a long heartbeat deadline
+        cluster = local_cluster(args.workers or 2, worker_ttl="24h")
+        client = Client(cluster)
+    try:
+        n_workers = max(1, len(client.scheduler_info()["workers"]))
+        sys.stderr.write(f"[bound study] {len(todo)} cases on {n_workers} workers "
+                         f"({args.scheduler or 'local cluster on 127.0.0.1'})\n")
+
+        def done(i: int, record: dict) -> None:
+            store.write(record)
+            finished.append(record["case"])
+            b = record.get("bound") or {}
+            what = (f"J_passive {b['j_passive']:.4g}, J_bound {b['j_bound']:.4g}" if record["status"] == "solved"
+                    else record["reason"])
+            sys.stderr.write(f"[bound study] {len(finished)}/{len(todo)} {record['case']}: {record['status']} "
+                             f"({what}) in {record['wall_s'] or 0:.0f} s, "
+                             f"{time.monotonic() - started:.0f} s in all\n")
+            sys.stderr.flush()
+
+        def failed(i: int, exc: BaseException) -> None:  # the task itself died (its worker lost)
+            case = todo[i]
+            done(i, {"case": bs.case_id(case), "inputs": dict(case), "status": "error", "bound": None,
+                     "reason": f"{type(exc).__name__}: {' '.join(str(exc).split())}"[:500], "wall_s": None})
+
         try:
-            n_workers = max(1, len(client.scheduler_info()["workers"]))
-            sys.stderr.write(f"[bound study] {len(todo)} cases on {n_workers} workers "
-                             f"({args.scheduler or 'local cluster on 127.0.0.1'})\n")
-
-            def done(i: int, record: dict) -> None:
-                store.write(record)
-                finished.append(record["case"])
-                b = record.get("bound") or {}
-                what = (f"J_passive {b['j_passive']:.4g}, J_bound {b['j_bound']:.4g}" if record["status"] == "solved"
-                        else record["reason"])
-                sys.stderr.write(f"[bound study] {len(finished)}/{len(todo)} {record['case']}: {record['status']} "
-                                 f"({what}) in {record['wall_s'] or 0:.0f} s, "
-                                 f"{time.monotonic() - started:.0f} s in all\n")
-                sys.stderr.flush()
-
-            def failed(i: int, exc: BaseException) -> None:  # the task itself died (its worker lost)
-                case = todo[i]
-                done(i, {"case": bs.case_id(case), "inputs": dict(case), "status": "error", "bound": None,
-                         "reason": f"{type(exc).__name__}: {' '.join(str(exc).split())}"[:500], "wall_s": None})
-
-            try:
-                map_calls(client, bs.run_case, [(params, c, study.starts, study.max_iter) for c in todo], done,
-                          time_limit_s=args.time_limit, on_error=failed)
-            finally:
-                store.add_run({"started_utc": started_utc, "wall_s": time.monotonic() - started,
-                               "workers": n_workers, "cases_run": len(finished),
-                               "cases_asked": len(todo), "pid": os.getpid(),
-                               "time_limit_s": args.time_limit})
-            if len(finished) < len(todo):
-                sys.stderr.write(f"[bound study] time limit: {len(todo) - len(finished)} cases not run\n")
+            map_calls(client, bs.run_case, [(params, c, study.starts, study.max_iter) for c in todo], done,
+                      time_limit_s=args.time_limit, on_error=failed)
         finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            store.add_run({"started_utc": started_utc, "wall_s": time.monotonic() - started,
+                           "workers": n_workers, "cases_run": len(finished),
+                           "cases_asked": len(todo), "pid": os.getpid(),
+                           "time_limit_s": args.time_limit})
+        if len(finished) < len(todo):
+            sys.stderr.write(f"[bound study] time limit: {len(todo) - len(finished)} cases not run\n")
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()

@@ -79,13 +79,15 @@ def _reason(exc: BaseException) -> str:
     return str(exc) or type(exc).__name__
 
 
-def local_cluster(n_workers: int):
+def local_cluster(n_workers: int, worker_ttl: str | None = None):
     """A LocalCluster of processes on 127.0.0.1 only, one thread each, no dashboard (the scheduler still
-    serves its small HTTP endpoint, /health and the like, on 127.0.0.1)."""
+    serves its small HTTP endpoint, /health and the like, on 127.0.0.1). ``worker_ttl`` (e.g. ``"24h"``):
+    how long the scheduler waits for a silent worker's heartbeat (default Dask's, 5 minutes)."""
     from distributed import LocalCluster
 
+    extra = {} if worker_ttl is None else {"scheduler_kwargs": {"worker_ttl": worker_ttl}}
     return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                        dashboard_address=None, worker_dashboard_address=None, silence_logs=logging.ERROR)
+                        dashboard_address=None, worker_dashboard_address=None, silence_logs=logging.ERROR, **extra)
 
 
 def map_runs(client, params, specs: list[dict], duration_s: float | None, batch: int,
