@@ -52,7 +52,11 @@ DEFAULT_STARTS = ("passive", "skyhook", "best")
 
 class BoundUnsolved(UserError):
     """A case with no bound: IPOPT solved it from no start, or every solution broke the constraints
-    when replayed (one line naming the case and the statuses)."""
+    when replayed (one line naming the case and the statuses); ``starts``: what each start gave."""
+
+    def __init__(self, message: str, starts: list[dict] | None = None) -> None:
+        super().__init__(message)
+        self.starts = starts or []
 
 
 @dataclass(frozen=True)
@@ -333,7 +337,11 @@ def solve_case(params: Params, scenario: str, duration_s: float | None = None,
     for name in chosen:
         sol = problem.solve(name, laws[name][0], road)
         entry = {"start": name, "status": sol.status, "iterations": sol.iterations, "wall_s": sol.wall_s,
-                 "predicted_j": sol.predicted_j if sol.success else None}
+                 "predicted_j": sol.predicted_j if sol.success else None,
+                 "last_iterate_j": sol.predicted_j if np.isfinite(sol.predicted_j) else None,
+                 "last_iterate_limits": ({"tire_rms_ratio": sol.predicted_limits.tire_rms_ratio,
+                                          "travel_ratio": sol.predicted_limits.travel_ratio}
+                                         if np.isfinite(sol.predicted_j) else None)}
         if sol.success:
             rep, rep_metrics = run(params, scenario, ReplayController(params, areas=sol.areas), duration_s=duration_s)
             entry["replayed_j"] = _j(rep_metrics)
@@ -351,10 +359,10 @@ def solve_case(params: Params, scenario: str, duration_s: float | None = None,
             on_start(lines[-1])
     if not any(e["status"] in _OK_STATUSES for e in tried):
         statuses = ", ".join(f"{e['start']}: {e['status']}" for e in tried)
-        raise BoundUnsolved(f"bound {scenario}: IPOPT found no solution from any start ({statuses})")
+        raise BoundUnsolved(f"bound {scenario}: IPOPT found no solution from any start ({statuses})", tried)
     if not candidates:
         raise BoundUnsolved(f"bound {scenario}: no start's solution keeps the constraints when replayed "
-                            "(tire load RMS and strut travel within passive's)")
+                            "(tire load RMS and strut travel within passive's)", tried)
     for name in chosen:  # a start law's own sequence is a sequence too
         if keeps[name]:
             r, m = laws[name]

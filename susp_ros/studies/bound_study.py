@@ -144,6 +144,7 @@ def run_case(params: Params, case: Mapping[str, Any], starts: Sequence[str], max
                             "peak_strut_travel_ratio": float(m["peak_strut_travel_ratio"])}
     except BoundUnsolved as exc:
         record["status"], record["reason"] = "unsolved", " ".join(str(exc).split())
+        record["starts"] = exc.starts  # each start's status, iterations, wall time, last iterate's J
     except Exception as exc:  # a failed case is a record, never a lost one
         record["status"] = "error"
         record["reason"] = f"{type(exc).__name__}: {' '.join(str(exc).split())}"[:500]
