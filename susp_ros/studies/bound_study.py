@@ -244,6 +244,9 @@ def _case_row(rec: Mapping) -> dict:
     }
     b = rec.get("bound")
     if rec["status"] != "solved" or not b:
+        row["starts"] = [{"start": s["start"], "status": s["status"], "iterations": s["iterations"],
+                          "wall_s": s["wall_s"], "last_iterate_j": s.get("last_iterate_j")}
+                         for s in rec.get("starts") or []]
         return row
     jp, jb = float(b["j_passive"]), float(b["j_bound"])
     row.update({
@@ -410,7 +413,10 @@ def markdown(summary: Mapping, png: str | None) -> str:
               "|---|---|---|---|---|"]
     for r in s["cases"]:
         if r["status"] != "solved":
-            lines.append(f"| {_case_label(r)} | | | {r['status']} | {r['wall_s'] or 0:.0f} |")
+            st = "; ".join(f"{x['start']}: {x['status']}, {x['iterations']}, {x['wall_s']:.0f}, last iterate J "
+                           + ("-" if x["last_iterate_j"] is None else f"{x['last_iterate_j']:.5g}")
+                           for x in r.get("starts") or [])
+            lines.append(f"| {_case_label(r)} | | | {r['status']}{': ' + st if st else ''} | {r['wall_s'] or 0:.0f} |")
             continue
         st = "; ".join(f"{x['start']}: {x['status']}, {x['iterations']}, {x['wall_s']:.0f}, "
                        + ("-" if x["replayed_j"] is None else f"{x['replayed_j']:.5g}") for x in r["starts"])
