@@ -168,6 +168,11 @@ def bound_table(summary: dict) -> str:
         "| law | G mean / worst | cases | breaks the constraints in | G mean / worst where it keeps them |",
         "|---|---|---|---|---|",
     ]
+    if not summary["g_defined_cases"]:
+        lines[:0] = [*textwrap.wrap(
+            f"**No G is defined yet**: of the {summary['cases_stored']} cases run, {summary['solved']} solved "
+            f"with a bound gain of at least {100 * summary['gap_min_rel']:g} % over passive (each start's status "
+            "per case in `report/bound/report.md`), so the table below is empty.", 96, break_on_hyphens=False), ""]
     for name, e in summary["laws"].items():
         if name == "passive":
             continue
