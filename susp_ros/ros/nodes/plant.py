@@ -331,6 +331,9 @@ class PlantNode(SuspNode):
         if not self.held and now - self.graph_at < GRAPH_EVERY_S:
             return
         self._update_source()
+        self.source.announce_listed()  # (before the held commands: one of them may end the run, and
+        if len(self.source.announced) > self.named:  # nothing is said after "run complete")
+            self._name_foreign()
         held, self.held = self.held, []
         for data, gid in held:
             verdict = self.source.verdict(gid, header_stamp_ns(data) if not self.source.controller else -1)
@@ -338,11 +341,10 @@ class PlantNode(SuspNode):
                 self.held.append((data, gid))
             elif verdict == ACCEPTED:
                 self._on_command(data)
-        self.source.announce_listed()
-        if len(self.source.announced) > self.named:
-            self._name_foreign()
 
     def _name_foreign(self) -> None:
+        if self.done:  # the run's last diagnostic is its "run complete" (which names them all)
+            return
         for node in self.source.new_foreign(self.named):
             message = f"foreign publisher {node} on {tp.ORIFICE_COMMAND.name}: its commands are not applied"
             self.get_logger().warning(f"plant: {message}")

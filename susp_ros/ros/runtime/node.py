@@ -20,6 +20,7 @@ The process that runs it is :func:`susp_ros.ros.runtime.node_main.run_nodes` (on
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable, Mapping, Sequence
 
@@ -372,6 +373,30 @@ class SuspNode(Node):
         self.values = declare_node_parameters(self, self.NODE_PARAMS, self.RENAMED_PARAMS)
         install_validation(self, on_model_change=self.check_model, on_model_applied=self.apply_model,
                            node_specs=self.NODE_PARAMS, on_node_change=self.apply_params)
+
+    # -- callbacks ---------------------------------------------------------------------------
+
+    def create_subscription(self, msg_type, topic, callback, *args, **kwargs):
+        """rclpy's, with a callback that does nothing once the node is done (:meth:`while_running`)."""
+        return super().create_subscription(msg_type, topic, self.while_running(callback), *args, **kwargs)
+
+    def create_timer(self, timer_period_sec, callback, *args, **kwargs):
+        """rclpy's, with a callback that does nothing once the node is done (:meth:`while_running`)."""
+        return super().create_timer(timer_period_sec, self.while_running(callback), *args, **kwargs)
+
+    def while_running(self, callback: Callable) -> Callable:
+        """``callback``, doing nothing once ``outcome.done`` is set. A node that is done stays on its
+        process's executor until the process closes (node_main's loop stops running it this way, not
+        by ``remove_node``: see :meth:`~susp_ros.ros.runtime.node_main._Loop.run`). Its signature
+        is ``callback``'s (rclpy reads it to tell a message-only callback from one with MessageInfo)."""
+
+        @functools.wraps(callback)
+        def guarded(*args):
+            if not self.outcome.done:
+                return callback(*args)
+            return None
+
+        return guarded
 
     # -- parameters --------------------------------------------------------------------------
 

@@ -164,8 +164,14 @@ class _Loop:
                 for name in SERVES_THE_PLANT:
                     if name in made:
                         made[name].finish()
+            # A node that is done stays on the executor, its callbacks doing nothing
+            # (SuspNode.while_running), until the process closes: rclpy's EventsExecutor can crash
+            # (SIGSEGV, a Python call without the GIL) when it runs an event already queued for a
+            # node removed from it, as a foreign publisher still sending to the plant's command
+            # subscription made it do in about one composed run in six. After _close_nodes removes
+            # the nodes, the executor never spins again.
             for name in [n for n, node in spinning.items() if node.outcome.done]:
-                executor.remove_node(spinning.pop(name))
+                spinning.pop(name)
             nodes = list(spinning.values())
             if self.spin:
                 executor.polled = [node.polled for node in nodes]
