@@ -340,11 +340,13 @@ def test_a_law_the_graph_cannot_run_as_itself_is_refused_not_run_in_another_form
     assert "preview_lqr" in readers and "fl_lqr" not in readers
     rule = next(p for p in NODE_PARAMS if p.name == "controller_type").rule
     params = load_params()
+    horizon_key = {"preview_lqr": "preview_horizon", "preview_hybrid": "ph_horizon"}  # docs/model.md
+    assert set(readers) == set(horizon_key)
     for name in readers:
         rule.check("controller_type", name)
         check_request(params, "same_time", name, prefix="--")
         n = road_ahead_of(name, params)
-        assert n == int(round(params.control.preview_horizon * params.sim.control_rate)) > 0
+        assert n == int(round(getattr(params.control, horizon_key[name]) * params.sim.control_rate)) > 0
         for mode in ("lockstep", "realtime"):
             specs = graph_spec("same_time", name, mode, bag="/tmp/b", params=params)
             road = {s.name: s.parameters for s in specs}["road"]
