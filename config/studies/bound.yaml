@@ -13,7 +13,7 @@
 # has its own grid with road.duration = 5 m / speed + 0.5 s: every case holds 0.5 s of full rough road
 # after the fade (0.75, 0.833 and 1.0 s: 750-1,000 control periods at 1 kHz).
 starts: [passive, skyhook, best]
-max_iter: 150               # IPOPT iterations per start (the starts measured so far took 25-45); a start cut off here is reported
+max_iter: 1500              # IPOPT iterations per start: ISO 8608 cases took 230 (C, ideal valve) to 1,440 (D, 20 ms valve) from passive
 grids:
   empty_20:                    # 9 t, 20 m/s: fade 0.25 s + 0.5 s
     roads: {classes: [B, C, D], seeds: [1]}

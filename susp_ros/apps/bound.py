@@ -56,7 +56,7 @@ def build_parser():
     ap.add_argument("--commands-out", help="write the bound's sequence here (t, area_l, area_r; .parquet or CSV)")
     ap.add_argument("--starts", nargs="+", default=list(DEFAULT_STARTS), choices=START_CHOICES,
                     help="the laws whose runs start the optimiser (default: passive skyhook best)")
-    ap.add_argument("--max-iter", type=int, default=300, help="IPOPT's iteration limit per start (default 300)")
+    ap.add_argument("--max-iter", type=int, default=1500, help="IPOPT's iteration limit per start (default 1500)")
     return ap
 
 

@@ -261,9 +261,11 @@ def _compiled(period: ca.Function, jit: bool) -> ca.Function:
         return _COMPILED[key]
 
     directory = tempfile.mkdtemp(prefix="susp_ros_bound_jit_")
-    atexit.register(shutil.rmtree, directory, ignore_errors=True)  # with its files (jit_cleanup off)
+    atexit.register(shutil.rmtree, directory, ignore_errors=True)  # with its files: CasADi removes none
+    # (jit_cleanup off keeps the sources, the shell compiler's cleanup off its libraries: without it each
+    # library's removal at interpreter exit, after this folder is gone, warns on stderr)
     jo = {"jit": True, "compiler": "shell", "jit_cleanup": False, "jit_temp_suffix": True,
-          "jit_options": {"flags": ["-O1"], "verbose": False, "directory": directory + "/"}}
+          "jit_options": {"flags": ["-O1"], "verbose": False, "directory": directory + "/", "cleanup": False}}
     opts = dict(jo, der_options=dict(jo, der_options=jo))
     ins = [ca.SX.sym(period.name_in(i), period.sparsity_in(i)) for i in range(period.n_in())]
     _COMPILED[key] = ca.Function("period_c", ins, period(*ins), list(period.name_in()), list(period.name_out()), opts)
@@ -295,7 +297,7 @@ class CaseBound:
 
 
 def solve_case(params: Params, scenario: str, duration_s: float | None = None,
-               starts: Sequence[str] = DEFAULT_STARTS, max_iter: int = 300,
+               starts: Sequence[str] = DEFAULT_STARTS, max_iter: int = 1500,
                on_start: Callable[[str], None] | None = None) -> CaseBound:
     """The bound of one case (``python -m susp_ros.bound``'s computation, docs/bound.md).
 
@@ -342,19 +344,22 @@ def solve_case(params: Params, scenario: str, duration_s: float | None = None,
                  "last_iterate_limits": ({"tire_rms_ratio": sol.predicted_limits.tire_rms_ratio,
                                           "travel_ratio": sol.predicted_limits.travel_ratio}
                                          if np.isfinite(sol.predicted_j) else None)}
-        if sol.success:
+        if sol.areas.size:  # every start's last sequence is a sequence: its replay says what it is worth
             rep, rep_metrics = run(params, scenario, ReplayController(params, areas=sol.areas), duration_s=duration_s)
             entry["replayed_j"] = _j(rep_metrics)
             entry["keeps_constraints"] = limits.kept_by(rep_metrics)
-            entry["prediction_error"] = sol.predicted_j - _j(rep_metrics)
+            entry["prediction_error"] = sol.predicted_j - _j(rep_metrics) if sol.success else None
             if entry["keeps_constraints"]:
-                candidates.append((_j(rep_metrics), f"optimised from {name}", rep, rep_metrics, sol.areas))
+                label = f"optimised from {name}" if sol.success else f"last iterate from {name} ({sol.status})"
+                candidates.append((_j(rep_metrics), label, rep, rep_metrics, sol.areas))
         tried.append(entry)
-        lines.append(f"start {name}: {sol.status}, {sol.iterations} iterations, {sol.wall_s:.1f} s"
-                     + (f", J predicted {sol.predicted_j:.6g}, replayed {entry['replayed_j']:.6g} m/s^2 "
-                        f"(prediction - replay {entry['prediction_error']:+.3g})"
-                        + ("" if entry["keeps_constraints"] else ", breaks the constraints when replayed")
-                        if sol.success else ""))
+        replay = ""
+        if "replayed_j" in entry:
+            replay = (f", J predicted {sol.predicted_j:.6g}, replayed {entry['replayed_j']:.6g} m/s^2 "
+                      f"(prediction - replay {entry['prediction_error']:+.3g})" if sol.success else
+                      f", last iterate replayed: J {entry['replayed_j']:.6g} m/s^2")
+            replay += "" if entry["keeps_constraints"] else ", breaks the constraints when replayed"
+        lines.append(f"start {name}: {sol.status}, {sol.iterations} iterations, {sol.wall_s:.1f} s" + replay)
         if on_start is not None:
             on_start(lines[-1])
     if not any(e["status"] in _OK_STATUSES for e in tried):

@@ -4,7 +4,7 @@ A bound study file (``config/studies/bound.yaml``) names ``grids`` in the robust
 format (:func:`susp_ros.engine.study.study_specs`: ``roads`` classes x seeds and/or ``scenarios``,
 and ``set`` values; grids one after the other), but no controllers: every case is solved by
 :func:`susp_ros.studies.bound.solve_case`, which runs every shipped law on it. Optional keys:
-``starts`` (default passive, skyhook, best) and ``max_iter`` (IPOPT's limit per start, default 300).
+``starts`` (default passive, skyhook, best) and ``max_iter`` (IPOPT's limit per start, default 1500).
 
 A case's result is a record (:func:`run_case`, one Dask task), stored as one JSON file per case
 in ``DIR/cases/`` as it comes in (:class:`CaseStore`): a study run again on the same folder
@@ -89,7 +89,7 @@ def load_bound_study(path: str | Path, params: Params) -> BoundStudy:
     if (not isinstance(starts, list) or not starts
             or any(not isinstance(s, str) or s not in allowed for s in starts)):
         raise InputError(f"{path}: starts: must be a non-empty list of {', '.join(allowed)}")
-    max_iter = data.get("max_iter", 300)
+    max_iter = data.get("max_iter", 1500)
     if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
         raise InputError(f"{path}: max_iter: must be an integer >= 1 (got {max_iter!r})")
     cases = []
