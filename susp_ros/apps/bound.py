@@ -19,6 +19,8 @@ line and exit 2 (never a passive sequence in its place); so is everything sim re
 
 ``python -m susp_ros.bound bumps ...`` is the bump feasibility bound (:mod:`susp_ros.apps.bound_bumps`):
 the least worst margin of the paper's 16 bump targets any command sequence reaches.
+``python -m susp_ros.bound preview --scenario S ... --out DIR`` is the value of the road ahead
+(:mod:`susp_ros.apps.bound_preview`): the bound with only h seconds of road known at each step.
 ``python -m susp_ros.bound study FILE --out DIR ...`` is the bound study (:mod:`susp_ros.apps.bound_study`):
 every law against the bound on every case of a study file.
 """
@@ -84,6 +86,10 @@ def main(argv: list[str] | None = None) -> int:
         from susp_ros.apps import bound_bumps
 
         return bound_bumps.main(argv[1:])
+    if argv[:1] == ["preview"]:  # the value of the road ahead (susp_ros.apps.bound_preview)
+        from susp_ros.apps import bound_preview
+
+        return bound_preview.main(argv[1:])
     if argv[:1] == ["study"]:  # the bound study (susp_ros.apps.bound_study)
         from susp_ros.apps import bound_study
 

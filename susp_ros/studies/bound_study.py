@@ -386,7 +386,8 @@ def markdown(summary: Mapping, png: str | None) -> str:
               "No law keeps the constraints with a J below the bound's on any solved case.", ""]
     sp = s["starts_spread_j"]
     if sp["max"] is not None:
-        lines += [f"Spread of the starts' replayed J (max - min over the starts that IPOPT solved) per case: "
+        lines += [f"Spread of the starts' replayed J (max - min over the starts' replayed sequences, a start "
+                  f"stopped at its iteration limit included) per case: "
                   f"mean {sp['mean']:.3g}, largest {sp['max']:.3g} m/s^2.", ""]
     if png:
         lines += ["## G against speed", "", f"![G against speed per ISO 8608 class]({png})", ""]
@@ -406,7 +407,8 @@ def markdown(summary: Mapping, png: str | None) -> str:
             cells.append("-" if law is None else
                          f"{law['j']:.4g} / {_g(law['g'])}{'' if law['keeps_constraints'] else ' *'}")
         spread = "-" if r["starts_spread_j"] is None else f"{r['starts_spread_j']:.2g}"
-        lines.append(f"| {_case_label(r)} | solved | {r['j_passive']:.4g} | {r['j_bound']:.4g} | {spread} | "
+        lines.append(f"| {_case_label(r)} | solved: {r['source']} | {r['j_passive']:.4g} | {r['j_bound']:.4g} "
+                     f"| {spread} | "
                      + " | ".join(cells) + " |")
     lines += ["", "## Starts and timings per case", "",
               "| case | periods | build [s] | starts: status, iterations, wall [s], replayed J | case wall [s] |",

@@ -1,0 +1,150 @@
+"""The value of the road ahead: ``python -m susp_ros.bound preview --scenario S [--horizons H ...] --out DIR``.
+
+For each preview horizon h (``--horizons``, default 0.1 0.25 0.5 1 s) the receding-horizon
+sequence of :mod:`susp_ros.studies.bound_preview`: re-solved every ``--every`` control periods
+(default 50) from the engine's state, with h of road known and the road held at its last known
+height for ``--tail`` seconds after it (default 0.5), the first ``--every`` commands applied.
+Each sequence is replayed through the engine; its J (Wk-weighted RMS body acceleration) is
+compared with passive's and with the whole-road bound: the gap closure (J_passive - J_h) /
+(J_passive - J_bound) is the share of what full road knowledge buys that h buys.
+
+The whole-road bound is ``python -m susp_ros.bound``'s (:func:`susp_ros.studies.bound.solve_case`,
+from its default starts), or read from ``--bound-from FILE`` (a metrics JSON of ``bound`` or a
+case record of the bound study: its ``bound`` block; refused when that block's J_passive is not
+this case's). Written: ``DIR/preview.json`` (per horizon: J, gap closure, tire load and travel
+ratios, whether the replay keeps passive's limits, per window IPOPT's status, iterations, wall
+time and slacks), ``DIR/preview.md`` (the table) and ``DIR/commands_h<h>.csv`` (each sequence:
+``t, area_l, area_r``, for ``sim --commands``).
+
+Bad options, a bad ``--set``, an ``--out`` that is not a writable folder, a ``--bound-from`` of
+another case: one ``error:`` line and exit 2.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from argparse import ArgumentParser
+
+import numpy as np
+
+from susp_ros.apps.cli import UserError, user_errors
+from susp_ros.engine.experiment import run
+from susp_ros.engine.study import parse_sets
+from susp_ros.files import write_atomic
+from susp_ros.model.params import load_params, with_overrides
+from susp_ros.model.rules import check_duration
+from susp_ros.studies.bound import Limits, solve_case
+from susp_ros.studies.bound_preview import TAIL_S, receding_horizon
+
+#: J_passive of --bound-from must be this case's within this (relative)
+SAME_CASE_REL = 1e-9
+
+
+def build_parser() -> ArgumentParser:
+    ap = ArgumentParser(prog="python -m susp_ros.bound preview", description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", required=True,
+                    help="same_time | different_time | iso8608:<A-H>:<seed>[:tracks] | step:<h>")
+    ap.add_argument("--config", help="params file (default: config/params.yaml)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a params value (repeatable), e.g. road.speed=15")
+    ap.add_argument("--duration", type=float, help="run length [s] (default: road.duration)")
+    ap.add_argument("--horizons", nargs="+", type=float, default=[0.1, 0.25, 0.5, 1.0],
+                    help="preview horizons h [s] (default 0.1 0.25 0.5 1)")
+    ap.add_argument("--every", type=int, default=50, help="control periods between re-solves (default 50)")
+    ap.add_argument("--tail", type=float, default=TAIL_S,
+                    help=f"[s] each window's rows past its known road, the road held there (default {TAIL_S:g})")
+    ap.add_argument("--max-iter", type=int, default=500, help="IPOPT's iteration limit per window (default 500)")
+    ap.add_argument("--bound-from", help="the whole-road bound's metrics JSON or study case record (default: solve it)")
+    ap.add_argument("--out", required=True, help="folder for preview.json, preview.md and the sequences")
+    return ap
+
+
+def _commands_text(times: np.ndarray, areas: np.ndarray) -> str:
+    lines = ["t,area_l,area_r"]
+    lines += [f"{t!r},{a_l!r},{a_r!r}" for t, (a_l, a_r) in zip(times.tolist(), areas.tolist(), strict=True)]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    with user_errors():
+        params = load_params(args.config)
+        sets = parse_sets(args.set, params, single=True)
+        if sets:
+            params = with_overrides(params, {k: v[0] for k, v in sets.items()})
+        duration = check_duration(args.duration if args.duration is not None else params.road.duration,
+                                  "--duration" if args.duration is not None else "road.duration")
+        period = params.control_period_s
+        for h in args.horizons:
+            if not (np.isfinite(h) and h >= period):
+                raise UserError(f"--horizons {h:g}: must be finite and at least one control period ({period:g} s)")
+        for opt, value in (("--every", args.every), ("--max-iter", args.max_iter)):
+            if value < 1:
+                raise UserError(f"{opt} {value}: must be >= 1")
+        if not (np.isfinite(args.tail) and args.tail >= 0.0):
+            raise UserError(f"--tail {args.tail:g}: must be finite and >= 0")
+        if not os.path.isdir(args.out) or not os.access(args.out, os.W_OK):
+            raise UserError(f"--out {args.out}: not a writable folder")
+        passive_run, passive_metrics = run(params, args.scenario, "passive", duration_s=duration)
+        j_passive = float(passive_metrics["wk_rms_body_acceleration"])
+        if args.bound_from is not None:
+            try:
+                block = json.loads(open(args.bound_from).read())["bound"]
+                j_bound, jp_file = float(block["j_bound"]), float(block["j_passive"])
+            except (OSError, ValueError, KeyError, TypeError) as exc:
+                raise UserError(f"--bound-from {args.bound_from}: no bound block with j_bound and j_passive "
+                                f"({type(exc).__name__}: {exc})") from None
+            if abs(jp_file - j_passive) > SAME_CASE_REL * j_passive:
+                raise UserError(f"--bound-from {args.bound_from}: J_passive {jp_file:.6g} is not this case's "
+                                f"{j_passive:.6g} (another case)")
+            source = args.bound_from
+        else:
+            case = solve_case(params, args.scenario, duration)
+            j_bound, source = float(case.block["j_bound"]), "solved here (" + case.block["source"] + ")"
+        gap = j_passive - j_bound
+        rows = []
+        for h in args.horizons:
+            res = receding_horizon(params, args.scenario, duration, h, args.every, max_iter=args.max_iter,
+                                   tail_s=args.tail)
+            lim = Limits.of(res.metrics)
+            g = (j_passive - res.j) / gap if gap > 0 else None
+            ok = sum(w["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level") for w in res.windows)
+            rows.append({"horizon_s": h, "j": res.j, "gap_closure": g, "keeps_constraints": res.keeps_constraints,
+                         "tire_rms_ratio": lim.tire_rms_ratio, "travel_ratio": lim.travel_ratio,
+                         "windows": res.windows, "windows_solved": ok, "wall_s": res.wall_s})
+            name = f"commands_h{h:g}.csv"
+            write_atomic(os.path.join(args.out, name), _commands_text(passive_run["t"], res.areas))
+            print(f"h {h:g} s: J {res.j:.6g} m/s^2, G {'-' if g is None else f'{g:.3f}'}"
+                  + ("" if res.keeps_constraints else " (breaks passive's limits)")
+                  + f", {ok} of {len(res.windows)} windows solved, {res.wall_s:.0f} s", file=sys.stderr, flush=True)
+        limits = Limits.of(passive_metrics)
+        doc = {"scenario": args.scenario, "sets": {k: v[0] for k, v in sets.items()}, "duration_s": duration,
+               "every": args.every, "tail_s": args.tail, "j_passive": j_passive, "j_bound": j_bound,
+               "bound_source": source, "limits": {"tire_rms_ratio": limits.tire_rms_ratio,
+                                                  "travel_ratio": limits.travel_ratio},
+               "horizons": rows}
+        write_atomic(os.path.join(args.out, "preview.json"), json.dumps(doc, indent=1) + "\n")
+        lines = [f"# The value of the road ahead: {args.scenario}"
+                 + (" (" + ", ".join(f"{k}={v[0]}" for k, v in sets.items()) + ")" if sets else ""), "",
+                 f"Receding horizon re-solved every {args.every} periods, road held for {args.tail:g} s past "
+                 f"what each window knows (`python -m susp_ros.bound preview`, docs/bound.md). J_passive "
+                 f"{j_passive:.5g}, J_bound (whole road) {j_bound:.5g} m/s^2 ({source}).", "",
+                 "| h [s] | J [m/s^2] | G | tire load RMS / passive's | travel / passive's | windows solved "
+                 "| wall [s] |",
+                 "|---|---|---|---|---|---|---|"]
+        for r in rows:
+            g_text = "-" if r["gap_closure"] is None else f"{r['gap_closure']:.3f}"
+            lines.append(f"| {r['horizon_s']:g} | {r['j']:.5g} | {g_text}{'' if r['keeps_constraints'] else ' *'} | "
+                         f"{r['tire_rms_ratio'] / limits.tire_rms_ratio:.4f} | "
+                         f"{r['travel_ratio'] / limits.travel_ratio:.4f} | "
+                         f"{r['windows_solved']} of {len(r['windows'])} | {r['wall_s']:.0f} |")
+        lines += ["", "G = (J_passive - J_h) / (J_passive - J_bound); `*`: the replayed run breaks passive's tire "
+                  "load RMS or peak travel."]
+        write_atomic(os.path.join(args.out, "preview.md"), "\n".join(lines) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

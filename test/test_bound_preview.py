@@ -1,0 +1,73 @@
+"""``python -m susp_ros.bound preview`` on a short bump case: with one window that knows the whole
+case the receding horizon is the whole-road bound (the same optimum, reached by another
+formulation: soft window constraints, its own start); with a short horizon every window solves,
+and every written sequence is what ``sim --commands`` replays to the reported J."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from helpers import assert_one_line_error, run_cli
+
+#: the bump 20 ms after the start, 0.2 s of run: 200 periods (test_bound.py's case)
+CASE = ["--scenario", "same_time", "--set", "road.first_bump_time=0.02", "--duration", "0.2"]
+
+
+@pytest.fixture(scope="module")
+def preview(tmp_path_factory):
+    """Two runs: one window that knows the whole case (the whole-road bound solved in the same
+    process), and a 0.05 s horizon re-solved every 25 periods with that bound given. Its tail is
+    0.15 s: with 0.05 s the windows leave the bump's energy in the struts, and the run is worse
+    than passive (J 4.42 against 3.46 m/s^2)."""
+    d = tmp_path_factory.mktemp("preview")
+    (d / "whole").mkdir()
+    (d / "short").mkdir()
+    done = run_cli("susp_ros.bound", "preview", *CASE, "--horizons", "0.2", "--every", "201", "--tail", "0",
+                   "--out", str(d / "whole"), timeout=1800)
+    assert done.returncode == 0, done.stderr
+    whole = json.loads((d / "whole" / "preview.json").read_text())
+    given = d / "bound.json"
+    given.write_text(json.dumps({"bound": {"j_bound": whole["j_bound"], "j_passive": whole["j_passive"]}}))
+    done = run_cli("susp_ros.bound", "preview", *CASE, "--horizons", "0.05", "--every", "25", "--tail", "0.15",
+                   "--bound-from", str(given), "--out", str(d / "short"), timeout=1800)
+    assert done.returncode == 0, done.stderr
+    return d, whole, json.loads((d / "short" / "preview.json").read_text())
+
+
+@pytest.mark.slow  # IPOPT and CasADi's compiled model: minutes
+def test_one_window_that_knows_the_case_is_the_whole_road_bound(preview):
+    _, doc, _ = preview
+    (whole,) = doc["horizons"]
+    assert whole["horizon_s"] == 0.2 and len(whole["windows"]) == 1
+    assert whole["windows"][0]["status"] == "Solve_Succeeded"
+    assert doc["j_bound"] < doc["j_passive"] * 0.99
+    assert whole["j"] == pytest.approx(doc["j_bound"], rel=2e-3), (whole["j"], doc["j_bound"])
+    assert whole["gap_closure"] == pytest.approx(
+        (doc["j_passive"] - whole["j"]) / (doc["j_passive"] - doc["j_bound"]), rel=1e-12)
+
+
+@pytest.mark.slow  # IPOPT and CasADi's compiled model: minutes
+def test_a_short_horizon_solves_every_window_and_every_sequence_replays_to_its_j(preview, tmp_path):
+    d, whole, short = preview
+    assert short["j_bound"] == whole["j_bound"] and short["bound_source"].endswith("bound.json")
+    (row,) = short["horizons"]
+    assert len(row["windows"]) == 9 and row["windows_solved"] == 9  # rows 0, 25, ..., 200
+    assert whole["j_bound"] < row["j"] < whole["j_passive"]  # it knows less than the whole road, and helps
+    for folder, doc in (("whole", whole), ("short", short)):
+        (r,) = doc["horizons"]
+        out = tmp_path / f"{folder}.json"
+        cmd = d / folder / f"commands_h{r['horizon_s']:g}.csv"
+        done = run_cli("susp_ros.sim", *CASE, "--commands", str(cmd), "--metrics-json", str(out))
+        assert done.returncode == 0, done.stderr
+        replay = json.loads(out.read_text())
+        assert replay["wk_rms_body_acceleration"] == pytest.approx(r["j"], rel=1e-12), folder
+        assert replay["dynamic_tire_load_rms_ratio"]["max"] == pytest.approx(r["tire_rms_ratio"], rel=1e-12)
+
+
+def test_a_bound_from_another_case_is_refused_in_one_line(tmp_path):
+    other = tmp_path / "other.json"
+    other.write_text(json.dumps({"bound": {"j_bound": 1.0, "j_passive": 123.0}}))
+    done = run_cli("susp_ros.bound", "preview", *CASE, "--bound-from", str(other), "--out", str(tmp_path))
+    assert_one_line_error(done, "--bound-from", "not this case's")
+    assert done.returncode == 2 and not (tmp_path / "preview.json").exists()
