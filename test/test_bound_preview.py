@@ -39,6 +39,7 @@ def preview(tmp_path_factory):
 def test_one_window_that_knows_the_case_is_the_whole_road_bound(preview):
     _, doc, _ = preview
     (whole,) = doc["horizons"]
+    assert doc["complete"] and doc["horizons_asked"] == [0.2]
     assert whole["horizon_s"] == 0.2 and len(whole["windows"]) == 1
     assert whole["windows"][0]["status"] == "Solve_Succeeded"
     assert doc["j_bound"] < doc["j_passive"] * 0.99

@@ -13,8 +13,9 @@ from its default starts), or read from ``--bound-from FILE`` (a metrics JSON of 
 case record of the bound study: its ``bound`` block; refused when that block's J_passive is not
 this case's). Written: ``DIR/preview.json`` (per horizon: J, gap closure, tire load and travel
 ratios, whether the replay keeps passive's limits, per window IPOPT's status, iterations, wall
-time and slacks), ``DIR/preview.md`` (the table) and ``DIR/commands_h<h>.csv`` (each sequence:
-``t, area_l, area_r``, for ``sim --commands``).
+time and slacks; ``complete`` once every horizon asked is done: both files are written after each
+horizon), ``DIR/preview.md`` (the table) and ``DIR/commands_h<h>.csv`` (each sequence: ``t,
+area_l, area_r``, for ``sim --commands``). One line per window on stderr.
 
 Bad options, a bad ``--set``, an ``--out`` that is not a writable folder, a ``--bound-from`` of
 another case: one ``error:`` line and exit 2.
@@ -67,6 +68,34 @@ def _commands_text(times: np.ndarray, areas: np.ndarray) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _write(out: str, head: dict, rows: list[dict], limits: Limits) -> None:
+    """preview.json and preview.md of the horizons done so far (``complete`` once all asked are)."""
+    doc = dict(head, horizons=rows, complete=len(rows) == len(head["horizons_asked"]))
+    write_atomic(os.path.join(out, "preview.json"), json.dumps(doc, indent=1) + "\n")
+    sets = head["sets"]
+    lines = [f"# The value of the road ahead: {head['scenario']}"
+             + (" (" + ", ".join(f"{k}={v}" for k, v in sets.items()) + ")" if sets else ""), "",
+             f"Receding horizon re-solved every {head['every']} periods, road held for {head['tail_s']:g} s past "
+             f"what each window knows (`python -m susp_ros.bound preview`, docs/bound.md). J_passive "
+             f"{head['j_passive']:.5g}, J_bound (whole road) {head['j_bound']:.5g} m/s^2 ({head['bound_source']}).",
+             "",
+             "| h [s] | J [m/s^2] | G | tire load RMS / passive's | travel / passive's | windows solved "
+             "| wall [s] |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        g_text = "-" if r["gap_closure"] is None else f"{r['gap_closure']:.3f}"
+        lines.append(f"| {r['horizon_s']:g} | {r['j']:.5g} | {g_text}{'' if r['keeps_constraints'] else ' *'} | "
+                     f"{r['tire_rms_ratio'] / limits.tire_rms_ratio:.4f} | "
+                     f"{r['travel_ratio'] / limits.travel_ratio:.4f} | "
+                     f"{r['windows_solved']} of {len(r['windows'])} | {r['wall_s']:.0f} |")
+    missing = [h for h in head["horizons_asked"] if h not in [r["horizon_s"] for r in rows]]
+    lines += ["", "G = (J_passive - J_h) / (J_passive - J_bound); `*`: the replayed run breaks passive's tire "
+              "load RMS or peak travel."]
+    if missing:
+        lines += ["", "**Not complete**: horizons " + ", ".join(f"{h:g}" for h in missing) + " s not computed."]
+    write_atomic(os.path.join(out, "preview.md"), "\n".join(lines) + "\n")
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     with user_errors():
@@ -104,10 +133,20 @@ def main(argv: list[str] | None = None) -> int:
             case = solve_case(params, args.scenario, duration)
             j_bound, source = float(case.block["j_bound"]), "solved here (" + case.block["source"] + ")"
         gap = j_passive - j_bound
-        rows = []
+        limits = Limits.of(passive_metrics)
+        head = {"scenario": args.scenario, "sets": {k: v[0] for k, v in sets.items()}, "duration_s": duration,
+                "every": args.every, "tail_s": args.tail, "j_passive": j_passive, "j_bound": j_bound,
+                "bound_source": source, "limits": {"tire_rms_ratio": limits.tire_rms_ratio,
+                                                   "travel_ratio": limits.travel_ratio},
+                "horizons_asked": list(args.horizons)}
+        rows: list[dict] = []
         for h in args.horizons:
+            def progress(entry: dict, h: float = h) -> None:
+                print(f"h {h:g} s: window at row {entry['row']}: {entry['status']}, {entry['iterations']} "
+                      f"iterations, {entry['wall_s']:.1f} s", file=sys.stderr, flush=True)
+
             res = receding_horizon(params, args.scenario, duration, h, args.every, max_iter=args.max_iter,
-                                   tail_s=args.tail)
+                                   tail_s=args.tail, on_window=progress)
             lim = Limits.of(res.metrics)
             g = (j_passive - res.j) / gap if gap > 0 else None
             ok = sum(w["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level") for w in res.windows)
@@ -116,33 +155,10 @@ def main(argv: list[str] | None = None) -> int:
                          "windows": res.windows, "windows_solved": ok, "wall_s": res.wall_s})
             name = f"commands_h{h:g}.csv"
             write_atomic(os.path.join(args.out, name), _commands_text(passive_run["t"], res.areas))
+            _write(args.out, head, rows, limits)  # after each horizon: a run stopped later keeps what it did
             print(f"h {h:g} s: J {res.j:.6g} m/s^2, G {'-' if g is None else f'{g:.3f}'}"
                   + ("" if res.keeps_constraints else " (breaks passive's limits)")
                   + f", {ok} of {len(res.windows)} windows solved, {res.wall_s:.0f} s", file=sys.stderr, flush=True)
-        limits = Limits.of(passive_metrics)
-        doc = {"scenario": args.scenario, "sets": {k: v[0] for k, v in sets.items()}, "duration_s": duration,
-               "every": args.every, "tail_s": args.tail, "j_passive": j_passive, "j_bound": j_bound,
-               "bound_source": source, "limits": {"tire_rms_ratio": limits.tire_rms_ratio,
-                                                  "travel_ratio": limits.travel_ratio},
-               "horizons": rows}
-        write_atomic(os.path.join(args.out, "preview.json"), json.dumps(doc, indent=1) + "\n")
-        lines = [f"# The value of the road ahead: {args.scenario}"
-                 + (" (" + ", ".join(f"{k}={v[0]}" for k, v in sets.items()) + ")" if sets else ""), "",
-                 f"Receding horizon re-solved every {args.every} periods, road held for {args.tail:g} s past "
-                 f"what each window knows (`python -m susp_ros.bound preview`, docs/bound.md). J_passive "
-                 f"{j_passive:.5g}, J_bound (whole road) {j_bound:.5g} m/s^2 ({source}).", "",
-                 "| h [s] | J [m/s^2] | G | tire load RMS / passive's | travel / passive's | windows solved "
-                 "| wall [s] |",
-                 "|---|---|---|---|---|---|---|"]
-        for r in rows:
-            g_text = "-" if r["gap_closure"] is None else f"{r['gap_closure']:.3f}"
-            lines.append(f"| {r['horizon_s']:g} | {r['j']:.5g} | {g_text}{'' if r['keeps_constraints'] else ' *'} | "
-                         f"{r['tire_rms_ratio'] / limits.tire_rms_ratio:.4f} | "
-                         f"{r['travel_ratio'] / limits.travel_ratio:.4f} | "
-                         f"{r['windows_solved']} of {len(r['windows'])} | {r['wall_s']:.0f} |")
-        lines += ["", "G = (J_passive - J_h) / (J_passive - J_bound); `*`: the replayed run breaks passive's tire "
-                  "load RMS or peak travel."]
-        write_atomic(os.path.join(args.out, "preview.md"), "\n".join(lines) + "\n")
     return 0
 
 
