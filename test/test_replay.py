@@ -119,3 +119,18 @@ def test_bad_commands_are_refused_in_one_line(tmp_path):
         controller = ReplayController(params, areas=np.full((2, 2), a))
         for _ in range(3):
             controller.command(np.zeros(8))
+
+
+def test_a_commands_csv_reads_back_exactly(tmp_path):
+    """commands_csv writes what read_commands reads, bit for bit (repr of every float)."""
+    from susp_ros.control.replay import commands_csv
+
+    rng = np.random.default_rng(7)
+    times = np.arange(5) * 1e-3
+    areas = rng.uniform(1e-6, 1e-4, size=(5, 2))
+    path = tmp_path / "c.csv"
+    path.write_text(commands_csv(times, areas))
+    cols = read_commands(path)
+    assert path.read_text().splitlines()[0] == "t,area_l,area_r"
+    np.testing.assert_array_equal(cols["t"], times)
+    np.testing.assert_array_equal(np.column_stack([cols["area_l"], cols["area_r"]]), areas)

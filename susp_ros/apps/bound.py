@@ -36,7 +36,7 @@ import numpy as np
 from susp_ros.apps import sim
 from susp_ros.apps.cli import UserError, user_errors, warn
 from susp_ros.control import CONTROLLERS
-from susp_ros.control.replay import COMMAND_COLUMNS
+from susp_ros.control.replay import commands_csv
 from susp_ros.files import check_writable, write_atomic
 from susp_ros.studies.bound import DEFAULT_STARTS, solve_case
 
@@ -62,12 +62,6 @@ def build_parser():
     return ap
 
 
-def _commands_text(times: np.ndarray, areas: np.ndarray) -> str:
-    lines = [",".join(COMMAND_COLUMNS)]
-    lines += [f"{t!r},{a_l!r},{a_r!r}" for t, (a_l, a_r) in zip(times.tolist(), areas.tolist(), strict=True)]
-    return "\n".join(lines) + "\n"
-
-
 def _write_commands(path, times: np.ndarray, areas: np.ndarray) -> None:
     if str(path).lower().endswith((".parquet", ".pq")):
         import pyarrow as pa
@@ -77,7 +71,7 @@ def _write_commands(path, times: np.ndarray, areas: np.ndarray) -> None:
         pq.write_table(pa.table({"t": times, "area_l": areas[:, 0], "area_r": areas[:, 1]}), tmp)
         os.replace(tmp, path)
     else:
-        write_atomic(path, _commands_text(times, areas))
+        write_atomic(path, commands_csv(times, areas))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -28,7 +28,7 @@ import numpy as np
 
 from susp_ros.apps.cli import UserError, user_errors
 from susp_ros.control import CONTROLLERS
-from susp_ros.control.replay import ReplayController
+from susp_ros.control.replay import ReplayController, commands_csv
 from susp_ros.engine.experiment import run
 from susp_ros.engine.study import parse_sets
 from susp_ros.files import write_atomic
@@ -58,12 +58,6 @@ def build_parser() -> ArgumentParser:
     ap.add_argument("--max-iter", type=int, default=300, help="IPOPT's iteration limit per start (default 300)")
     ap.add_argument("--out", required=True, help="folder for <scenario>_commands.csv and bumps.json")
     return ap
-
-
-def _commands_text(times: np.ndarray, areas: np.ndarray) -> str:
-    lines = ["t,area_l,area_r"]
-    lines += [f"{t!r},{a_l!r},{a_r!r}" for t, (a_l, a_r) in zip(times.tolist(), areas.tolist(), strict=True)]
-    return "\n".join(lines) + "\n"
 
 
 def _entries_text(entries: list[dict]) -> str:
@@ -160,7 +154,7 @@ def main(argv: list[str] | None = None) -> int:
         if not sys.stderr.isatty():
             print("\n".join(lines), file=sys.stderr)
         for sc in SCENARIOS:
-            write_atomic(os.path.join(args.out, f"{sc}_commands.csv"), _commands_text(best[sc][2]["t"], best[sc][4]))
+            write_atomic(os.path.join(args.out, f"{sc}_commands.csv"), commands_csv(best[sc][2]["t"], best[sc][4]))
         write_atomic(os.path.join(args.out, "bumps.json"), json.dumps(doc, indent=2) + "\n")
         print(f"bound bumps (valve {1000 * params.valve.time_constant:g} ms, {params.vehicle.tire_contact} tire): "
               f"best worst margin {worst['margin_pct']:+.3f} % ({'all 16 met' if doc['all_met'] else 'not all met'}); "

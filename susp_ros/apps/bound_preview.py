@@ -31,6 +31,7 @@ from argparse import ArgumentParser
 import numpy as np
 
 from susp_ros.apps.cli import UserError, user_errors
+from susp_ros.control.replay import commands_csv
 from susp_ros.engine.experiment import run
 from susp_ros.engine.study import parse_sets
 from susp_ros.files import write_atomic
@@ -60,12 +61,6 @@ def build_parser() -> ArgumentParser:
     ap.add_argument("--bound-from", help="the whole-road bound's metrics JSON or study case record (default: solve it)")
     ap.add_argument("--out", required=True, help="folder for preview.json, preview.md and the sequences")
     return ap
-
-
-def _commands_text(times: np.ndarray, areas: np.ndarray) -> str:
-    lines = ["t,area_l,area_r"]
-    lines += [f"{t!r},{a_l!r},{a_r!r}" for t, (a_l, a_r) in zip(times.tolist(), areas.tolist(), strict=True)]
-    return "\n".join(lines) + "\n"
 
 
 def _write(out: str, head: dict, rows: list[dict], limits: Limits) -> None:
@@ -154,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
                          "tire_rms_ratio": lim.tire_rms_ratio, "travel_ratio": lim.travel_ratio,
                          "windows": res.windows, "windows_solved": ok, "wall_s": res.wall_s})
             name = f"commands_h{h:g}.csv"
-            write_atomic(os.path.join(args.out, name), _commands_text(passive_run["t"], res.areas))
+            write_atomic(os.path.join(args.out, name), commands_csv(passive_run["t"], res.areas))
             _write(args.out, head, rows, limits)  # after each horizon: a run stopped later keeps what it did
             print(f"h {h:g} s: J {res.j:.6g} m/s^2, G {'-' if g is None else f'{g:.3f}'}"
                   + ("" if res.keeps_constraints else " (breaks passive's limits)")

@@ -28,10 +28,19 @@ from susp_ros.errors import InputError
 from susp_ros.model.params import Params
 from susp_ros.model.plant import Plant
 
-__all__ = ["COMMAND_COLUMNS", "ReplayController", "check_commands", "read_commands"]
+__all__ = ["COMMAND_COLUMNS", "ReplayController", "check_commands", "commands_csv", "read_commands"]
 
 #: The columns of a commands file, in this order.
 COMMAND_COLUMNS = ("t", "area_l", "area_r")
+
+
+def commands_csv(times: np.ndarray, areas: np.ndarray) -> str:
+    """The CSV text of a command sequence: :data:`COMMAND_COLUMNS`, one row per control period
+    (``areas`` (n, 2) [m^2]), every value as Python's repr (read back exactly)."""
+    lines = [",".join(COMMAND_COLUMNS)]
+    lines += [f"{t!r},{a_l!r},{a_r!r}" for t, (a_l, a_r) in zip(np.asarray(times).tolist(),
+                                                               np.asarray(areas).tolist(), strict=True)]
+    return "\n".join(lines) + "\n"
 
 
 def read_commands(path: str | os.PathLike) -> dict[str, np.ndarray]:

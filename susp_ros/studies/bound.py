@@ -37,7 +37,7 @@ from susp_ros.model.params import Params
 from susp_ros.studies.bound_model import OUTPUTS, BoundModel
 
 __all__ = ["CONSTRAINT_MARGIN", "DEFAULT_STARTS", "BoundProblem", "BoundUnsolved", "CaseBound", "Limits",
-           "Solution", "carried_trajectory", "solve_case"]
+           "Solution", "carried_trajectory", "ipopt_options", "solve_case"]
 
 #: The optimiser's constraints are the limits times (1 - this): the smoothing and the solver's
 #: tolerance leave the replay a little off the prediction, and the replay must keep the limits.
@@ -48,6 +48,26 @@ _OK_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 #: The laws whose runs start the optimiser by default; ``best`` is the shipped law other than passive
 #: and skyhook with the least J among those that keep the constraints (the least J of all when none does).
 DEFAULT_STARTS = ("passive", "skyhook", "best")
+
+
+def ipopt_options(max_iter: int) -> dict:
+    """CasADi's nlpsol options of the bound's problems: IPOPT with MUMPS, tolerance 1e-8 (1e-6
+    accepted after 5 iterations), the adaptive barrier, no relaxation of the bounds, ``max_iter``
+    iterations; its print level from ``BOUND_IPOPT_PRINT`` (default 0, silent)."""
+    import os
+
+    return {
+        "print_time": False,
+        "ipopt.print_level": int(os.environ.get("BOUND_IPOPT_PRINT", "0")),
+        "ipopt.sb": "yes",
+        "ipopt.max_iter": int(max_iter),
+        "ipopt.tol": 1e-8,
+        "ipopt.acceptable_tol": 1e-6,
+        "ipopt.acceptable_iter": 5,
+        "ipopt.linear_solver": "mumps",
+        "ipopt.mu_strategy": "adaptive",
+        "ipopt.bound_relax_factor": 0.0,
+    }
 
 
 class BoundUnsolved(UserError):
@@ -184,19 +204,7 @@ class BoundProblem:
         self._lbx = np.concatenate([lbx.ravel(order="F"), np.full(2 * rows, self.q_min)])
         self._ubx = np.concatenate([ubx.ravel(order="F"), np.ones(2 * rows)])
         self._nc = nc
-        opts = {
-            "print_time": False,
-            "expand": not jit,
-            "ipopt.print_level": int(__import__("os").environ.get("BOUND_IPOPT_PRINT", "0")),
-            "ipopt.sb": "yes",
-            "ipopt.max_iter": int(max_iter),
-            "ipopt.tol": 1e-8,
-            "ipopt.acceptable_tol": 1e-6,
-            "ipopt.acceptable_iter": 5,
-            "ipopt.linear_solver": "mumps",
-            "ipopt.mu_strategy": "adaptive",
-            "ipopt.bound_relax_factor": 0.0,
-        }
+        opts = dict(ipopt_options(max_iter), expand=not jit)
         self.solver = ca.nlpsol("bound", "ipopt", {"x": z, "p": ca.vec(road), "f": cost, "g": g}, opts)
         self._outputs = ca.Function("outputs", [z, ca.vec(road)], [out])
 

@@ -33,7 +33,7 @@ import numpy as np
 from susp_ros.control.replay import ReplayController
 from susp_ros.engine.experiment import run
 from susp_ros.model.params import Params
-from susp_ros.studies.bound import CONSTRAINT_MARGIN, Limits, _compiled, carried_trajectory
+from susp_ros.studies.bound import CONSTRAINT_MARGIN, Limits, _compiled, carried_trajectory, ipopt_options
 from susp_ros.studies.bound_model import OUTPUTS, BoundModel
 
 __all__ = ["SLACK_WEIGHT", "TAIL_S", "HorizonResult", "WindowProblem", "receding_horizon"]
@@ -91,18 +91,7 @@ class WindowProblem:
         self._lbg = np.concatenate([np.zeros(nc * n), [-np.inf, -np.inf], np.full(2 * rows, -np.inf),
                                     -np.ones(2 * rows)])
         self._ubg = np.concatenate([np.zeros(nc * n), [1.0, 1.0], np.ones(2 * rows), np.full(2 * rows, np.inf)])
-        opts = {
-            "print_time": False,
-            "ipopt.print_level": 0,
-            "ipopt.sb": "yes",
-            "ipopt.max_iter": int(max_iter),
-            "ipopt.tol": 1e-8,
-            "ipopt.acceptable_tol": 1e-6,
-            "ipopt.acceptable_iter": 5,
-            "ipopt.linear_solver": "mumps",
-            "ipopt.mu_strategy": "adaptive",
-            "ipopt.bound_relax_factor": 0.0,
-        }
+        opts = ipopt_options(max_iter)
         p = ca.vertcat(ca.vec(road), ca.vec(mask))
         self.solver = ca.nlpsol("window", "ipopt", {"x": z, "p": p, "f": cost, "g": g}, opts)
 
