@@ -50,7 +50,9 @@ def _joint_states(bag: Path) -> list[bytes]:
 
 
 def test_bridge_serves_the_runs_joint_states_on_loopback_only(tmp_path):
-    """`run --foxglove PORT` (lock-step, long enough to be stopped once the client has a state): the
+    """`run --foxglove PORT` (lock-step, 300 s of sim time: far longer than any machine needs to have a
+    client connected, and stopped with SIGINT once the client has 10 states; at 30 s a quick machine
+    ended the run, about 18 s of wall time, before the client had subscribed): the
     server listens on 127.0.0.1 only, advertises the topic table, and the /suspension/joint_states
     messages a WebSocket client receives are, byte for byte, states the run's bag records."""
     from websockets.sync.client import connect
@@ -59,7 +61,7 @@ def test_bridge_serves_the_runs_joint_states_on_loopback_only(tmp_path):
     bag = tmp_path / "run"
     run = subprocess.Popen(
         [sys.executable, "-m", "susp_ros.run", "--scenario", "same_time", "--controller", "passive", "--bag",
-         str(bag), "--duration", "30", "--domain-id", str(next_domain()), "--foxglove", str(port)],
+         str(bag), "--duration", "300", "--domain-id", str(next_domain()), "--foxglove", str(port)],
         env=cli_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True,
     )
     received = []
