@@ -13,26 +13,12 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 STUDY="config/studies/bound.yaml"
 OUT="report/bound"
-ARGS=()
-fail() { echo "error: $*" >&2; exit 2; }
-while [ $# -gt 0 ]; do
-  case "$1" in
-    --report-only|--retry-failed) ARGS+=("$1"); shift ;;
-    --study|--out|--workers|--scheduler|--cases|--time-limit)
-      [ $# -ge 2 ] || fail "$1: needs a value (see the head of scripts/bound.sh)"
-      case "$1" in
-        --study) STUDY="$2" ;;
-        --out) OUT="$2" ;;
-        *) ARGS+=("$1" "$2") ;;
-      esac
-      shift 2 ;;
-    *) fail "$1: unknown option (allowed: --study, --out, --workers, --scheduler, --cases, --time-limit, --report-only, --retry-failed)" ;;
-  esac
-done
+source "$ROOT/scripts/study_args.sh"
+study_args bound.sh "--report-only --retry-failed" "--workers --scheduler --cases --time-limit" "$@"
 cd "$ROOT"
 [ -f "$STUDY" ] || fail "--study $STUDY: no such file"
 source "$ROOT/scripts/setup_venv.sh"  # (exports PYTHONPATH=ROOT: the Dask workers import this checkout)
-"$VENV_PY" -m susp_ros.bound study "$STUDY" --out "$OUT" "${ARGS[@]}"
+"$VENV_PY" -m susp_ros.bound study "$STUDY" --out "$OUT" "${FLAGS[@]}" "${PASS[@]}"
 if [ "$(cd "$OUT" && pwd)" = "$ROOT/report/bound" ]; then
   "$VENV_PY" scripts/update_readme.py
 fi

@@ -13,23 +13,10 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 STUDY="config/studies/robustness.yaml"
 OUT="report/robustness"
+source "$ROOT/scripts/study_args.sh"
+study_args robustness.sh "--replace" "--workers --scheduler --batch" "$@"
 REPLACE=0
-SWEEP_ARGS=()
-fail() { echo "error: $*" >&2; exit 2; }
-while [ $# -gt 0 ]; do
-  case "$1" in
-    --replace) REPLACE=1; shift ;;
-    --study|--out|--workers|--scheduler|--batch)
-      [ $# -ge 2 ] || fail "$1: needs a value (see the head of scripts/robustness.sh)"
-      case "$1" in
-        --study) STUDY="$2" ;;
-        --out) OUT="$2" ;;
-        *) SWEEP_ARGS+=("$1" "$2") ;;
-      esac
-      shift 2 ;;
-    *) fail "$1: unknown option (allowed: --replace, --study, --out, --workers, --scheduler, --batch)" ;;
-  esac
-done
+[ ${#FLAGS[@]} -eq 0 ] || REPLACE=1
 cd "$ROOT"
 [ -f "$STUDY" ] || fail "--study $STUDY: no such file"
 if [ -e "$OUT" ] && [ "$REPLACE" != 1 ]; then
@@ -41,7 +28,7 @@ mkdir -p "$PARENT"
 NEW="$(mktemp -d "$PARENT/.robustness.XXXXXX")"
 trap 'rm -rf "$NEW"' EXIT
 STARTED=$(date +%s)
-"$VENV_PY" -m susp_ros.sweep --study "$STUDY" --out "$NEW/robustness.parquet" "${SWEEP_ARGS[@]}"
+"$VENV_PY" -m susp_ros.sweep --study "$STUDY" --out "$NEW/robustness.parquet" "${PASS[@]}"
 "$VENV_PY" -m susp_ros.sweep report "$NEW/robustness.parquet" --out "$NEW"
 chmod 755 "$NEW"
 rm -rf "$OUT"

@@ -7,7 +7,8 @@ editor) share, with no command-line plumbing (that is :mod:`susp_ros.apps.cli`, 
   created if needed) and :func:`check_new_dir` (a folder to create and fill, such as a bag):
   checked by creating and removing a probe file, since ``os.access`` says yes to root for
   read-only places such as ``/proc``;
-* :func:`write_atomic`: a file replaced through a temporary file, so a failure leaves the old one whole.
+* :func:`write_atomic`: a file replaced through a temporary file, so a failure leaves the old one whole;
+* :func:`json_safe`: a result with its non-finite floats as strings, for strict JSON files.
 
 Every refusal is a :class:`~susp_ros.errors.UserError` (or an
 :class:`~susp_ros.errors.InputError` for a name that is no path at all): one line naming the
@@ -16,13 +17,14 @@ option, the path and the rule.
 
 from __future__ import annotations
 
+import math
 import os
 import tempfile
 from pathlib import Path
 
 from susp_ros.errors import InputError, UserError
 
-__all__ = ["check_new_dir", "check_output_dir", "check_writable", "write_atomic"]
+__all__ = ["check_new_dir", "check_output_dir", "check_writable", "json_safe", "write_atomic"]
 
 
 def _label(path: Path, what: str | None) -> str:
@@ -156,3 +158,15 @@ def write_atomic(path: str | Path, text: str) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def json_safe(value):
+    """``value`` with every non-finite float as a string ("inf", "nan"), in dicts, lists and tuples
+    at any depth, so that ``json.dumps(..., allow_nan=False)`` writes it as strict JSON."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    return value

@@ -223,8 +223,9 @@ def test_the_committed_report_is_the_report_of_its_rows():
     """report/robustness/summary.json is what the report makes of the committed rows
     (robustness.parquet), and the rows are the study file's grid."""
     from susp_ros.engine.study import load_study
+    from susp_ros.files import json_safe
     from susp_ros.model.params import load_params
-    from susp_ros.studies.robustness import _json_safe, markdown, summarize
+    from susp_ros.studies.robustness import markdown, summarize
 
     folder = ROOT / "report" / "robustness"
     rows, meta = read_sweep(folder / "robustness.parquet")
@@ -233,7 +234,7 @@ def test_the_committed_report_is_the_report_of_its_rows():
     assert [{k: r[k] for k in s} for r, s in zip(rows, specs, strict=True)] == specs
     assert all(r["error"] is None for r in rows)
     summary = summarize(rows, meta)
-    assert json.loads((folder / "summary.json").read_text()) == _json_safe(summary)
+    assert json.loads((folder / "summary.json").read_text()) == json_safe(summary)
     pngs = {ctl: f"robustness_{ctl}.png" for ctl in summary["controllers"]}
     assert (folder / "robustness.md").read_text() == markdown(summary, pngs)
     assert all((folder / png).is_file() for png in pngs.values())

@@ -37,7 +37,7 @@ from susp_ros.model.params import Params
 from susp_ros.studies.bound_model import OUTPUTS, BoundModel
 
 __all__ = ["CONSTRAINT_MARGIN", "DEFAULT_STARTS", "BoundProblem", "BoundUnsolved", "CaseBound", "Limits",
-           "Solution", "carried_trajectory", "ipopt_options", "solve_case"]
+           "Solution", "carried_trajectory", "compiled_period", "ipopt_options", "solve_case"]
 
 #: The optimiser's constraints are the limits times (1 - this): the smoothing and the solver's
 #: tolerance leave the replay a little off the prediction, and the replay must keep the limits.
@@ -50,10 +50,10 @@ _OK_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 DEFAULT_STARTS = ("passive", "skyhook", "best")
 
 
-def ipopt_options(max_iter: int) -> dict:
-    """CasADi's nlpsol options of the bound's problems: IPOPT with MUMPS, tolerance 1e-8 (1e-6
-    accepted after 5 iterations), the adaptive barrier, no relaxation of the bounds, ``max_iter``
-    iterations; its print level from ``BOUND_IPOPT_PRINT`` (default 0, silent)."""
+def ipopt_options(max_iter: int, tol: float = 1e-8, acceptable_tol: float = 1e-6) -> dict:
+    """CasADi's nlpsol options of the bound's problems: IPOPT with MUMPS, tolerance ``tol``
+    (``acceptable_tol`` accepted after 5 iterations), the adaptive barrier, no relaxation of the
+    bounds, ``max_iter`` iterations; its print level from ``BOUND_IPOPT_PRINT`` (default 0, silent)."""
     import os
 
     return {
@@ -61,8 +61,8 @@ def ipopt_options(max_iter: int) -> dict:
         "ipopt.print_level": int(os.environ.get("BOUND_IPOPT_PRINT", "0")),
         "ipopt.sb": "yes",
         "ipopt.max_iter": int(max_iter),
-        "ipopt.tol": 1e-8,
-        "ipopt.acceptable_tol": 1e-6,
+        "ipopt.tol": float(tol),
+        "ipopt.acceptable_tol": float(acceptable_tol),
         "ipopt.acceptable_iter": 5,
         "ipopt.linear_solver": "mumps",
         "ipopt.mu_strategy": "adaptive",
@@ -177,7 +177,7 @@ class BoundProblem:
         x = ca.repmat(scale, 1, n + 1) * xs
         self.q_min = (self.a_min / self.a_max) ** 2
         areas = self.a_min / ca.sqrt(v)  # v = (A_min / A)^2: the orifice's force is linear in it
-        step = _compiled(model.period_function(), jit).map(n, "serial")
+        step = compiled_period(model.period_function(), jit).map(n, "serial")
         x_next, out = step(x[:, :n], areas[:, :n], road[:, :n], road[:, 1:])
         out = ca.horzcat(out, model.output_function()(x[:, n], areas[:, n], road[:, n]))
         defects = (x_next - x[:, 1:]) / ca.repmat(scale, 1, n)
@@ -253,7 +253,7 @@ class BoundProblem:
 _COMPILED: dict[str, ca.Function] = {}
 
 
-def _compiled(period: ca.Function, jit: bool) -> ca.Function:
+def compiled_period(period: ca.Function, jit: bool) -> ca.Function:
     """``period``, compiled to C with its first and second derivatives when ``jit`` (the sources and
     libraries in a temporary folder, removed with what is left in it when the process ends); a
     period of the same expressions as one compiled before in this process is that one."""

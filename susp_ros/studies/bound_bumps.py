@@ -42,7 +42,7 @@ from susp_ros.analysis.tables import entry_value, target_verdicts
 from susp_ros.engine.period import RunResult
 from susp_ros.model import hydraulics as hy
 from susp_ros.model.layout import DTHETA, DZ_B, N_STATE, STATE_NAMES, THETA, Z_B, Z_LW, Z_RW
-from susp_ros.studies.bound import _compiled
+from susp_ros.studies.bound import compiled_period, ipopt_options
 from susp_ros.studies.bound_model import BoundModel
 
 __all__ = ["SCENARIOS", "BumpCase", "BumpProblem", "BumpSolution", "margins_of", "worst_margin"]
@@ -197,7 +197,7 @@ class BumpProblem:
         ns = model.n_mech
         self.ns = ns
         self._period_num = period_rows_function(model, rk4_per_period)
-        step = _compiled(self._period_num, jit)
+        step = compiled_period(self._period_num, jit)
         last = last_row_function(model)
         s_var = ca.MX.sym("s_margin")  # the worst margin, a fraction (margin_pct / 100)
         parts_z = [s_var]
@@ -283,19 +283,7 @@ class BumpProblem:
         self._ubz = np.concatenate(self._ubz)
         self._lbg = np.concatenate([np.atleast_1d(np.asarray(a, dtype=float)) for a in lbg])
         self._ubg = np.concatenate([np.atleast_1d(np.asarray(a, dtype=float)) for a in ubg])
-        opts = {
-            "print_time": False,
-            "expand": not jit,
-            "ipopt.print_level": int(__import__("os").environ.get("BOUND_IPOPT_PRINT", "0")),
-            "ipopt.sb": "yes",
-            "ipopt.max_iter": int(max_iter),
-            "ipopt.tol": 1e-7,
-            "ipopt.acceptable_tol": 1e-5,
-            "ipopt.acceptable_iter": 5,
-            "ipopt.linear_solver": "mumps",
-            "ipopt.mu_strategy": "adaptive",
-            "ipopt.bound_relax_factor": 0.0,
-        }
+        opts = {**ipopt_options(max_iter, tol=1e-7, acceptable_tol=1e-5), "expand": not jit}
         g_all = ca.vertcat(*g)
         self.solver = ca.nlpsol("bound_bumps", "ipopt", {"x": z, "p": p, "f": s_var, "g": g_all}, opts)
         self._rows = ca.Function("bump_rows", [z, p], [r for r, _ in self._rows_fn])

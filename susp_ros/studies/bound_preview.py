@@ -33,7 +33,7 @@ import numpy as np
 from susp_ros.control.replay import ReplayController
 from susp_ros.engine.experiment import run
 from susp_ros.model.params import Params
-from susp_ros.studies.bound import CONSTRAINT_MARGIN, Limits, _compiled, carried_trajectory, ipopt_options
+from susp_ros.studies.bound import CONSTRAINT_MARGIN, Limits, carried_trajectory, compiled_period, ipopt_options
 from susp_ros.studies.bound_model import OUTPUTS, BoundModel
 
 __all__ = ["SLACK_WEIGHT", "TAIL_S", "HorizonResult", "WindowProblem", "receding_horizon"]
@@ -72,7 +72,7 @@ class WindowProblem:
         scale = ca.DM(self.scale)
         x = ca.repmat(scale, 1, n + 1) * xs
         areas = self.a_min / ca.sqrt(v)
-        step = _compiled(model.period_function(), True).map(n, "serial")
+        step = compiled_period(model.period_function(), True).map(n, "serial")
         x_next, out = step(x[:, :n], areas[:, :n], road[:, :n], road[:, 1:])
         out = ca.horzcat(out, model.output_function()(x[:, n], areas[:, n], road[:, n]))
         defects = (x_next - x[:, 1:]) / ca.repmat(scale, 1, n)

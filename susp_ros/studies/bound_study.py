@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import re
 import time
 from collections.abc import Mapping, Sequence
@@ -35,7 +34,7 @@ import yaml
 from susp_ros.control import CONTROLLERS
 from susp_ros.engine.study import INPUT_COLUMNS, study_specs
 from susp_ros.errors import InputError, UserError
-from susp_ros.files import write_atomic
+from susp_ros.files import json_safe, write_atomic
 from susp_ros.model.params import Params, YamlValueLoader, with_overrides
 from susp_ros.studies.bound import DEFAULT_STARTS, BoundUnsolved, solve_case
 
@@ -200,7 +199,7 @@ class CaseStore:
         return json.loads(self.manifest.read_text()).get("runs", []) if self.manifest.exists() else []
 
     def write(self, record: dict) -> None:
-        write_atomic(self.cases_dir / f"{record['case']}.json", json.dumps(_json_safe(record), indent=1) + "\n")
+        write_atomic(self.cases_dir / f"{record['case']}.json", json.dumps(json_safe(record), indent=1) + "\n")
 
     def records(self) -> dict[str, dict]:
         """Every stored record by case id."""
@@ -211,15 +210,6 @@ class CaseStore:
                 out[rec["case"]] = rec
         return out
 
-
-def _json_safe(value):
-    if isinstance(value, float) and not math.isfinite(value):
-        return str(value)
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_safe(v) for v in value]
-    return value
 
 
 def gap_closure(j_passive: float, j_bound: float, j_law: float) -> float | None:
@@ -490,6 +480,6 @@ def write_report(study: BoundStudy, store: CaseStore, selected: int | None = Non
     png = None
     if plot and plot_g_vs_speed(summary, store.out / "g_vs_speed.png"):
         png = "g_vs_speed.png"
-    write_atomic(store.out / "summary.json", json.dumps(_json_safe(summary), indent=1, allow_nan=False) + "\n")
+    write_atomic(store.out / "summary.json", json.dumps(json_safe(summary), indent=1, allow_nan=False) + "\n")
     write_atomic(store.out / "report.md", markdown(summary, png))
     return summary

@@ -33,7 +33,7 @@ from susp_ros.analysis.paper import TABLE_METRICS
 from susp_ros.analysis.tables import target_verdicts
 from susp_ros.engine.study import unflatten
 from susp_ros.errors import UserError
-from susp_ros.files import write_atomic
+from susp_ros.files import json_safe, write_atomic
 
 ROAD_PREFIX = "iso8608:"
 SPEED = "road.speed"
@@ -206,16 +206,6 @@ def summarize(rows: Sequence[Mapping], meta: Mapping) -> dict:
     return summary
 
 
-def _json_safe(value):
-    """``value`` with every non-finite float as a string ("inf"), so that the file is strict JSON."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return str(value)
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_safe(v) for v in value]
-    return value
-
 
 def fmt_pct(value) -> str:
     """A percent change as the tables show it ("-" for none, "+inf %")."""
@@ -359,7 +349,7 @@ def write_robustness(rows: Sequence[Mapping], meta: Mapping, out_dir: Path) -> P
         png = f"robustness_{ctl}.png"
         plot_controller(pairs, ctl, out_dir / png)
         pngs[ctl] = png
-    write_atomic(out_dir / "summary.json", json.dumps(_json_safe(summary), indent=1, allow_nan=False) + "\n")
+    write_atomic(out_dir / "summary.json", json.dumps(json_safe(summary), indent=1, allow_nan=False) + "\n")
     md = out_dir / "robustness.md"
     write_atomic(md, markdown(summary, pngs))
     return md
