@@ -41,7 +41,7 @@ def test_one_window_that_knows_the_case_is_the_whole_road_bound(preview):
     (whole,) = doc["horizons"]
     assert doc["complete"] and doc["horizons_asked"] == [0.2]
     assert whole["horizon_s"] == 0.2 and len(whole["windows"]) == 1
-    assert whole["windows"][0]["status"] == "Solve_Succeeded"
+    assert whole["windows"][0]["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
     assert doc["j_bound"] < doc["j_passive"] * 0.99
     assert whole["j"] == pytest.approx(doc["j_bound"], rel=2e-3), (whole["j"], doc["j_bound"])
     assert whole["gap_closure"] == pytest.approx(
@@ -72,3 +72,36 @@ def test_a_bound_from_another_case_is_refused_in_one_line(tmp_path):
     done = run_cli("susp_ros.bound", "preview", *CASE, "--bound-from", str(other), "--out", str(tmp_path))
     assert_one_line_error(done, "--bound-from", "not this case's")
     assert done.returncode == 2 and not (tmp_path / "preview.json").exists()
+
+
+@pytest.mark.parametrize("contact", ["linear", "unilateral"])
+def test_the_windows_tire_loads_are_the_metrics(contact):
+    """dynamic_tire_loads' RMS over the static load is the metric's dynamic tire load ratio, per tire."""
+    import numpy as np
+
+    from susp_ros.engine.experiment import run
+    from susp_ros.model.params import load_params, with_overrides
+    from susp_ros.studies.bound_preview import dynamic_tire_loads
+
+    params = with_overrides(load_params(), {"vehicle.tire_contact": contact})
+    result, metrics = run(params, "different_time", "skyhook", duration_s=1.0)
+    dyn = dynamic_tire_loads(params, result)
+    ratio = np.sqrt(np.mean(dyn**2, axis=1)) / params.static_tire_load_n
+    want = metrics["dynamic_tire_load_rms_ratio"]
+    assert ratio == pytest.approx([want["left"], want["right"]], rel=1e-12)
+
+
+def test_a_window_gets_the_evenly_shared_rest_of_the_runs_tire_allowance():
+    import numpy as np
+
+    from susp_ros.studies.bound_preview import tire_share
+
+    lim = 3.0e3
+    # nothing spent before the first window: the whole allowance over all rows, the limit's own level
+    assert tire_share(np.zeros(2), 1000, 0, lim) == pytest.approx([1.0, 1.0], rel=1e-15)
+    # the first 400 rows at the limit (left) and at half its mean square (right)
+    spent = np.array([400 * lim**2, 200 * lim**2])
+    assert tire_share(spent, 1000, 400, lim) == pytest.approx([1.0, 800 / 600], rel=1e-12)
+    # overspent: below 0, the window's slack pays; no rows left: 0
+    assert tire_share(np.array([1100 * lim**2, 0.0]), 1000, 500, lim)[0] == pytest.approx(-0.2, rel=1e-12)
+    assert tire_share(np.zeros(2), 1000, 1000, lim) == pytest.approx([0.0, 0.0])

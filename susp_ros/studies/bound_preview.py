@@ -10,12 +10,20 @@ that minimise the window's mean square Wk-weighted body acceleration. The first 
 are applied; the rest start the next window. Rows past the case's end carry no weight.
 
 The constraints of the whole-road bound are the whole run's (tire load RMS and peak strut travel
-no worse than passive's). A window knows only its own rows, so it keeps them softly: each tire's
-mean square dynamic load over the window within passive's whole-run level, and every row's strut
-compression within passive's peak, each up to a slack that the cost charges ``SLACK_WEIGHT`` per
-unit (an exact penalty: a hard window constraint can be infeasible from the state the last window
-left, as a first version met). Whether the replayed whole run keeps passive's limits is reported,
-not assumed.
+no worse than passive's). A window knows only its own rows, so it keeps them softly, each up to a
+slack that the cost charges ``SLACK_WEIGHT`` per unit (an exact penalty: a hard window constraint
+can be infeasible from the state the last window left, as a first version met):
+
+- every row's strut travel within passive's peak;
+- each tire's mean square dynamic load over the window within its share of what the run has left:
+  the whole run may spend ``rows * limit^2`` (the sum of squares that passive's RMS allows), the
+  rows before the window have spent theirs (the engine's replay of the applied commands, the
+  metric's own tire load), and the rest is shared evenly among the rows still to come, so a window
+  that keeps its share leaves the next one its own. (Passive's whole-run level for every window, as
+  a first version had, lets each window spend what earlier ones saved and more: the replayed run
+  broke the limit.) The share uses no road beyond the window.
+
+Whether the replayed whole run keeps passive's limits is reported, not assumed.
 
 The result is the engine's replay of the applied sequence (:mod:`susp_ros.control.replay`), as for
 the whole-road bound.
@@ -36,7 +44,8 @@ from susp_ros.model.params import Params
 from susp_ros.studies.bound import CONSTRAINT_MARGIN, Limits, carried_trajectory, compiled_period, ipopt_options
 from susp_ros.studies.bound_model import OUTPUTS, BoundModel
 
-__all__ = ["SLACK_WEIGHT", "TAIL_S", "HorizonResult", "WindowProblem", "receding_horizon"]
+__all__ = ["SLACK_WEIGHT", "TAIL_S", "HorizonResult", "WindowProblem", "dynamic_tire_loads", "receding_horizon",
+           "tire_share"]
 
 #: The cost of one unit of a window's slack (the cost is about 1 at passive's mean square)
 SLACK_WEIGHT = 100.0
@@ -82,24 +91,27 @@ class WindowProblem:
         travel_lim = limits.travel_ratio * (1.0 - CONSTRAINT_MARGIN) * params.strut.stroke_limit
         rows_in = ca.fmax(ca.sum2(mask), 1.0)
         cost = ca.sum2(mask * out[iw, :] ** 2) / rows_in / self.j_ref**2 + SLACK_WEIGHT * ca.sum1(slack)
+        self.tire_limit_n = tire_lim
+        share = ca.MX.sym("share", 2)  # each tire's allowed window mean square over tire_lim^2
         g_tire = ca.vertcat(ca.sum2(mask * out[it_l, :] ** 2), ca.sum2(mask * out[it_r, :] ** 2)) / (
-            rows_in * tire_lim**2) - slack[:2]
+            rows_in * tire_lim**2) - slack[:2] - share
         travel = ca.vertcat(ca.vec(mask * out[is_l, :]), ca.vec(mask * out[is_r, :])) / travel_lim
         g = ca.vertcat(ca.vec(defects), g_tire, travel - slack[2], travel + slack[2])
         z = ca.vertcat(ca.vec(xs), ca.vec(v), slack)
         rows = n + 1
         self._lbg = np.concatenate([np.zeros(nc * n), [-np.inf, -np.inf], np.full(2 * rows, -np.inf),
                                     -np.ones(2 * rows)])
-        self._ubg = np.concatenate([np.zeros(nc * n), [1.0, 1.0], np.ones(2 * rows), np.full(2 * rows, np.inf)])
+        self._ubg = np.concatenate([np.zeros(nc * n), [0.0, 0.0], np.ones(2 * rows), np.full(2 * rows, np.inf)])
         opts = ipopt_options(max_iter)
-        p = ca.vertcat(ca.vec(road), ca.vec(mask))
+        p = ca.vertcat(ca.vec(road), ca.vec(mask), share)
         self.solver = ca.nlpsol("window", "ipopt", {"x": z, "p": p, "f": cost, "g": g}, opts)
 
     def solve(self, s0: np.ndarray, guess_states: np.ndarray, guess_areas: np.ndarray, road: np.ndarray,
-              mask: np.ndarray) -> tuple[np.ndarray, str, int, np.ndarray]:
+              mask: np.ndarray, share: np.ndarray = (1.0, 1.0)) -> tuple[np.ndarray, str, int, np.ndarray]:
         """From carried state ``s0`` (nc), the guess (nc x rows states, rows x 2 areas), the window's
-        road (2 x rows, absolute) and row weights (rows): (areas (rows x 2, in the box), IPOPT's
-        status, iterations, slacks)."""
+        road (2 x rows, absolute), row weights (rows) and each tire's allowed mean square dynamic
+        load over the window relative to the limit's (``share``, 2; see :func:`tire_share`):
+        (areas (rows x 2, in the box), IPOPT's status, iterations, slacks)."""
         nc, rows = self.nc, self.n_w + 1
         xs0 = (guess_states / self.scale[:, None]).ravel(order="F")
         v0 = np.clip((self.a_min / guess_areas.T) ** 2, self.q_min, 1.0).ravel(order="F")
@@ -109,7 +121,8 @@ class WindowProblem:
         lbx[:nc] = ubx[:nc] = s0 / self.scale
         lbx = np.concatenate([lbx, np.full(2 * rows, self.q_min), np.zeros(3)])
         ubx = np.concatenate([ubx, np.ones(2 * rows), np.full(3, np.inf)])
-        sol = self.solver(x0=z0, p=np.concatenate([road.ravel(order="F"), mask]), lbx=lbx, ubx=ubx,
+        sol = self.solver(x0=z0, p=np.concatenate([road.ravel(order="F"), mask, np.asarray(share, float)]),
+                          lbx=lbx, ubx=ubx,
                           lbg=self._lbg, ubg=self._ubg)
         stats = self.solver.stats()
         z = np.array(sol["x"]).ravel()
@@ -132,6 +145,28 @@ class HorizonResult:
     keeps_constraints: bool
     windows: list[dict]
     wall_s: float
+
+
+def dynamic_tire_loads(params: Params, result) -> np.ndarray:
+    """Each tire's dynamic load along an engine run (2 x rows) [N], as the metric counts it
+    (:func:`susp_ros.model.metrics.compute_metrics`: K_t (z_r - z_w), with the unilateral tire no
+    less than minus the static load)."""
+    k_t = params.vehicle.tire_stiffness
+    dyn = k_t * np.vstack([result["z_lr"] - result["z_lw"], result["z_rr"] - result["z_rw"]])
+    if params.vehicle.tire_contact == "unilateral":
+        dyn = np.maximum(dyn, -params.static_tire_load_n)
+    return dyn
+
+
+def tire_share(spent: np.ndarray, rows_total: int, k0: int, limit_n: float) -> np.ndarray:
+    """Each tire's allowed mean square dynamic load for a window from row ``k0``, over ``limit_n^2``:
+    of the whole run's allowance (``rows_total * limit_n^2``) what the rows before ``k0`` have not
+    spent (``spent``: their sum of squares per tire [N^2]), shared evenly among the ``rows_total -
+    k0`` rows left. Below 0 when they have overspent (the window's slack then pays for it)."""
+    left = rows_total - k0
+    if left <= 0:
+        return np.zeros(2)
+    return (rows_total * limit_n**2 - np.asarray(spent, dtype=float)) / (left * limit_n**2)
 
 
 #: The window's rows past the road it knows [s]: the road held at its last known height there, so
@@ -163,12 +198,14 @@ def receding_horizon(params: Params, scenario: str, duration_s: float | None, ho
         idx = np.minimum(np.arange(k0, k0 + n_w + 1), rows - 1)  # rows past the end: the last, weight 0
         mask = (np.arange(k0, k0 + n_w + 1) < rows).astype(float)
         known = road[:, np.minimum(np.arange(k0, k0 + n_w + 1), min(k0 + n_h, rows - 1))]  # held past k0 + N
+        spent = np.sum(dynamic_tire_loads(params, rep)[:, :k0] ** 2, axis=1)
+        share = tire_share(spent, rows, k0, problem.tire_limit_n)
         tw = time.perf_counter()
-        areas, status, iters, slack = problem.solve(carried[:, k0], carried[:, idx], plan[idx], known, mask)
+        areas, status, iters, slack = problem.solve(carried[:, k0], carried[:, idx], plan[idx], known, mask, share)
         inside = idx[mask > 0]
         plan[inside] = areas[: len(inside)]  # the first `every` applied; the rest the next window's start
         entry = {"row": k0, "status": status, "iterations": iters, "wall_s": time.perf_counter() - tw,
-                 "slack": [float(s) for s in slack]}
+                 "slack": [float(s) for s in slack], "tire_share": [float(x) for x in share]}
         windows.append(entry)
         if on_window is not None:
             on_window(entry)
