@@ -13,9 +13,10 @@ from its default starts), or read from ``--bound-from FILE`` (a metrics JSON of 
 case record of the bound study: its ``bound`` block; refused when that block's J_passive is not
 this case's). Written: ``DIR/preview.json`` (per horizon: J, gap closure, tire load and travel
 ratios, whether the replay keeps passive's limits, per window IPOPT's status, iterations, wall
-time, slacks and each tire's share of the run's tire load allowance; ``complete`` once every horizon asked is done: both files are written after each
-horizon), ``DIR/preview.md`` (the table) and ``DIR/commands_h<h>.csv`` (each sequence: ``t,
-area_l, area_r``, for ``sim --commands``). One line per window on stderr.
+time, slacks and each tire's share of the run's tire load allowance; ``complete`` once every
+horizon asked is done: both files are written after each horizon), ``DIR/preview.md`` (the
+table) and ``DIR/commands_h<h>.csv`` (each sequence: ``t, area_l, area_r``, for ``sim
+--commands``). One line per window on stderr.
 
 Bad options, a bad ``--set``, an ``--out`` that is not a writable folder, a ``--bound-from`` of
 another case: one ``error:`` line and exit 2.
