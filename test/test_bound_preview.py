@@ -19,7 +19,7 @@ def preview(tmp_path_factory):
     """Two runs: one window that knows the whole case (the whole-road bound solved in the same
     process), and a 0.05 s horizon re-solved every 25 periods with that bound given. Its tail is
     0.15 s: with 0.05 s the windows leave the bump's energy in the struts, and the run is worse
-    than passive (J 4.42 against 3.46 m/s^2)."""
+    than passive (J 4.41 against 3.46 m/s^2)."""
     d = tmp_path_factory.mktemp("preview")
     (d / "whole").mkdir()
     (d / "short").mkdir()
@@ -54,7 +54,11 @@ def test_a_short_horizon_solves_every_window_and_every_sequence_replays_to_its_j
     assert short["j_bound"] == whole["j_bound"] and short["bound_source"].endswith("bound.json")
     (row,) = short["horizons"]
     assert len(row["windows"]) == 9 and row["windows_solved"] == 9  # rows 0, 25, ..., 200
-    assert whole["j_bound"] < row["j"] < whole["j_passive"]  # it knows less than the whole road, and helps
+    # it helps, and knowing less than the whole road it gets about as far as the bound: both are local
+    # optima of IPOPT, and on this case the windows land within 0.1 % of it (with a 0.5 s tail 0.15 %
+    # below it), so no strict order holds between them
+    assert whole["j_bound"] * 0.99 <= row["j"] < whole["j_passive"]
+    assert row["keeps_constraints"]
     for folder, doc in (("whole", whole), ("short", short)):
         (r,) = doc["horizons"]
         out = tmp_path / f"{folder}.json"

@@ -310,3 +310,30 @@ def test_nodes_notice_a_killed_plant_and_end(tmp_path):
     assert status.startswith("interrupted at t="), status
     assert float(status.removeprefix("interrupted at t=").split()[0].rstrip("s")) == pytest.approx(last_s, abs=1e-9)
     assert last_s >= 0.5  # it ran; the states the probe saw last may not have reached the recorder before the kill
+
+
+def test_run_stops_on_sigint_also_when_started_with_it_ignored(tmp_path):
+    """A background job of a non-interactive shell starts with SIGINT ignored; `kill -INT` still stops
+    the run as Ctrl-C does: exit 130, "interrupted", the nodes stopped and the bag closed."""
+    bag = tmp_path / "ignored"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "susp_ros.run", "--scenario", "same_time", "--controller", "passive", "--bag",
+         str(bag), "--duration", "300", "--domain-id", str(next_domain())],
+        cwd=ROOT, env=cli_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN),
+    )
+    try:
+        mcap = bag / f"{bag.name}_0.mcap"  # the event: the recorder has written its first chunk
+        assert wait_for(lambda: proc.poll() is not None or (mcap.is_file() and mcap.stat().st_size > 64 * 1024),
+                        120, interval=0.2)
+        assert proc.poll() is None
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130 and "interrupted" in err, err
+    assert "exited with" not in err, err
+    meta = read_bag(bag)
+    assert (bag / "metadata.yaml").is_file() and meta.message_count > 0

@@ -320,6 +320,11 @@ def main(argv: list[str] | None = None) -> int:
                     help=f"serve the run live to Foxglove on ws://127.0.0.1:PORT (default {DEFAULT_FOXGLOVE_PORT}; "
                          "the foxglove bridge node, loopback only)")
     args = ap.parse_args(argv)
+    if threading.current_thread() is threading.main_thread():
+        # Ctrl-C or `kill -INT` stops the run (its nodes, then the bag) also when it was started as a
+        # background job of a non-interactive shell, which starts it with SIGINT ignored (Python then
+        # installs no handler of its own): the nodes install theirs, the run too
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     with user_errors():
         return run_graph(
             args.scenario,
