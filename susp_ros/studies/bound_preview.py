@@ -18,10 +18,10 @@ can be infeasible from the state the last window left, as a first version met):
 - each tire's mean square dynamic load over the window within its share of what the run has left:
   the whole run may spend ``rows * limit^2`` (the sum of squares that passive's RMS allows), the
   rows before the window have spent theirs (the engine's replay of the applied commands, the
-  metric's own tire load), and the rest is shared evenly among the rows still to come, so a window
-  that keeps its share leaves the next one its own. (Passive's whole-run level for every window, as
-  a first version had, lets each window spend what earlier ones saved and more: the replayed run
-  broke the limit.) The share uses no road beyond the window.
+  metric's own tire load), and the rest is shared evenly among the rows still to come. The share
+  uses no road beyond the window. It bounds the mean over all the window's rows, the tail's too:
+  where the tail's held road carries little tire load, the known rows can spend more than their
+  share (docs/bound.md, "Not done yet": on a rough road the replayed run still breaks the limit).
 
 Whether the replayed whole run keeps passive's limits is reported, not assumed.
 
