@@ -80,16 +80,21 @@ def test_a_bound_from_another_case_is_refused_in_one_line(tmp_path):
 
 @pytest.mark.parametrize("contact", ["linear", "unilateral"])
 def test_the_windows_tire_loads_are_the_metrics(contact):
-    """dynamic_tire_loads' RMS over the static load is the metric's dynamic tire load ratio, per tire."""
+    """run_tire_loads' RMS over the static load is the metric's dynamic tire load ratio, per tire, and
+    with the unilateral tire the load the tire carries is never below 0 (it does not pull)."""
     import numpy as np
 
     from susp_ros.engine.experiment import run
     from susp_ros.model.params import load_params, with_overrides
-    from susp_ros.studies.bound_preview import dynamic_tire_loads
+    from susp_ros.studies.bound_preview import run_tire_loads
 
     params = with_overrides(load_params(), {"vehicle.tire_contact": contact})
     result, metrics = run(params, "different_time", "skyhook", duration_s=1.0)
-    dyn = dynamic_tire_loads(params, result)
+    dyn = run_tire_loads(params, result)
+    k_t, static = params.vehicle.tire_stiffness, params.static_tire_load_n
+    raw = k_t * np.vstack([result["z_lr"] - result["z_lw"], result["z_rr"] - result["z_rw"]])
+    want_dyn = np.maximum(raw, -static) if contact == "unilateral" else raw
+    assert np.array_equal(dyn, want_dyn)
     ratio = np.sqrt(np.mean(dyn**2, axis=1)) / params.static_tire_load_n
     want = metrics["dynamic_tire_load_rms_ratio"]
     assert ratio == pytest.approx([want["left"], want["right"]], rel=1e-12)

@@ -18,6 +18,7 @@ from scipy import signal
 __all__ = [
     "SERIES_KEYS",
     "compute_metrics",
+    "dynamic_tire_loads",
     "max_mean_of_impacts",
     "peak",
     "rms",
@@ -246,6 +247,30 @@ def _lift_off_intervals(below: NDArray[np.bool_]) -> int:
     return int(below[0]) + int(np.count_nonzero(below[1:] & ~below[:-1]))
 
 
+def dynamic_tire_loads(
+    z_road: ArrayLike,
+    z_wheel: ArrayLike,
+    *,
+    static_tire_load_n: float,
+    tire_stiffness_n_per_m: float,
+    tire_contact: str = "linear",
+) -> NDArray[np.float64]:
+    """The dynamic tire load K_t·(z_r − z_w) [N], elementwise, as :func:`compute_metrics` counts it:
+    with the ``unilateral`` tire no less than minus the static load (the tire does not pull).
+
+    ``z_road`` and ``z_wheel`` are road and wheel heights [m] of equal shape (one tire, or both
+    stacked). ValueError names the argument that breaks its rule.
+    """
+    if tire_contact not in ("linear", "unilateral"):
+        raise ValueError(f"tire_contact must be linear or unilateral, got {tire_contact!r}")
+    static_load = _positive("static_tire_load_n", static_tire_load_n)
+    k_t = _positive("tire_stiffness_n_per_m", tire_stiffness_n_per_m)
+    dyn = k_t * (np.asarray(z_road, dtype=float) - np.asarray(z_wheel, dtype=float))
+    if tire_contact == "unilateral":
+        dyn = np.maximum(dyn, -static_load)
+    return dyn
+
+
 def compute_metrics(
     series: Mapping[str, ArrayLike],
     *,
@@ -341,11 +366,12 @@ def compute_metrics(
     }
     result["wk_rms_body_acceleration"] = wk_weighted_rms(arrays["ddz_b"], 1.0 / dt_s)
 
-    dyn_l = k_t * (arrays["z_lr"] - arrays["z_lw"])
-    dyn_r = k_t * (arrays["z_rr"] - arrays["z_rw"])
-    off_l, off_r = static_load + dyn_l < 0.0, static_load + dyn_r < 0.0  # the linear tire in tension
-    if tire_contact == "unilateral":
-        dyn_l, dyn_r = np.maximum(dyn_l, -static_load), np.maximum(dyn_r, -static_load)
+    # lift-off: the total load the linear tire would carry (in tension when < 0)
+    off_l = static_load + k_t * (arrays["z_lr"] - arrays["z_lw"]) < 0.0
+    off_r = static_load + k_t * (arrays["z_rr"] - arrays["z_rw"]) < 0.0
+    tire = {"static_tire_load_n": static_load, "tire_stiffness_n_per_m": k_t, "tire_contact": tire_contact}
+    dyn_l = dynamic_tire_loads(arrays["z_lr"], arrays["z_lw"], **tire)
+    dyn_r = dynamic_tire_loads(arrays["z_rr"], arrays["z_rw"], **tire)
     ratio_l, ratio_r = rms(dyn_l) / static_load, rms(dyn_r) / static_load
     result["dynamic_tire_load_rms_ratio"] = {
         "left": ratio_l,

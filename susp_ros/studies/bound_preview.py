@@ -40,11 +40,12 @@ import numpy as np
 
 from susp_ros.control.replay import ReplayController
 from susp_ros.engine.experiment import run
+from susp_ros.model.metrics import dynamic_tire_loads
 from susp_ros.model.params import Params
 from susp_ros.studies.bound import CONSTRAINT_MARGIN, Limits, carried_trajectory, compiled_period, ipopt_options
 from susp_ros.studies.bound_model import OUTPUTS, BoundModel
 
-__all__ = ["SLACK_WEIGHT", "TAIL_S", "HorizonResult", "WindowProblem", "dynamic_tire_loads", "receding_horizon",
+__all__ = ["SLACK_WEIGHT", "TAIL_S", "HorizonResult", "WindowProblem", "run_tire_loads", "receding_horizon",
            "tire_share"]
 
 #: The cost of one unit of a window's slack (the cost is about 1 at passive's mean square)
@@ -147,15 +148,13 @@ class HorizonResult:
     wall_s: float
 
 
-def dynamic_tire_loads(params: Params, result) -> np.ndarray:
+def run_tire_loads(params: Params, result) -> np.ndarray:
     """Each tire's dynamic load along an engine run (2 x rows) [N], as the metric counts it
-    (:func:`susp_ros.model.metrics.compute_metrics`: K_t (z_r - z_w), with the unilateral tire no
-    less than minus the static load)."""
-    k_t = params.vehicle.tire_stiffness
-    dyn = k_t * np.vstack([result["z_lr"] - result["z_lw"], result["z_rr"] - result["z_rw"]])
-    if params.vehicle.tire_contact == "unilateral":
-        dyn = np.maximum(dyn, -params.static_tire_load_n)
-    return dyn
+    (:func:`susp_ros.model.metrics.dynamic_tire_loads`)."""
+    return dynamic_tire_loads(np.vstack([result["z_lr"], result["z_rr"]]), np.vstack([result["z_lw"], result["z_rw"]]),
+                              static_tire_load_n=params.static_tire_load_n,
+                              tire_stiffness_n_per_m=params.vehicle.tire_stiffness,
+                              tire_contact=params.vehicle.tire_contact)
 
 
 def tire_share(spent: np.ndarray, rows_total: int, k0: int, limit_n: float) -> np.ndarray:
@@ -198,7 +197,7 @@ def receding_horizon(params: Params, scenario: str, duration_s: float | None, ho
         idx = np.minimum(np.arange(k0, k0 + n_w + 1), rows - 1)  # rows past the end: the last, weight 0
         mask = (np.arange(k0, k0 + n_w + 1) < rows).astype(float)
         known = road[:, np.minimum(np.arange(k0, k0 + n_w + 1), min(k0 + n_h, rows - 1))]  # held past k0 + N
-        spent = np.sum(dynamic_tire_loads(params, rep)[:, :k0] ** 2, axis=1)
+        spent = np.sum(run_tire_loads(params, rep)[:, :k0] ** 2, axis=1)
         share = tire_share(spent, rows, k0, problem.tire_limit_n)
         tw = time.perf_counter()
         areas, status, iters, slack = problem.solve(carried[:, k0], carried[:, idx], plan[idx], known, mask, share)
