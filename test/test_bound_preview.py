@@ -70,6 +70,29 @@ def test_a_short_horizon_solves_every_window_and_every_sequence_replays_to_its_j
         assert replay["dynamic_tire_load_rms_ratio"]["max"] == pytest.approx(r["tire_rms_ratio"], rel=1e-12)
 
 
+@pytest.mark.slow  # IPOPT and CasADi's compiled model: minutes
+def test_a_receding_horizon_sequence_is_one_more_start_of_the_bound(preview, tmp_path):
+    """bound --start-from the short horizon's sequence: it is solved from as a start, it is a
+    candidate itself, so the bound is no worse than it (nor than the passive start's replay)."""
+    d, _, short = preview
+    (row,) = short["horizons"]
+    seq = d / "short" / "commands_h0.05.csv"
+    out = tmp_path / "bound.json"
+    done = run_cli("susp_ros.bound", *CASE, "--starts", "passive", "--start-from", str(seq),
+                   "--metrics-json", str(out), timeout=1800)
+    assert done.returncode == 0, done.stderr
+    block = json.loads(out.read_text())["bound"]
+    assert [s["start"] for s in block["starts"]] == ["passive", "sequence commands_h0.05.csv"]
+    assert block["starts"][1]["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    assert block["j_bound"] <= row["j"] * (1 + 1e-12)
+    assert block["j_bound"] <= min(s["replayed_j"] for s in block["starts"] if s["keeps_constraints"]) * (1 + 1e-12)
+    # a file sim --commands would refuse is refused in one line, naming the option
+    bad = tmp_path / "short.csv"
+    bad.write_text("".join(seq.read_text().splitlines(keepends=True)[:3]))
+    done = run_cli("susp_ros.bound", *CASE, "--start-from", str(bad))
+    assert_one_line_error(done, "--start-from", "rows for a run of 200 control periods")
+
+
 def test_a_bound_from_another_case_is_refused_in_one_line(tmp_path):
     other = tmp_path / "other.json"
     other.write_text(json.dumps({"bound": {"j_bound": 1.0, "j_passive": 123.0}}))
@@ -114,3 +137,60 @@ def test_a_window_gets_the_evenly_shared_rest_of_the_runs_tire_allowance():
     # overspent: below 0, the window's slack pays; no rows left: 0
     assert tire_share(np.array([1100 * lim**2, 0.0]), 1000, 500, lim)[0] == pytest.approx(-0.2, rel=1e-12)
     assert tire_share(np.zeros(2), 1000, 1000, lim) == pytest.approx([0.0, 0.0])
+
+
+def test_the_price_search_grows_then_aims_at_passives_tire_load_and_keeps_the_best_kept_run(monkeypatch):
+    """priced_horizon on a stand-in receding horizon whose tire load excess over passive's falls
+    linearly with the price, e(p) = 0.5 - 0.1 p (kept from p = 5 on), and whose J rises with it:
+    0, then 1, 4, 16 (the first kept), then the price where the line through (4, 0.1) and (16, -1.1)
+    meets the aim, 5.02, which is within tolerance: done. The run returned is that one."""
+    from types import SimpleNamespace
+
+    import susp_ros.studies.bound_preview as bp
+
+    asked = []
+    limit = 0.08
+
+    def fake(params, scenario, duration_s, horizon_s, every, max_iter, tail_s, on_window, tire_price, slope=0.1):
+        asked.append(tire_price)
+        excess = 0.5 - slope * tire_price
+        metrics = {"dynamic_tire_load_rms_ratio": {"max": limit * (1 + excess)}, "peak_strut_travel_ratio": 0.2}
+        return SimpleNamespace(j=1.0 + 0.01 * tire_price, metrics=metrics, keeps_constraints=excess <= 0,
+                               windows=[{"status": "Solve_Succeeded"}, {"status": "Maximum_Iterations_Exceeded"}],
+                               wall_s=2.0, limits=SimpleNamespace(tire_rms_ratio=limit))
+
+    monkeypatch.setattr(bp, "receding_horizon", fake)
+    seen = []
+    res, price, tries = bp.priced_horizon(None, "same_time", 0.2, 0.05, 25, steps=3, on_try=seen.append)
+    aimed = 4 + 12 * (0.1 - bp.PRICE_AIM) / 1.2
+    assert asked == pytest.approx([0.0, 1.0, 4.0, 16.0, aimed], rel=1e-12), asked
+    assert [t["keeps_constraints"] for t in tries] == [False, False, False, True, True]
+    assert [t["tire_excess"] for t in tries] == pytest.approx([0.5 - 0.1 * p for p in asked], rel=1e-9)
+    assert seen == tries and all(t["windows_solved"] == 1 for t in tries)
+    assert price == pytest.approx(aimed) and res.j == pytest.approx(1.0 + 0.01 * aimed)
+    # a curved excess, e(p^3): at most `steps` more prices, each inside the interval left
+    asked.clear()
+    monkeypatch.setattr(bp, "receding_horizon",
+                        lambda *a, **k: fake(*a, **dict(k, tire_price=k["tire_price"] ** 3, slope=0.1)))
+    res, price, tries = bp.priced_horizon(None, "same_time", 0.2, 0.05, 25, steps=2)
+    assert [t["price"] for t in tries[:3]] == [0.0, 1.0, 4.0] and len(tries) == 3 + 2  # (64 kept: then 2 steps)
+    assert all(t["keeps_constraints"] == (t["tire_excess"] <= 0) for t in tries)
+    assert 1.0 < tries[3]["price"] < tries[4]["price"] < 4.0  # each inside the interval the last left
+    assert res.keeps_constraints and res.j == min(t["j"] for t in tries if t["keeps_constraints"])
+    # price 0 keeps the limits: nothing else is tried
+    asked.clear()
+    monkeypatch.setattr(bp, "receding_horizon", lambda *a, **k: fake(*a, **dict(k, tire_price=k["tire_price"] + 6)))
+    res, price, tries = bp.priced_horizon(None, "same_time", 0.2, 0.05, 25)
+    assert asked == [6.0] and price == 0.0 and len(tries) == 1
+    # no price keeps them: the last tried is returned, marked
+    monkeypatch.setattr(bp, "receding_horizon", lambda *a, **k: fake(*a, **dict(k, tire_price=min(k["tire_price"], 4))))
+    res, price, tries = bp.priced_horizon(None, "same_time", 0.2, 0.05, 25)
+    assert not res.keeps_constraints and len(tries) == 2 + bp.PRICE_GROW_MAX
+    assert price == bp.PRICE_START * bp.PRICE_GROWTH**bp.PRICE_GROW_MAX
+
+
+@pytest.mark.parametrize("value", ["-1", "nan", "cheap", "inf"])
+def test_a_bad_tire_price_is_refused_in_one_line(tmp_path, value):
+    done = run_cli("susp_ros.bound", "preview", *CASE, "--tire-price", value, "--out", str(tmp_path))
+    assert_one_line_error(done, "--tire-price", "share, search or a finite number >= 0")
+    assert done.returncode == 2 and not (tmp_path / "preview.json").exists()

@@ -11,7 +11,9 @@ sequence that keeps the constraints, and that replayed run is what is printed an
 predicted and replayed J, each law's J, whether it keeps the constraints, and its gap closure
 G = (J_passive - J_law) / (J_passive - J_bound)), ``--commands-out`` (the sequence: ``t, area_l,
 area_r``, CSV, or Parquet for a ``.parquet`` name). A start law's own sequence is a candidate too
-when it keeps the constraints.
+when it keeps the constraints. ``--start-from FILE`` (repeatable) adds a sequence of commanded
+areas as one more start and candidate (for example a ``bound preview`` sequence, which can land
+below the bound's own starts); a file ``sim --commands`` would refuse is refused the same way.
 
 A local optimiser: the best sequence found, not a proof of optimality. A case IPOPT cannot solve
 from any start, or whose solutions all break the constraints when replayed, is one ``error:``
@@ -36,7 +38,7 @@ import numpy as np
 from susp_ros.apps import sim
 from susp_ros.apps.cli import UserError, user_errors, warn
 from susp_ros.control import CONTROLLERS
-from susp_ros.control.replay import commands_csv
+from susp_ros.control.replay import check_commands, commands_csv, read_commands
 from susp_ros.files import check_writable, write_atomic
 from susp_ros.studies.bound import DEFAULT_STARTS, solve_case
 
@@ -58,6 +60,9 @@ def build_parser():
     ap.add_argument("--commands-out", help="write the bound's sequence here (t, area_l, area_r; .parquet or CSV)")
     ap.add_argument("--starts", nargs="+", default=list(DEFAULT_STARTS), choices=START_CHOICES,
                     help="the laws whose runs start the optimiser (default: passive skyhook best)")
+    ap.add_argument("--start-from", action="append", default=[], metavar="FILE",
+                    help="one more start: a commanded-area sequence (t, area_l, area_r, as sim --commands reads; "
+                         "for example a bound preview commands_h<h>.csv); repeatable")
     ap.add_argument("--max-iter", type=int, default=1500, help="IPOPT's iteration limit per start (default 1500)")
     return ap
 
@@ -101,9 +106,16 @@ def main(argv: list[str] | None = None) -> int:
         if params.sim.control_rate < 400.0:
             raise UserError(f"sim.control_rate {params.sim.control_rate:g} Hz: bound needs >= 400 Hz "
                             "(its cost is the Wk filter at the control rate)")
+        n_periods = int(round(duration / params.control_period_s))
+        sequences = {os.path.basename(path): check_commands(read_commands(path, "--start-from"), params, n_periods,
+                                                            f"--start-from {path}")
+                     for path in args.start_from}
+        if len(sequences) < len(args.start_from):
+            raise UserError("--start-from: two files of the same name (each start is labelled by its file's name)")
         tty = sys.stderr.isatty()
         case = solve_case(params, args.scenario, duration, starts=args.starts, max_iter=args.max_iter,
-                          on_start=(lambda line: print(line, file=sys.stderr, flush=True)) if tty else None)
+                          on_start=(lambda line: print(line, file=sys.stderr, flush=True)) if tty else None,
+                          sequences=sequences)
         result, metrics, areas, block = case.result, case.metrics, case.areas, case.block
         scenario, j_bound, table = args.scenario, block["j_bound"], block["laws"]
         for name, row in table.items():

@@ -34,6 +34,7 @@ from susp_ros.engine.study import parse_sets
 from susp_ros.files import write_atomic
 from susp_ros.model.params import load_params, with_overrides
 from susp_ros.model.rules import check_duration
+from susp_ros.studies.bound import SOLVED
 from susp_ros.studies.bound_bumps import SCENARIOS, BumpProblem, make_case, margins_of, worst_margin
 from susp_ros.studies.bound_model import BoundModel
 
@@ -128,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
                             f"{entry['prediction_error_pp']:+.3f} pp)" if sol.success else ""))
             if sys.stderr.isatty():  # else at the end: a refusal stays one line
                 print(lines[-1], file=sys.stderr, flush=True)
-        if not any(e["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level") for e in tried):
+        if not any(e["status"] in SOLVED for e in tried):
             statuses = ", ".join(f"{e['start']}: {e['status']}" for e in tried)
             raise UserError(f"bound bumps: IPOPT found no solution from any start ({statuses})")
         best = {sc: min(candidates[sc], key=lambda c: c[0]) for sc in SCENARIOS}

@@ -8,12 +8,20 @@ Each sequence is replayed through the engine; its J (Wk-weighted RMS body accele
 compared with passive's and with the whole-road bound: the gap closure (J_passive - J_h) /
 (J_passive - J_bound) is the share of what full road knowledge buys that h buys.
 
+How each window keeps passive's tire load RMS (``--tire-price``): ``share`` (the default), its
+share of the run's allowance as a soft constraint; a number, no constraint but that price on each
+tire's window mean square dynamic load (over the limit's) in every window's cost; ``search``, the
+price found on whole replays (:func:`~susp_ros.studies.bound_preview.priced_horizon`: 0, then 1
+grown by 4 until a replay keeps passive's limits, then ``--price-steps`` bisections; the run of
+least J that keeps them is the horizon's, every try is listed).
+
 The whole-road bound is ``python -m susp_ros.bound``'s (:func:`susp_ros.studies.bound.solve_case`,
 from its default starts), or read from ``--bound-from FILE`` (a metrics JSON of ``bound`` or a
 case record of the bound study: its ``bound`` block; refused when that block's J_passive is not
 this case's). Written: ``DIR/preview.json`` (per horizon: J, gap closure, tire load and travel
 ratios, whether the replay keeps passive's limits, per window IPOPT's status, iterations, wall
-time, slacks and each tire's share of the run's tire load allowance; ``complete`` once every
+time, slacks and each tire's share of the run's tire load allowance, the tire price and, with
+``search``, every price tried with its J, ratios and verdict; ``complete`` once every
 horizon asked is done: both files are written after each horizon), ``DIR/preview.md`` (the
 table) and ``DIR/commands_h<h>.csv`` (each sequence: ``t, area_l, area_r``, for ``sim
 --commands``). One line per window on stderr.
@@ -38,9 +46,12 @@ from susp_ros.engine.study import parse_sets
 from susp_ros.files import write_atomic
 from susp_ros.model.params import load_params, with_overrides
 from susp_ros.model.rules import check_duration
-from susp_ros.studies.bound import Limits, solve_case
-from susp_ros.studies.bound_preview import TAIL_S, receding_horizon
+from susp_ros.studies.bound import SOLVED, Limits, solve_case
+from susp_ros.studies.bound_preview import TAIL_S, priced_horizon, receding_horizon
 
+#: What --tire-price's words mean in preview.md
+_KEPT_BY = {"share": "each window's share of the run's allowance",
+            "search": "a price in every window's cost, found by bisection on whole replays"}
 #: J_passive of --bound-from must be this case's within this (relative)
 SAME_CASE_REL = 1e-9
 
@@ -58,6 +69,12 @@ def build_parser() -> ArgumentParser:
     ap.add_argument("--every", type=int, default=50, help="control periods between re-solves (default 50)")
     ap.add_argument("--tail", type=float, default=TAIL_S,
                     help=f"[s] each window's rows past its known road, the road held there (default {TAIL_S:g})")
+    ap.add_argument("--tire-price", default="share", metavar="share|search|PRICE",
+                    help="how each window keeps passive's tire load: share (its share of the run's allowance; "
+                         "the default), search (a price on tire load in every window's cost, found by bisection "
+                         "on whole replays), or a fixed price >= 0")
+    ap.add_argument("--price-steps", type=int, default=3,
+                    help="with --tire-price search: bisections after the first price that keeps the limits (default 3)")
     ap.add_argument("--max-iter", type=int, default=500, help="IPOPT's iteration limit per window (default 500)")
     ap.add_argument("--bound-from", help="the whole-road bound's metrics JSON or study case record (default: solve it)")
     ap.add_argument("--out", required=True, help="folder for preview.json, preview.md and the sequences")
@@ -72,17 +89,19 @@ def _write(out: str, head: dict, rows: list[dict], limits: Limits) -> None:
     lines = [f"# The value of the road ahead: {head['scenario']}"
              + (" (" + ", ".join(f"{k}={v}" for k, v in sets.items()) + ")" if sets else ""), "",
              f"Receding horizon re-solved every {head['every']} periods, road held for {head['tail_s']:g} s past "
-             f"what each window knows (`python -m susp_ros.bound preview`, docs/bound.md). J_passive "
+             f"what each window knows, tire load kept by {_KEPT_BY.get(head['tire_price'], 'a fixed price')} "
+             f"(`python -m susp_ros.bound preview`, docs/bound.md). J_passive "
              f"{head['j_passive']:.5g}, J_bound (whole road) {head['j_bound']:.5g} m/s^2 ({head['bound_source']}).",
              "",
-             "| h [s] | J [m/s^2] | G | tire load RMS / passive's | travel / passive's | windows solved "
+             "| h [s] | J [m/s^2] | G | tire load RMS / passive's | travel / passive's | tire price | windows solved "
              "| wall [s] |",
-             "|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         g_text = "-" if r["gap_closure"] is None else f"{r['gap_closure']:.3f}"
         lines.append(f"| {r['horizon_s']:g} | {r['j']:.5g} | {g_text}{'' if r['keeps_constraints'] else ' *'} | "
                      f"{r['tire_rms_ratio'] / limits.tire_rms_ratio:.4f} | "
                      f"{r['travel_ratio'] / limits.travel_ratio:.4f} | "
+                     f"{'-' if r['tire_price'] is None else format(r['tire_price'], '.4g')} | "
                      f"{r['windows_solved']} of {len(r['windows'])} | {r['wall_s']:.0f} |")
     missing = [h for h in head["horizons_asked"] if h not in [r["horizon_s"] for r in rows]]
     lines += ["", "G = (J_passive - J_h) / (J_passive - J_bound); `*`: the replayed run breaks passive's tire "
@@ -108,6 +127,16 @@ def main(argv: list[str] | None = None) -> int:
         for opt, value in (("--every", args.every), ("--max-iter", args.max_iter)):
             if value < 1:
                 raise UserError(f"{opt} {value}: must be >= 1")
+        if args.price_steps < 0:
+            raise UserError(f"--price-steps {args.price_steps}: must be >= 0")
+        fixed_price = None
+        if args.tire_price not in ("share", "search"):
+            try:
+                fixed_price = float(args.tire_price)
+            except ValueError:
+                fixed_price = float("nan")
+            if not (np.isfinite(fixed_price) and fixed_price >= 0.0):
+                raise UserError(f"--tire-price {args.tire_price}: must be share, search or a finite number >= 0")
         if not (np.isfinite(args.tail) and args.tail >= 0.0):
             raise UserError(f"--tail {args.tail:g}: must be finite and >= 0")
         if not os.path.isdir(args.out) or not os.access(args.out, os.W_OK):
@@ -131,7 +160,8 @@ def main(argv: list[str] | None = None) -> int:
         gap = j_passive - j_bound
         limits = Limits.of(passive_metrics)
         head = {"scenario": args.scenario, "sets": {k: v[0] for k, v in sets.items()}, "duration_s": duration,
-                "every": args.every, "tail_s": args.tail, "j_passive": j_passive, "j_bound": j_bound,
+                "every": args.every, "tail_s": args.tail, "tire_price": args.tire_price,
+                "j_passive": j_passive, "j_bound": j_bound,
                 "bound_source": source, "limits": {"tire_rms_ratio": limits.tire_rms_ratio,
                                                    "travel_ratio": limits.travel_ratio},
                 "horizons_asked": list(args.horizons)}
@@ -141,20 +171,36 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"h {h:g} s: window at row {entry['row']}: {entry['status']}, {entry['iterations']} "
                       f"iterations, {entry['wall_s']:.1f} s", file=sys.stderr, flush=True)
 
-            res = receding_horizon(params, args.scenario, duration, h, args.every, max_iter=args.max_iter,
-                                   tail_s=args.tail, on_window=progress)
+            def tried(entry: dict, h: float = h) -> None:
+                print(f"h {h:g} s: tire price {entry['price']:.4g}: J {entry['j']:.6g}, tire load RMS "
+                      f"{entry['tire_rms_ratio'] / limits.tire_rms_ratio:.4f} x passive's, travel "
+                      f"{entry['travel_ratio'] / limits.travel_ratio:.4f} x, "
+                      + ("keeps" if entry["keeps_constraints"] else "breaks") + " passive's limits",
+                      file=sys.stderr, flush=True)
+
+            tries, price = None, fixed_price
+            if args.tire_price == "search":
+                res, price, tries = priced_horizon(params, args.scenario, duration, h, args.every,
+                                                   max_iter=args.max_iter, tail_s=args.tail, steps=args.price_steps,
+                                                   on_window=progress, on_try=tried)
+            else:
+                res = receding_horizon(params, args.scenario, duration, h, args.every, max_iter=args.max_iter,
+                                       tail_s=args.tail, on_window=progress, tire_price=fixed_price)
             lim = Limits.of(res.metrics)
             g = (j_passive - res.j) / gap if gap > 0 else None
-            ok = sum(w["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level") for w in res.windows)
+            ok = sum(w["status"] in SOLVED for w in res.windows)
             rows.append({"horizon_s": h, "j": res.j, "gap_closure": g, "keeps_constraints": res.keeps_constraints,
                          "tire_rms_ratio": lim.tire_rms_ratio, "travel_ratio": lim.travel_ratio,
-                         "windows": res.windows, "windows_solved": ok, "wall_s": res.wall_s})
+                         "windows": res.windows, "windows_solved": ok,
+                         "wall_s": sum(t["wall_s"] for t in tries) if tries else res.wall_s,
+                         "tire_price": price, "price_tries": tries})
             name = f"commands_h{h:g}.csv"
             write_atomic(os.path.join(args.out, name), commands_csv(passive_run["t"], res.areas))
             _write(args.out, head, rows, limits)  # after each horizon: a run stopped later keeps what it did
             print(f"h {h:g} s: J {res.j:.6g} m/s^2, G {'-' if g is None else f'{g:.3f}'}"
                   + ("" if res.keeps_constraints else " (breaks passive's limits)")
-                  + f", {ok} of {len(res.windows)} windows solved, {res.wall_s:.0f} s", file=sys.stderr, flush=True)
+                  + f", {ok} of {len(res.windows)} windows solved, {rows[-1]['wall_s']:.0f} s",
+                  file=sys.stderr, flush=True)
     return 0
 
 

@@ -43,11 +43,12 @@ def commands_csv(times: np.ndarray, areas: np.ndarray) -> str:
     return "\n".join(lines) + "\n"
 
 
-def read_commands(path: str | os.PathLike) -> dict[str, np.ndarray]:
+def read_commands(path: str | os.PathLike, option: str = "--commands") -> dict[str, np.ndarray]:
     """The columns :data:`COMMAND_COLUMNS` of a CSV (header line) or Parquet (``.parquet``, ``.pq``)
-    file as float64 arrays; InputError naming the file for one that cannot be read or lacks a column."""
+    file as float64 arrays; InputError naming ``option`` and the file for one that cannot be read or
+    lacks a column."""
     p = Path(path)
-    what = f"--commands {p}"
+    what = f"{option} {p}"
     if not p.is_file():
         raise InputError(f"{what}: no such file")
     if p.suffix.lower() in (".parquet", ".pq"):

@@ -21,7 +21,7 @@ A local optimiser: the result is the best sequence found, not a proof of optimal
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -37,13 +37,14 @@ from susp_ros.model.params import Params
 from susp_ros.studies.bound_model import OUTPUTS, BoundModel
 
 __all__ = ["CONSTRAINT_MARGIN", "DEFAULT_STARTS", "BoundProblem", "BoundUnsolved", "CaseBound", "Limits",
-           "Solution", "carried_trajectory", "compiled_period", "ipopt_options", "solve_case"]
+           "SOLVED", "Solution", "carried_trajectory", "compiled_period", "ipopt_options", "solve_case"]
 
 #: The optimiser's constraints are the limits times (1 - this): the smoothing and the solver's
 #: tolerance leave the replay a little off the prediction, and the replay must keep the limits.
 CONSTRAINT_MARGIN = 2e-3
 
-_OK_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+#: IPOPT's return statuses that count as solved
+SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 #: The laws whose runs start the optimiser by default; ``best`` is the shipped law other than passive
 #: and skyhook with the least J among those that keep the constraints (the least J of all when none does).
@@ -243,7 +244,7 @@ class BoundProblem:
         z = np.array(sol["x"]).ravel()
         finite = bool(np.all(np.isfinite(z)))
         j, lim = self.predict(z, road) if finite else (float("nan"), Limits(float("nan"), float("nan")))
-        return Solution(start=start, status=status, success=finite and status in _OK_STATUSES,
+        return Solution(start=start, status=status, success=finite and status in SOLVED,
                         iterations=int(stats.get("iter_count", -1)), wall_s=wall,
                         areas=self.areas_of(z) if finite else np.empty((0, 2)), predicted_j=j, predicted_limits=lim)
 
@@ -306,13 +307,17 @@ class CaseBound:
 
 def solve_case(params: Params, scenario: str, duration_s: float | None = None,
                starts: Sequence[str] = DEFAULT_STARTS, max_iter: int = 1500,
-               on_start: Callable[[str], None] | None = None) -> CaseBound:
+               on_start: Callable[[str], None] | None = None,
+               sequences: Mapping[str, np.ndarray] | None = None) -> CaseBound:
     """The bound of one case (``python -m susp_ros.bound``'s computation, docs/bound.md).
 
     Every law of :data:`~susp_ros.control.CONTROLLERS` runs on the case; the problem is solved from
     each of ``starts`` (law names or ``best``); each solution is replayed through the engine and the
     best replay that keeps passive's limits (a start law's own sequence is a candidate too) is the
-    bound. ``on_start(line)`` after each start's solve and replay.
+    bound. ``sequences``: more starts, commanded-area sequences ((periods + 1) x 2, in the box;
+    label -> areas, for example a receding horizon's, ``bound preview``'s), each replayed through
+    the engine to start the optimiser from its run, and a candidate itself. ``on_start(line)``
+    after each start's solve and replay.
 
     Raises
     ------
@@ -336,6 +341,13 @@ def solve_case(params: Params, scenario: str, duration_s: float | None = None,
         if s not in chosen:
             chosen.append(s)
     n_periods = len(passive_run["t"]) - 1
+    given = {}
+    for label, areas in (sequences or {}).items():
+        name = f"sequence {label}"
+        given[name] = run(params, scenario, ReplayController(params, areas=np.asarray(areas, float)),
+                          duration_s=duration_s)
+        keeps[name] = limits.kept_by(given[name][1])
+        chosen.append(name)
     t0 = time.perf_counter()
     x0 = np.array([passive_run[k][0] for k in STATE_NAMES])
     problem = BoundProblem(model, n_periods, x0, limits, passive_run, max_iter=max_iter)
@@ -345,7 +357,7 @@ def solve_case(params: Params, scenario: str, duration_s: float | None = None,
     lines: list[str] = []
     candidates = []  # (J replayed, label, run, metrics, areas)
     for name in chosen:
-        sol = problem.solve(name, laws[name][0], road)
+        sol = problem.solve(name, (laws.get(name) or given[name])[0], road)
         entry = {"start": name, "status": sol.status, "iterations": sol.iterations, "wall_s": sol.wall_s,
                  "predicted_j": sol.predicted_j if sol.success else None,
                  "last_iterate_j": sol.predicted_j if np.isfinite(sol.predicted_j) else None,
@@ -370,7 +382,7 @@ def solve_case(params: Params, scenario: str, duration_s: float | None = None,
         lines.append(f"start {name}: {sol.status}, {sol.iterations} iterations, {sol.wall_s:.1f} s" + replay)
         if on_start is not None:
             on_start(lines[-1])
-    if not any(e["status"] in _OK_STATUSES for e in tried):
+    if not any(e["status"] in SOLVED for e in tried):
         statuses = ", ".join(f"{e['start']}: {e['status']}" for e in tried)
         raise BoundUnsolved(f"bound {scenario}: IPOPT found no solution from any start ({statuses})", tried)
     if not candidates:
@@ -378,8 +390,8 @@ def solve_case(params: Params, scenario: str, duration_s: float | None = None,
                             "(tire load RMS and strut travel within passive's)", tried)
     for name in chosen:  # a start law's own sequence is a sequence too
         if keeps[name]:
-            r, m = laws[name]
-            candidates.append((_j(m), f"the start law {name} itself", r, m,
+            r, m = laws.get(name) or given[name]
+            candidates.append((_j(m), f"the start law {name} itself" if name in laws else f"the {name} itself", r, m,
                                np.column_stack([r["cmd_area_l"], r["cmd_area_r"]])))
     j_bound, label, result, metrics, areas = min(candidates, key=lambda c: c[0])  # (first of a tie)
     gap = j_passive - j_bound

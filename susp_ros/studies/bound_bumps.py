@@ -42,7 +42,7 @@ from susp_ros.analysis.tables import entry_value, target_verdicts
 from susp_ros.engine.period import RunResult
 from susp_ros.model import hydraulics as hy
 from susp_ros.model.layout import DTHETA, DZ_B, N_STATE, STATE_NAMES, THETA, Z_B, Z_LW, Z_RW
-from susp_ros.studies.bound import compiled_period, ipopt_options
+from susp_ros.studies.bound import SOLVED, compiled_period, ipopt_options
 from susp_ros.studies.bound_model import BoundModel
 
 __all__ = ["SCENARIOS", "BumpCase", "BumpProblem", "BumpSolution", "margins_of", "worst_margin"]
@@ -51,7 +51,6 @@ __all__ = ["SCENARIOS", "BumpCase", "BumpProblem", "BumpSolution", "margins_of",
 SCENARIOS = ("same_time", "different_time")
 #: The table's signals, in the order of the model's row outputs.
 SIGNALS = ("body_displacement", "body_acceleration", "roll_angle", "roll_acceleration", "suspension_deflection")
-_OK_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
 def margins_of(metrics: dict, passive: dict, scenario: str) -> list[dict]:
@@ -379,7 +378,7 @@ class BumpProblem:
         status = str(stats.get("return_status", "unknown"))
         z = np.array(sol["x"]).ravel()
         finite = bool(np.all(np.isfinite(z)))
-        out = BumpSolution(start=start, status=status, success=finite and status in _OK_STATUSES,
+        out = BumpSolution(start=start, status=status, success=finite and status in SOLVED,
                            iterations=int(stats.get("iter_count", -1)), wall_s=wall,
                            predicted_s_pct=100.0 * float(z[0]) if finite else float("nan"))
         if finite:
