@@ -12,7 +12,8 @@ How each window keeps passive's tire load RMS (``--tire-price``): ``share`` (the
 share of the run's allowance as a soft constraint; a number, no constraint but that price on each
 tire's window mean square dynamic load (over the limit's) in every window's cost; ``search``, the
 price found on whole replays (:func:`~susp_ros.studies.bound_preview.priced_horizon`: 0, then 1
-grown by 4 until a replay keeps passive's limits, then ``--price-steps`` bisections; the run of
+grown by 4 until a replay keeps passive's limits, then up to ``--price-steps`` prices aimed at
+passive's tire load between the last two; the run of
 least J that keeps them is the horizon's, every try is listed).
 
 The whole-road bound is ``python -m susp_ros.bound``'s (:func:`susp_ros.studies.bound.solve_case`,
@@ -51,7 +52,7 @@ from susp_ros.studies.bound_preview import TAIL_S, priced_horizon, receding_hori
 
 #: What --tire-price's words mean in preview.md
 _KEPT_BY = {"share": "each window's share of the run's allowance",
-            "search": "a price in every window's cost, found by bisection on whole replays"}
+            "search": "a price in every window's cost, searched on whole replays"}
 #: J_passive of --bound-from must be this case's within this (relative)
 SAME_CASE_REL = 1e-9
 
@@ -71,10 +72,11 @@ def build_parser() -> ArgumentParser:
                     help=f"[s] each window's rows past its known road, the road held there (default {TAIL_S:g})")
     ap.add_argument("--tire-price", default="share", metavar="share|search|PRICE",
                     help="how each window keeps passive's tire load: share (its share of the run's allowance; "
-                         "the default), search (a price on tire load in every window's cost, found by bisection "
+                         "the default), search (a price on tire load in every window's cost, searched "
                          "on whole replays), or a fixed price >= 0")
     ap.add_argument("--price-steps", type=int, default=3,
-                    help="with --tire-price search: bisections after the first price that keeps the limits (default 3)")
+                    help="with --tire-price search: at most this many prices after the first that keeps the limits "
+                         "(default 3)")
     ap.add_argument("--max-iter", type=int, default=500, help="IPOPT's iteration limit per window (default 500)")
     ap.add_argument("--bound-from", help="the whole-road bound's metrics JSON or study case record (default: solve it)")
     ap.add_argument("--out", required=True, help="folder for preview.json, preview.md and the sequences")
