@@ -68,6 +68,7 @@ def test_a_short_horizon_solves_every_window_and_every_sequence_replays_to_its_j
         replay = json.loads(out.read_text())
         assert replay["wk_rms_body_acceleration"] == pytest.approx(r["j"], rel=1e-12), folder
         assert replay["dynamic_tire_load_rms_ratio"]["max"] == pytest.approx(r["tire_rms_ratio"], rel=1e-12)
+        assert (d / folder / "preview.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"  # the G-against-h plot
 
 
 @pytest.mark.slow  # IPOPT and CasADi's compiled model: minutes

@@ -24,7 +24,8 @@ ratios, whether the replay keeps passive's limits, per window IPOPT's status, it
 time, slacks and each tire's share of the run's tire load allowance, the tire price and, with
 ``search``, every price tried with its J, ratios and verdict; ``complete`` once every
 horizon asked is done: both files are written after each horizon), ``DIR/preview.md`` (the
-table) and ``DIR/commands_h<h>.csv`` (each sequence: ``t, area_l, area_r``, for ``sim
+table), ``DIR/preview.png`` (G against h, hollow where the replay breaks passive's limits) and
+``DIR/commands_h<h>.csv`` (each sequence: ``t, area_l, area_r``, for ``sim
 --commands``). One line per window on stderr.
 
 Bad options, a bad ``--set``, an ``--out`` that is not a writable folder, a ``--bound-from`` of
@@ -36,6 +37,7 @@ from __future__ import annotations
 import json
 import os
 import sys
+import textwrap
 from argparse import ArgumentParser
 
 import numpy as np
@@ -111,6 +113,39 @@ def _write(out: str, head: dict, rows: list[dict], limits: Limits) -> None:
     if missing:
         lines += ["", "**Not complete**: horizons " + ", ".join(f"{h:g}" for h in missing) + " s not computed."]
     write_atomic(os.path.join(out, "preview.md"), "\n".join(lines) + "\n")
+
+
+def _plot(out: str, head: dict, rows: list[dict]) -> None:
+    """preview.png: G against the horizon h (a filled marker where the replay keeps passive's limits,
+    hollow where it breaks them), the whole-road bound at 1 and passive at 0. Nothing without a G."""
+    pts = [(r["horizon_s"], r["gap_closure"], r["keeps_constraints"]) for r in rows if r["gap_closure"] is not None]
+    if not pts:
+        return
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pts.sort()
+    fig, ax = plt.subplots(figsize=(5.5, 3.6))
+    ax.plot([p[0] for p in pts], [p[1] for p in pts], color="C0", lw=1)
+    ax.scatter([p[0] for p in pts], [p[1] for p in pts], s=30, edgecolors="C0",
+               facecolors=["C0" if p[2] else "none" for p in pts], zorder=3)
+    ax.axhline(1.0, color="k", lw=0.6, ls="--", label="whole-road bound")
+    ax.axhline(0.0, color="k", lw=0.4, label="passive")
+    ax.set_xlabel("road known ahead h [s]")
+    ax.set_ylabel("gap closure G")
+    sets = ", ".join(f"{k}={v}" for k, v in head["sets"].items())
+    ax.set_title("\n".join(textwrap.wrap(head["scenario"] + (f": {sets}" if sets else ""), 90)), fontsize=7)
+    ax.set_xlim(0.0, 1.1 * max(p[0] for p in pts))
+    ax.grid(True, lw=0.3)
+    ax.legend(fontsize=7, loc="lower right")
+    fig.text(0.01, 0.01, "hollow: the replay breaks passive's tire load RMS or travel", fontsize=6)
+    fig.tight_layout()
+    tmp = os.path.join(out, f"preview.png.tmp{os.getpid()}")
+    fig.savefig(tmp, dpi=110, format="png", metadata={"Software": None})
+    plt.close(fig)
+    os.replace(tmp, os.path.join(out, "preview.png"))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -199,6 +234,7 @@ def main(argv: list[str] | None = None) -> int:
             name = f"commands_h{h:g}.csv"
             write_atomic(os.path.join(args.out, name), commands_csv(passive_run["t"], res.areas))
             _write(args.out, head, rows, limits)  # after each horizon: a run stopped later keeps what it did
+            _plot(args.out, head, rows)
             print(f"h {h:g} s: J {res.j:.6g} m/s^2, G {'-' if g is None else f'{g:.3f}'}"
                   + ("" if res.keeps_constraints else " (breaks passive's limits)")
                   + f", {ok} of {len(res.windows)} windows solved, {rows[-1]['wall_s']:.0f} s",
