@@ -145,9 +145,10 @@ def test_the_price_search_grows_then_aims_at_passives_tire_load_and_keeps_the_be
     linearly with the price, e(p) = 0.5 - 0.1 p (kept from p = 5 on), and whose J rises with it:
     0, then 1, 4, 16 (the first kept), then the price where the line through (4, 0.1) and (16, -1.1)
     meets the aim, 5.02, which is within tolerance: done. The run returned is that one."""
-    from types import SimpleNamespace
+    import numpy as np
 
     import susp_ros.studies.bound_preview as bp
+    from susp_ros.studies.bound import Limits
 
     asked = []
     limit = 0.08
@@ -156,9 +157,10 @@ def test_the_price_search_grows_then_aims_at_passives_tire_load_and_keeps_the_be
         asked.append(tire_price)
         excess = 0.5 - slope * tire_price
         metrics = {"dynamic_tire_load_rms_ratio": {"max": limit * (1 + excess)}, "peak_strut_travel_ratio": 0.2}
-        return SimpleNamespace(j=1.0 + 0.01 * tire_price, metrics=metrics, keeps_constraints=excess <= 0,
-                               windows=[{"status": "Solve_Succeeded"}, {"status": "Maximum_Iterations_Exceeded"}],
-                               wall_s=2.0, limits=SimpleNamespace(tire_rms_ratio=limit))
+        return bp.HorizonResult(horizon_s=horizon_s, every=every, j=1.0 + 0.01 * tire_price, metrics=metrics,
+                                areas=np.zeros((2, 2)), keeps_constraints=excess <= 0,
+                                windows=[{"status": "Solve_Succeeded"}, {"status": "Maximum_Iterations_Exceeded"}],
+                                wall_s=2.0, limits=Limits(tire_rms_ratio=limit, travel_ratio=0.2))
 
     monkeypatch.setattr(bp, "receding_horizon", fake)
     seen = []

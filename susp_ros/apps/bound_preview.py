@@ -49,7 +49,7 @@ from susp_ros.engine.study import parse_sets
 from susp_ros.files import write_atomic
 from susp_ros.model.params import load_params, with_overrides
 from susp_ros.model.rules import check_duration
-from susp_ros.studies.bound import SOLVED, Limits, solve_case
+from susp_ros.studies.bound import Limits, solve_case
 from susp_ros.studies.bound_preview import TAIL_S, priced_horizon, receding_horizon
 
 #: What --tire-price's words mean in preview.md
@@ -225,7 +225,7 @@ def main(argv: list[str] | None = None) -> int:
                                        tail_s=args.tail, on_window=progress, tire_price=fixed_price)
             lim = Limits.of(res.metrics)
             g = (j_passive - res.j) / gap if gap > 0 else None
-            ok = sum(w["status"] in SOLVED for w in res.windows)
+            ok = res.windows_solved
             rows.append({"horizon_s": h, "j": res.j, "gap_closure": g, "keeps_constraints": res.keeps_constraints,
                          "tire_rms_ratio": lim.tire_rms_ratio, "travel_ratio": lim.travel_ratio,
                          "windows": res.windows, "windows_solved": ok,

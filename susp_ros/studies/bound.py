@@ -341,12 +341,12 @@ def solve_case(params: Params, scenario: str, duration_s: float | None = None,
         if s not in chosen:
             chosen.append(s)
     n_periods = len(passive_run["t"]) - 1
-    given = {}
+    start_runs = dict(laws)  # each start's engine run: a law's, or a given sequence's replay
     for label, areas in (sequences or {}).items():
         name = f"sequence {label}"
-        given[name] = run(params, scenario, ReplayController(params, areas=np.asarray(areas, float)),
-                          duration_s=duration_s)
-        keeps[name] = limits.kept_by(given[name][1])
+        start_runs[name] = run(params, scenario, ReplayController(params, areas=np.asarray(areas, float)),
+                               duration_s=duration_s)
+        keeps[name] = limits.kept_by(start_runs[name][1])
         chosen.append(name)
     t0 = time.perf_counter()
     x0 = np.array([passive_run[k][0] for k in STATE_NAMES])
@@ -357,7 +357,7 @@ def solve_case(params: Params, scenario: str, duration_s: float | None = None,
     lines: list[str] = []
     candidates = []  # (J replayed, label, run, metrics, areas)
     for name in chosen:
-        sol = problem.solve(name, (laws.get(name) or given[name])[0], road)
+        sol = problem.solve(name, start_runs[name][0], road)
         entry = {"start": name, "status": sol.status, "iterations": sol.iterations, "wall_s": sol.wall_s,
                  "predicted_j": sol.predicted_j if sol.success else None,
                  "last_iterate_j": sol.predicted_j if np.isfinite(sol.predicted_j) else None,
@@ -390,7 +390,7 @@ def solve_case(params: Params, scenario: str, duration_s: float | None = None,
                             "(tire load RMS and strut travel within passive's)", tried)
     for name in chosen:  # a start law's own sequence is a sequence too
         if keeps[name]:
-            r, m = laws.get(name) or given[name]
+            r, m = start_runs[name]
             candidates.append((_j(m), f"the start law {name} itself" if name in laws else f"the {name} itself", r, m,
                                np.column_stack([r["cmd_area_l"], r["cmd_area_r"]])))
     j_bound, label, result, metrics, areas = min(candidates, key=lambda c: c[0])  # (first of a tie)

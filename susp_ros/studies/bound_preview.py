@@ -156,6 +156,11 @@ class HorizonResult:
     wall_s: float
     limits: Limits
 
+    @property
+    def windows_solved(self) -> int:
+        """How many windows IPOPT solved (:data:`~susp_ros.studies.bound.SOLVED`)."""
+        return sum(w["status"] in SOLVED for w in self.windows)
+
 
 def run_tire_loads(params: Params, result) -> np.ndarray:
     """Each tire's dynamic load along an engine run (2 x rows) [N], as the metric counts it
@@ -212,8 +217,11 @@ def receding_horizon(params: Params, scenario: str, duration_s: float | None, ho
         idx = np.minimum(np.arange(k0, k0 + n_w + 1), rows - 1)  # rows past the end: the last, weight 0
         mask = (np.arange(k0, k0 + n_w + 1) < rows).astype(float)
         known = road[:, np.minimum(np.arange(k0, k0 + n_w + 1), min(k0 + n_h, rows - 1))]  # held past k0 + N
-        spent = np.sum(run_tire_loads(params, rep)[:, :k0] ** 2, axis=1)
-        share = tire_share(spent, rows, k0, problem.tire_limit_n) if tire_price is None else np.full(2, FREE)
+        if tire_price is None:
+            spent = np.sum(run_tire_loads(params, rep)[:, :k0] ** 2, axis=1)
+            share = tire_share(spent, rows, k0, problem.tire_limit_n)
+        else:
+            share = np.full(2, FREE)
         tw = time.perf_counter()
         areas, status, iters, slack = problem.solve(carried[:, k0], carried[:, idx], plan[idx], known, mask, share,
                                                     price=0.0 if tire_price is None else tire_price)
@@ -249,7 +257,8 @@ def priced_horizon(params: Params, scenario: str, duration_s: float | None, hori
     most :data:`PRICE_GROW_MAX` times); then up to ``steps`` more prices between the last that broke
     them (lo) and the first that kept them (hi), each where the line through their tire load
     excesses (replay's RMS over passive's, minus 1) meets :data:`PRICE_AIM`, kept at least 2 %
-    of the interval from either end (the tire load falls smoothly as the price rises); it stops once
+    of the interval from either end (the tire load falls as the price rises, though not smoothly:
+    each window is a local optimum, so the aim is only approached); it stops once
     a kept run's excess is within :data:`PRICE_TOLERANCE` of the aim. Returns the run of least J
     among those that keep the limits (when none did, the last tried, its ``keeps_constraints``
     False), its price, and every try in order: ``{"price", "j", "tire_rms_ratio", "travel_ratio",
@@ -265,7 +274,7 @@ def priced_horizon(params: Params, scenario: str, duration_s: float | None, hori
         entry = {"price": float(price), "j": res.j, "tire_rms_ratio": lim.tire_rms_ratio,
                  "travel_ratio": lim.travel_ratio, "tire_excess": lim.tire_rms_ratio / res.limits.tire_rms_ratio - 1.0,
                  "keeps_constraints": bool(res.keeps_constraints),
-                 "windows_solved": sum(w["status"] in SOLVED for w in res.windows), "wall_s": res.wall_s}
+                 "windows_solved": res.windows_solved, "wall_s": res.wall_s}
         tries.append(entry)
         if on_try is not None:
             on_try(entry)
