@@ -143,6 +143,43 @@ def test_summary_counts_every_case_and_means_over_defined_g(tmp_path):
     assert "The bound is not the best on some cases" in (store.out / "report.md").read_text()
 
 
+def test_a_lagged_case_runs_after_its_ideal_valve_twin(tmp_path):
+    """plan: each lagged case whose twin (same inputs, valve.time_constant 0.0) is in the study goes in
+    the second round; a solved twin stored without a sequence file is run again in the first; the
+    store writes a solved record's sequence as a commands file that reads back exactly and checked."""
+    study_file = tmp_path / "s.yaml"
+    study_file.write_text(TINY.replace("[0.0, 0.02]", "[0.0, 0.01, 0.02]")
+                          + "  other:\n    scenarios: [same_time]\n    set: {road.duration: 0.2, valve.time_constant: 0.02}\n")
+    params = load_params()
+    study = bs.load_bound_study(study_file, params)
+    ideal, lag1, lag2, lone = study.cases
+    ids = [bs.case_id(c) for c in study.cases]
+    assert bs.twin_id(ideal) is None and bs.twin_id(lag1) == bs.twin_id(lag2) == ids[0]
+    assert bs.twin_id(lone) not in ids  # its twin would set road.first_bump_time too: not in the study
+    assert bs.plan(study.cases, study.cases, {}) == ([ideal, lone], [lag1, lag2])
+    store = bs.CaseStore(tmp_path / "out")
+    store.open(study, "config text", "cfg")
+    old = _record(ideal, "solved", 4.0, 3.0, {"passive": (4.0, True)})  # a record from before sequences
+    store.write(old)
+    assert bs.plan([lag2], study.cases, store.records()) == ([ideal], [lag2])  # its sequence is needed
+    assert bs.plan([lone], study.cases, store.records()) == ([lone], [])
+    n = 10
+    period = params.control_period_s
+    t = [k * period for k in range(n + 1)]
+    lo, hi = params.valve.orifice_area_min, params.valve.orifice_area_max
+    areas = [[lo + (hi - lo) * k / n, hi - (hi - lo) * k / (3 * n)] for k in range(n + 1)]
+    store.write({**old, "sequence": {"t": t, "areas": areas}})
+    rec = store.records()[ids[0]]
+    assert rec["commands"] == f"{ids[0]}.commands.csv" and "sequence" not in rec
+    assert bs.plan([lag2], study.cases, store.records()) == ([], [lag2])
+    got = store.sequence(params, ideal, rec)
+    assert got.tolist() == areas  # read back exactly (repr of every value)
+    assert store.sequence(params, lag1, _record(lag1, "unsolved")) is None
+    (store.cases_dir / rec["commands"]).write_text("t,area_l,area_r\n0.0,1.0,1.0\n")
+    with pytest.raises(InputError, match="bound study: .*rows for a run of 10 control periods"):
+        store.sequence(params, ideal, rec)
+
+
 def test_study_file_refusals(tmp_path):
     params = load_params()
     for text, needle in ((TINY + "controllers: [passive]\n", "controllers: unknown key"),

@@ -96,7 +96,12 @@ def _run(args, params, study: bs.BoundStudy, store: bs.CaseStore, todo: list[dic
     from distributed import Client
 
     started, started_utc = time.monotonic(), time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-    finished = []
+    finished: list[str] = []
+    attempted: list[dict] = []  # the cases submitted so far, in order (a round's index i is base + i)
+    rounds = bs.plan(todo, study.cases, store.records())
+    by_id = {bs.case_id(c): c for c in study.cases}
+    total = sum(len(r) for r in rounds)
+    again = len(rounds[0]) + len(rounds[1]) - len(todo)  # solved twins run again for their sequence
     cluster = None
     if args.scheduler:
         client = connect(args.scheduler, module=bs.run_case.__module__)
@@ -106,8 +111,10 @@ def _run(args, params, study: bs.BoundStudy, store: bs.CaseStore, todo: list[dic
         client = Client(cluster)
     try:
         n_workers = max(1, len(client.scheduler_info()["workers"]))
-        sys.stderr.write(f"[bound study] {len(todo)} cases on {n_workers} workers "
-                         f"({args.scheduler or 'local cluster on 127.0.0.1'})\n")
+        sys.stderr.write(f"[bound study] {total} cases on {n_workers} workers "
+                         f"({args.scheduler or 'local cluster on 127.0.0.1'}): {len(rounds[0])} first ({again} of them "
+                         f"solved cases run again for the sequence their stored record lacks), then "
+                         f"{len(rounds[1])} lagged cases also started from their ideal-valve twin's sequence\n")
 
         def done(i: int, record: dict) -> None:
             store.write(record)
@@ -115,26 +122,41 @@ def _run(args, params, study: bs.BoundStudy, store: bs.CaseStore, todo: list[dic
             b = record.get("bound") or {}
             what = (f"J_passive {b['j_passive']:.4g}, J_bound {b['j_bound']:.4g}" if record["status"] == "solved"
                     else record["reason"])
-            sys.stderr.write(f"[bound study] {len(finished)}/{len(todo)} {record['case']}: {record['status']} "
+            sys.stderr.write(f"[bound study] {len(finished)}/{total} {record['case']}: {record['status']} "
                              f"({what}) in {record['wall_s'] or 0:.0f} s, "
                              f"{time.monotonic() - started:.0f} s in all\n")
             sys.stderr.flush()
 
         def failed(i: int, exc: BaseException) -> None:  # the task itself died (its worker lost)
-            case = todo[i]
+            case = attempted[i]
             done(i, {"case": bs.case_id(case), "inputs": dict(case), "status": "error", "bound": None,
                      "reason": f"{type(exc).__name__}: {' '.join(str(exc).split())}"[:500], "wall_s": None})
 
         try:
-            map_calls(client, bs.run_case, [(params, c, study.starts, study.max_iter) for c in todo], done,
-                      time_limit_s=args.time_limit, on_error=failed)
+            deadline = None if args.time_limit is None else time.monotonic() + args.time_limit
+            for round_cases in rounds:
+                if not round_cases:
+                    continue
+                left = None if deadline is None else deadline - time.monotonic()
+                if left is not None and left <= 0:
+                    break
+                calls = []
+                for c in round_cases:  # a lagged case also starts from its twin's sequence, when stored
+                    tw = bs.twin_id(c)
+                    rec = store.records().get(tw) if tw else None
+                    areas = store.sequence(params, by_id[tw], rec) if rec is not None and tw in by_id else None
+                    calls.append((params, c, study.starts, study.max_iter, None if areas is None else areas.tolist()))
+                base = len(attempted)
+                attempted.extend(round_cases)
+                map_calls(client, bs.run_case, calls, lambda i, r, b=base: done(b + i, r), time_limit_s=left,
+                          on_error=lambda i, e, b=base: failed(b + i, e))
         finally:
             store.add_run({"started_utc": started_utc, "wall_s": time.monotonic() - started,
                            "workers": n_workers, "cases_run": len(finished),
-                           "cases_asked": len(todo), "pid": os.getpid(),
+                           "cases_asked": total, "pid": os.getpid(),
                            "time_limit_s": args.time_limit})
-        if len(finished) < len(todo):
-            sys.stderr.write(f"[bound study] time limit: {len(todo) - len(finished)} cases not run\n")
+        if len(finished) < total:
+            sys.stderr.write(f"[bound study] time limit: {total - len(finished)} cases not run\n")
     finally:
         client.close()
         if cluster is not None:

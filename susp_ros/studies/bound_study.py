@@ -29,9 +29,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from susp_ros.control import CONTROLLERS
+from susp_ros.control.replay import check_commands, commands_csv, read_commands
 from susp_ros.engine.study import INPUT_COLUMNS, study_specs
 from susp_ros.errors import InputError, UserError
 from susp_ros.files import json_safe, write_atomic
@@ -39,13 +41,15 @@ from susp_ros.model.params import Params, YamlValueLoader, with_overrides
 from susp_ros.studies.bound import DEFAULT_STARTS, BoundUnsolved, solve_case
 
 __all__ = ["GAP_MIN_REL", "BoundStudy", "CaseStore", "case_id", "load_bound_study", "markdown", "plot_g_vs_speed",
-           "run_case", "summarize", "write_report"]
+           "plan", "run_case", "summarize", "twin_id", "write_report"]
 
 #: G is undefined on a case whose bound improves on passive by less than this fraction of J_passive.
 GAP_MIN_REL = 1e-3
 STUDY_KEYS = ("grids", "starts", "max_iter")
 #: What a case record holds from the bound block (the rest of the block stays out of the summary).
 SPEED, MASS, TAU = "road.speed", "vehicle.body_mass", "valve.time_constant"
+#: The label of the twin's sequence among a lagged case's starts (``sequence ideal-valve twin``).
+TWIN_START = "ideal-valve twin"
 
 
 @dataclass(frozen=True)
@@ -122,10 +126,42 @@ def case_id(case: Mapping[str, Any]) -> str:
     return re.sub(r"[^A-Za-z0-9._=+-]", "-", "__".join(parts))
 
 
-def run_case(params: Params, case: Mapping[str, Any], starts: Sequence[str], max_iter: int) -> dict:
+def twin_id(case: Mapping[str, Any]) -> str | None:
+    """The case id of a lagged case's ideal-valve twin: the same inputs with ``valve.time_constant``
+    0.0 (None for a case that sets no time constant above 0)."""
+    tau = case.get(TAU)
+    if tau is None or not float(tau) > 0:
+        return None
+    return case_id({**case, TAU: 0.0})
+
+
+def plan(todo: Sequence[Mapping[str, Any]], selected: Sequence[Mapping[str, Any]],
+         stored: Mapping[str, Mapping]) -> tuple[list[dict], list[dict]]:
+    """The two rounds of a study run: (first, then). A case of ``todo`` whose ideal-valve twin
+    (:func:`twin_id`) is a selected case goes in the second round, started also from the twin's
+    bound sequence (:data:`TWIN_START`); its twin goes in the first round if it is to be run, or
+    if its stored record is solved but has no sequence file (a record from before they were kept)."""
+    by_id = {case_id(c): dict(c) for c in selected}
+    todo_ids = [case_id(c) for c in todo]
+    then = [dict(c) for c in todo if twin_id(c) in by_id]
+    first_ids = [i for i in todo_ids if i not in {case_id(c) for c in then}]
+    for c in then:
+        tw = twin_id(c)
+        rec = stored.get(tw)
+        if tw not in todo_ids and rec is not None and rec.get("status") == "solved" and not rec.get("commands"):
+            first_ids.append(tw)
+    first = set(first_ids)
+    return [c for i, c in by_id.items() if i in first], then  # both rounds in the study's order
+
+
+def run_case(params: Params, case: Mapping[str, Any], starts: Sequence[str], max_iter: int,
+             twin_areas: Sequence[Sequence[float]] | None = None) -> dict:
     """One case's record (one Dask task): its inputs, status (``solved``, ``unsolved``: IPOPT from
     no start, or no solution keeping the constraints; ``error``: anything else, with its reason),
-    the bound block of :func:`~susp_ros.studies.bound.solve_case` and the wall time."""
+    the bound block of :func:`~susp_ros.studies.bound.solve_case` and the wall time. ``twin_areas``:
+    the ideal-valve twin's bound sequence ((periods + 1) x 2 commanded areas), one more start
+    (:data:`TWIN_START`). A solved record carries its bound's sequence under ``sequence`` (t, areas),
+    which :meth:`CaseStore.write` puts in the case's commands file."""
     import os
 
     record: dict[str, Any] = {"case": case_id(case), "inputs": dict(case), "status": None, "reason": None,
@@ -133,10 +169,12 @@ def run_case(params: Params, case: Mapping[str, Any], starts: Sequence[str], max
                               "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     t0 = time.perf_counter()
     try:
+        sequences = None if twin_areas is None else {TWIN_START: np.asarray(twin_areas, dtype=float)}
         result = solve_case(_case_params(params, case), str(case["scenario"]), None, starts=starts,
-                            max_iter=max_iter)
+                            max_iter=max_iter, sequences=sequences)
         record["status"] = "solved"
         record["bound"] = result.block
+        record["sequence"] = {"t": np.asarray(result.result["t"]).tolist(), "areas": result.areas.tolist()}
         m = result.metrics
         record["replay"] = {"wk_rms_body_acceleration": float(m["wk_rms_body_acceleration"]),
                             "dynamic_tire_load_rms_ratio_max": float(m["dynamic_tire_load_rms_ratio"]["max"]),
@@ -199,7 +237,26 @@ class CaseStore:
         return json.loads(self.manifest.read_text()).get("runs", []) if self.manifest.exists() else []
 
     def write(self, record: dict) -> None:
+        """Store a record: ``cases/<id>.json``, and a solved one's bound sequence as the commands file
+        ``cases/<id>.commands.csv`` (``t, area_l, area_r``, what ``sim --commands`` replays; the record
+        names it under ``commands``)."""
+        record = dict(record)
+        seq = record.pop("sequence", None)
+        if seq is not None:
+            name = f"{record['case']}.commands.csv"
+            write_atomic(self.cases_dir / name, commands_csv(np.asarray(seq["t"]), np.asarray(seq["areas"])))
+            record["commands"] = name
         write_atomic(self.cases_dir / f"{record['case']}.json", json.dumps(json_safe(record), indent=1) + "\n")
+
+    def sequence(self, params: Params, case: Mapping[str, Any], record: Mapping) -> np.ndarray | None:
+        """A stored solved record's bound sequence ((periods + 1) x 2 commanded areas, checked as
+        ``sim --commands`` checks a file), or None when the record has none."""
+        name = record.get("commands") if record.get("status") == "solved" else None
+        if not name:
+            return None
+        n_periods = int(record["bound"]["periods"])
+        cols = read_commands(self.cases_dir / name, "bound study")
+        return check_commands(cols, _case_params(params, case), n_periods, f"bound study: {self.cases_dir / name}")
 
     def records(self) -> dict[str, dict]:
         """Every stored record by case id."""
