@@ -248,7 +248,7 @@ def test_a_tiny_study_runs_end_to_end_and_resumes(tmp_path):
     """The bump case of test_bound.py (ideal valve, which IPOPT solves) and the same with a 20 ms
     valve (solved or not: either way a record, counted)."""
     study = tmp_path / "tiny.yaml"
-    study.write_text(TINY + "max_iter: 100\n")
+    study.write_text(TINY + "max_iter: 100\nstarts: [passive]\n")
     out = tmp_path / "out"
     done = run_cli("susp_ros.bound", "study", str(study), "--out", str(out), "--workers", "2", timeout=2400)
     assert done.returncode == 0, done.stderr
@@ -267,6 +267,17 @@ def test_a_tiny_study_runs_end_to_end_and_resumes(tmp_path):
     assert _check_bound_below_keeping_laws(out) >= summary["solved"]  # passive keeps its own limits
     b = records[0.0]["bound"]
     assert b["j_bound"] < b["j_passive"] * 0.99  # the bump leaves room
+    # the lagged case ran after its twin, started also from the twin's stored sequence, which sim
+    # --commands replays to the twin's J_bound
+    lag_starts = [e["start"] for e in (records[0.02]["bound"] or records[0.02])["starts"]]
+    assert lag_starts == ["passive", f"sequence {bs.TWIN_START}"], lag_starts
+    commands = out / "cases" / records[0.0]["commands"]
+    replay = run_cli("susp_ros.sim", "--scenario", "same_time", "--set", "road.first_bump_time=0.02",
+                     "--set", "road.duration=0.2", "--commands", str(commands), "--metrics-json",
+                     str(tmp_path / "replay.json"), timeout=300)
+    assert replay.returncode == 0, replay.stderr
+    replayed = json.loads((tmp_path / "replay.json").read_text())["wk_rms_body_acceleration"]
+    assert replayed == pytest.approx(b["j_bound"], rel=1e-12)
     assert set(b["laws"]) == set(CONTROLLERS)
     assert math.isfinite(b["starts_spread_j"]) and b["starts_spread_j"] >= 0.0
     md = (out / "report.md").read_text()
