@@ -94,6 +94,40 @@ def test_a_receding_horizon_sequence_is_one_more_start_of_the_bound(preview, tmp
     assert_one_line_error(done, "--start-from", "rows for a run of 200 control periods")
 
 
+@pytest.mark.slow  # IPOPT and CasADi's compiled model: minutes (the fixture)
+def test_a_run_again_on_its_folder_computes_nothing_and_other_settings_are_refused(preview, tmp_path):
+    """The short horizon's folder, copied: the same command again reuses the stored horizon (its
+    sequence replays to its J) and writes the same rows; a stored J its sequence does not replay to
+    is not reused; --every of another value is refused in one line, the files untouched."""
+    import shutil
+
+    d, _, short = preview
+    folder = tmp_path / "short"
+    shutil.copytree(d / "short", folder)
+    args = [*CASE, "--horizons", "0.05", "--every", "25", "--tail", "0.15", "--bound-from", str(d / "bound.json"),
+            "--out", str(folder)]
+    done = run_cli("susp_ros.bound", "preview", *args, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert "h 0.05 s: stored in" in done.stderr and "window at row" not in done.stderr
+    again = json.loads((folder / "preview.json").read_text())
+    assert again["horizons"] == short["horizons"] and again["complete"]
+    before = {p.name: p.read_bytes() for p in folder.iterdir()}
+    done = run_cli("susp_ros.bound", "preview", *[a if a != "25" else "30" for a in args])
+    assert_one_line_error(done, "--out", "another run", "every")
+    assert done.returncode == 2 and {p.name: p.read_bytes() for p in folder.iterdir()} == before
+    # a stored J that its sequence does not replay to is not reused (in-process: no IPOPT needed)
+    from susp_ros.apps import bound_preview as app
+    from susp_ros.model.params import load_params, with_overrides
+
+    doc = json.loads((folder / "preview.json").read_text())
+    head = {k: doc[k] for k in app.RESUME_KEYS}
+    params = with_overrides(load_params(), {"road.first_bump_time": 0.02})
+    assert list(app._stored_rows(str(folder), head, params, "same_time", 0.2, 200)) == [0.05]
+    doc["horizons"][0]["j"] *= 1 + 1e-6
+    (folder / "preview.json").write_text(json.dumps(doc))
+    assert app._stored_rows(str(folder), head, params, "same_time", 0.2, 200) == {}
+
+
 def test_a_bound_from_another_case_is_refused_in_one_line(tmp_path):
     other = tmp_path / "other.json"
     other.write_text(json.dumps({"bound": {"j_bound": 1.0, "j_passive": 123.0}}))

@@ -141,6 +141,20 @@ def test_summary_counts_every_case_and_means_over_defined_g(tmp_path):
     summary = bs.write_report(study, store)
     assert summary["laws"]["skyhook"]["below_bound_keeping"] == [bs.case_id(c[4])]
     assert "The bound is not the best on some cases" in (store.out / "report.md").read_text()
+    # a bound preview folder of a case: its curve in summary.json and report.md
+    pv = store.out / "preview" / bs.case_id(c[0])
+    pv.mkdir(parents=True)
+    pv.joinpath("preview.json").write_text(json.dumps({
+        "j_passive": 4.0, "j_bound": 3.0, "every": 100, "tail_s": 0.15, "tire_price": "search", "complete": False,
+        "limits": {"tire_rms_ratio": 0.1, "travel_ratio": 0.1},
+        "horizons": [{"horizon_s": 0.25, "gap_closure": 0.75, "j": 3.25, "keeps_constraints": False,
+                      "tire_price": 0.5, "tire_rms_ratio": 0.11}]}))
+    summary = bs.write_report(study, store)
+    (curve,) = summary["preview"]
+    assert curve["case"] == bs.case_id(c[0]) and curve["inputs"] == c[0]
+    assert curve["horizons"][0]["tire_rms_ratio"] == pytest.approx(1.1)
+    row = next(ln for ln in (store.out / "report.md").read_text().splitlines() if ln.startswith("| same_time"))
+    assert "| not run | +0.750 * | not run | not run |" in row
 
 
 def test_a_lagged_case_runs_after_its_ideal_valve_twin(tmp_path):
@@ -233,6 +247,14 @@ def test_the_committed_bound_report_is_its_cases_and_no_law_beats_the_bound():
     assert set(summary["laws"]) >= set(CONTROLLERS)
     study = bs.load_bound_study(ROOT / summary["study"], load_params())
     assert summary["cases_in_study"] == len(study.cases)
+    # the preview curves: against the case's stored bound, G recomputed from the J values
+    for curve in summary["preview"]:
+        rec = json.loads((out / "cases" / f"{curve['case']}.json").read_text())
+        assert curve["j_bound"] == rec["bound"]["j_bound"] and curve["j_passive"] == rec["bound"]["j_passive"]
+        for row in curve["horizons"]:
+            g = (curve["j_passive"] - row["j"]) / (curve["j_passive"] - curve["j_bound"])
+            assert row["gap_closure"] == pytest.approx(g, rel=1e-12), (curve["case"], row["horizon_s"])
+            assert (out / "preview" / curve["case"] / f"commands_h{row['horizon_s']:g}.csv").is_file()
 
 
 @pytest.mark.slow  # IPOPT from one start, the gcc compile: about a minute

@@ -28,6 +28,12 @@ table), ``DIR/preview.png`` (G against h, hollow where the replay breaks passive
 ``DIR/commands_h<h>.csv`` (each sequence: ``t, area_l, area_r``, for ``sim
 --commands``). One line per window on stderr.
 
+Resumable: a horizon that ``DIR/preview.json`` already holds from a run of the same settings
+(:data:`RESUME_KEYS`: case, every, tail, tire price, iteration limit, price steps, J_passive,
+the bound and its source) is not computed again, once its stored sequence replays through the
+engine to its J (the horizons stored and not asked stay in the files, the table in order of
+h); a ``preview.json`` of other settings is refused.
+
 Bad options, a bad ``--set``, an ``--out`` that is not a writable folder, a ``--bound-from`` of
 another case: one ``error:`` line and exit 2.
 """
@@ -43,9 +49,10 @@ from argparse import ArgumentParser
 import numpy as np
 
 from susp_ros.apps.cli import UserError, user_errors
-from susp_ros.control.replay import commands_csv
+from susp_ros.control.replay import ReplayController, check_commands, commands_csv, read_commands
 from susp_ros.engine.experiment import run
 from susp_ros.engine.study import parse_sets
+from susp_ros.errors import InputError
 from susp_ros.files import write_atomic
 from susp_ros.model.params import load_params, with_overrides
 from susp_ros.model.rules import check_duration
@@ -55,8 +62,11 @@ from susp_ros.studies.bound_preview import TAIL_S, priced_horizon, receding_hori
 #: What --tire-price's words mean in preview.md
 _KEPT_BY = {"share": "each window's share of the run's allowance",
             "search": "a price in every window's cost, searched on whole replays"}
-#: J_passive of --bound-from must be this case's within this (relative)
+#: J_passive of --bound-from must be this case's within this (relative); and a stored horizon's J its replay's
 SAME_CASE_REL = 1e-9
+#: What must be equal for a horizon stored in --out to be reused (preview.json's head)
+RESUME_KEYS = ("scenario", "sets", "duration_s", "every", "tail_s", "tire_price", "max_iter", "price_steps",
+               "j_passive", "j_bound", "bound_source")
 
 
 def build_parser() -> ArgumentParser:
@@ -148,6 +158,43 @@ def _plot(out: str, head: dict, rows: list[dict]) -> None:
     os.replace(tmp, os.path.join(out, "preview.png"))
 
 
+def _stored_rows(out: str, head: dict, params, scenario: str, duration: float, n_periods: int) -> dict[float, dict]:
+    """The horizons a previous run of the same settings stored in ``out`` (``preview.json``), by h,
+    each kept only if its ``commands_h<h>.csv`` replays through the engine to its J (within
+    :data:`SAME_CASE_REL`); the others are computed again. UserError for a ``preview.json`` of
+    other settings (naming the first that differs): nothing is overwritten."""
+    path = os.path.join(out, "preview.json")
+    if not os.path.exists(path):
+        return {}
+    try:
+        old = json.loads(open(path).read())
+        old_rows = list(old["horizons"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise UserError(f"--out {out}: preview.json unreadable ({type(exc).__name__}: {exc}); a new --out, "
+                        "or remove it") from None
+    for key in RESUME_KEYS:
+        if old.get(key) != head[key]:
+            raise UserError(f"--out {out}: preview.json is of another run ({key}: {old.get(key)!r} there, "
+                            f"{head[key]!r} here); a new --out, or remove it")
+    kept: dict[float, dict] = {}
+    for row in old_rows:
+        h = float(row["horizon_s"])
+        name = os.path.join(out, f"commands_h{h:g}.csv")
+        try:
+            areas = check_commands(read_commands(name, "--out"), params, n_periods, f"--out {name}")
+        except InputError as exc:
+            print(f"h {h:g} s: stored, but {exc}: computed again", file=sys.stderr, flush=True)
+            continue
+        _, m = run(params, scenario, ReplayController(params, areas=areas), duration_s=duration)
+        j = float(m["wk_rms_body_acceleration"])
+        if abs(j - float(row["j"])) > SAME_CASE_REL * abs(float(row["j"])):
+            print(f"h {h:g} s: stored J {row['j']:.9g}, its sequence replays to {j:.9g}: computed again",
+                  file=sys.stderr, flush=True)
+            continue
+        kept[h] = row
+    return kept
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     with user_errors():
@@ -202,8 +249,18 @@ def main(argv: list[str] | None = None) -> int:
                 "bound_source": source, "limits": {"tire_rms_ratio": limits.tire_rms_ratio,
                                                    "travel_ratio": limits.travel_ratio},
                 "horizons_asked": list(args.horizons)}
+        head["max_iter"], head["price_steps"] = args.max_iter, args.price_steps
+        done = _stored_rows(args.out, head, params, args.scenario, duration, n_periods=len(passive_run["t"]) - 1)
+        horizons = sorted(set(args.horizons) | set(done))  # a stored horizon not asked stays in the folder's files
+        head["horizons_asked"] = horizons
         rows: list[dict] = []
-        for h in args.horizons:
+        for h in horizons:
+            if h in done:
+                rows.append(done[h])
+                print(f"h {h:g} s: stored in {args.out} (its sequence replays to its J), not computed again",
+                      file=sys.stderr, flush=True)
+                continue
+
             def progress(entry: dict, h: float = h) -> None:
                 print(f"h {h:g} s: window at row {entry['row']}: {entry['status']}, {entry['iterations']} "
                       f"iterations, {entry['wall_s']:.1f} s", file=sys.stderr, flush=True)
@@ -239,6 +296,9 @@ def main(argv: list[str] | None = None) -> int:
                   + ("" if res.keeps_constraints else " (breaks passive's limits)")
                   + f", {ok} of {len(res.windows)} windows solved, {rows[-1]['wall_s']:.0f} s",
                   file=sys.stderr, flush=True)
+        if rows and all(h in done for h in horizons):  # nothing computed: the files of what is stored
+            _write(args.out, head, rows, limits)
+            _plot(args.out, head, rows)
     return 0
 
 

@@ -438,6 +438,24 @@ def markdown(summary: Mapping, png: str | None) -> str:
                   f"mean {sp['mean']:.3g}, largest {sp['max']:.3g} m/s^2.", ""]
     if png:
         lines += ["## G against speed", "", f"![G against speed per ISO 8608 class]({png})", ""]
+    curves = s.get("preview") or []
+    if curves:
+        lines += ["## The value of the road ahead", "",
+                  "The receding-horizon sequence with h seconds of road known (`python -m susp_ros.bound preview`, "
+                  "`bash scripts/bound_preview.sh`; each case's folder has its table, plot and sequences): "
+                  "G = (J_passive - J_h) / (J_passive - J_bound), `*` where its replay breaks passive's limits.", "",
+                  "| case | " + " | ".join(f"h {h:g} s" for h in PREVIEW_HORIZONS) + " | folder |",
+                  "|---|" + "---|" * len(PREVIEW_HORIZONS) + "---|"]
+        for c in curves:
+            by_h = {r["horizon_s"]: r for r in c["horizons"]}
+            cells = ["not run" if h not in by_h else
+                     f"{_g(by_h[h]['gap_closure'])}{'' if by_h[h]['keeps_constraints'] else ' *'}"
+                     for h in PREVIEW_HORIZONS]
+            i = c["inputs"]
+            label = c["case"] if not i else _case_label({"inputs": i, "scenario": i["scenario"], "speed": i.get(SPEED),
+                                                         "mass": i.get(MASS), "tau": i.get(TAU)})
+            lines.append(f"| {label} | " + " | ".join(cells) + f" | `preview/{c['case']}/` |")
+        lines.append("")
     lines += ["## Per case", "",
               "J in m/s^2 (Wk-weighted RMS body acceleration); each law's cell is J / G, `*` when it breaks the "
               "constraints; spread = max - min of the starts' replayed J.", ""]
@@ -530,10 +548,33 @@ def plot_g_vs_speed(summary: Mapping, path: Path) -> bool:
     return True
 
 
+#: The horizons of the preview table of report.md (bash scripts/bound_preview.sh's) [s]
+PREVIEW_HORIZONS = (0.1, 0.25, 0.5, 1.0)
+
+
+def preview_curves(folder: Path) -> list[dict]:
+    """The ``bound preview`` runs stored under ``folder`` (``<case id>/preview.json``): per case its
+    id, the study inputs its settings name (from the case's record, when the folder is a study
+    case's) and per horizon h, G, whether it keeps passive's limits and the tire load ratio."""
+    out = []
+    for p in sorted(Path(folder).glob("*/preview.json")):
+        doc = json.loads(p.read_text())
+        record = p.parent.parent.parent / "cases" / f"{p.parent.name}.json"
+        inputs = json.loads(record.read_text())["inputs"] if record.is_file() else None
+        rows = [{"horizon_s": r["horizon_s"], "gap_closure": r["gap_closure"], "j": r["j"],
+                 "keeps_constraints": r["keeps_constraints"], "tire_price": r["tire_price"],
+                 "tire_rms_ratio": r["tire_rms_ratio"] / doc["limits"]["tire_rms_ratio"]} for r in doc["horizons"]]
+        out.append({"case": p.parent.name, "inputs": inputs, "j_passive": doc["j_passive"], "j_bound": doc["j_bound"],
+                    "every": doc["every"], "tail_s": doc["tail_s"], "tire_price": doc["tire_price"],
+                    "complete": doc["complete"], "horizons": rows})
+    return out
+
+
 def write_report(study: BoundStudy, store: CaseStore, selected: int | None = None, plot: bool = True) -> dict:
     """``summary.json``, ``report.md`` and ``g_vs_speed.png`` of the stored records in the store's
     folder; returns the summary."""
     summary = summarize(study, store.records(), store.runs(), selected)
+    summary["preview"] = preview_curves(store.out / "preview")
     png = None
     if plot and plot_g_vs_speed(summary, store.out / "g_vs_speed.png"):
         png = "g_vs_speed.png"
