@@ -5,7 +5,7 @@
 # the README's bound table regenerated from it (scripts/update_readme.py).
 #
 #   bash scripts/bound.sh [--study FILE] [--out DIR] [--workers N | --scheduler ADDR] [--cases N]
-#                         [--time-limit S] [--report-only] [--retry-failed]
+#                         [--time-limit S] [--report-only] [--retry-failed] [--rescore-laws]
 #
 # Resumable: the cases stored in DIR/cases/ are not computed again (a folder of another study or
 # config is refused). The README is regenerated only for the default folder (report/bound).
@@ -14,7 +14,7 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 STUDY="config/studies/bound.yaml"
 OUT="report/bound"
 source "$ROOT/scripts/study_args.sh"
-study_args bound.sh "--report-only --retry-failed" "--workers --scheduler --cases --time-limit" "$@"
+study_args bound.sh "--report-only --retry-failed --rescore-laws" "--workers --scheduler --cases --time-limit" "$@"
 cd "$ROOT"
 [ -f "$STUDY" ] || fail "--study $STUDY: no such file"
 source "$ROOT/scripts/setup_venv.sh"  # (exports PYTHONPATH=ROOT: the Dask workers import this checkout)

@@ -304,6 +304,34 @@ def test_a_tiny_study_runs_end_to_end_and_resumes(tmp_path):
     assert math.isfinite(b["starts_spread_j"]) and b["starts_spread_j"] >= 0.0
     md = (out / "report.md").read_text()
     assert "2 of its 2 cases" in md and "(the whole study file)" in md
+    # --rescore-laws under a config whose preview_lqr reads 0 s of road: that law's J changes to its
+    # no-preview form's (fl_lqr's gain, discrete), the bound and every other law stay; a config that
+    # changes the model is refused, naming the case, and nothing is rewritten
+    before = json.loads((out / "cases" / f"{records[0.0]['case']}.json").read_text())
+    text = (ROOT / "config" / "params.yaml").read_text()
+    assert "preview_horizon: 0.25 " in text and "tire_stiffness: 3.0e6 " in text
+    cfg = tmp_path / "params.yaml"
+    cfg.write_text(text.replace("preview_horizon: 0.25 ", "preview_horizon: 0.0 "))
+    rescored = run_cli("susp_ros.bound", "study", str(study), "--out", str(out), "--config", str(cfg),
+                       "--rescore-laws", timeout=600)
+    assert rescored.returncode == 0, rescored.stderr
+    after = json.loads((out / "cases" / f"{records[0.0]['case']}.json").read_text())
+    assert after["bound"]["j_bound"] == before["bound"]["j_bound"] and after["commands"] == before["commands"]
+    for name, law in after["bound"]["laws"].items():
+        if name != "preview_lqr":
+            assert law == before["bound"]["laws"][name], name
+    assert after["bound"]["laws"]["preview_lqr"]["j"] != before["bound"]["laws"]["preview_lqr"]["j"]
+    cfg.write_text(text.replace("tire_stiffness: 3.0e6 ", "tire_stiffness: 3.1e6 "))
+    kept = {p.name: p.read_bytes() for p in (out / "cases").iterdir()}
+    refused = run_cli("susp_ros.bound", "study", str(study), "--out", str(out), "--config", str(cfg),
+                      "--rescore-laws", timeout=600)
+    assert_one_line_error(refused, "--rescore-laws", records[0.0]["case"], "changed since the bound was solved")
+    assert {p.name: p.read_bytes() for p in (out / "cases").iterdir()} == kept
+    # and back under the study's own config: the laws as solved
+    back = run_cli("susp_ros.bound", "study", str(study), "--out", str(out), "--rescore-laws", timeout=600)
+    assert back.returncode == 0, back.stderr
+    again_laws = json.loads((out / "cases" / f"{records[0.0]['case']}.json").read_text())["bound"]["laws"]
+    assert again_laws == before["bound"]["laws"]
     first = (out / "summary.json").read_text()
     # run again: nothing to compute, the same summary
     again = run_cli("susp_ros.bound", "study", str(study), "--out", str(out), "--workers", "1", timeout=300)

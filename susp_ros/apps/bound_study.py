@@ -12,7 +12,9 @@ cases solved, unsolved (IPOPT from no start), failed and not run.
 ``--cases N`` runs only the first N cases of the file; ``--time-limit S`` stops after S seconds
 (what has not finished is not run; the report is written all the same); ``--report-only`` runs
 nothing and writes the report of what is stored; ``--retry-failed`` computes the stored cases
-whose status is not ``solved`` again.
+whose status is not ``solved`` again; ``--rescore-laws`` solves nothing, runs every shipped law again
+on each stored solved case (a law added or retuned since; the config may differ from the study's
+then, each case's bound being checked by replaying its stored sequence) and writes the report.
 """
 
 from __future__ import annotations
@@ -41,6 +43,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--time-limit", type=float, help="stop after this many seconds; the report covers what finished")
     ap.add_argument("--report-only", action="store_true", help="run nothing: the report of the stored cases")
     ap.add_argument("--retry-failed", action="store_true", help="compute the stored unsolved and failed cases again")
+    ap.add_argument("--rescore-laws", action="store_true",
+                    help="solve nothing: run every law again on the stored solved cases (new laws, new weights; "
+                         "the bounds as solved, checked by replay) and write the report")
     return ap
 
 
@@ -73,18 +78,24 @@ def main(argv: list[str] | None = None) -> int:
         if out.exists() and not out.is_dir():
             raise UserError(f"--out {out}: exists and is not a folder")
         store = bs.CaseStore(out)
-        store.open(study, config_text, config_name)
+        manifest = store.open(study, config_text, config_name, same_config=not args.rescore_laws)
+        same_config = manifest.get("config_sha256") == bs.CaseStore.identity(study, config_text)["config_sha256"]
         selected = study.cases[: args.cases] if args.cases else study.cases
         stored = store.records()
         todo = [c for c in selected if bs.case_id(c) not in stored
                 or args.retry_failed and stored[bs.case_id(c)]["status"] != "solved"]
-        if args.report_only:
+        if args.report_only or args.rescore_laws:
             todo = []
         n_stored = sum(bs.case_id(c) in stored for c in selected)
-        sys.stderr.write(f"[bound study] {study.path}: {len(study.cases)} cases, {len(selected)} selected, "
-                         f"{n_stored} of them stored, {len(todo)} to run\n")
+        if not args.rescore_laws:  # (a refusal of --rescore-laws stays one line)
+            sys.stderr.write(f"[bound study] {study.path}: {len(study.cases)} cases, {len(selected)} selected, "
+                             f"{n_stored} of them stored, {len(todo)} to run\n")
         if todo:
             _run(args, params, study, store, todo)
+        if args.rescore_laws:
+            n = bs.rescore_laws(params, study, store, selected, same_config=same_config)
+            sys.stderr.write(f"[bound study] --rescore-laws: every law run again on {n} solved cases "
+                             "(their bounds as they were solved)\n")
         summary = bs.write_report(study, store, selected=len(selected))
         print(f"[bound study] wrote {out / 'report.md'}: {summary['cases_stored']}/{summary['cases_in_study']} cases "
               f"({summary['solved']} solved, {summary['unsolved']} unsolved, {summary['errors']} failed, "

@@ -37,7 +37,7 @@ from susp_ros.model.params import Params
 from susp_ros.studies.bound_model import OUTPUTS, BoundModel
 
 __all__ = ["CONSTRAINT_MARGIN", "DEFAULT_STARTS", "BoundProblem", "BoundUnsolved", "CaseBound", "Limits",
-           "SOLVED", "Solution", "carried_trajectory", "compiled_period", "ipopt_options", "solve_case"]
+           "SOLVED", "Solution", "carried_trajectory", "compiled_period", "ipopt_options", "law_table", "solve_case"]
 
 #: The optimiser's constraints are the limits times (1 - this): the smoothing and the solver's
 #: tolerance leave the replay a little off the prediction, and the replay must keep the limits.
@@ -305,6 +305,20 @@ class CaseBound:
     lines: list[str] = field(default_factory=list)
 
 
+def law_table(law_metrics: Mapping[str, dict], j_passive: float, j_bound: float, limits: Limits) -> dict:
+    """Per law (name -> its run's metrics on the case): J, whether it keeps ``limits``, the gap
+    closure G = (J_passive - J) / (J_passive - J_bound) (None when the bound gains nothing), its
+    tire load RMS and travel ratios: the ``laws`` block of the bound."""
+    gap = j_passive - j_bound
+    table = {}
+    for name, m in law_metrics.items():
+        lim = Limits.of(m)
+        table[name] = {"j": _j(m), "keeps_constraints": limits.kept_by(m),
+                       "gap_closure": (j_passive - _j(m)) / gap if gap > 0 else None,
+                       "tire_rms_ratio": lim.tire_rms_ratio, "travel_ratio": lim.travel_ratio}
+    return table
+
+
 def solve_case(params: Params, scenario: str, duration_s: float | None = None,
                starts: Sequence[str] = DEFAULT_STARTS, max_iter: int = 1500,
                on_start: Callable[[str], None] | None = None,
@@ -394,12 +408,7 @@ def solve_case(params: Params, scenario: str, duration_s: float | None = None,
             candidates.append((_j(m), f"the start law {name} itself" if name in laws else f"the {name} itself", r, m,
                                np.column_stack([r["cmd_area_l"], r["cmd_area_r"]])))
     j_bound, label, result, metrics, areas = min(candidates, key=lambda c: c[0])  # (first of a tie)
-    gap = j_passive - j_bound
-    table = {}
-    for name, (_, m) in laws.items():
-        g = (j_passive - _j(m)) / gap if gap > 0 else None
-        table[name] = {"j": _j(m), "keeps_constraints": keeps[name], "gap_closure": g,
-                       "tire_rms_ratio": Limits.of(m).tire_rms_ratio, "travel_ratio": Limits.of(m).travel_ratio}
+    table = law_table({name: m for name, (_, m) in laws.items()}, j_passive, j_bound, limits)
     replayed = [e["replayed_j"] for e in tried if e.get("replayed_j") is not None]
     block = {
         "j_passive": j_passive,

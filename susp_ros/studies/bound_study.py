@@ -33,15 +33,15 @@ import numpy as np
 import yaml
 
 from susp_ros.control import CONTROLLERS
-from susp_ros.control.replay import check_commands, commands_csv, read_commands
+from susp_ros.control.replay import ReplayController, check_commands, commands_csv, read_commands
 from susp_ros.engine.study import INPUT_COLUMNS, study_specs
 from susp_ros.errors import InputError, UserError
 from susp_ros.files import json_safe, write_atomic
 from susp_ros.model.params import Params, YamlValueLoader, with_overrides
-from susp_ros.studies.bound import DEFAULT_STARTS, BoundUnsolved, solve_case
+from susp_ros.studies.bound import DEFAULT_STARTS, BoundUnsolved, Limits, law_table, solve_case
 
 __all__ = ["GAP_MIN_REL", "BoundStudy", "CaseStore", "case_id", "load_bound_study", "markdown", "plot_g_vs_speed",
-           "plan", "run_case", "summarize", "twin_id", "write_report"]
+           "plan", "rescore_laws", "run_case", "summarize", "twin_id", "write_report"]
 
 #: G is undefined on a case whose bound improves on passive by less than this fraction of J_passive.
 GAP_MIN_REL = 1e-3
@@ -189,6 +189,63 @@ def run_case(params: Params, case: Mapping[str, Any], starts: Sequence[str], max
     return record
 
 
+def rescore_laws(params: Params, study: BoundStudy, store: CaseStore,
+                 selected: Sequence[Mapping[str, Any]] | None = None, same_config: bool = True) -> int:
+    """Every law of :data:`~susp_ros.control.CONTROLLERS` run again, with this code and ``params``,
+    on each stored solved case (of ``selected``, default all): the record's ``laws`` block (J, G,
+    whether it keeps the limits, its ratios) replaced and ``laws_scored_utc`` set; the bound itself
+    (J_bound, its sequence, the limits, the starts) is left as it was solved. Seconds per case (no
+    optimisation). The number of records rescored. Each case is checked first: passive's run must
+    still give the stored J_passive and limits, and the bound's stored sequence (when the record has
+    one) its J_bound and ratios, within 1e-9; under another config than the study's
+    (``same_config`` False: a law's weights changed) a case without a stored sequence is refused.
+
+    Raises
+    ------
+    UserError
+        A case whose passive run no longer gives the stored J_passive and limits (within 1e-9): the
+        model or the case changed since its bound was solved, so the bound is not this case's.
+    """
+    from susp_ros.engine.experiment import run
+
+    records = store.records()
+    done = 0
+    for case in selected if selected is not None else study.cases:
+        rec = records.get(case_id(case))
+        if rec is None or rec["status"] != "solved":
+            continue
+        p = _case_params(params, case)
+        scenario = str(case["scenario"])
+        b = rec["bound"]
+        limits = Limits(**b["limits"])
+        areas = store.sequence(params, case, rec)
+        if areas is None and not same_config:
+            raise UserError(f"--rescore-laws: case {rec['case']}: solved under another config and no stored "
+                            "sequence to check its bound against this one (run the study again)")
+        metrics = {name: run(p, scenario, name)[1] for name in CONTROLLERS}
+        checks = [("passive", metrics["passive"], b["j_passive"], limits)]
+        if areas is not None:  # the bound's own sequence must still give the bound
+            checks.append(("the bound's sequence", run(p, scenario, ReplayController(p, areas=areas))[1],
+                           b["j_bound"], Limits(**{k: rec["replay"][f] for k, f in (
+                               ("tire_rms_ratio", "dynamic_tire_load_rms_ratio_max"),
+                               ("travel_ratio", "peak_strut_travel_ratio"))})))
+        for what, m, j_stored, lim_stored in checks:
+            got = Limits.of(m)
+            j = float(m["wk_rms_body_acceleration"])
+            if not all(abs(a - b_) <= 1e-9 * abs(b_) for a, b_ in ((j, j_stored),
+                                                                  (got.tire_rms_ratio, lim_stored.tire_rms_ratio),
+                                                                  (got.travel_ratio, lim_stored.travel_ratio))):
+                raise UserError(f"--rescore-laws: case {rec['case']}: {what} gives J {j:.9g}, tire load and travel "
+                                f"ratios {got.tire_rms_ratio:.9g}, {got.travel_ratio:.9g} against the stored "
+                                f"{j_stored:.9g}, {lim_stored.tire_rms_ratio:.9g}, {lim_stored.travel_ratio:.9g}: "
+                                "the model or the case changed since the bound was solved (run the study again)")
+        b["laws"] = law_table(metrics, b["j_passive"], b["j_bound"], limits)
+        rec["laws_scored_utc"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+        store.write(rec)
+        done += 1
+    return done
+
+
 class CaseStore:
     """The per-case records of a study folder: ``DIR/cases/<case id>.json``, and ``DIR/study.json``
     (the cases, starts, iteration limit and the config's digest: a folder holds one study)."""
@@ -204,9 +261,13 @@ class CaseStore:
         return {"cases": [case_id(c) for c in study.cases], "starts": list(study.starts), "max_iter": study.max_iter,
                 "config_sha256": hashlib.sha256(config_text.encode()).hexdigest()}
 
-    def open(self, study: BoundStudy, config_text: str, config_name: str) -> dict:
-        """Create the folder, or check that it holds this study; the manifest's content."""
+    def open(self, study: BoundStudy, config_text: str, config_name: str, same_config: bool = True) -> dict:
+        """Create the folder, or check that it holds this study; the manifest's content.
+        ``same_config`` False: a folder of the same cases, starts and limit solved under another
+        config is accepted (what :func:`rescore_laws` then checks case by case)."""
         ident = self.identity(study, config_text)
+        if not same_config and self.manifest.exists():
+            ident.pop("config_sha256")
         if self.out.exists() and not self.manifest.exists():
             if any(self.out.iterdir()):
                 raise UserError(f"--out {self.out}: exists and is not a bound study folder (no study.json); "
