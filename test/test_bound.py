@@ -89,3 +89,55 @@ def test_bad_requests_are_refused(tmp_path):
         assert done.returncode == 2
     assert not list(tmp_path.iterdir())
     assert with_overrides(load_params(), {"sim.control_rate": 500.0}).sim.control_rate == 500.0
+
+
+_CACHE_PROBE = """
+import json, sys
+import casadi as ca
+import numpy as np
+from susp_ros.studies.bound import compiled_period
+x, u = ca.SX.sym("x", 3), ca.SX.sym("u", 2)
+f = ca.Function("period", [x, u], [ca.vertcat(ca.sin(x[0]) * u[0], x[1] * x[2] * u[1]), ca.exp(-x[2]) + u[0] * u[1]],
+                ["x", "u"], ["y", "z"])
+fc = compiled_period(f, True)
+xm, um = ca.MX.sym("x", 3), ca.MX.sym("u", 2)
+def cost(g):
+    y, z = g(xm, um)
+    return ca.sumsqr(y) + z ** 2
+hess = ca.Function("h", [xm, um], [ca.hessian(cost(fc), ca.vertcat(xm, um))[0]])
+ref = ca.Function("r", [xm, um], [ca.hessian(cost(f), ca.vertcat(xm, um))[0]])
+a, b = [0.3, -1.2, 0.7], [0.5, 2.0]
+print(json.dumps([np.array(hess(a, b)).tolist(), np.array(ref(a, b)).tolist()]))
+"""
+
+
+def test_the_compiled_objects_are_reused_across_processes_and_give_the_same_numbers(tmp_path, monkeypatch):
+    """compiled_period with the cache (SUSP_ROS_JIT_CACHE): a first process compiles and stores each
+    object file, a second one compiles nothing new (the same files, untouched), and both give the
+    Hessian CasADi's own (uncompiled) evaluation gives; "off" compiles with gcc itself, the same numbers."""
+    import subprocess
+    import sys
+
+    from helpers import cli_env
+
+    def probe(cache: str) -> list:
+        env = dict(cli_env(), SUSP_ROS_JIT_CACHE=cache)
+        done = subprocess.run([sys.executable, "-c", _CACHE_PROBE], capture_output=True, text=True, env=env,
+                              timeout=300, check=False)
+        assert done.returncode == 0, done.stderr
+        return json.loads(done.stdout)
+
+    cache = tmp_path / "cache"
+    got, ref = probe(str(cache))
+    assert np.allclose(got, ref, rtol=1e-12, atol=1e-12)
+    objects = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in (cache / "objects").iterdir()}
+    assert objects and all(name.endswith(".o") for name in objects)
+    got2, _ = probe(str(cache))
+    assert got2 == got
+    assert {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in (cache / "objects").iterdir()} == objects
+    assert probe("off")[0] == got
+    from susp_ros.studies.bound import jit_compiler
+
+    for value, compiler in (("off", "gcc"), (str(cache), str(cache / "cc"))):
+        monkeypatch.setenv("SUSP_ROS_JIT_CACHE", value)
+        assert jit_compiler() == compiler

@@ -37,7 +37,8 @@ from susp_ros.model.params import Params
 from susp_ros.studies.bound_model import OUTPUTS, BoundModel
 
 __all__ = ["CONSTRAINT_MARGIN", "DEFAULT_STARTS", "BoundProblem", "BoundUnsolved", "CaseBound", "Limits",
-           "SOLVED", "Solution", "carried_trajectory", "compiled_period", "ipopt_options", "law_table", "solve_case"]
+           "JIT_CACHE_ENV", "SOLVED", "Solution", "carried_trajectory", "compiled_period", "ipopt_options",
+           "jit_compiler", "law_table", "solve_case"]
 
 #: The optimiser's constraints are the limits times (1 - this): the smoothing and the solver's
 #: tolerance leave the replay a little off the prediction, and the replay must keep the limits.
@@ -254,10 +255,78 @@ class BoundProblem:
 _COMPILED: dict[str, ca.Function] = {}
 
 
+#: The environment variable naming the folder of compiled objects :func:`compiled_period` reuses
+#: across processes ("off": none); default ``$XDG_CACHE_HOME/susp_ros/casadi_jit`` (``~/.cache/...``).
+JIT_CACHE_ENV = "SUSP_ROS_JIT_CACHE"
+
+#: The compiler CasADi's shell compiler calls when the cache is on: gcc's arguments; an object file
+#: (``-c SOURCE -o OBJECT``) is looked up by the SHA-256 of the source text, the other arguments and
+#: ``gcc --version``, copied from the cache when there, else compiled and stored (written to a
+#: temporary name, then renamed: a concurrent or interrupted compile never leaves half a file).
+_CACHING_CC = """#!{python}
+import hashlib, os, subprocess, sys
+args = sys.argv[1:]
+src = next((a for a in args if a.endswith(".c")), None)
+out = args[args.index("-o") + 1] if "-o" in args[:-1] else None
+if "-c" not in args or src is None or out is None:
+    os.execvp("gcc", ["gcc", *args])
+h = hashlib.sha256()
+h.update(repr([a for a in args if a not in (src, out)]).encode())
+h.update(subprocess.run(["gcc", "--version"], capture_output=True, check=True).stdout)
+with open(src, "rb") as f:
+    h.update(f.read())
+obj = os.path.join(os.path.dirname(os.path.abspath(__file__)), "objects", h.hexdigest() + ".o")
+if not os.path.exists(obj):
+    done = subprocess.run(["gcc", *args])
+    if done.returncode:
+        sys.exit(done.returncode)
+    os.makedirs(os.path.dirname(obj), exist_ok=True)
+    tmp = f"{{obj}}.{{os.getpid()}}"
+    with open(out, "rb") as f, open(tmp, "wb") as g:
+        g.write(f.read())
+    os.replace(tmp, obj)
+    sys.exit(0)
+with open(obj, "rb") as f, open(out, "wb") as g:
+    g.write(f.read())
+"""
+
+
+def jit_compiler() -> str:
+    """The compiler command of :func:`compiled_period`: ``gcc``, or with the cache on (the default,
+    :data:`JIT_CACHE_ENV`) the caching wrapper :data:`_CACHING_CC` written into the cache folder; a
+    cache folder that cannot be written means ``gcc`` (the same objects, compiled each time)."""
+    import os
+    import sys
+    from pathlib import Path
+
+    where = os.environ.get(JIT_CACHE_ENV)
+    if where is not None and where.strip().lower() in ("", "off", "0", "no"):
+        return "gcc"
+    home = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    folder = Path(where) if where else home / "susp_ros" / "casadi_jit"
+    script = folder / "cc"
+    text = _CACHING_CC.format(python=sys.executable)
+    try:
+        if not script.is_file() or script.read_text() != text:
+            folder.mkdir(parents=True, exist_ok=True)
+            tmp = folder / f"cc.{os.getpid()}"
+            tmp.write_text(text)
+            tmp.chmod(0o755)
+            os.replace(tmp, script)
+        (folder / "objects").mkdir(exist_ok=True)
+        if not os.access(folder / "objects", os.W_OK):
+            return "gcc"
+    except OSError:
+        return "gcc"
+    return str(script)
+
+
 def compiled_period(period: ca.Function, jit: bool) -> ca.Function:
     """``period``, compiled to C with its first and second derivatives when ``jit`` (the sources and
-    libraries in a temporary folder, removed with what is left in it when the process ends); a
-    period of the same expressions as one compiled before in this process is that one."""
+    libraries in a temporary folder, removed with what is left in it when the process ends; each
+    object file reused from the cache of :func:`jit_compiler` when the same source was compiled
+    before, in any process); a period of the same expressions as one compiled before in this
+    process is that one."""
     if not jit:
         return period
     import atexit
@@ -274,7 +343,8 @@ def compiled_period(period: ca.Function, jit: bool) -> ca.Function:
     # (jit_cleanup off keeps the sources, the shell compiler's cleanup off its libraries: without it each
     # library's removal at interpreter exit, after this folder is gone, warns on stderr)
     jo = {"jit": True, "compiler": "shell", "jit_cleanup": False, "jit_temp_suffix": True,
-          "jit_options": {"flags": ["-O1"], "verbose": False, "directory": directory + "/", "cleanup": False}}
+          "jit_options": {"flags": ["-O1"], "verbose": False, "directory": directory + "/", "cleanup": False,
+                          "compiler": jit_compiler(), "linker": "gcc"}}
     opts = dict(jo, der_options=dict(jo, der_options=jo))
     ins = [ca.SX.sym(period.name_in(i), period.sparsity_in(i)) for i in range(period.n_in())]
     _COMPILED[key] = ca.Function("period_c", ins, period(*ins), list(period.name_in()), list(period.name_out()), opts)
