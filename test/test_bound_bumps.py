@@ -20,15 +20,14 @@ for _k, _v in SETS.items():
     CASE += ["--set", f"{_k}={_v}"]
 
 
-#: With one RK4 step per period IPOPT diverged on this case; with the engine's (the default) it
-#: converges from passive in about 10 min per run (docs/bound.md): two runs with two starts take
-#: about 30 min, too long for the suite: marked load, run by hand with
-#: `.venv/bin/python -m pytest -m load test/test_bound_bumps.py`.
-LONG = pytest.mark.load
+#: Two runs from the start bounded_hybrid (it converges in about 120 iterations; from passive IPOPT
+#: stops at the 200-iteration limit): about 1 min each with the running-maximum form of the peak
+#: constraints and the compiled objects cached (docs/bound.md).
+LONG = pytest.mark.slow
 
 
 def _bumps(out):
-    done = run_cli("susp_ros.bound", "bumps", *CASE, "--out", str(out), timeout=1200)
+    done = run_cli("susp_ros.bound", "bumps", *CASE, "--starts", "bounded_hybrid", "--out", str(out), timeout=1200)
     assert done.returncode == 0, done.stderr
     return json.loads((out / "bumps.json").read_text()), done
 

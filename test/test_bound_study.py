@@ -155,6 +155,21 @@ def test_summary_counts_every_case_and_means_over_defined_g(tmp_path):
     assert curve["horizons"][0]["tire_rms_ratio"] == pytest.approx(1.1)
     row = next(ln for ln in (store.out / "report.md").read_text().splitlines() if ln.startswith("| same_time"))
     assert "| not run | +0.750 * | not run | not run |" in row
+    # a bound bumps result: in summary.json and report.md
+    bf = store.out / "bumps" / "tau_20ms"
+    bf.mkdir(parents=True)
+    bf.joinpath("bumps.json").write_text(json.dumps({
+        "valve_time_constant_s": 0.02, "tire_contact": "linear", "duration_s": 5.0, "hold_periods": 10,
+        "best_margin_pct": 3.25, "all_met": False, "blocking": ["same_time body_acceleration max"],
+        "best_source": {"same_time": "x", "different_time": "y"},
+        "starts": [{"start": "passive", "status": "Solve_Succeeded", "iterations": 50, "wall_s": 9.0,
+                    "start_margin_pct": 26.0, "replayed_margin_pct": 3.25, "predicted": []}]}))
+    summary = bs.write_report(study, store)
+    (bump,) = summary["bumps"]
+    assert bump["name"] == "tau_20ms" and bump["best_margin_pct"] == 3.25 and "predicted" not in bump["starts"][0]
+    line = next(ln for ln in (store.out / "report.md").read_text().splitlines() if ln.startswith("| `tau_20ms`"))
+    assert "| 20 ms | linear | 5 s | 10 periods | +3.25 % | no | same_time body_acceleration max |" in line
+    assert "passive: Solve_Succeeded, 50, +26.00 % -> +3.25 %" in line
 
 
 def test_a_lagged_case_runs_after_its_ideal_valve_twin(tmp_path):

@@ -246,10 +246,28 @@ class BumpProblem:
                 self._lbz.append(np.zeros(peaks.numel()))
                 self._ubz.append(np.full(peaks.numel(), np.inf))
             layout = {"xs": offset, "v": offset + ns * (n_p + 1), "peaks": offset + ns * (n_p + 1) + 2 * b,
-                      "n_peaks": 0 if not windows else peaks.numel(), "scale": scale, "s0": s0}
+                      "n_peaks": 0 if not windows else peaks.numel(), "scale": scale, "s0": s0, "chains": []}
             offset = layout["peaks"] + layout["n_peaks"]
             self._layout.append(layout)
-            parts_z += z_parts
+            parts_z.extend(z_parts)
+
+            def running_max(y_rows, name: str, signal: int, cols: np.ndarray, p_val: float, layout=layout):
+                """A running maximum r_k >= |y_k|, r_k >= r_k-1 along ``y_rows``: its last element is the
+                maximum. Each constraint row holds one row's y and two of r, so no column of the constraint
+                Jacobian is dense (an epigraph variable in every row would make one, and CasADi's coloring
+                of the Jacobian then takes one reverse sweep per row)."""
+                nonlocal offset
+                r = ca.MX.sym(name, y_rows.numel())
+                parts_z.append(r)
+                self._lbz.append(np.zeros(r.numel()))
+                self._ubz.append(np.full(r.numel(), np.inf))
+                layout["chains"].append((offset, signal, cols, p_val))
+                offset += r.numel()
+                g.extend([y_rows - r, -y_rows - r, r[:-1] - r[1:]])
+                lbg.append(np.full(3 * r.numel() - 1, -np.inf))
+                ubg.append(np.zeros(3 * r.numel() - 1))
+                return r[-1]
+
             for name in TABLE_METRICS[case.scenario]:
                 i = SIGNALS.index(name)
                 for kind in ("rms", "max"):
@@ -262,16 +280,18 @@ class BumpProblem:
                         lbg.append([-np.inf])
                         ubg.append([0.0])
                     elif not windows:
-                        g += [ca.vec(y) - cap, -ca.vec(y) - cap]
-                        lbg += [np.full(2 * y.numel(), -np.inf)]
-                        ubg += [np.zeros(2 * y.numel())]
+                        top = running_max(ca.vec(y), f"max_{case.scenario}_{name}", i, np.arange(y.numel()), p_val)
+                        g.append(top - cap)
+                        lbg.append([-np.inf])
+                        ubg.append([0.0])
                     else:
                         pk = peaks[SIGNALS.index(name) * len(windows):(SIGNALS.index(name) + 1) * len(windows)]
                         for j, w in enumerate(windows):
                             yw = ca.vec(y[:, w.tolist()])
-                            g += [yw - pk[j], -yw - pk[j]]
-                            lbg += [np.full(2 * yw.numel(), -np.inf)]
-                            ubg += [np.zeros(2 * yw.numel())]
+                            top = running_max(yw, f"max_{case.scenario}_{name}_{j}", i, np.asarray(w), p_val)
+                            g.append(top - pk[j])
+                            lbg.append([-np.inf])
+                            ubg.append([0.0])
                         g.append(ca.sum1(pk) / len(windows) - cap)
                         lbg.append([-np.inf])
                         ubg.append([0.0])
@@ -313,7 +333,7 @@ class BumpProblem:
                 xs[:, k + 1] = np.asarray(nxt).ravel()
             z.append((xs / lay["scale"][:, None]).ravel(order="F"))
             z.append(v.ravel(order="F"))
-            z.append(np.zeros(lay["n_peaks"]))
+            z.append(np.zeros(lay["n_peaks"] + sum(len(cols) for _, _, cols, _ in lay["chains"])))
         z = np.concatenate(z)
         rows = self._rows(z, self.road_parameter())
         rows = [rows] if isinstance(rows, ca.DM) else rows
@@ -325,6 +345,9 @@ class BumpProblem:
                     p_val = float(entry_value(case.passive_metrics, case.scenario, name, "max"))
                     pk += [float(np.max(np.abs(r[SIGNALS.index(name)][w]))) / p_val for w in case.impact_rows()]
                 z[lay["peaks"]:lay["peaks"] + lay["n_peaks"]] = pk
+            r = np.array(r)
+            for start, signal, cols, p_val in lay["chains"]:
+                z[start:start + len(cols)] = np.maximum.accumulate(np.abs(r[signal][cols]) / p_val)
         z[0] = worst_margin(self.predicted_entries(z))["margin_pct"] / 100.0
         return z
 

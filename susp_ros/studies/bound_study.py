@@ -434,6 +434,10 @@ def _g(value) -> str:
     return "-" if value is None else f"{value:+.3f}"
 
 
+def _pct(value) -> str:
+    return "-" if value is None else f"{value:+.2f} %"
+
+
 def _case_label(r: Mapping) -> str:
     bits = [r["scenario"]]
     if r["speed"] is not None:
@@ -499,6 +503,23 @@ def markdown(summary: Mapping, png: str | None) -> str:
                   f"mean {sp['mean']:.3g}, largest {sp['max']:.3g} m/s^2.", ""]
     if png:
         lines += ["## G against speed", "", f"![G against speed per ISO 8608 class]({png})", ""]
+    bumps = s.get("bumps") or []
+    if bumps:
+        lines += ["## The bumps: can any sequence meet the paper's 16 targets?", "",
+                  "The worst margin of the 16 targets of the paper's Tables 2 and 3 minimised over commanded-area "
+                  "sequences held over blocks (`python -m susp_ros.bound bumps`, `bash scripts/bound_bumps.sh`; "
+                  "< 0: all met), replayed through the engine. A local optimiser: the best found.", "",
+                  "| run | valve tau | tire | run length | hold | best worst margin | all met | blocked by | starts: "
+                  "status, iterations, own margin -> replayed |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        for b in bumps:
+            starts = "; ".join(f"{x['start']}: {x['status']}, {x['iterations']}, "
+                               f"{_pct(x['start_margin_pct'])} -> {_pct(x['replayed_margin_pct'])}"
+                               for x in b["starts"])
+            lines.append(f"| `{b['name']}` | {1000 * b['valve_time_constant_s']:g} ms | {b['tire_contact']} | "
+                         f"{b['duration_s']:g} s | {b['hold_periods']} periods | {b['best_margin_pct']:+.2f} % | "
+                         f"{'yes' if b['all_met'] else 'no'} | {', '.join(b['blocking'])} | {starts} |")
+        lines.append("")
     curves = s.get("preview") or []
     if curves:
         lines += ["## The value of the road ahead", "",
@@ -631,11 +652,28 @@ def preview_curves(folder: Path) -> list[dict]:
     return out
 
 
+def bump_results(folder: Path) -> list[dict]:
+    """The ``bound bumps`` results stored under ``folder`` (``<name>/bumps.json``, by
+    ``scripts/bound_bumps.sh``): per run its name, valve time constant, tire contact, hold, the best
+    worst margin found [%], whether all 16 targets are met, what blocks it and each start's status."""
+    out = []
+    for p in sorted(Path(folder).glob("*/bumps.json")):
+        doc = json.loads(p.read_text())
+        out.append({"name": p.parent.name, "valve_time_constant_s": doc["valve_time_constant_s"],
+                    "tire_contact": doc["tire_contact"], "duration_s": doc["duration_s"],
+                    "hold_periods": doc["hold_periods"], "best_margin_pct": doc["best_margin_pct"],
+                    "all_met": doc["all_met"], "blocking": doc["blocking"], "best_source": doc["best_source"],
+                    "starts": [{k: s.get(k) for k in ("start", "status", "iterations", "wall_s", "start_margin_pct",
+                                                      "replayed_margin_pct")} for s in doc["starts"]]})
+    return out
+
+
 def write_report(study: BoundStudy, store: CaseStore, selected: int | None = None, plot: bool = True) -> dict:
     """``summary.json``, ``report.md`` and ``g_vs_speed.png`` of the stored records in the store's
     folder; returns the summary."""
     summary = summarize(study, store.records(), store.runs(), selected)
     summary["preview"] = preview_curves(store.out / "preview")
+    summary["bumps"] = bump_results(store.out / "bumps")
     png = None
     if plot and plot_g_vs_speed(summary, store.out / "g_vs_speed.png"):
         png = "g_vs_speed.png"
