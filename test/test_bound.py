@@ -113,7 +113,7 @@ print(json.dumps([np.array(hess(a, b)).tolist(), np.array(ref(a, b)).tolist()]))
 
 def test_the_compiled_objects_are_reused_across_processes_and_give_the_same_numbers(tmp_path, monkeypatch):
     """compiled_period with the cache (SUSP_ROS_JIT_CACHE): a first process compiles and stores each
-    object file, a second one compiles nothing new (the same files, untouched), and both give the
+    object file, a second one compiles nothing new (the same files, not rewritten), and both give the
     Hessian CasADi's own (uncompiled) evaluation gives; "off" compiles with gcc itself, the same numbers."""
     import subprocess
     import sys
@@ -130,14 +130,25 @@ def test_the_compiled_objects_are_reused_across_processes_and_give_the_same_numb
     cache = tmp_path / "cache"
     got, ref = probe(str(cache))
     assert np.allclose(got, ref, rtol=1e-12, atol=1e-12)
-    objects = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in (cache / "objects").iterdir()}
+    objects = {p.name: (p.stat().st_ino, p.read_bytes()) for p in (cache / "objects").iterdir()}
     assert objects and all(name.endswith(".o") for name in objects)
     got2, _ = probe(str(cache))
     assert got2 == got
-    assert {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in (cache / "objects").iterdir()} == objects
+    # the same files, not written again (a compile stores a new file under the name: another inode)
+    assert {p.name: (p.stat().st_ino, p.read_bytes()) for p in (cache / "objects").iterdir()} == objects
     assert probe("off")[0] == got
     from susp_ros.studies.bound import jit_compiler
 
     for value, compiler in (("off", "gcc"), (str(cache), str(cache / "cc"))):
         monkeypatch.setenv("SUSP_ROS_JIT_CACHE", value)
         assert jit_compiler() == compiler
+    # an object not used for JIT_CACHE_DAYS is removed, the others stay
+    import os
+
+    from susp_ros.studies.bound import JIT_CACHE_DAYS
+
+    stale, *fresh = sorted((cache / "objects").iterdir())
+    t_old = stale.stat().st_mtime - (JIT_CACHE_DAYS + 1) * 86400.0
+    os.utime(stale, (t_old, t_old))
+    jit_compiler()
+    assert not stale.exists() and all(p.exists() for p in fresh)

@@ -288,13 +288,17 @@ if not os.path.exists(obj):
     sys.exit(0)
 with open(obj, "rb") as f, open(out, "wb") as g:
     g.write(f.read())
+os.utime(obj)  # last used now: jit_compiler prunes what is not used for JIT_CACHE_DAYS
 """
+#: Objects of the cache not used for this many days are removed (by :func:`jit_compiler`).
+JIT_CACHE_DAYS = 30
 
 
 def jit_compiler() -> str:
     """The compiler command of :func:`compiled_period`: ``gcc``, or with the cache on (the default,
     :data:`JIT_CACHE_ENV`) the caching wrapper :data:`_CACHING_CC` written into the cache folder; a
-    cache folder that cannot be written means ``gcc`` (the same objects, compiled each time)."""
+    cache folder that cannot be written means ``gcc`` (the same objects, compiled each time). The
+    cache's objects not used for :data:`JIT_CACHE_DAYS` days are removed here."""
     import os
     import sys
     from pathlib import Path
@@ -316,6 +320,12 @@ def jit_compiler() -> str:
         (folder / "objects").mkdir(exist_ok=True)
         if not os.access(folder / "objects", os.W_OK):
             return "gcc"
+        import time
+
+        old = time.time() - JIT_CACHE_DAYS * 86400.0
+        for obj in (folder / "objects").glob("*.o"):
+            if obj.stat().st_mtime < old:
+                obj.unlink(missing_ok=True)
     except OSError:
         return "gcc"
     return str(script)
