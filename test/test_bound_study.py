@@ -353,3 +353,20 @@ def test_a_tiny_study_runs_end_to_end_and_resumes(tmp_path):
     assert again.returncode == 0, again.stderr
     assert "2 of them stored, 0 to run" in again.stderr
     assert (out / "summary.json").read_text() == first
+
+
+def test_the_preview_and_bumps_scripts_take_no_options_and_name_study_cases():
+    """scripts/bound_preview.sh and scripts/bound_bumps.sh refuse any option in one line (exit 2,
+    before any work), and every case bound_preview.sh measures is a case of the bound study file."""
+    import re
+    import subprocess
+
+    for name in ("bound_preview.sh", "bound_bumps.sh"):
+        done = subprocess.run(["bash", str(ROOT / "scripts" / name), "--workers", "2"], capture_output=True,
+                              text=True, timeout=60)
+        assert done.returncode == 2 and done.stderr.count("\n") == 1, done.stderr
+        assert done.stderr.startswith("error: --workers: ") and name in done.stderr
+    text = (ROOT / "scripts" / "bound_preview.sh").read_text()
+    cases = re.findall(r'^\s+"(iso8608-[^"]+)"$', text, re.M)
+    study = bs.load_bound_study(ROOT / "config" / "studies" / "bound.yaml", load_params())
+    assert len(cases) == 3 and set(cases) <= {bs.case_id(c) for c in study.cases}
