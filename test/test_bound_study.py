@@ -177,8 +177,8 @@ def test_a_lagged_case_runs_after_its_ideal_valve_twin(tmp_path):
     the second round; a solved twin stored without a sequence file is run again in the first; the
     store writes a solved record's sequence as a commands file that reads back exactly and checked."""
     study_file = tmp_path / "s.yaml"
-    study_file.write_text(TINY.replace("[0.0, 0.02]", "[0.0, 0.01, 0.02]")
-                          + "  other:\n    scenarios: [same_time]\n    set: {road.duration: 0.2, valve.time_constant: 0.02}\n")
+    other = "  other:\n    scenarios: [same_time]\n    set: {road.duration: 0.2, valve.time_constant: 0.02}\n"
+    study_file.write_text(TINY.replace("[0.0, 0.02]", "[0.0, 0.01, 0.02]") + other)
     params = load_params()
     study = bs.load_bound_study(study_file, params)
     ideal, lag1, lag2, lone = study.cases
