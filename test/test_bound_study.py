@@ -336,6 +336,11 @@ def test_a_tiny_study_runs_end_to_end_and_resumes(tmp_path):
         if name != "preview_lqr":
             assert law == before["bound"]["laws"][name], name
     assert after["bound"]["laws"]["preview_lqr"]["j"] != before["bound"]["laws"]["preview_lqr"]["j"]
+    import hashlib
+
+    manifest = json.loads((out / "study.json").read_text())  # every solved case checked: the folder takes it
+    assert manifest["config_sha256"] == hashlib.sha256(cfg.read_bytes()).hexdigest()
+    assert len(manifest["config_changes"]) == 1 and "the folder now holds the study under" in rescored.stderr
     cfg.write_text(text.replace("tire_stiffness: 3.0e6 ", "tire_stiffness: 3.1e6 "))
     kept = {p.name: p.read_bytes() for p in (out / "cases").iterdir()}
     refused = run_cli("susp_ros.bound", "study", str(study), "--out", str(out), "--config", str(cfg),
@@ -347,6 +352,14 @@ def test_a_tiny_study_runs_end_to_end_and_resumes(tmp_path):
     assert back.returncode == 0, back.stderr
     again_laws = json.loads((out / "cases" / f"{records[0.0]['case']}.json").read_text())["bound"]["laws"]
     assert again_laws == before["bound"]["laws"]
+    manifest = json.loads((out / "study.json").read_text())
+    assert manifest["config_sha256"] == hashlib.sha256((ROOT / "config" / "params.yaml").read_bytes()).hexdigest()
+    assert len(manifest["config_changes"]) == 2
+    # --report-only computes nothing: allowed under another config, the folder's config unchanged
+    other = run_cli("susp_ros.bound", "study", str(study), "--out", str(out), "--config", str(cfg),
+                    "--report-only", timeout=300)
+    assert other.returncode == 0, other.stderr
+    assert json.loads((out / "study.json").read_text())["config_sha256"] == manifest["config_sha256"]
     first = (out / "summary.json").read_text()
     # run again: nothing to compute, the same summary
     again = run_cli("susp_ros.bound", "study", str(study), "--out", str(out), "--workers", "1", timeout=300)

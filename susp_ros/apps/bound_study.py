@@ -14,7 +14,9 @@ cases solved, unsolved (IPOPT from no start), failed and not run.
 nothing and writes the report of what is stored; ``--retry-failed`` computes the stored cases
 whose status is not ``solved`` again; ``--rescore-laws`` solves nothing, runs every shipped law again
 on each stored solved case (a law added or retuned since; the config may differ from the study's
-then, each case's bound being checked by replaying its stored sequence) and writes the report.
+then, each case's bound being checked by replaying its stored sequence, and once every case is
+checked the folder takes that config as its own) and writes the report; ``--report-only`` is
+allowed under another config too (it computes nothing).
 """
 
 from __future__ import annotations
@@ -78,7 +80,9 @@ def main(argv: list[str] | None = None) -> int:
         if out.exists() and not out.is_dir():
             raise UserError(f"--out {out}: exists and is not a folder")
         store = bs.CaseStore(out)
-        manifest = store.open(study, config_text, config_name, same_config=not args.rescore_laws)
+        # computing nothing (--report-only) or only the laws (--rescore-laws) is allowed under another config
+        manifest = store.open(study, config_text, config_name,
+                              same_config=not (args.rescore_laws or args.report_only))
         same_config = manifest.get("config_sha256") == bs.CaseStore.identity(study, config_text)["config_sha256"]
         selected = study.cases[: args.cases] if args.cases else study.cases
         stored = store.records()
@@ -96,6 +100,10 @@ def main(argv: list[str] | None = None) -> int:
             n = bs.rescore_laws(params, study, store, selected, same_config=same_config)
             sys.stderr.write(f"[bound study] --rescore-laws: every law run again on {n} solved cases "
                              "(their bounds as they were solved)\n")
+            if not same_config and len(selected) == len(study.cases):
+                store.adopt_config(study, config_text, config_name)  # every solved case checked under it
+                sys.stderr.write(f"[bound study] the folder now holds the study under {config_name} (its cases' "
+                                 "bounds replay the same under it, every law scored with it)\n")
         summary = bs.write_report(study, store, selected=len(selected))
         print(f"[bound study] wrote {out / 'report.md'}: {summary['cases_stored']}/{summary['cases_in_study']} cases "
               f"({summary['solved']} solved, {summary['unsolved']} unsolved, {summary['errors']} failed, "

@@ -209,7 +209,7 @@ def rescore_laws(params: Params, study: BoundStudy, store: CaseStore,
     from susp_ros.engine.experiment import run
 
     records = store.records()
-    done = 0
+    updated: list[dict] = []
     for case in selected if selected is not None else study.cases:
         rec = records.get(case_id(case))
         if rec is None or rec["status"] != "solved":
@@ -241,9 +241,10 @@ def rescore_laws(params: Params, study: BoundStudy, store: CaseStore,
                                 "the model or the case changed since the bound was solved (run the study again)")
         b["laws"] = law_table(metrics, b["j_passive"], b["j_bound"], limits)
         rec["laws_scored_utc"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+        updated.append(rec)
+    for rec in updated:  # written once every case passed its checks: a refusal rewrites nothing
         store.write(rec)
-        done += 1
-    return done
+    return len(updated)
 
 
 class CaseStore:
@@ -287,6 +288,17 @@ class CaseStore:
                "case_inputs": study.cases, "runs": []}
         write_atomic(self.manifest, json.dumps(doc, indent=1) + "\n")
         return doc
+
+    def adopt_config(self, study: BoundStudy, config_text: str, config_name: str) -> None:
+        """Make the folder's study that of this config (after :func:`rescore_laws` checked every
+        solved case under it): the manifest's config digest and name replaced, the change listed."""
+        doc = json.loads(self.manifest.read_text())
+        new = self.identity(study, config_text)["config_sha256"]
+        doc.setdefault("config_changes", []).append({
+            "utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "from_sha256": doc.get("config_sha256"),
+            "to_sha256": new, "config": config_name, "why": "--rescore-laws checked every solved case under it"})
+        doc["config_sha256"], doc["config"] = new, config_name
+        write_atomic(self.manifest, json.dumps(doc, indent=1) + "\n")
 
     def add_run(self, entry: dict) -> None:
         """Append one invocation's timing to the manifest."""
