@@ -8,8 +8,9 @@
 #
 #   bash scripts/bound_bumps.sh
 #
-# A run whose folder holds a bumps.json is not run again (remove the folder to recompute it). Tens
-# of minutes per run on this project's 2-core machines.
+# A run whose folder holds a bumps.json (solved, or unsolved: IPOPT converged from no start, each
+# start's last iterate replayed and recorded, no result) is not run again (remove the folder to
+# recompute it). About 20 min per start on this project's 2-core machines.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 [ $# -eq 0 ] || { echo "error: $1: scripts/bound_bumps.sh takes no options (its runs are in the script)" >&2; exit 2; }
@@ -32,8 +33,8 @@ for spec in "${RUNS[@]}"; do
   mkdir -p "$out"
   echo "[bound bumps] $name" >&2
   if ! "$VENV_PY" -m susp_ros.bound bumps "${words[@]:1}" --out "$out"; then
-    echo "[bound bumps] $name: failed (above); the other runs go on" >&2
-    rmdir "$out" 2>/dev/null || true
+    echo "[bound bumps] $name: no result (above; what each start gave is in $out/bumps.json when IPOPT ran)" >&2
+    rmdir "$out" 2>/dev/null || true  # (a folder a refusal left empty)
     status=1
   fi
 done

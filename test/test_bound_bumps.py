@@ -98,5 +98,10 @@ def test_bad_requests_are_refused(tmp_path):
 def test_a_case_ipopt_cannot_solve_is_one_line_and_exit_2(tmp_path):
     done = run_cli("susp_ros.bound", "bumps", *CASE[:-2], "--max-iter", "1", "--starts", "passive",
                    "--out", str(tmp_path), timeout=900)
-    assert_one_line_error(done, "IPOPT found no solution", "Maximum_Iterations_Exceeded")
-    assert done.returncode == 2 and not list(tmp_path.iterdir())
+    assert_one_line_error(done, "IPOPT found no solution", "Maximum_Iterations_Exceeded", "bumps.json")
+    # what was tried is a record (status unsolved, the start's last iterate replayed), never a result
+    assert done.returncode == 2 and [p.name for p in tmp_path.iterdir()] == ["bumps.json"]
+    doc = json.loads((tmp_path / "bumps.json").read_text())
+    assert doc["status"] == "unsolved" and "best_margin_pct" not in doc and doc["max_iter"] == 1
+    (start,) = doc["starts"]
+    assert start["start"] == "passive" and start["iterations"] == 1 and np.isfinite(start["replayed_margin_pct"])

@@ -170,6 +170,18 @@ def test_summary_counts_every_case_and_means_over_defined_g(tmp_path):
     line = next(ln for ln in (store.out / "report.md").read_text().splitlines() if ln.startswith("| `tau_20ms`"))
     assert "| 20 ms | linear | 5 s | 10 periods | +3.25 % | no | same_time body_acceleration max |" in line
     assert "passive: Solve_Succeeded, 50, +26.00 % -> +3.25 %" in line
+    uf = store.out / "bumps" / "tau_10ms"
+    uf.mkdir()
+    uf.joinpath("bumps.json").write_text(json.dumps({
+        "valve_time_constant_s": 0.01, "tire_contact": "linear", "duration_s": 5.0, "hold_periods": 10,
+        "status": "unsolved", "reason": "IPOPT found no solution from any start (passive: Maximum_Iterations_Exceeded)",
+        "starts": [{"start": "passive", "status": "Maximum_Iterations_Exceeded", "iterations": 300, "wall_s": 9.0,
+                    "start_margin_pct": 60.0, "replayed_margin_pct": 4.5}]}))
+    summary = bs.write_report(study, store)
+    assert [(b["name"], b["status"], b["best_margin_pct"]) for b in summary["bumps"]] == [
+        ("tau_10ms", "unsolved", None), ("tau_20ms", "solved", 3.25)]
+    line = next(ln for ln in (store.out / "report.md").read_text().splitlines() if ln.startswith("| `tau_10ms`"))
+    assert "**unsolved**" in line and "passive: Maximum_Iterations_Exceeded, 300, +60.00 % -> +4.50 %" in line
 
 
 def test_a_lagged_case_runs_after_its_ideal_valve_twin(tmp_path):

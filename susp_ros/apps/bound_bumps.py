@@ -11,9 +11,11 @@ result, and the best replayed sequence of each situation is written to
 status, iterations, wall time, predicted and replayed margins per entry; the best; the entries
 that block it). A start law's own sequence is a candidate too.
 
-A local optimiser: the best worst margin found, not a proof that none better exists. IPOPT
-failing from every start is one ``error:`` line and exit 2 (never a passive result); so are a
-bad option, a bad ``--set`` and an ``--out`` that is not a writable folder.
+A local optimiser: the best worst margin found, not a proof that none better exists. Every
+start's last iterate is replayed, converged or not. IPOPT converging from no start is one
+``error:`` line and exit 2 (never a passive result), with ``DIR/bumps.json`` recording
+``status: unsolved`` and what each start gave, and no sequence; a bad option, a bad ``--set``
+and an ``--out`` that is not a writable folder are one line and exit 2 too, nothing written.
 """
 
 from __future__ import annotations
@@ -108,14 +110,14 @@ def main(argv: list[str] | None = None) -> int:
             sol = problem.solve(name, laws[name])
             entry = {"start": name, "status": sol.status, "iterations": sol.iterations, "wall_s": sol.wall_s,
                      "start_margin_pct": worst_margin(own["same_time"] + own["different_time"])["margin_pct"]}
-            if sol.success:
+            if sol.areas:  # every start's last iterate is a sequence: its replay says what it is worth
                 replayed = []
+                label = f"optimised from {name}" if sol.success else f"last iterate from {name} ({sol.status})"
                 for sc in SCENARIOS:
                     rep, rep_m = run(params, sc, ReplayController(params, areas=sol.areas[sc]), duration_s=duration)
                     ent = margins_of(rep_m, passive[sc][1], sc)
                     replayed += ent
-                    candidates[sc].append((worst_margin(ent)["margin_pct"], f"optimised from {name}", rep, ent,
-                                           sol.areas[sc]))
+                    candidates[sc].append((worst_margin(ent)["margin_pct"], label, rep, ent, sol.areas[sc]))
                 w = worst_margin(replayed)
                 entry.update(predicted_margin_pct=worst_margin(sol.predicted)["margin_pct"],
                              replayed_margin_pct=w["margin_pct"],
@@ -126,23 +128,27 @@ def main(argv: list[str] | None = None) -> int:
                          f"{sol.iterations} iterations, {sol.wall_s:.0f} s"
                          + (f", worst margin predicted {entry['predicted_margin_pct']:+.3f} %, replayed "
                             f"{entry['replayed_margin_pct']:+.3f} % (prediction - replay "
-                            f"{entry['prediction_error_pp']:+.3f} pp)" if sol.success else ""))
+                            f"{entry['prediction_error_pp']:+.3f} pp)" if "replayed_margin_pct" in entry else ""))
             if sys.stderr.isatty():  # else at the end: a refusal stays one line
                 print(lines[-1], file=sys.stderr, flush=True)
+        head = {"valve_time_constant_s": params.valve.time_constant, "tire_contact": params.vehicle.tire_contact,
+                "duration_s": duration, "hold_periods": args.hold, "rk4_per_period": args.rk4,
+                "max_iter": args.max_iter, "first_row": {c.scenario: c.k0 for c in cases}}
         if not any(e["status"] in SOLVED for e in tried):
+            # a record of what was tried (no sequence, no result), then the one-line refusal
             statuses = ", ".join(f"{e['start']}: {e['status']}" for e in tried)
-            raise UserError(f"bound bumps: IPOPT found no solution from any start ({statuses})")
+            write_atomic(os.path.join(args.out, "bumps.json"), json.dumps(
+                {**head, "status": "unsolved", "reason": f"IPOPT found no solution from any start ({statuses})",
+                 "starts": tried, "problem_build_s": build_s}, indent=2) + "\n")
+            raise UserError(f"bound bumps: IPOPT found no solution from any start ({statuses}); what each start "
+                            f"gave is in {os.path.join(args.out, 'bumps.json')}")
         best = {sc: min(candidates[sc], key=lambda c: c[0]) for sc in SCENARIOS}
         entries = best["same_time"][3] + best["different_time"][3]
         worst = worst_margin(entries)
         blocking = [e for e in entries if e["margin_pct"] >= worst["margin_pct"] - BLOCKING_PP]
         doc = {
-            "valve_time_constant_s": params.valve.time_constant,
-            "tire_contact": params.vehicle.tire_contact,
-            "duration_s": duration,
-            "hold_periods": args.hold,
-            "rk4_per_period": args.rk4,
-            "first_row": {c.scenario: c.k0 for c in cases},
+            **head,
+            "status": "solved",
             "best_margin_pct": worst["margin_pct"],
             "all_met": bool(worst["margin_pct"] < 0.0),
             "best_source": {sc: best[sc][1] for sc in SCENARIOS},

@@ -528,9 +528,10 @@ def markdown(summary: Mapping, png: str | None) -> str:
             starts = "; ".join(f"{x['start']}: {x['status']}, {x['iterations']}, "
                                f"{_pct(x['start_margin_pct'])} -> {_pct(x['replayed_margin_pct'])}"
                                for x in b["starts"])
+            result = (f"{b['best_margin_pct']:+.2f} % | {'yes' if b['all_met'] else 'no'} | {', '.join(b['blocking'])}"
+                      if b["status"] == "solved" else "**unsolved** (IPOPT converged from no start) | - | -")
             lines.append(f"| `{b['name']}` | {1000 * b['valve_time_constant_s']:g} ms | {b['tire_contact']} | "
-                         f"{b['duration_s']:g} s | {b['hold_periods']} periods | {b['best_margin_pct']:+.2f} % | "
-                         f"{'yes' if b['all_met'] else 'no'} | {', '.join(b['blocking'])} | {starts} |")
+                         f"{b['duration_s']:g} s | {b['hold_periods']} periods | {result} | {starts} |")
         lines.append("")
     curves = s.get("preview") or []
     if curves:
@@ -666,15 +667,19 @@ def preview_curves(folder: Path) -> list[dict]:
 
 def bump_results(folder: Path) -> list[dict]:
     """The ``bound bumps`` results stored under ``folder`` (``<name>/bumps.json``, by
-    ``scripts/bound_bumps.sh``): per run its name, valve time constant, tire contact, hold, the best
-    worst margin found [%], whether all 16 targets are met, what blocks it and each start's status."""
+    ``scripts/bound_bumps.sh``): per run its name, status (``unsolved``: IPOPT converged from no
+    start, no result), valve time constant, tire contact, hold, the best worst margin found [%],
+    whether all 16 targets are met, what blocks it and each start's status and replayed margin."""
     out = []
     for p in sorted(Path(folder).glob("*/bumps.json")):
         doc = json.loads(p.read_text())
-        out.append({"name": p.parent.name, "valve_time_constant_s": doc["valve_time_constant_s"],
+        solved = doc.get("status", "solved") == "solved"
+        out.append({"name": p.parent.name, "status": doc.get("status", "solved"), "reason": doc.get("reason"),
+                    "valve_time_constant_s": doc["valve_time_constant_s"],
                     "tire_contact": doc["tire_contact"], "duration_s": doc["duration_s"],
-                    "hold_periods": doc["hold_periods"], "best_margin_pct": doc["best_margin_pct"],
-                    "all_met": doc["all_met"], "blocking": doc["blocking"], "best_source": doc["best_source"],
+                    "hold_periods": doc["hold_periods"], "best_margin_pct": doc["best_margin_pct"] if solved else None,
+                    "all_met": doc["all_met"] if solved else None, "blocking": doc.get("blocking", []),
+                    "best_source": doc.get("best_source"),
                     "starts": [{k: s.get(k) for k in ("start", "status", "iterations", "wall_s", "start_margin_pct",
                                                       "replayed_margin_pct")} for s in doc["starts"]]})
     return out
