@@ -160,9 +160,10 @@ def _run(args, params, study: bs.BoundStudy, store: bs.CaseStore, todo: list[dic
                 if left is not None and left <= 0:
                     break
                 calls = []
+                records = store.records()  # (the first round's, for the second)
                 for c in round_cases:  # a lagged case also starts from its twin's sequence, when stored
                     tw = bs.twin_id(c)
-                    rec = store.records().get(tw) if tw else None
+                    rec = records.get(tw) if tw else None
                     areas = store.sequence(params, by_id[tw], rec) if rec is not None and tw in by_id else None
                     calls.append((params, c, study.starts, study.max_iter, None if areas is None else areas.tolist()))
                 base = len(attempted)

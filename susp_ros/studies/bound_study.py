@@ -144,7 +144,8 @@ def plan(todo: Sequence[Mapping[str, Any]], selected: Sequence[Mapping[str, Any]
     by_id = {case_id(c): dict(c) for c in selected}
     todo_ids = [case_id(c) for c in todo]
     then = [dict(c) for c in todo if twin_id(c) in by_id]
-    first_ids = [i for i in todo_ids if i not in {case_id(c) for c in then}]
+    then_ids = {case_id(c) for c in then}
+    first_ids = [i for i in todo_ids if i not in then_ids]
     for c in then:
         tw = twin_id(c)
         rec = stored.get(tw)
@@ -647,15 +648,15 @@ def plot_g_vs_speed(summary: Mapping, path: Path) -> bool:
 PREVIEW_HORIZONS = (0.1, 0.25, 0.5, 1.0)
 
 
-def preview_curves(folder: Path) -> list[dict]:
+def preview_curves(folder: Path, records: Mapping[str, Mapping]) -> list[dict]:
     """The ``bound preview`` runs stored under ``folder`` (``<case id>/preview.json``): per case its
-    id, the study inputs its settings name (from the case's record, when the folder is a study
-    case's) and per horizon h, G, whether it keeps passive's limits and the tire load ratio."""
+    id, the study inputs its settings name (from the case's record in ``records``, when the folder
+    is a study case's) and per horizon h, G, whether it keeps passive's limits and the tire load ratio."""
     out = []
     for p in sorted(Path(folder).glob("*/preview.json")):
         doc = json.loads(p.read_text())
-        record = p.parent.parent.parent / "cases" / f"{p.parent.name}.json"
-        inputs = json.loads(record.read_text())["inputs"] if record.is_file() else None
+        record = records.get(p.parent.name)
+        inputs = record["inputs"] if record is not None else None
         rows = [{"horizon_s": r["horizon_s"], "gap_closure": r["gap_closure"], "j": r["j"],
                  "keeps_constraints": r["keeps_constraints"], "tire_price": r["tire_price"],
                  "tire_rms_ratio": r["tire_rms_ratio"] / doc["limits"]["tire_rms_ratio"]} for r in doc["horizons"]]
@@ -688,8 +689,9 @@ def bump_results(folder: Path) -> list[dict]:
 def write_report(study: BoundStudy, store: CaseStore, selected: int | None = None, plot: bool = True) -> dict:
     """``summary.json``, ``report.md`` and ``g_vs_speed.png`` of the stored records in the store's
     folder; returns the summary."""
-    summary = summarize(study, store.records(), store.runs(), selected)
-    summary["preview"] = preview_curves(store.out / "preview")
+    records = store.records()
+    summary = summarize(study, records, store.runs(), selected)
+    summary["preview"] = preview_curves(store.out / "preview", records)
     summary["bumps"] = bump_results(store.out / "bumps")
     png = None
     if plot and plot_g_vs_speed(summary, store.out / "g_vs_speed.png"):
