@@ -17,6 +17,9 @@
     python graph_probe.py deaf-controller <seconds>         -> passive, but drops the first state it gets
                                                                (cycling through the kinds) and then the
                                                                nominal passive one; exits after <seconds>
+    python graph_probe.py silent-controller <seconds>       -> publishes nothing on the command topic it
+                                                               offers; exits after <seconds> (name it
+                                                               with --ros-args -r __node:=controller)
     python graph_probe.py recorder-gate                     -> JSON {"before": n, "after": n}: subscriptions of
                                                                /suspension/joint_states once a recorder's others
                                                                are seen (no command publisher yet), and once this
@@ -124,6 +127,8 @@ def main(argv: list[str]) -> int:
             bad_controller(node, float(argv[1]))
         elif cmd == "deaf-controller":
             deaf_controller(node, float(argv[1]))
+        elif cmd == "silent-controller":
+            silent_controller(node, float(argv[1]))
         elif cmd == "recorder-gate":
             print(json.dumps(recorder_gate(node)))
         else:
@@ -132,6 +137,19 @@ def main(argv: list[str]) -> int:
         node.destroy_node()
         rclpy.shutdown()
     return 0
+
+
+def silent_controller(node, seconds: float) -> None:
+    """Offer the orifice command topic, publish nothing, for ``seconds``."""
+    from sensor_msgs.msg import JointState
+
+    from susp_ros.ros.runtime.topics import data_qos
+    from susp_ros.wire import topics as tp
+
+    node.create_publisher(JointState, tp.ORIFICE_COMMAND.name, data_qos())
+    end = time.monotonic() + seconds
+    while rclpy.ok() and time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.1)
 
 
 def bad_controller(node, seconds: float) -> None:

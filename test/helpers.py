@@ -173,6 +173,33 @@ class Graph:
     def log(self, name: str) -> str:
         return (self.logs / f"{name}.log").read_text()
 
+    def kill_idle(self, name: str, hold: str = "plant", quiet_s: float = 0.15) -> None:
+        """SIGKILL node ``name`` while it is idle: ``hold`` (the plant, whose states and clock drive
+        the others) is stopped (SIGSTOP), ``name`` is killed once it has used no CPU for ``quiet_s``,
+        then ``hold`` goes on (SIGCONT).
+
+        Why not at any instant: Fast DDS 2.14's shared-memory transport keeps a process-shared mutex
+        per reader port, taken by every writer for each message; a writer killed while it holds one
+        leaves that reader deaf to every writer for good (docs/ros.md, "Faults"). A crash of that
+        kind is not what these tests are about; a crash of an idle node is.
+        """
+        victim, held = self.procs[name], self.procs[hold]
+        held.send_signal(signal.SIGSTOP)
+        try:
+            last = [_cpu_ticks(victim.pid), time.monotonic()]
+
+            def quiet() -> bool:
+                now = _cpu_ticks(victim.pid)
+                if now != last[0]:
+                    last[:] = [now, time.monotonic()]
+                return time.monotonic() - last[1] >= quiet_s
+
+            assert wait_for(quiet, 10.0, interval=0.01), f"{name} did not go idle with {hold} stopped"
+            victim.kill()
+            victim.wait()
+        finally:
+            held.send_signal(signal.SIGCONT)
+
     def probe(self, *args: str, timeout: float = 60.0) -> object:
         out = subprocess.run(
             [sys.executable, str(PROBE), *args], env=self.env, capture_output=True, text=True, timeout=timeout
@@ -199,6 +226,13 @@ class Graph:
 
     def __exit__(self, *exc):
         self.close()
+
+
+def _cpu_ticks(pid: int) -> int:
+    """User + system CPU time of process ``pid`` so far, in clock ticks (/proc/PID/stat)."""
+    with open(f"/proc/{pid}/stat") as fh:
+        fields = fh.read().rsplit(")", 1)[1].split()
+    return int(fields[11]) + int(fields[12])
 
 
 def probe(env: dict[str, str], *args: str, timeout: float = 60.0) -> object:

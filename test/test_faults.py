@@ -68,8 +68,7 @@ def test_controller_killed_falls_back_to_passive_and_resumes(tmp_path):
     # a random road keeps the struts moving, so semiactive areas differ from nominal whenever it resumes
     with Graph(_graph(bag, scenario="iso8608:C:1", plant={"lockstep_wait": LOST_AFTER_S}), next_domain()) as g:
         g.wait_sim_time(1.0)  # the plant's progress report: a second of closed loop
-        g.procs["controller"].kill()  # SIGKILL
-        g.procs["controller"].wait()
+        g.kill_idle("controller")  # SIGKILL
         lost_at = float(g.wait_event(_event("controller lost: fail-safe"), 30)["t"])
         # the run goes on, passive: the plant reports a second of periods on its fallback
         g.plant_report(lambda e: int(e["fallback_periods"]) >= SIM_SECOND)
@@ -100,6 +99,30 @@ def test_controller_killed_falls_back_to_passive_and_resumes(tmp_path):
     diags = _diagnostics(bag)
     assert any(d["message"] == "controller lost: fail-safe" for d in diags)
     assert any(int(d.get("fallback_periods", 0)) > 0 for d in diags)
+
+
+def test_a_restarted_controller_never_heard_is_reported(tmp_path):
+    """A node named like the lost controller comes back and offers the command topic but sends
+    nothing (what a plant whose shared-memory port a killed writer left locked sees of a restarted
+    controller): the plant stays on its fallback and says so, once."""
+    bag = tmp_path / "unheard"
+    with Graph(_graph(bag, scenario="iso8608:C:1", plant={"lockstep_wait": LOST_AFTER_S}), next_domain()) as g:
+        g.wait_sim_time(1.0)
+        g.kill_idle("controller")
+        g.wait_event(_event("controller lost: fail-safe"), 30)
+        silent = subprocess.Popen(
+            [sys.executable, str(PROBE), "silent-controller", "60", "--ros-args", "-r", "__node:=controller"],
+            env=g.env, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        try:
+            said = g.wait_event(_event("controller restarted but not heard"), 60)
+        finally:
+            silent.kill()
+            silent.communicate()
+        assert said["controller"] == "/controller" and said["controller_lost"] == "True"
+        assert not any(_event("controller is back")(e) for e in g.events)
+        g.procs["plant"].send_signal(signal.SIGINT)
+        g.procs["plant"].wait(timeout=20)
+    assert g.log("plant").count("is on the graph again") == 1
 
 
 def test_bad_commands_are_clamped_or_ignored_and_counted(tmp_path):
@@ -133,7 +156,7 @@ def test_road_killed_holds_last_height_and_reports(tmp_path):
     bag = tmp_path / "road_lost"
     with Graph(_graph(bag, controller="passive", plant={"lockstep_wait": LOST_AFTER_S}), next_domain()) as g:
         g.wait_sim_time(1.0)  # the plant's progress report: a second with the road
-        g.procs["road"].kill()
+        g.kill_idle("road")  # SIGKILL
         lost_at = float(g.wait_event(lambda e: e["name"] == PLANT and e["message"].startswith("road lost"), 30)["t"])
         g.plant_report(lambda e: int(e["road_held_periods"]) >= SIM_SECOND)  # a second on the held height
         g.procs["plant"].send_signal(signal.SIGINT)

@@ -206,8 +206,7 @@ def test_the_bag_says_which_periods_ran_on_the_passive_fallback(tmp_path):
     nodes["plant"].update(lockstep_wait=2.0, command_timeout=command_timeout_s)
     with Graph(nodes, next_domain()) as g:
         g.wait_sim_time(1.0)  # the plant's progress report: a second of closed loop
-        g.procs["controller"].kill()  # SIGKILL
-        g.procs["controller"].wait()
+        g.kill_idle("controller")  # SIGKILL
         final = g.plant_report(lambda e: e["message"] == "run complete", timeout=120)
         assert g.procs["plant"].wait(timeout=60) == 0
         assert g.procs["recorder"].wait(timeout=60) == 0

@@ -127,6 +127,9 @@ NODE_PARAMS = (
 GRAPH_LOOK_S = 0.005
 GRAPH_EVERY_S = 0.5
 MAX_HELD = 100  # commands held for their publisher to be listed (the newest; as the subscription's depth)
+#: Wall time [s] a controller restarted into the graph (a publisher of the run's controller that was
+#: not there when the plant lost it) may stay unheard before the plant says so.
+UNHEARD_AFTER_S = 5.0
 
 
 def _untaken(_data) -> None:
@@ -184,6 +187,9 @@ class PlantNode(SuspNode):
         self.commands = GidReader(self, subscription(self, tp.ORIFICE_COMMAND, _untaken, latest=100, raw=True),
                                   self._on_command_from)
         self.graph_at = 0.0
+        self.lost_gids: set[bytes] | None = None  # the controller's publishers when it was lost
+        self.unheard_since: float | None = None  # when a new one was first listed, while still lost
+        self.unheard_said = False
         self.create_timer(GRAPH_LOOK_S, self._look_at_graph)
         subscription(self, tp.ROAD, self._on_road, latest=200, raw=True)
         self.config = ConfigReporter(self, makes_run_id=True)  # the run id, when none was given
@@ -331,6 +337,7 @@ class PlantNode(SuspNode):
         if not self.held and now - self.graph_at < GRAPH_EVERY_S:
             return
         self._update_source()
+        self._look_for_unheard(now)
         self.source.announce_listed()  # (before the held commands: one of them may end the run, and
         if len(self.source.announced) > self.named:  # nothing is said after "run complete")
             self._name_foreign()
@@ -341,6 +348,31 @@ class PlantNode(SuspNode):
                 self.held.append((data, gid))
             elif verdict == ACCEPTED:
                 self._on_command(data)
+
+    def _look_for_unheard(self, now: float) -> None:
+        """Said once per loss: the run's controller is back on the graph (a publisher of it that was
+        not listed when it was lost) and for UNHEARD_AFTER_S none of its commands has arrived. The
+        plant stays on its passive fallback; a process killed inside a shared-memory write can leave
+        this plant deaf to every writer (docs/ros.md, "Faults")."""
+        if not self.sup.controller_lost or self.done:
+            self.lost_gids = self.unheard_since = None
+            self.unheard_said = False
+            return
+        gids = {gid for gid, node in self.source.graph.items() if node == self.source.controller}
+        if self.lost_gids is None:
+            self.lost_gids = gids
+        if not gids - self.lost_gids or self.unheard_said:
+            return
+        if self.unheard_since is None:
+            self.unheard_since = now
+        elif now - self.unheard_since >= UNHEARD_AFTER_S:
+            self.unheard_said = True
+            message = "controller restarted but not heard"
+            self.get_logger().warning(
+                f"plant: {self.source.controller} is on the graph again, but none of its commands has arrived in "
+                f"{UNHEARD_AFTER_S:g} s: still on the passive fallback. A node killed while it wrote to this "
+                "plant can leave it deaf to every writer (Fast DDS shared memory): restart the graph")
+            self._diagnose(1, message, {"controller": self.source.controller})
 
     def _name_foreign(self) -> None:
         if self.done:  # the run's last diagnostic is its "run complete" (which names them all)

@@ -27,6 +27,7 @@ from susp_ros.ros.runtime.parameters import (
     start_overrides,
 )
 from susp_ros.ros.runtime.rclpy_private import RCLError, events_executor
+from susp_ros.ros.runtime.shm_ports import held_ports, hold_dead_ports_of_env
 from susp_ros.ros.runtime.spin import _CLOCKS, SpinClock, SpinExecutor
 
 __all__ = ["CLOSE_ORDER", "SERVES_THE_PLANT", "SHUTDOWN_ACK_WAIT_S", "SpinClock", "SpinExecutor", "_CLOCKS",
@@ -88,6 +89,7 @@ def run_nodes(factories: Mapping[str, Callable[[], SuspNode]], args: list[str] |
             check_overrides_claimed(list(made.values()), overrides)
             check_param_sections(files, made)
         _pin(list(made.values()), alone)
+        _say_held_ports(list(made.values()))
         loop = _Loop(list(made.values()))
         executor = loop.executor
         for i, node in enumerate(made.values()):
@@ -202,6 +204,14 @@ def _pin(nodes: list[SuspNode], alone: bool) -> None:
     nodes[0].get_logger().info(f"running on CPU {where}" if alone else f"process running on CPU {where}")
 
 
+def _say_held_ports(nodes: list[SuspNode]) -> None:
+    """One line when the process holds shared-memory ports of killed processes (:mod:`shm_ports`)."""
+    ports = held_ports()
+    if ports and nodes:
+        nodes[0].get_logger().info(f"shared memory: holding {len(ports)} port(s) a killed process left "
+                                   f"({', '.join(map(str, ports))}), so that this process takes fresh ones")
+
+
 def _init_ros(args: list[str]):
     """rclpy initialized for ``args`` (its params files checked first): (None, -p overrides, params
     files, their model or None), or (exit status 2, ...) after one line on stderr for a command line
@@ -209,6 +219,7 @@ def _init_ros(args: list[str]):
     files, overrides = ros_arguments(args)
     try:
         model = check_params_files(files)  # before rcl reads them: one line, not rcl's traceback or its silence
+        hold_dead_ports_of_env()  # before rmw creates the participant (shm_ports says why)
         with rcl_log_silenced():
             rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except SuspRosError as exc:
