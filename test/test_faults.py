@@ -200,8 +200,7 @@ def test_recorder_sigkill_is_recoverable_up_to_last_chunk(tmp_path):
         # complete chunks (read as --recover reads them, while the recorder writes on)
         assert wait_for(lambda: _flushed_plant_messages(mcap) >= sent, 60, interval=0.2), (
             _flushed_plant_messages(mcap), sent)
-        g.procs["recorder"].kill()
-        g.procs["recorder"].wait()
+        g.kill_idle("recorder")  # SIGKILL
     flushed = _flushed_plant_messages(mcap)  # what the killed recorder left on disk
     assert flushed >= sent
     damaged = mcap.read_bytes()
@@ -319,8 +318,7 @@ def test_nodes_notice_a_killed_plant_and_end(tmp_path):
     bag = tmp_path / "plant_killed"
     with Graph(_graph(bag, controller="passive"), next_domain()) as g:
         g.wait_sim_time(1.0)
-        g.procs["plant"].kill()
-        g.procs["plant"].wait()
+        g.kill_idle("plant", hold="controller")  # SIGKILL, while it waits for a command
         codes = {name: g.procs[name].wait(timeout=90) for name in ("road", "controller", "recorder")}
     assert codes == {"road": 0, "controller": 0, "recorder": 2}, {n: g.log(n)[-1500:] for n in codes}
     for name in ("road", "controller"):

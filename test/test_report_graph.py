@@ -73,8 +73,7 @@ def test_an_interrupted_recording_says_so_and_report_refuses_it(tmp_path, stoppe
     with Graph(_nodes(bag, "lockstep", 600.0), next_domain()) as g:
         g.wait_sim_time(1.0)
         if stopped == "plant":
-            g.procs["plant"].kill()
-            g.procs["plant"].wait()
+            g.kill_idle("plant", hold="controller")  # SIGKILL, while it waits for a command
         g.procs["recorder"].send_signal(signal.SIGINT)
         assert g.procs["recorder"].wait(timeout=20) == 0, g.log("recorder")[-3000:]
     states = _stamps(bag, tp.JOINT_STATES.name)
