@@ -178,10 +178,10 @@ class Graph:
         the others) is stopped (SIGSTOP), ``name`` is killed once it has used no CPU for ``quiet_s``,
         then ``hold`` goes on (SIGCONT).
 
-        Why not at any instant: Fast DDS 2.14's shared-memory transport keeps a process-shared mutex
-        per reader port, taken by every writer for each message; a writer killed while it holds one
-        leaves that reader deaf to every writer for good (docs/ros.md, "Faults"). A crash of that
-        kind is not what these tests are about; a crash of an idle node is.
+        Why not at any instant: with Fast DDS 2.14's shared-memory transport a writer killed in the
+        middle of a message can leave its reader's port unusable, so that a restarted node is never
+        heard (docs/ros.md, "What happens when..."; 3 of 29 loaded kills of the controller). A crash
+        of that kind is not what these tests are about; a crash of an idle node is.
         """
         victim, held = self.procs[name], self.procs[hold]
         held.send_signal(signal.SIGSTOP)

@@ -10,7 +10,7 @@ noticed. A participant that starts next in the domain takes the lowest free part
 is the dead one's, so the same port number; it finds the port abandoned, removes the segment and
 creates a new one under the same name, while the writer goes on pushing into the old mapping: the
 new node is matched on every topic and receives nothing from that writer (eProsima/Fast-DDS#5053,
-no fix in 2.14). This is what a controller restarted after ``kill -9`` into a running plant hit.
+no fix in 2.14; read from Fast DDS 2.14.5's ``SharedMemGlobal.hpp``, not seen in a run here).
 
 :func:`hold_dead_ports`, called before ``rclpy.init``, locks every such abandoned port of the
 process's domain for the life of the process. Fast DDS then cannot open it for this process's
