@@ -180,7 +180,7 @@ class Graph:
 
         Why not at any instant: with Fast DDS 2.14's shared-memory transport a writer killed in the
         middle of a message can leave its reader's port unusable, so that a restarted node is never
-        heard (docs/ros.md, "What happens when..."; 3 of 29 loaded kills of the controller). A crash
+        heard (docs/ros.md, "What happens when..."; 4 of 43 loaded kills of the controller). A crash
         of that kind is not what these tests are about; a crash of an idle node is.
         """
         victim, held = self.procs[name], self.procs[hold]
