@@ -161,10 +161,10 @@ class Graph:
         assert wait_for(lambda: self.sim_time() >= t, timeout), (self.sim_time(), self.log("plant")[-2000:])
         return self.sim_time()
 
-    def start(self, name: str, overrides: dict) -> subprocess.Popen:
+    def start(self, name: str, overrides: dict, env: dict[str, str] | None = None) -> subprocess.Popen:
         log = open(self.logs / f"{name}.log", "a")  # noqa: SIM115 - closed with the process
         proc = subprocess.Popen(
-            node_command(name, default_config_path(), overrides), env=self.env, cwd=ROOT,
+            node_command(name, default_config_path(), overrides), env=env or self.env, cwd=ROOT,
             stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
         )
         self.procs[name] = proc
@@ -178,10 +178,9 @@ class Graph:
         the others) is stopped (SIGSTOP), ``name`` is killed once it has used no CPU for ``quiet_s``,
         then ``hold`` goes on (SIGCONT).
 
-        Why not at any instant: with Fast DDS 2.14's shared-memory transport a writer killed in the
-        middle of a message can leave its reader's port unusable, so that a restarted node is never
-        heard (docs/ros.md, "What happens when..."; 4 of 43 loaded kills of the controller). A crash
-        of that kind is not what these tests are about; a crash of an idle node is.
+        Why not at any instant: with Fast DDS 2.14's shared-memory transport a node killed in the
+        middle of a message is more likely to leave a port that a restarted node cannot use
+        (docs/ros.md, "What happens when..."; a restart goes over UDP: :func:`udp_only_env`).
         """
         victim, held = self.procs[name], self.procs[hold]
         held.send_signal(signal.SIGSTOP)
@@ -226,6 +225,21 @@ class Graph:
 
     def __exit__(self, *exc):
         self.close()
+
+
+def udp_only_env(env: dict[str, str], folder: Path) -> dict[str, str]:
+    """``env`` with the loopback profile minus its shared-memory transport (written to ``folder``,
+    checked loopback-only): a node started with it sends and receives over UDP on 127.0.0.1 only,
+    and never opens a Fast DDS shared-memory port (docs/ros.md, "What happens when...")."""
+    from susp_ros.ros.runtime.env import check_loopback_profile
+
+    text = Path(env["FASTRTPS_DEFAULT_PROFILES_FILE"]).read_text()
+    used = "<transport_id>udp_loopback</transport_id>\n          <transport_id>shm_local</transport_id>\n"
+    assert text.count(used) == 1, "the loopback profile's userTransports changed"
+    path = folder / "fastdds_loopback_udp.xml"
+    path.write_text(text.replace(used, "<transport_id>udp_loopback</transport_id>\n"))
+    check_loopback_profile(path)
+    return {**env, "FASTRTPS_DEFAULT_PROFILES_FILE": str(path), "FASTDDS_DEFAULT_PROFILES_FILE": str(path)}
 
 
 def _cpu_ticks(pid: int) -> int:

@@ -8,7 +8,18 @@ import sys
 
 import numpy as np
 import pytest
-from helpers import PLANT, PROBE, ROOT, Graph, assert_one_line_error, cli_env, next_domain, run_cli, wait_for
+from helpers import (
+    PLANT,
+    PROBE,
+    ROOT,
+    Graph,
+    assert_one_line_error,
+    cli_env,
+    next_domain,
+    run_cli,
+    udp_only_env,
+    wait_for,
+)
 from mcap.records import Channel, Message
 
 from susp_ros.bag.reader import iter_complete_records, read_bag
@@ -72,7 +83,9 @@ def test_controller_killed_falls_back_to_passive_and_resumes(tmp_path):
         lost_at = float(g.wait_event(_event("controller lost: fail-safe"), 30)["t"])
         # the run goes on, passive: the plant reports a second of periods on its fallback
         g.plant_report(lambda e: int(e["fallback_periods"]) >= SIM_SECOND)
-        g.start("controller", {"controller_type": "fl_lqr", "min_subscribers": 2})
+        # restarted over UDP: a process that opens the shared-memory ports of a graph where one was
+        # SIGKILLed can stay unheard (Fast DDS 2.14; docs/ros.md, "What happens when...")
+        g.start("controller", {"controller_type": "fl_lqr", "min_subscribers": 2}, env=udp_only_env(g.env, tmp_path))
         try:
             back = g.wait_event(_event("controller is back"), 60)
         except AssertionError as exc:  # what the restarted controller said, and the plant
