@@ -352,8 +352,8 @@ class PlantNode(SuspNode):
     def _look_for_unheard(self, now: float) -> None:
         """Said once per loss: the run's controller is back on the graph (a publisher of it that was
         not listed when it was lost) and for UNHEARD_AFTER_S none of its commands has arrived. The
-        plant stays on its passive fallback; a process killed inside a shared-memory write can leave
-        this plant deaf to every writer (docs/ros.md, "Faults")."""
+        plant stays on its passive fallback; over Fast DDS shared memory a process started into a graph
+        where a node was SIGKILLed can stay unheard (docs/ros.md, "What happens when...")."""
         if not self.sup.controller_lost or self.done:
             self.lost_gids = self.unheard_since = None
             self.unheard_said = False
@@ -370,8 +370,8 @@ class PlantNode(SuspNode):
             message = "controller restarted but not heard"
             self.get_logger().warning(
                 f"plant: {self.source.controller} is on the graph again, but none of its commands has arrived in "
-                f"{UNHEARD_AFTER_S:g} s: still on the passive fallback. A node killed while it wrote to this "
-                "plant can leave it deaf to every writer (Fast DDS shared memory): restart the graph")
+                f"{UNHEARD_AFTER_S:g} s: still on the passive fallback. After a node was killed, Fast DDS shared "
+                "memory can leave a restarted one unheard: restart the graph, or the node on UDP only (docs/ros.md)")
             self._diagnose(1, message, {"controller": self.source.controller})
 
     def _name_foreign(self) -> None:

@@ -36,8 +36,7 @@ DOMAIN_GAIN = 250
 _EXCLUSIVE_LOCK = re.compile(r"fastrtps_port(\d+)_el")
 _FASTDDS_RMW = "rmw_fastrtps_cpp"
 
-_held_fds: list[int] = []
-_held_ports: list[int] = []
+_held: list[tuple[int, int]] = []  # (port, the open file holding its lock)
 
 
 def domain_ports(domain_id: int) -> range:
@@ -73,15 +72,14 @@ def hold_dead_ports(domain_id: int, shm_dir: Path = SHM_DIR) -> list[int]:
         except OSError:
             os.close(fd)
             continue
-        _held_fds.append(fd)
         held.append(int(match.group(1)))
-    _held_ports.extend(held)
+        _held.append((held[-1], fd))
     return held
 
 
 def held_ports() -> list[int]:
     """The ports this process holds (:func:`hold_dead_ports`), in the order they were taken."""
-    return list(_held_ports)
+    return [port for port, _ in _held]
 
 
 def hold_dead_ports_of_env(env: dict[str, str] | None = None) -> list[int]:
@@ -100,9 +98,8 @@ def hold_dead_ports_of_env(env: dict[str, str] | None = None) -> list[int]:
 
 def release_held_ports() -> None:
     """Let go of every port :func:`hold_dead_ports` holds (the process's exit does it too)."""
-    while _held_fds:
-        os.close(_held_fds.pop())
-    _held_ports.clear()
+    while _held:
+        os.close(_held.pop()[1])
 
 
 __all__ = ["SHM_DIR", "domain_ports", "hold_dead_ports", "hold_dead_ports_of_env", "held_ports",
