@@ -79,8 +79,28 @@ def test_a_case_ipopt_cannot_solve_is_one_line_and_exit_2(tmp_path):
     assert done.returncode == 2 and not out.exists()
 
 
+@pytest.mark.slow  # IPOPT twice on 100 periods with a valve lag: about half a minute
+def test_held_starts_are_refined_with_a_command_per_period(tmp_path):
+    out = tmp_path / "held.json"
+    done = run_cli("susp_ros.bound", "--scenario", "same_time", "--set", "road.first_bump_time=0.02", "--duration",
+                   "0.1", "--set", "valve.time_constant=0.02", "--starts", "passive", "--hold", "4", "--refine",
+                   "--metrics-json", str(out), timeout=600)
+    assert done.returncode == 0, done.stderr
+    b = json.loads(out.read_text())["bound"]
+    assert b["hold_periods"] == 4
+    held, refined = b["starts"]
+    assert (held["start"], held["hold_periods"], "refines" not in held) == ("passive", 4, True)
+    assert (refined["start"], refined["hold_periods"], refined["refines"]) == ("passive, refined", 1, "passive")
+    assert held["status"] == "Solve_Succeeded" and held["keeps_constraints"]
+    assert b["j_bound"] < b["j_passive"] * 0.95
+    assert b["j_bound"] <= min(s["replayed_j"] for s in b["starts"] if s["keeps_constraints"])
+    assert b["starts_spread_j"] == 0.0  # one start: the refinement is not a start
+    assert "start passive, refined:" in done.stderr
+
+
 def test_bad_requests_are_refused(tmp_path):
-    for extra, needle in ((["--set", "sim.control_rate=200"], "needs >= 400 Hz"),
+    for extra, needle in ((["--hold", "0"], "--hold 0: must be >= 1"), (["--refine"], "--refine: needs --hold"),
+                          (["--set", "sim.control_rate=200"], "needs >= 400 Hz"),
                           (["--set", "valve.friction_model=reynolds"], "valve.friction_model"),
                           (["--scenario", "nowhere"], "nowhere"),
                           (["--csv", str(tmp_path / "x.csv"), "--commands-out", str(tmp_path / "x.csv")], "same file")):

@@ -100,3 +100,42 @@ def test_the_models_periods_are_the_engines_run(tau):
     wk = signal.sosfilt(wk_filter(1.0 / params.control_period_s), result["ddz_b"])
     np.testing.assert_allclose(col["wk_acc"], wk, rtol=0, atol=1e-7)
     assert np.sqrt(np.mean(col["wk_acc"] ** 2)) == pytest.approx(metrics["wk_rms_body_acceleration"], rel=1e-9)
+
+
+def test_a_held_problem_predicts_the_engines_run_of_its_held_sequence():
+    """BoundProblem(hold=3) on 40 periods with a 20 ms valve: a skyhook run's commands averaged over
+    blocks of 3 rows from row 0 (the last block one row), replayed through the engine, is a
+    decision vector of the held problem whose areas are that sequence and whose predicted J and
+    limits are the engine's and whose shooting defects vanish (the exact model: to the engine's
+    1e-9)."""
+    from susp_ros.control.replay import ReplayController
+    from susp_ros.studies.bound import BoundProblem, Limits
+
+    params = with_overrides(load_params(), {"valve.time_constant": 0.02, "road.first_bump_time": 0.005})
+    n, hold = 40, 3
+    sky, _ = run(params, "same_time", "skyhook", duration_s=n * params.control_period_s)  # (dur below)
+    cmd = np.column_stack([sky["cmd_area_l"], sky["cmd_area_r"]])
+    assert cmd.shape == (n + 1, 2) and np.ptp(cmd[:, 0]) > 0  # a sequence that moves
+    held = np.empty_like(cmd)
+    v = (params.valve.orifice_area_min / cmd) ** 2
+    for b0 in range(0, n + 1, hold):  # the block's mean in v = (A_min / A)^2, as the problem decides
+        held[b0:b0 + hold] = params.valve.orifice_area_min / np.sqrt(v[b0:b0 + hold].mean(axis=0))
+    dur = n * params.control_period_s
+    result, metrics = run(params, "same_time", ReplayController(params, areas=held), duration_s=dur)
+    passive, _ = run(params, "same_time", "passive", duration_s=dur)
+    x0 = np.array([passive[k][0] for k in STATE_NAMES])
+    problem = BoundProblem(BoundModel(params, EXACT), n, x0, Limits.of(metrics), passive, jit=False, hold=hold)
+    assert problem.blocks == 14
+    z = problem.initial_guess(result)
+    assert len(z) == problem.model.n_carried * (n + 1) + 2 * 14
+    np.testing.assert_allclose(problem.areas_of(z), held, rtol=1e-12)
+    road = np.vstack([result["z_lr"], result["z_rr"]])
+    j, lim = problem.predict(z, road)
+    assert j == pytest.approx(metrics["wk_rms_body_acceleration"], rel=1e-8)
+    assert lim.tire_rms_ratio == pytest.approx(metrics["dynamic_tire_load_rms_ratio"]["max"], rel=1e-8)
+    assert lim.travel_ratio == pytest.approx(metrics["peak_strut_travel_ratio"], rel=1e-8)
+    g = np.array(problem.solver.get_function("nlp_g")(z, road.ravel(order="F"))).ravel()
+    defects = g[:problem.model.n_carried * n]  # the periods of the held commands join the engine's rows
+    assert np.max(np.abs(defects)) < 1e-6
+    other = problem.initial_guess(sky)  # the unheld run: the same blocks, so the same areas
+    np.testing.assert_allclose(problem.areas_of(other), held, rtol=1e-12)

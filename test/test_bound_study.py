@@ -221,11 +221,29 @@ def test_a_lagged_case_runs_after_its_ideal_valve_twin(tmp_path):
         store.sequence(params, ideal, rec)
 
 
+def test_lagged_cases_take_their_own_hold_and_starts(tmp_path):
+    params = load_params()
+    f = tmp_path / "s.yaml"
+    f.write_text(TINY)
+    ideal, lagged = bs.load_bound_study(f, params).cases
+    plain = bs.load_bound_study(f, params)
+    assert [plain.hold_of(params, c) for c in (ideal, lagged)] == [1, 1]
+    assert plain.starts_of(params, lagged) == plain.starts == ("passive", "skyhook", "best")
+    f.write_text(TINY + "starts: [passive, skyhook]\nlagged_hold: 4\nlagged_starts: [best]\n")
+    study = bs.load_bound_study(f, params)
+    assert [study.hold_of(params, c) for c in (ideal, lagged)] == [1, 4]
+    assert [study.starts_of(params, c) for c in (ideal, lagged)] == [("passive", "skyhook"), ("best",)]
+
+
 def test_study_file_refusals(tmp_path):
     params = load_params()
     for text, needle in ((TINY + "controllers: [passive]\n", "controllers: unknown key"),
                          (TINY + "starts: [nobody]\n", "starts:"),
                          (TINY + "max_iter: 0\n", "max_iter"),
+                         (TINY + "lagged_hold: 0\n", "lagged_hold: must be an integer >= 1"),
+                         (TINY + "lagged_hold: true\n", "lagged_hold"),
+                         (TINY + "lagged_starts: []\n", "lagged_starts: must be a non-empty list"),
+                         (TINY + "lagged_starts: [nobody]\n", "lagged_starts:"),
                          (TINY.replace("road.duration: 0.2", "road.duration: 0.2\n      sim.control_rate: 200.0"),
                           "400 Hz"),
                          (TINY.replace("same_time", "nowhere"), "nowhere"),

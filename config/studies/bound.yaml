@@ -13,7 +13,14 @@
 # has its own grid with road.duration = 5 m / speed + 0.5 s: every case holds 0.5 s of full rough road
 # after the fade (0.75, 0.833 and 1.0 s: 750-1,000 control periods at 1 kHz).
 starts: [passive, skyhook, best]
-max_iter: 1500              # IPOPT iterations per start: ISO 8608 cases took 230 (C, ideal valve) to 1,440 (D, 20 ms valve) from passive
+max_iter: 1500              # IPOPT iterations per start: ISO 8608 cases took 150-600 with the ideal valve
+# A case whose valve lags (20 ms): its starts hold each command over 4 control periods (4 ms): with a
+# command per period IPOPT took 1,000-1,500 iterations on these cases and stopped at 1,500 on 3 of
+# them; held, the same cases converged in 300-530 (docs/bound.md, "A valve that lags: held commands").
+# Its starts are passive and the ideal-valve twin's bound sequence (the lagged cases' starts ended
+# within 1.4 % of each other when they converged): what keeps the study near two hours on 2 workers.
+lagged_hold: 4
+lagged_starts: [passive]
 grids:
   empty_20:                    # 9 t, 20 m/s: fade 0.25 s + 0.5 s
     roads: {classes: [B, C, D], seeds: [1]}

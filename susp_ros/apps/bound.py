@@ -64,6 +64,11 @@ def build_parser():
                     help="one more start: a commanded-area sequence (t, area_l, area_r, as sim --commands reads; "
                          "for example a bound preview commands_h<h>.csv); repeatable")
     ap.add_argument("--max-iter", type=int, default=1500, help="IPOPT's iteration limit per start (default 1500)")
+    ap.add_argument("--hold", type=int, default=1, metavar="N",
+                    help="the starts solve with each command held over N control periods (default 1: a command "
+                         "per period); for a valve that lags, 4 converges where 1 often does not (docs/bound.md)")
+    ap.add_argument("--refine", action="store_true",
+                    help="with --hold N > 1: then solve with a command per period from the best held sequence")
     return ap
 
 
@@ -103,6 +108,10 @@ def main(argv: list[str] | None = None) -> int:
                 raise UserError(f"--commands-out {args.commands_out}: same file as another output")
         if args.max_iter < 1:
             raise UserError(f"--max-iter {args.max_iter}: must be >= 1")
+        if args.hold < 1:
+            raise UserError(f"--hold {args.hold}: must be >= 1")
+        if args.refine and args.hold == 1:
+            raise UserError("--refine: needs --hold N with N > 1 (it refines the held starts' best sequence)")
         if params.sim.control_rate < 400.0:
             raise UserError(f"sim.control_rate {params.sim.control_rate:g} Hz: bound needs >= 400 Hz "
                             "(its cost is the Wk filter at the control rate)")
@@ -114,6 +123,7 @@ def main(argv: list[str] | None = None) -> int:
             raise UserError("--start-from: two files of the same name (each start is labelled by its file's name)")
         tty = sys.stderr.isatty()
         case = solve_case(params, args.scenario, duration, starts=args.starts, max_iter=args.max_iter,
+                          hold=args.hold, refine=args.refine,
                           on_start=(lambda line: print(line, file=sys.stderr, flush=True)) if tty else None,
                           sequences=sequences)
         result, metrics, areas, block = case.result, case.metrics, case.areas, case.block

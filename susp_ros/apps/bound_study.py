@@ -165,7 +165,9 @@ def _run(args, params, study: bs.BoundStudy, store: bs.CaseStore, todo: list[dic
                     tw = bs.twin_id(c)
                     rec = records.get(tw) if tw else None
                     areas = store.sequence(params, by_id[tw], rec) if rec is not None and tw in by_id else None
-                    calls.append((params, c, study.starts, study.max_iter, None if areas is None else areas.tolist()))
+                    calls.append((params, c, study.starts_of(params, c), study.max_iter,
+                                  None if areas is None else areas.tolist(),
+                                  study.hold_of(params, c)))
                 base = len(attempted)
                 attempted.extend(round_cases)
                 map_calls(client, bs.run_case, calls, lambda i, r, b=base: done(b + i, r), time_limit_s=left,

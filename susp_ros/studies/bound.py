@@ -156,12 +156,19 @@ class BoundProblem:
     max_iter : IPOPT's iteration limit per solve.
     jit : compile the period map and its derivatives to C (gcc, about 4x faster Hessians); False:
         CasADi's SX virtual machine.
+    hold : periods each command is held (one decision per strut and block of ``hold`` rows from
+        row 0); 1: a command per period.
     """
 
     def __init__(self, model: BoundModel, n_periods: int, x0: np.ndarray, limits: Limits, scale_run: RunResult,
-                 max_iter: int = 200, jit: bool = True) -> None:
+                 max_iter: int = 200, jit: bool = True, hold: int = 1) -> None:
+        if int(hold) < 1:
+            raise ValueError(f"hold must be >= 1 (got {hold})")
         self.model = model
         self.n = n = int(n_periods)
+        self.hold = hold = int(hold)
+        #: the command's blocks: ``hold`` rows each from row 0 (the last one shorter when they do not divide n + 1)
+        self.blocks = nb = -(-(n + 1) // hold)
         params = model.params
         va = params.valve
         self.a_min, self.a_max = va.orifice_area_min, va.orifice_area_max
@@ -173,7 +180,10 @@ class BoundProblem:
         self.scale = np.maximum(np.max(np.abs(ref), axis=1), floors)
         self.j_ref = max(float(np.sqrt(np.mean(_wk(model, scale_run) ** 2))), 1e-6)
         xs = ca.MX.sym("xs", nc, n + 1)
-        v = ca.MX.sym("v", 2, n + 1)
+        vb = ca.MX.sym("v", 2, nb)  # one decision per strut and block
+        rows_of = np.arange(n + 1)
+        spread = ca.DM(ca.Sparsity.triplet(nb, n + 1, list(rows_of // hold), list(rows_of)), 1.0)  # block -> rows
+        v = vb if hold == 1 else ca.mtimes(vb, spread)
         road = ca.MX.sym("road", 2, n + 1)
         scale = ca.DM(self.scale)
         x = ca.repmat(scale, 1, n + 1) * xs
@@ -192,7 +202,7 @@ class BoundProblem:
         g_tire = ca.vertcat(ca.sumsqr(out[it_l, :]), ca.sumsqr(out[it_r, :])) / (rows * tire_lim**2)
         g_travel = ca.vertcat(ca.vec(out[is_l, :]), ca.vec(out[is_r, :])) / travel_lim
         g = ca.vertcat(ca.vec(defects), g_tire, g_travel)
-        z = ca.vertcat(ca.vec(xs), ca.vec(v))
+        z = ca.vertcat(ca.vec(xs), ca.vec(vb))
         self._n_defects = nc * n
         self._lbg = np.concatenate([np.zeros(nc * n), [-np.inf, -np.inf], -np.ones(2 * rows)])
         self._ubg = np.concatenate([np.zeros(nc * n), [1.0, 1.0], np.ones(2 * rows)])
@@ -203,23 +213,28 @@ class BoundProblem:
         if model.lag:
             s0[N_STATE:N_STATE + 2] = va.nominal_orifice_area
         lbx[:, 0] = ubx[:, 0] = s0 / self.scale
-        self._lbx = np.concatenate([lbx.ravel(order="F"), np.full(2 * rows, self.q_min)])
-        self._ubx = np.concatenate([ubx.ravel(order="F"), np.ones(2 * rows)])
+        self._lbx = np.concatenate([lbx.ravel(order="F"), np.full(2 * nb, self.q_min)])
+        self._ubx = np.concatenate([ubx.ravel(order="F"), np.ones(2 * nb)])
         self._nc = nc
         opts = dict(ipopt_options(max_iter), expand=not jit)
         self.solver = ca.nlpsol("bound", "ipopt", {"x": z, "p": ca.vec(road), "f": cost, "g": g}, opts)
         self._outputs = ca.Function("outputs", [z, ca.vec(road)], [out])
 
     def initial_guess(self, result: RunResult) -> np.ndarray:
-        """The decision vector of an engine run of the case (its carried states and commanded areas)."""
+        """The decision vector of an engine run of the case (its carried states and commanded areas;
+        with ``hold`` > 1 each block's decision the mean of its rows')."""
         traj = carried_trajectory(self.model, result) / self.scale[:, None]
         cmd = np.vstack([result["cmd_area_l"], result["cmd_area_r"]])
         v = np.clip((self.a_min / cmd) ** 2, self.q_min, 1.0)
+        if self.hold > 1:
+            pad = np.full((2, self.blocks * self.hold - v.shape[1]), np.nan)
+            v = np.nanmean(np.hstack([v, pad]).reshape(2, self.blocks, self.hold), axis=2)
         return np.concatenate([traj.ravel(order="F"), v.ravel(order="F")])
 
     def areas_of(self, z: np.ndarray) -> np.ndarray:
         """The commanded areas ((n + 1, 2) [m^2], clipped onto the box) of a decision vector."""
-        v = np.asarray(z[self._nc * (self.n + 1):]).reshape((2, self.n + 1), order="F")
+        v = np.asarray(z[self._nc * (self.n + 1):]).reshape((2, self.blocks), order="F")
+        v = np.repeat(v, self.hold, axis=1)[:, :self.n + 1]
         v = np.clip(v, self.q_min, 1.0)
         return np.ascontiguousarray(np.clip(self.a_min / np.sqrt(v), self.a_min, self.a_max).T)
 
@@ -402,16 +417,20 @@ def law_table(law_metrics: Mapping[str, dict], j_passive: float, j_bound: float,
 def solve_case(params: Params, scenario: str, duration_s: float | None = None,
                starts: Sequence[str] = DEFAULT_STARTS, max_iter: int = 1500,
                on_start: Callable[[str], None] | None = None,
-               sequences: Mapping[str, np.ndarray] | None = None) -> CaseBound:
+               sequences: Mapping[str, np.ndarray] | None = None, hold: int = 1,
+               refine: bool = False) -> CaseBound:
     """The bound of one case (``python -m susp_ros.bound``'s computation, docs/bound.md).
 
     Every law of :data:`~susp_ros.control.CONTROLLERS` runs on the case; the problem is solved from
     each of ``starts`` (law names or ``best``); each solution is replayed through the engine and the
     best replay that keeps passive's limits (a start law's own sequence is a candidate too) is the
-    bound. ``sequences``: more starts, commanded-area sequences ((periods + 1) x 2, in the box;
-    label -> areas, for example a receding horizon's, ``bound preview``'s), each replayed through
-    the engine to start the optimiser from its run, and a candidate itself. ``on_start(line)``
-    after each start's solve and replay.
+    bound. ``hold`` > 1: the starts solve the problem with each command held over ``hold``
+    periods; ``refine``: then the best of their replays that keeps the limits starts one more
+    solve with a command per period (the refinement, listed last among the starts). ``sequences``: more
+    starts, commanded-area sequences ((periods + 1) x 2, in the box; label -> areas, for example
+    a receding horizon's, ``bound preview``'s), each replayed through the engine to start the
+    optimiser from its run, and a candidate itself. ``on_start(line)`` after each start's solve
+    and replay.
 
     Raises
     ------
@@ -444,15 +463,18 @@ def solve_case(params: Params, scenario: str, duration_s: float | None = None,
         chosen.append(name)
     t0 = time.perf_counter()
     x0 = np.array([passive_run[k][0] for k in STATE_NAMES])
-    problem = BoundProblem(model, n_periods, x0, limits, passive_run, max_iter=max_iter)
+    problem = BoundProblem(model, n_periods, x0, limits, passive_run, max_iter=max_iter, hold=hold)
     build_s = time.perf_counter() - t0
     road = np.vstack([passive_run["z_lr"], passive_run["z_rr"]])
     tried: list[dict] = []
     lines: list[str] = []
     candidates = []  # (J replayed, label, run, metrics, areas)
-    for name in chosen:
-        sol = problem.solve(name, start_runs[name][0], road)
+    start_of: dict[str, str] = {}  # a candidate's label -> its start
+
+    def attempt(problem: BoundProblem, name: str, guess: RunResult) -> None:
+        sol = problem.solve(name, guess, road)
         entry = {"start": name, "status": sol.status, "iterations": sol.iterations, "wall_s": sol.wall_s,
+                 "hold_periods": problem.hold,
                  "predicted_j": sol.predicted_j if sol.success else None,
                  "last_iterate_j": sol.predicted_j if np.isfinite(sol.predicted_j) else None,
                  "last_iterate_limits": ({"tire_rms_ratio": sol.predicted_limits.tire_rms_ratio,
@@ -466,6 +488,7 @@ def solve_case(params: Params, scenario: str, duration_s: float | None = None,
             if entry["keeps_constraints"]:
                 label = f"optimised from {name}" if sol.success else f"last iterate from {name} ({sol.status})"
                 candidates.append((_j(rep_metrics), label, rep, rep_metrics, sol.areas))
+                start_of[label] = name
         tried.append(entry)
         replay = ""
         if "replayed_j" in entry:
@@ -476,6 +499,16 @@ def solve_case(params: Params, scenario: str, duration_s: float | None = None,
         lines.append(f"start {name}: {sol.status}, {sol.iterations} iterations, {sol.wall_s:.1f} s" + replay)
         if on_start is not None:
             on_start(lines[-1])
+
+    for name in chosen:
+        attempt(problem, name, start_runs[name][0])
+    if refine and hold > 1 and candidates:  # the best held sequence, refined with a command per period
+        best = min(candidates, key=lambda c: c[0])
+        t0 = time.perf_counter()
+        fine = BoundProblem(model, n_periods, x0, limits, passive_run, max_iter=max_iter)
+        build_s += time.perf_counter() - t0
+        attempt(fine, f"{start_of[best[1]]}, refined", best[2])
+        tried[-1]["refines"] = start_of[best[1]]
     if not any(e["status"] in SOLVED for e in tried):
         statuses = ", ".join(f"{e['start']}: {e['status']}" for e in tried)
         raise BoundUnsolved(f"bound {scenario}: IPOPT found no solution from any start ({statuses})", tried)
@@ -489,7 +522,7 @@ def solve_case(params: Params, scenario: str, duration_s: float | None = None,
                                np.column_stack([r["cmd_area_l"], r["cmd_area_r"]])))
     j_bound, label, result, metrics, areas = min(candidates, key=lambda c: c[0])  # (first of a tie)
     table = law_table({name: m for name, (_, m) in laws.items()}, j_passive, j_bound, limits)
-    replayed = [e["replayed_j"] for e in tried if e.get("replayed_j") is not None]
+    replayed = [e["replayed_j"] for e in tried if e.get("replayed_j") is not None and "refines" not in e]
     block = {
         "j_passive": j_passive,
         "j_bound": j_bound,
@@ -500,6 +533,7 @@ def solve_case(params: Params, scenario: str, duration_s: float | None = None,
         "laws": table,
         "problem_build_s": build_s,
         "periods": n_periods,
+        "hold_periods": hold,  # the starts'; a refinement (its entry's "refines") has 1
         "note": "a local optimiser: the best sequence found, not a proof of optimality",
     }
     return CaseBound(result=result, metrics=metrics, areas=areas, block=block, lines=lines)

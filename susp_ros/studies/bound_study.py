@@ -4,7 +4,10 @@ A bound study file (``config/studies/bound.yaml``) names ``grids`` in the robust
 format (:func:`susp_ros.engine.study.study_specs`: ``roads`` classes x seeds and/or ``scenarios``,
 and ``set`` values; grids one after the other), but no controllers: every case is solved by
 :func:`susp_ros.studies.bound.solve_case`, which runs every shipped law on it. Optional keys:
-``starts`` (default passive, skyhook, best) and ``max_iter`` (IPOPT's limit per start, default 1500).
+``starts`` (default passive, skyhook, best), ``max_iter`` (IPOPT's limit per start, default 1500),
+and for the cases whose valve lags ``lagged_hold`` (default 1: the periods the starts hold each
+command; docs/bound.md) and ``lagged_starts`` (default: ``starts``; such a case also starts from its
+ideal-valve twin's bound sequence when that is stored).
 
 A case's result is a record (:func:`run_case`, one Dask task), stored as one JSON file per case
 in ``DIR/cases/`` as it comes in (:class:`CaseStore`): a study run again on the same folder
@@ -45,7 +48,7 @@ __all__ = ["GAP_MIN_REL", "BoundStudy", "CaseStore", "case_id", "load_bound_stud
 
 #: G is undefined on a case whose bound improves on passive by less than this fraction of J_passive.
 GAP_MIN_REL = 1e-3
-STUDY_KEYS = ("grids", "starts", "max_iter")
+STUDY_KEYS = ("grids", "starts", "max_iter", "lagged_hold", "lagged_starts")
 #: What a case record holds from the bound block (the rest of the block stays out of the summary).
 SPEED, MASS, TAU = "road.speed", "vehicle.body_mass", "valve.time_constant"
 #: The label of the twin's sequence among a lagged case's starts (``sequence ideal-valve twin``).
@@ -55,13 +58,29 @@ TWIN_START = "ideal-valve twin"
 @dataclass(frozen=True)
 class BoundStudy:
     """A bound study file, expanded: its cases (params overrides with the scenario), their input
-    columns, the starts and IPOPT's iteration limit."""
+    columns, the starts, IPOPT's iteration limit and the hold of a lagged case's starts."""
 
     path: str
     cases: list[dict]
     inputs: list[str]
     starts: tuple[str, ...]
     max_iter: int
+    lagged_hold: int = 1
+    lagged_starts: tuple[str, ...] | None = None
+
+    @staticmethod
+    def lags(params: Params, case: Mapping[str, Any]) -> bool:
+        """Whether the case's valve has a time constant."""
+        return _case_params(params, case).valve.time_constant > 0.0
+
+    def hold_of(self, params: Params, case: Mapping[str, Any]) -> int:
+        """The periods a case's starts hold each command: :attr:`lagged_hold` when its valve lags."""
+        return self.lagged_hold if self.lags(params, case) else 1
+
+    def starts_of(self, params: Params, case: Mapping[str, Any]) -> tuple[str, ...]:
+        """A case's start laws: :attr:`lagged_starts` (when given) for a valve that lags, else :attr:`starts`
+        (a lagged case starts from its ideal-valve twin's sequence as well, when that is stored)."""
+        return self.lagged_starts if self.lagged_starts is not None and self.lags(params, case) else self.starts
 
 
 def load_bound_study(path: str | Path, params: Params) -> BoundStudy:
@@ -87,14 +106,21 @@ def load_bound_study(path: str | Path, params: Params) -> BoundStudy:
         specs, inputs = study_specs({"controllers": ["passive"], "grids": data["grids"]}, params)
     except InputError as exc:
         raise InputError(f"{path}: {exc}") from None
-    starts = data.get("starts", list(DEFAULT_STARTS))
     allowed = ("best", *CONTROLLERS)
-    if (not isinstance(starts, list) or not starts
-            or any(not isinstance(s, str) or s not in allowed for s in starts)):
-        raise InputError(f"{path}: starts: must be a non-empty list of {', '.join(allowed)}")
+    starts = data.get("starts", list(DEFAULT_STARTS))
+    lagged_starts = data.get("lagged_starts")
+    for key, value in (("starts", starts), ("lagged_starts", lagged_starts)):
+        if value is None and key == "lagged_starts":
+            continue
+        if (not isinstance(value, list) or not value
+                or any(not isinstance(s, str) or s not in allowed for s in value)):
+            raise InputError(f"{path}: {key}: must be a non-empty list of {', '.join(allowed)}")
     max_iter = data.get("max_iter", 1500)
     if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
         raise InputError(f"{path}: max_iter: must be an integer >= 1 (got {max_iter!r})")
+    lagged_hold = data.get("lagged_hold", 1)
+    if isinstance(lagged_hold, bool) or not isinstance(lagged_hold, int) or lagged_hold < 1:
+        raise InputError(f"{path}: lagged_hold: must be an integer >= 1 (got {lagged_hold!r})")
     cases = []
     for spec in specs:
         case = {k: v for k, v in spec.items() if k != "controller"}
@@ -111,7 +137,8 @@ def load_bound_study(path: str | Path, params: Params) -> BoundStudy:
         dup = next(i for i in ids if ids.count(i) > 1)
         raise InputError(f"{path}: the case {dup} comes twice")
     return BoundStudy(path=str(path), cases=cases, inputs=[k for k in inputs if k != "controller"],
-                      starts=tuple(starts), max_iter=int(max_iter))
+                      starts=tuple(starts), max_iter=int(max_iter), lagged_hold=int(lagged_hold),
+                      lagged_starts=None if lagged_starts is None else tuple(lagged_starts))
 
 
 def _case_params(params: Params, case: Mapping[str, Any]) -> Params:
@@ -156,13 +183,15 @@ def plan(todo: Sequence[Mapping[str, Any]], selected: Sequence[Mapping[str, Any]
 
 
 def run_case(params: Params, case: Mapping[str, Any], starts: Sequence[str], max_iter: int,
-             twin_areas: Sequence[Sequence[float]] | None = None) -> dict:
+             twin_areas: Sequence[Sequence[float]] | None = None, hold: int = 1) -> dict:
     """One case's record (one Dask task): its inputs, status (``solved``, ``unsolved``: IPOPT from
     no start, or no solution keeping the constraints; ``error``: anything else, with its reason),
     the bound block of :func:`~susp_ros.studies.bound.solve_case` and the wall time. ``twin_areas``:
     the ideal-valve twin's bound sequence ((periods + 1) x 2 commanded areas), one more start
-    (:data:`TWIN_START`). A solved record carries its bound's sequence under ``sequence`` (t, areas),
-    which :meth:`CaseStore.write` puts in the case's commands file."""
+    (:data:`TWIN_START`). ``hold``: the periods the starts hold each command (then the best is
+    refined, :func:`~susp_ros.studies.bound.solve_case`). A solved record carries its bound's
+    sequence under ``sequence`` (t, areas), which :meth:`CaseStore.write` puts in the case's
+    commands file."""
     import os
 
     record: dict[str, Any] = {"case": case_id(case), "inputs": dict(case), "status": None, "reason": None,
@@ -172,7 +201,7 @@ def run_case(params: Params, case: Mapping[str, Any], starts: Sequence[str], max
     try:
         sequences = None if twin_areas is None else {TWIN_START: np.asarray(twin_areas, dtype=float)}
         result = solve_case(_case_params(params, case), str(case["scenario"]), None, starts=starts,
-                            max_iter=max_iter, sequences=sequences)
+                            max_iter=max_iter, sequences=sequences, hold=hold)
         record["status"] = "solved"
         record["bound"] = result.block
         record["sequence"] = {"t": np.asarray(result.result["t"]).tolist(), "areas": result.areas.tolist()}
@@ -366,7 +395,8 @@ def _case_row(rec: Mapping) -> dict:
     b = rec.get("bound")
     if rec["status"] != "solved" or not b:
         row["starts"] = [{"start": s["start"], "status": s["status"], "iterations": s["iterations"],
-                          "wall_s": s["wall_s"], "last_iterate_j": s.get("last_iterate_j")}
+                          "wall_s": s["wall_s"], "last_iterate_j": s.get("last_iterate_j"),
+                          "hold_periods": s.get("hold_periods", 1)}
                          for s in rec.get("starts") or []]
         return row
     jp, jb = float(b["j_passive"]), float(b["j_bound"])
@@ -374,7 +404,9 @@ def _case_row(rec: Mapping) -> dict:
         "j_passive": jp, "j_bound": jb, "gap_rel": (jp - jb) / jp if jp > 0 else None,
         "g_defined": gap_closure(jp, jb, jp) is not None, "source": b.get("source"),
         "periods": b.get("periods"), "problem_build_s": b.get("problem_build_s"),
+        "hold_periods": b.get("hold_periods", 1),  # (records from before holds: a command per period)
         "starts": [{"start": s["start"], "status": s["status"], "iterations": s["iterations"],
+                    "hold_periods": s.get("hold_periods", 1),
                     "wall_s": s["wall_s"], "replayed_j": s.get("replayed_j"),
                     "prediction_error": s.get("prediction_error"),
                     "keeps_constraints": s.get("keeps_constraints")} for s in b["starts"]],
@@ -422,6 +454,8 @@ def summarize(study: BoundStudy, records: Mapping[str, Mapping], runs: Sequence[
         "study": study.path,
         "starts": list(study.starts),
         "max_iter": study.max_iter,
+        "lagged_hold": study.lagged_hold,
+        "lagged_starts": None if study.lagged_starts is None else list(study.lagged_starts),
         "cases_in_study": len(ids),
         "cases_selected": len(ids) if selected is None else min(selected, len(ids)),
         "cases_stored": len(rows),
@@ -479,7 +513,11 @@ def markdown(summary: Mapping, png: str | None) -> str:
         + ("(the whole study file)" if s["whole_study"] else "(**not the whole study file**: "
            f"{s['not_run']} cases not run)")
         + f"; {s['solved']} solved, {s['unsolved']} that IPOPT could not solve, {s['errors']} failed. "
-        f"Starts {', '.join(s['starts'])}; IPOPT at most {s['max_iter']} iterations per start.",
+        f"Starts {', '.join(s['starts'])}; IPOPT at most {s['max_iter']} iterations per start."
+        + ("" if s.get("lagged_hold", 1) == 1 and not s.get("lagged_starts") else
+           f" A case whose valve lags: starts {', '.join(s.get('lagged_starts') or s['starts'])} and its "
+           f"ideal-valve twin's bound sequence, each command held over {s.get('lagged_hold', 1)} periods "
+           "(what each stored case was solved with is in its row below)."),
         "",
         f"{s['g_rule']}. G = 1: the law reaches the bound; 0: passive; < 0: worse than passive. "
         "The bound is a local optimiser's best sequence (replayed through the engine), not a proof of optimality; "
@@ -572,18 +610,22 @@ def markdown(summary: Mapping, png: str | None) -> str:
                      f"| {spread} | "
                      + " | ".join(cells) + " |")
     lines += ["", "## Starts and timings per case", "",
-              "| case | periods | build [s] | starts: status, iterations, wall [s], replayed J | case wall [s] |",
-              "|---|---|---|---|---|"]
+              "| case | periods | hold | build [s] | starts: status, iterations, wall [s], replayed J "
+              "| case wall [s] |",
+              "|---|---|---|---|---|---|"]
     for r in s["cases"]:
         if r["status"] != "solved":
             st = "; ".join(f"{x['start']}: {x['status']}, {x['iterations']}, {x['wall_s']:.0f}, last iterate J "
                            + ("-" if x["last_iterate_j"] is None else f"{x['last_iterate_j']:.5g}")
                            for x in r.get("starts") or [])
-            lines.append(f"| {_case_label(r)} | | | {r['status']}{': ' + st if st else ''} | {r['wall_s'] or 0:.0f} |")
+            hold = max((x["hold_periods"] for x in r.get("starts") or []), default=1)
+            lines.append(f"| {_case_label(r)} | | {hold} | | {r['status']}{': ' + st if st else ''} "
+                         f"| {r['wall_s'] or 0:.0f} |")
             continue
         st = "; ".join(f"{x['start']}: {x['status']}, {x['iterations']}, {x['wall_s']:.0f}, "
                        + ("-" if x["replayed_j"] is None else f"{x['replayed_j']:.5g}") for x in r["starts"])
-        lines.append(f"| {_case_label(r)} | {r['periods']} | {r['problem_build_s']:.0f} | {st} | {r['wall_s']:.0f} |")
+        lines.append(f"| {_case_label(r)} | {r['periods']} | {r['hold_periods']} | {r['problem_build_s']:.0f} | {st} "
+                     f"| {r['wall_s']:.0f} |")
     return "\n".join(lines) + "\n"
 
 
