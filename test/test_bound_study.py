@@ -313,9 +313,9 @@ def test_a_case_ipopt_cannot_solve_is_a_record():
 @pytest.mark.slow  # two bound cases of 0.2 s on 2 Dask workers: several minutes
 def test_a_tiny_study_runs_end_to_end_and_resumes(tmp_path):
     """The bump case of test_bound.py (ideal valve, which IPOPT solves) and the same with a 20 ms
-    valve (solved or not: either way a record, counted)."""
+    valve, its commands held over 4 periods (solved or not: either way a record, counted)."""
     study = tmp_path / "tiny.yaml"
-    study.write_text(TINY + "max_iter: 100\nstarts: [passive]\n")
+    study.write_text(TINY + "max_iter: 100\nstarts: [passive]\nlagged_hold: 4\n")
     out = tmp_path / "out"
     done = run_cli("susp_ros.bound", "study", str(study), "--out", str(out), "--workers", "2", timeout=2400)
     assert done.returncode == 0, done.stderr
@@ -336,8 +336,10 @@ def test_a_tiny_study_runs_end_to_end_and_resumes(tmp_path):
     assert b["j_bound"] < b["j_passive"] * 0.99  # the bump leaves room
     # the lagged case ran after its twin, started also from the twin's stored sequence, which sim
     # --commands replays to the twin's J_bound
-    lag_starts = [e["start"] for e in (records[0.02]["bound"] or records[0.02])["starts"]]
-    assert lag_starts == ["passive", f"sequence {bs.TWIN_START}"], lag_starts
+    lag_entries = (records[0.02]["bound"] or records[0.02])["starts"]
+    assert [e["start"] for e in lag_entries] == ["passive", f"sequence {bs.TWIN_START}"], lag_entries
+    assert [e["hold_periods"] for e in lag_entries] == [4, 4]  # the study's lagged_hold
+    assert [e["hold_periods"] for e in records[0.0]["bound"]["starts"]] == [1]
     commands = out / "cases" / records[0.0]["commands"]
     replay = run_cli("susp_ros.sim", "--scenario", "same_time", "--set", "road.first_bump_time=0.02",
                      "--set", "road.duration=0.2", "--commands", str(commands), "--metrics-json",
