@@ -14,6 +14,9 @@ area_r``, CSV, or Parquet for a ``.parquet`` name). A start law's own sequence i
 when it keeps the constraints. ``--start-from FILE`` (repeatable) adds a sequence of commanded
 areas as one more start and candidate (for example a ``bound preview`` sequence, which can land
 below the bound's own starts); a file ``sim --commands`` would refuse is refused the same way.
+``--hold N`` solves the starts with each command held over N control periods (for a valve that
+lags, 4 converges where a command per period often does not); ``--refine`` then solves once more
+with a command per period from the best held sequence.
 
 A local optimiser: the best sequence found, not a proof of optimality. A case IPOPT cannot solve
 from any start, or whose solutions all break the constraints when replayed, is one ``error:``
