@@ -13,7 +13,6 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import signal
 
 __all__ = [
     "SERIES_KEYS",
@@ -199,6 +198,8 @@ def wk_filter(fs_hz: float) -> NDArray[np.float64]:
         raise ValueError(f"fs_hz must be a real number, got {fs_hz!r}") from None
     if not math.isfinite(fs_hz) or fs_hz < WK_MIN_FS_HZ:
         raise ValueError(f"fs_hz must be >= {WK_MIN_FS_HZ:g} Hz, got {fs_hz!r}")
+    from scipy import signal  # (imported here: about 0.9 s, which a refused command line need not pay)
+
     sections = []
     for b, a in _wk_analog_sections(fs_hz):
         bz, az = signal.bilinear(b, a, fs=fs_hz)
@@ -231,6 +232,8 @@ def wk_weighted_rms(acc: ArrayLike, fs_hz: float) -> float:
     float
         Weighted RMS acceleration a_w, m/s².
     """
+    from scipy import signal
+
     arr = _as_1d("acc", acc)
     fs_hz = float(fs_hz)
     if math.isfinite(fs_hz) and MIN_SIGNAL_FS_HZ <= fs_hz < WK_MIN_FS_HZ and arr.size > 1:
