@@ -181,9 +181,11 @@ class BoundProblem:
         self.j_ref = max(float(np.sqrt(np.mean(_wk(model, scale_run) ** 2))), 1e-6)
         xs = ca.MX.sym("xs", nc, n + 1)
         vb = ca.MX.sym("v", 2, nb)  # one decision per strut and block
-        rows_of = np.arange(n + 1)
-        spread = ca.DM(ca.Sparsity.triplet(nb, n + 1, list(rows_of // hold), list(rows_of)), 1.0)  # block -> rows
-        v = vb if hold == 1 else ca.mtimes(vb, spread)
+        if hold == 1:
+            v = vb
+        else:  # each block's decision spread onto its rows
+            rows_of = np.arange(n + 1)
+            v = ca.mtimes(vb, ca.DM(ca.Sparsity.triplet(nb, n + 1, list(rows_of // hold), list(rows_of)), 1.0))
         road = ca.MX.sym("road", 2, n + 1)
         scale = ca.DM(self.scale)
         x = ca.repmat(scale, 1, n + 1) * xs
@@ -468,13 +470,12 @@ def solve_case(params: Params, scenario: str, duration_s: float | None = None,
     road = np.vstack([passive_run["z_lr"], passive_run["z_rr"]])
     tried: list[dict] = []
     lines: list[str] = []
-    candidates = []  # (J replayed, label, run, metrics, areas)
-    start_of: dict[str, str] = {}  # a candidate's label -> its start
+    candidates = []  # (J replayed, label, run, metrics, areas, the start it came from)
 
-    def attempt(problem: BoundProblem, name: str, guess: RunResult) -> None:
+    def attempt(problem: BoundProblem, name: str, guess: RunResult, refines: str | None = None) -> None:
         sol = problem.solve(name, guess, road)
         entry = {"start": name, "status": sol.status, "iterations": sol.iterations, "wall_s": sol.wall_s,
-                 "hold_periods": problem.hold,
+                 "hold_periods": problem.hold, **({} if refines is None else {"refines": refines}),
                  "predicted_j": sol.predicted_j if sol.success else None,
                  "last_iterate_j": sol.predicted_j if np.isfinite(sol.predicted_j) else None,
                  "last_iterate_limits": ({"tire_rms_ratio": sol.predicted_limits.tire_rms_ratio,
@@ -487,8 +488,7 @@ def solve_case(params: Params, scenario: str, duration_s: float | None = None,
             entry["prediction_error"] = sol.predicted_j - _j(rep_metrics) if sol.success else None
             if entry["keeps_constraints"]:
                 label = f"optimised from {name}" if sol.success else f"last iterate from {name} ({sol.status})"
-                candidates.append((_j(rep_metrics), label, rep, rep_metrics, sol.areas))
-                start_of[label] = name
+                candidates.append((_j(rep_metrics), label, rep, rep_metrics, sol.areas, name))
         tried.append(entry)
         replay = ""
         if "replayed_j" in entry:
@@ -503,12 +503,11 @@ def solve_case(params: Params, scenario: str, duration_s: float | None = None,
     for name in chosen:
         attempt(problem, name, start_runs[name][0])
     if refine and hold > 1 and candidates:  # the best held sequence, refined with a command per period
-        best = min(candidates, key=lambda c: c[0])
+        _, _, best_run, _, _, best_start = min(candidates, key=lambda c: c[0])
         t0 = time.perf_counter()
         fine = BoundProblem(model, n_periods, x0, limits, passive_run, max_iter=max_iter)
         build_s += time.perf_counter() - t0
-        attempt(fine, f"{start_of[best[1]]}, refined", best[2])
-        tried[-1]["refines"] = start_of[best[1]]
+        attempt(fine, f"{best_start}, refined", best_run, refines=best_start)
     if not any(e["status"] in SOLVED for e in tried):
         statuses = ", ".join(f"{e['start']}: {e['status']}" for e in tried)
         raise BoundUnsolved(f"bound {scenario}: IPOPT found no solution from any start ({statuses})", tried)
@@ -519,8 +518,8 @@ def solve_case(params: Params, scenario: str, duration_s: float | None = None,
         if keeps[name]:
             r, m = start_runs[name]
             candidates.append((_j(m), f"the start law {name} itself" if name in laws else f"the {name} itself", r, m,
-                               np.column_stack([r["cmd_area_l"], r["cmd_area_r"]])))
-    j_bound, label, result, metrics, areas = min(candidates, key=lambda c: c[0])  # (first of a tie)
+                               np.column_stack([r["cmd_area_l"], r["cmd_area_r"]]), name))
+    j_bound, label, result, metrics, areas, _ = min(candidates, key=lambda c: c[0])  # (first of a tie)
     table = law_table({name: m for name, (_, m) in laws.items()}, j_passive, j_bound, limits)
     replayed = [e["replayed_j"] for e in tried if e.get("replayed_j") is not None and "refines" not in e]
     block = {

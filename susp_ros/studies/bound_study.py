@@ -83,6 +83,14 @@ class BoundStudy:
         return self.lagged_starts if self.lagged_starts is not None and self.lags(params, case) else self.starts
 
 
+def _count(path: Path, data: Mapping, key: str, default: int) -> int:
+    """``data[key]`` (``default`` when absent), an integer >= 1; InputError naming the file and key."""
+    value = data.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise InputError(f"{path}: {key}: must be an integer >= 1 (got {value!r})")
+    return value
+
+
 def load_bound_study(path: str | Path, params: Params) -> BoundStudy:
     """The study file ``path``; InputError (one line naming the file and the key) for what the
     sweep would refuse, a key of its own out of range, or a case the bound refuses (its control
@@ -115,12 +123,8 @@ def load_bound_study(path: str | Path, params: Params) -> BoundStudy:
         if (not isinstance(value, list) or not value
                 or any(not isinstance(s, str) or s not in allowed for s in value)):
             raise InputError(f"{path}: {key}: must be a non-empty list of {', '.join(allowed)}")
-    max_iter = data.get("max_iter", 1500)
-    if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
-        raise InputError(f"{path}: max_iter: must be an integer >= 1 (got {max_iter!r})")
-    lagged_hold = data.get("lagged_hold", 1)
-    if isinstance(lagged_hold, bool) or not isinstance(lagged_hold, int) or lagged_hold < 1:
-        raise InputError(f"{path}: lagged_hold: must be an integer >= 1 (got {lagged_hold!r})")
+    max_iter = _count(path, data, "max_iter", 1500)
+    lagged_hold = _count(path, data, "lagged_hold", 1)
     cases = []
     for spec in specs:
         case = {k: v for k, v in spec.items() if k != "controller"}
@@ -188,8 +192,8 @@ def run_case(params: Params, case: Mapping[str, Any], starts: Sequence[str], max
     no start, or no solution keeping the constraints; ``error``: anything else, with its reason),
     the bound block of :func:`~susp_ros.studies.bound.solve_case` and the wall time. ``twin_areas``:
     the ideal-valve twin's bound sequence ((periods + 1) x 2 commanded areas), one more start
-    (:data:`TWIN_START`). ``hold``: the periods the starts hold each command (then the best is
-    refined, :func:`~susp_ros.studies.bound.solve_case`). A solved record carries its bound's
+    (:data:`TWIN_START`). ``hold``: the periods the starts hold each command (not refined;
+    :func:`~susp_ros.studies.bound.solve_case`). A solved record carries its bound's
     sequence under ``sequence`` (t, areas), which :meth:`CaseStore.write` puts in the case's
     commands file."""
     import os
