@@ -29,8 +29,8 @@ table), ``DIR/preview.png`` (G against h, hollow where the replay breaks passive
 --commands``). One line per window on stderr.
 
 Resumable: a horizon that ``DIR/preview.json`` already holds from a run of the same settings
-(:data:`RESUME_KEYS`: case, every, tail, tire price, iteration limit, price steps, J_passive,
-the bound and its source) is not computed again, once its stored sequence replays through the
+(:data:`RESUME_KEYS`: case, every, tail, tire price, iteration limit, price steps, J_passive
+and J_bound; not the path the bound was read from) is not computed again, once its stored sequence replays through the
 engine to its J (the horizons stored and not asked stay in the files, the table in order of
 h); a ``preview.json`` of other settings is refused.
 
@@ -64,9 +64,10 @@ _KEPT_BY = {"share": "each window's share of the run's allowance",
             "search": "a price in every window's cost, searched on whole replays"}
 #: J_passive of --bound-from must be this case's within this (relative); and a stored horizon's J its replay's
 SAME_CASE_REL = 1e-9
-#: What must be equal for a horizon stored in --out to be reused (preview.json's head)
+#: What must be equal for a horizon stored in --out to be reused (preview.json's head); the bound is known by
+#: its J, not by the path it was read from (a checkout elsewhere resumes the same folder)
 RESUME_KEYS = ("scenario", "sets", "duration_s", "every", "tail_s", "tire_price", "max_iter", "price_steps",
-               "j_passive", "j_bound", "bound_source")
+               "j_passive", "j_bound")
 
 
 def build_parser() -> ArgumentParser:
