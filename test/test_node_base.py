@@ -154,7 +154,10 @@ def _summary(err: list[str], name: str) -> str:
 def test_a_node_that_finishes_exits_0_with_its_summary_line_last(tmp_path):
     code, out, err = _run(tmp_path, "finish")
     assert code == 0 and out == ["probe started"], err
-    assert "[probe]: probe made" in err[0]  # its start-up line, when the loop starts
+    # its start-up line, when the loop starts: the first it says, but for the one line about shared-memory
+    # ports a killed process left (node_main; there when an earlier test killed a node on this machine)
+    said = [line for line in err if "shared memory: holding" not in line]
+    assert "[probe]: probe made" in said[0], err
     assert err[-1].endswith("summary: " + _summary(err, "probe"))  # the last line it says
     what, ran, ending = _summary(err, "probe").split("; ")
     assert what == "probe ticked" and ending == "finished" and ran.endswith(" s") and float(ran[:-2]) >= 0.0
