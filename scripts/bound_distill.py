@@ -17,11 +17,10 @@ bound's sequences be distilled into a law?").
 
 from __future__ import annotations
 
-import glob
-import json
 import os
 import sys
 from argparse import ArgumentParser
+from pathlib import Path
 
 import numpy as np
 
@@ -29,12 +28,13 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
 from susp_ros.control.base import Command, Controller  # noqa: E402
-from susp_ros.control.replay import ReplayController, read_commands  # noqa: E402
+from susp_ros.control.replay import ReplayController  # noqa: E402
 from susp_ros.engine.experiment import run  # noqa: E402
-from susp_ros.model.layout import N_STATE, STATE_NAMES  # noqa: E402
+from susp_ros.model.layout import N_STATE, STATE_NAMES, Z_LW, Z_RW  # noqa: E402
 from susp_ros.model.params import load_params, with_overrides  # noqa: E402
 from susp_ros.model.plant import strut_kinematics, u_pair  # noqa: E402
 from susp_ros.studies.bound import Limits  # noqa: E402
+from susp_ros.studies.bound_study import CaseStore, gap_closure  # noqa: E402
 
 #: periods ahead of t_k whose road heights the features hold
 OFFSETS = (0, 5, 10, 20, 40, 80)
@@ -47,18 +47,15 @@ def features(states: np.ndarray, rates: np.ndarray, road_l: np.ndarray, road_r: 
     return np.column_stack([base, base * np.sign(rates[:, side])[:, None]])
 
 
-def case_data(record_path: str) -> dict | None:
+def case_data(store: CaseStore, rec: dict) -> dict | None:
     """The replayed bound of one stored case: its params, scenario, features and decisions (None: no sequence)."""
-    csv = record_path[: -len(".json")] + ".commands.csv"
-    if not os.path.exists(csv):
+    areas = store.sequence(load_params(), rec["inputs"], rec)
+    if areas is None:
         return None
-    rec = json.load(open(record_path))
     inputs = dict(rec["inputs"])
     scenario = inputs.pop("scenario")
     params = with_overrides(load_params(), inputs)
-    cmds = read_commands(csv)
-    result, _ = run(params, scenario, ReplayController(params, areas=np.column_stack([cmds["area_l"],
-                                                                                     cmds["area_r"]])))
+    result, _ = run(params, scenario, ReplayController(params, areas=areas))
     c = result.columns
     n = len(c["t"]) - 1
     states = np.column_stack([c[name][:n] for name in STATE_NAMES])
@@ -71,7 +68,7 @@ def case_data(record_path: str) -> dict | None:
     middle = np.sqrt(va.orifice_area_min * va.orifice_area_max)
     feats = np.vstack([features(states, rates, road_l, road_r, side) for side in (0, 1)])
     stiff = np.concatenate([c["area_l"][:n] < middle, c["area_r"][:n] < middle])
-    return {"name": os.path.basename(record_path)[: -len(".json")], "params": params, "scenario": scenario,
+    return {"name": rec["case"], "params": params, "scenario": scenario,
             "inputs": inputs, "j_bound": float(rec["bound"]["j_bound"]), "x": feats, "stiff": stiff}
 
 
@@ -89,14 +86,13 @@ class NeighbourLaw(Controller):
     def command(self, x: np.ndarray, road_ahead=None) -> Command:
         zl, zr = road_ahead
         _, _, sd_l, sd_r = strut_kinematics(x, self.c)
-        road_l = np.array([[zl[o] - x[STATE_NAMES.index("z_lw")] for o in OFFSETS]])
-        road_r = np.array([[zr[o] - x[STATE_NAMES.index("z_rw")] for o in OFFSETS]])
+        road_l = np.array([[zl[o] - x[Z_LW] for o in OFFSETS]])
+        road_r = np.array([[zr[o] - x[Z_RW] for o in OFFSETS]])
         areas = []
         for side in (0, 1):
-            f = features(x[None, :N_STATE], np.array([[sd_l, sd_r]]), road_l, road_r, side)[0]
-            f = (f - self.mean) / self.scale
-            near = np.argpartition(((self.train - f) ** 2).sum(1), self.neighbours)[: self.neighbours]
-            areas.append(self.area_min if self.stiff[near].mean() > 0.5 else self.area_max)
+            f = (features(x[None, :N_STATE], np.array([[sd_l, sd_r]]), road_l, road_r, side) - self.mean) / self.scale
+            stiff = vote(self.train, self.stiff, f, self.neighbours)[0]
+            areas.append(self.area_min if stiff else self.area_max)
         return Command((areas[0], areas[1]), u_pair(x, areas[0], areas[1], self.c))
 
 
@@ -115,7 +111,8 @@ def main() -> int:
     ap.add_argument("--neighbours", type=int, default=15, help="neighbours per vote (default 15)")
     ap.add_argument("--sample", type=int, default=8000, help="training periods drawn from the other cases")
     args = ap.parse_args()
-    cases = [d for d in map(case_data, sorted(glob.glob(os.path.join(ROOT, "report/bound/cases/*.json"))))
+    store = CaseStore(Path(ROOT) / "report" / "bound")
+    cases = [d for d in (case_data(store, rec) for rec in store.records().values())
              if d is not None and d["inputs"]["valve.time_constant"] == args.tau]
     if len(cases) < 2:
         sys.exit(f"error: report/bound/cases: {len(cases)} stored sequence(s) with valve.time_constant {args.tau:g}, "
@@ -135,12 +132,14 @@ def main() -> int:
         params, scenario = case["params"], case["scenario"]
         _, passive = run(params, scenario, "passive")
         _, law = run(params, scenario, NeighbourLaw(params, train, labels, mean, scale, args.neighbours))
-        j_p, j = passive["wk_rms_body_acceleration"], law["wk_rms_body_acceleration"]
-        g = (j_p - j) / (j_p - case["j_bound"])
-        gs.append(g)
+        g = gap_closure(passive["wk_rms_body_acceleration"], case["j_bound"], law["wk_rms_body_acceleration"])
+        if g is not None:
+            gs.append(g)
         keeps = "yes" if Limits.of(passive).kept_by(law) else "no"
-        print(f"| {case['name']} | {right:.3f} | {frequent:.3f} | {g:+.2f} | {keeps} |", flush=True)
-    print(f"\nG of the vote as a law: mean {np.mean(gs):+.2f}, worst {np.min(gs):+.2f} over {len(gs)} cases")
+        print(f"| {case['name']} | {right:.3f} | {frequent:.3f} | {'-' if g is None else f'{g:+.2f}'} | {keeps} |",
+              flush=True)
+    print(f"\nG of the vote as a law: mean {np.mean(gs):+.2f}, worst {np.min(gs):+.2f} over {len(gs)} cases "
+          f"where G is defined")
     return 0
 
 
