@@ -30,9 +30,9 @@ table), ``DIR/preview.png`` (G against h, hollow where the replay breaks passive
 
 Resumable: a horizon that ``DIR/preview.json`` already holds from a run of the same settings
 (:data:`RESUME_KEYS`: case, every, tail, tire price, iteration limit, price steps, J_passive
-and J_bound; not the path the bound was read from) is not computed again, once its stored sequence replays through the
-engine to its J (the horizons stored and not asked stay in the files, the table in order of
-h); a ``preview.json`` of other settings is refused.
+and J_bound; not the path the bound was read from) is not computed again, once its stored
+sequence replays through the engine to its J (the horizons stored and not asked stay in the
+files, the table in order of h); a ``preview.json`` of other settings is refused.
 
 Bad options, a bad ``--set``, an ``--out`` that is not a writable folder, a ``--bound-from`` of
 another case: one ``error:`` line and exit 2.
