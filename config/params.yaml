@@ -95,6 +95,14 @@
       kh_force_rebound: 105544.0     # F_reb [N] bound on the total dynamic strut force (down)
       kh_reference_mass: 12000.0     # m_ref [kg] the body mass the gains and bounds hold for
       kh_mass_exponent: 1.0          # p [-] the gains and bounds scale with (body_mass / m_ref)^p
+      # preview_mpc (susp_ros/control/preview_mpc.py): a linear MPC on the road ahead, a box QP on the
+      # damping forces per period; docs/model.md, "Preview MPC".
+      mpc_horizon: 0.1               # h [s] predicted and road ahead under both tires the law reads
+      mpc_blocks: 8                  # decision blocks over h: forces held 1, 1, 2, 4, ... periods
+      mpc_q_tire: 3.0                # weight of (dynamic tire force / static tire load)^2
+      mpc_q_travel: 30.0             # weight of (strut compression / stroke limit)^2
+      mpc_force_weight: 0.004        # weight of (damping force / static tire load)^2 per period
+      mpc_rate_cap: 0.3              # [m/s] predicted strut rates for the later blocks' force intervals clipped to this
       # preview_hybrid (susp_ros/control/preview_hybrid.py): the knee hybrid kernel on its road design
       # (phr_* below, named as kh_*) blended toward bounded_hybrid's values (bh_*) when the road ahead
       # shows an obstacle; docs/model.md, "Preview hybrid".

@@ -340,7 +340,7 @@ def test_a_law_the_graph_cannot_run_as_itself_is_refused_not_run_in_another_form
     assert "preview_lqr" in readers and "fl_lqr" not in readers
     rule = next(p for p in NODE_PARAMS if p.name == "controller_type").rule
     params = load_params()
-    horizon_key = {"preview_lqr": "preview_horizon", "preview_hybrid": "ph_horizon"}  # docs/model.md
+    horizon_key = {"preview_lqr": "preview_horizon", "preview_hybrid": "ph_horizon", "preview_mpc": "mpc_horizon"}
     assert set(readers) == set(horizon_key)
     for name in readers:
         rule.check("controller_type", name)

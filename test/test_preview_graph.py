@@ -293,3 +293,30 @@ def test_lockstep_bag_of_preview_hybrid_equals_offline_through_the_bump(tmp_path
     assert len(cols["t"]) == len(result["t"]) == int(round(duration * 1000)) + 1
     for name in CSV_COLUMNS:
         np.testing.assert_allclose(cols[name], result[name], rtol=0, atol=1e-9, err_msg=name)
+
+
+@pytest.mark.slow
+def test_lockstep_bag_of_preview_mpc_equals_offline_on_a_rough_road(tmp_path):
+    """``run --controller preview_mpc``, lock-step, on a class D road: the law's memory (the Wk filter's
+    state, the last plan and its active set, the valve model) is carried command to command in the node
+    as offline, so every column of the bag equals the offline run to 1e-9 (relative 1e-12 on the columns
+    in Pa and N: the bag's t is the clock's nanoseconds in seconds, k T to round-off, and the ISO road's
+    heights at it differ from the offline ones in the last bits), the QP's bounds active on the way."""
+    text = default_config_path().read_text()
+    assert "      time_constant: 0.0 " in text
+    cfg = tmp_path / "params.yaml"
+    cfg.write_text(text.replace("      time_constant: 0.0 ", "      time_constant: 0.02 "))
+    p = load_params(cfg)
+    assert p.valve.time_constant == 0.02
+    duration = 0.4
+    bag = tmp_path / "preview_mpc_lockstep"
+    proc = run_cli("susp_ros.run", "--scenario", "iso8608:D:1", "--controller", "preview_mpc", "--bag", str(bag),
+                   "--duration", str(duration), "--config", str(cfg), "--domain-id", str(next_domain()), timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    cols = bag_columns(bag)
+    result, _ = run(p, "iso8608:D:1", "preview_mpc", duration_s=duration)
+    assert len(cols["t"]) == len(result["t"]) == int(round(duration * 1000)) + 1
+    box = (p.valve.orifice_area_min, p.valve.orifice_area_max)
+    assert np.any(np.isin(result["cmd_area_l"], box))  # the plan reached the box: the QP's bounds were active
+    for name in CSV_COLUMNS:
+        np.testing.assert_allclose(cols[name], result[name], rtol=1e-12, atol=1e-9, err_msg=name)

@@ -15,6 +15,7 @@ from susp_ros.control.fl_lqr import FlLqrController
 from susp_ros.control.knee_hybrid import KneeHybridController
 from susp_ros.control.preview import PreviewLqrController
 from susp_ros.control.preview_hybrid import PreviewHybridController
+from susp_ros.control.preview_mpc import PreviewMpcController
 from susp_ros.errors import InputError
 from susp_ros.model.params import Params
 from susp_ros.model.plant import Plant
@@ -31,6 +32,7 @@ CONTROLLERS: dict[str, type[Controller]] = {
     "knee_hybrid": KneeHybridController,
     "preview_lqr": PreviewLqrController,
     "preview_hybrid": PreviewHybridController,
+    "preview_mpc": PreviewMpcController,
 }
 
 

@@ -316,6 +316,27 @@ class ControlParams(_Group):
         Rule.list_of(5, _NONNEG), "preview_lqr output weights (z_b, theta, mean deflection, wheel acc l, r)", ""
     )
     preview_r: tuple = _f(Rule.list_of(2, _POS), "preview_lqr input weights (nu1, nu2)", "")
+    mpc_horizon: float = _f(
+        Rule.between(0.001, 1.0),
+        "preview_mpc: how far ahead the law predicts and reads the road under both tires",
+        "s",
+    )
+    mpc_blocks: int = _f(
+        Rule.integer(1, 16),
+        "preview_mpc: decision blocks over the horizon, holding the forces 1, 1, 2, 4, ... periods (the last "
+        "takes the rest)",
+        "",
+    )
+    mpc_q_tire: float = _f(_NONNEG, "preview_mpc weight of the dynamic tire forces over the static tire load", "")
+    mpc_q_travel: float = _f(_NONNEG, "preview_mpc weight of the strut compressions over the stroke limit", "")
+    mpc_force_weight: float = _f(
+        _POS, "preview_mpc weight of the damping forces over the static tire load, per period", ""
+    )
+    mpc_rate_cap: float = _f(
+        Rule.between(0.01, 10.0),
+        "preview_mpc: the predicted strut rates that set the later blocks' force intervals are clipped to +- this",
+        "m/s",
+    )
     ph_horizon: float = _f(
         Rule.between(0.0, 2.0),
         "preview_hybrid: how far ahead the law reads the road under both tires (0 = its no-preview form)",
