@@ -281,6 +281,26 @@ def test_a_folder_of_another_study_is_refused(tmp_path):
         bs.CaseStore(tmp_path / "out").open(bs.load_bound_study(a, params), "other cfg", "cfg")
 
 
+def test_the_model_digest_ignores_the_laws_keys_and_is_recorded_only_for_the_study_config(tmp_path):
+    """model_digest: the same for configs that differ in a control.* key only, another for a model
+    change; note_model records it only for the config the folder's study was solved under (its text's
+    digest is the manifest's), and same_model compares against it (False while none is recorded)."""
+    text = (ROOT / "config" / "params.yaml").read_text()
+    assert "preview_horizon: 0.25 " in text and "tire_stiffness: 3.0e6 " in text and "orifice_area_min" in text
+    laws_only = text.replace("preview_horizon: 0.25 ", "preview_horizon: 0.0 ")
+    model = text.replace("tire_stiffness: 3.0e6 ", "tire_stiffness: 3.1e6 ")
+    assert bs.model_digest(text) == bs.model_digest(laws_only) != bs.model_digest(model)
+    assert bs.model_digest("- a list") is None and bs.model_digest("a: [") is None
+    study_file = tmp_path / "s.yaml"
+    study_file.write_text(TINY)
+    store = bs.CaseStore(tmp_path / "out")
+    store.open(bs.load_bound_study(study_file, load_params()), text, "cfg")
+    assert not store.same_model(laws_only)  # not recorded yet
+    assert not store.note_model(laws_only)  # not the config the folder was made under
+    assert store.note_model(text) and not store.note_model(text)  # once
+    assert store.same_model(laws_only) and store.same_model(text) and not store.same_model(model)
+
+
 def test_the_committed_bound_report_is_its_cases_and_no_law_beats_the_bound():
     """report/bound/: summary.json is what its cases/*.json say, and on every solved case no law that
     keeps the constraints has a J below the bound's (that would make the bound wrong)."""

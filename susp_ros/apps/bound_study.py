@@ -84,6 +84,8 @@ def main(argv: list[str] | None = None) -> int:
         manifest = store.open(study, config_text, config_name,
                               same_config=not (args.rescore_laws or args.report_only))
         same_config = manifest.get("config_sha256") == bs.CaseStore.identity(study, config_text)["config_sha256"]
+        if same_config:
+            store.note_model(config_text)
         selected = study.cases[: args.cases] if args.cases else study.cases
         stored = store.records()
         todo = [c for c in selected if bs.case_id(c) not in stored
@@ -97,7 +99,8 @@ def main(argv: list[str] | None = None) -> int:
         if todo:
             _run(args, params, study, store, todo)
         if args.rescore_laws:
-            n = bs.rescore_laws(params, study, store, selected, same_config=same_config)
+            n = bs.rescore_laws(params, study, store, selected,
+                                same_model=same_config or store.same_model(config_text))
             sys.stderr.write(f"[bound study] --rescore-laws: every law run again on {n} solved cases "
                              "(their bounds as they were solved)\n")
             if not same_config and len(selected) == len(study.cases):

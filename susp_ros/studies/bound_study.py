@@ -40,7 +40,7 @@ from susp_ros.control.replay import ReplayController, check_commands, commands_c
 from susp_ros.engine.study import INPUT_COLUMNS, study_specs
 from susp_ros.errors import InputError, UserError
 from susp_ros.files import json_safe, write_atomic
-from susp_ros.model.params import Params, YamlValueLoader, with_overrides
+from susp_ros.model.params import Params, YamlValueLoader, model_section, with_overrides
 from susp_ros.studies.bound import DEFAULT_STARTS, BoundUnsolved, Limits, law_table, solve_case
 
 __all__ = ["GAP_MIN_REL", "BoundStudy", "CaseStore", "case_id", "load_bound_study", "markdown", "plot_g_vs_speed",
@@ -224,15 +224,16 @@ def run_case(params: Params, case: Mapping[str, Any], starts: Sequence[str], max
 
 
 def rescore_laws(params: Params, study: BoundStudy, store: CaseStore,
-                 selected: Sequence[Mapping[str, Any]] | None = None, same_config: bool = True) -> int:
+                 selected: Sequence[Mapping[str, Any]] | None = None, same_model: bool = True) -> int:
     """Every law of :data:`~susp_ros.control.CONTROLLERS` run again, with this code and ``params``,
     on each stored solved case (of ``selected``, default all): the record's ``laws`` block (J, G,
     whether it keeps the limits, its ratios) replaced and ``laws_scored_utc`` set; the bound itself
     (J_bound, its sequence, the limits, the starts) is left as it was solved. Seconds per case (no
     optimisation). The number of records rescored. Each case is checked first: passive's run must
     still give the stored J_passive and limits, and the bound's stored sequence (when the record has
-    one) its J_bound and ratios, within 1e-9; under another config than the study's
-    (``same_config`` False: a law's weights changed) a case without a stored sequence is refused.
+    one) its J_bound and ratios, within 1e-9; under a config whose model differs from the study's, or
+    is not known to be the same (``same_model`` False), a case without a stored sequence is refused
+    (a change that passive does not see, the area box for one, would go unnoticed).
 
     Raises
     ------
@@ -253,9 +254,10 @@ def rescore_laws(params: Params, study: BoundStudy, store: CaseStore,
         b = rec["bound"]
         limits = Limits(**b["limits"])
         areas = store.sequence(params, case, rec)
-        if areas is None and not same_config:
-            raise UserError(f"--rescore-laws: case {rec['case']}: solved under another config and no stored "
-                            "sequence to check its bound against this one (run the study again)")
+        if areas is None and not same_model:
+            raise UserError(f"--rescore-laws: case {rec['case']}: solved under a config with another model (or "
+                            "one not recorded) and no stored sequence to check its bound against this one (run "
+                            "the study again)")
         metrics = {name: run(p, scenario, name)[1] for name in CONTROLLERS}
         checks = [("passive", metrics["passive"], b["j_passive"], limits)]
         if areas is not None:  # the bound's own sequence must still give the bound
@@ -279,6 +281,21 @@ def rescore_laws(params: Params, study: BoundStudy, store: CaseStore,
     for rec in updated:  # written once every case passed its checks: a refusal rewrites nothing
         store.write(rec)
     return len(updated)
+
+
+def model_digest(config_text: str) -> str | None:
+    """sha256 of a params file's values but its ``control`` group: every value a case's bound depends
+    on (the plant, the valve, the road, the run; the laws' keys are all in ``control``, and the bound's
+    problem reads none of them). None for a text that is not a params mapping."""
+    try:
+        data = yaml.load(config_text, Loader=YamlValueLoader)
+    except yaml.YAMLError:
+        return None
+    section = model_section(data) or data
+    if not isinstance(section, Mapping):
+        return None
+    model = {k: v for k, v in section.items() if k != "control"}
+    return hashlib.sha256(json.dumps(model, sort_keys=True, default=str).encode()).hexdigest()
 
 
 class CaseStore:
@@ -323,15 +340,36 @@ class CaseStore:
         write_atomic(self.manifest, json.dumps(doc, indent=1) + "\n")
         return doc
 
+    def note_model(self, config_text: str) -> bool:
+        """Record in the manifest the :func:`model_digest` of the config its study was solved under
+        (``config_text``, whose digest must be the manifest's), if it has none: what lets
+        ``--rescore-laws`` under a config that changes only laws' keys score a case whose record has
+        no sequence to replay. True when written."""
+        doc = json.loads(self.manifest.read_text())
+        digest = model_digest(config_text)
+        if (digest is None or "model_sha256" in doc
+                or doc.get("config_sha256") != hashlib.sha256(config_text.encode()).hexdigest()):
+            return False
+        doc["model_sha256"] = digest
+        write_atomic(self.manifest, json.dumps(doc, indent=1) + "\n")
+        return True
+
+    def same_model(self, config_text: str) -> bool:
+        """Whether ``config_text`` has the model (:func:`model_digest`) the folder's study was solved
+        under; False when the manifest does not record it."""
+        doc = json.loads(self.manifest.read_text()) if self.manifest.exists() else {}
+        return doc.get("model_sha256") is not None and doc["model_sha256"] == model_digest(config_text)
+
     def adopt_config(self, study: BoundStudy, config_text: str, config_name: str) -> None:
         """Make the folder's study that of this config (after :func:`rescore_laws` checked every
-        solved case under it): the manifest's config digest and name replaced, the change listed."""
+        solved case under it): the manifest's config digest, model digest and name replaced, the
+        change listed."""
         doc = json.loads(self.manifest.read_text())
         new = self.identity(study, config_text)["config_sha256"]
         doc.setdefault("config_changes", []).append({
             "utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "from_sha256": doc.get("config_sha256"),
             "to_sha256": new, "config": config_name, "why": "--rescore-laws checked every solved case under it"})
-        doc["config_sha256"], doc["config"] = new, config_name
+        doc["config_sha256"], doc["config"], doc["model_sha256"] = new, config_name, model_digest(config_text)
         write_atomic(self.manifest, json.dumps(doc, indent=1) + "\n")
 
     def add_run(self, entry: dict) -> None:
