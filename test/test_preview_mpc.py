@@ -21,6 +21,7 @@ from susp_ros.control.preview_mpc import (
     AT_LOW,
     FIXED,
     FREE,
+    TUNING_SPACE,
     PreviewMpcController,
     block_lengths,
     box_qp,
@@ -294,6 +295,11 @@ def test_keys_rules(params):
             with_overrides(params, {key: bad})
     law = PreviewMpcController(with_overrides(params, {"control.mpc_horizon": 0.05, "control.mpc_blocks": 3}))
     assert law.road_ahead_periods == 50 and law.design.lengths == (1, 1, 48)
+    for key, lo, hi in TUNING_SPACE:  # tune's search box lies inside the config rules, the shipped value in it
+        with_overrides(params, {key: lo})
+        with_overrides(params, {key: hi})
+        group, name = key.split(".")
+        assert lo <= getattr(getattr(params, group), name) <= hi, key
 
 
 def test_a_non_finite_state_gets_the_passive_command(params):

@@ -62,6 +62,14 @@ OUTPUT_NAMES = ("wk_acc", "tire_l", "tire_r", "travel_l", "travel_r")
 MEMORY_NAMES = ("has_last", "valve_l", "valve_r", "fd_l", "fd_r")
 _M = slots(MEMORY_NAMES)
 HAS_LAST, VALVE_L, VALVE_R, FD_L, FD_R = (_M[n] for n in MEMORY_NAMES)
+#: Search space of ``python -m susp_ros.tune --controller preview_mpc``: the cost's weights and the rate
+#: cap (config key, low, high), linear; the horizon and the blocks are the design's size, not searched.
+TUNING_SPACE: tuple[tuple[str, float, float], ...] = (
+    ("control.mpc_q_tire", 0.0, 20.0),
+    ("control.mpc_q_travel", 0.0, 200.0),
+    ("control.mpc_force_weight", 1.0e-4, 0.05),
+    ("control.mpc_rate_cap", 0.05, 1.0),
+)
 #: Bound states of :func:`box_qp`'s variables.
 FREE, AT_LOW, AT_HIGH, FIXED = 0, 1, 2, 3
 
@@ -435,6 +443,7 @@ class PreviewMpcController(Controller):
     """
 
     name = "preview_mpc"
+    tuning_space = TUNING_SPACE
 
     #: Active-set iterations allowed per period (each adds or frees one bound; 2 per variable is ample).
     MAX_ITER_PER_VARIABLE = 4
