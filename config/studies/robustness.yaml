@@ -6,7 +6,7 @@
 # and its set values; the study is the grids one after the other: 4455 + 66 = 4521 runs.
 # On the roads the tire can leave the road (unilateral: no tension, the wheel flies until it
 # lands; lift-offs and lift-off time come out per run); the bumps keep the paper's linear tire.
-controllers: [passive, skyhook, groundhook, hybrid, shadd, clipped_lqr, bounded_hybrid, fl_lqr, knee_hybrid, preview_lqr, preview_hybrid, preview_mpc]
+controllers: [passive, skyhook, groundhook, hybrid, shadd, clipped_lqr, bounded_hybrid, fl_lqr, knee_hybrid, preview_lqr, preview_hybrid]
 grids:
   roads:                       # 9 roads x 5 speeds x 3 masses x 3 valves = 405 cases per controller
     roads:
