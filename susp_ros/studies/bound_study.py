@@ -283,6 +283,11 @@ def rescore_laws(params: Params, study: BoundStudy, store: CaseStore,
     return len(updated)
 
 
+def config_digest(config_text: str) -> str:
+    """sha256 of a params file's text: the config a study folder was solved under."""
+    return hashlib.sha256(config_text.encode()).hexdigest()
+
+
 def model_digest(config_text: str) -> str | None:
     """sha256 of a params file's values but its ``control`` group: every value a case's bound depends
     on (the plant, the valve, the road, the run; the laws' keys are all in ``control``, and the bound's
@@ -311,7 +316,7 @@ class CaseStore:
     def identity(study: BoundStudy, config_text: str) -> dict:
         """What must be equal for stored records to belong to ``study``."""
         return {"cases": [case_id(c) for c in study.cases], "starts": list(study.starts), "max_iter": study.max_iter,
-                "config_sha256": hashlib.sha256(config_text.encode()).hexdigest()}
+                "config_sha256": config_digest(config_text)}
 
     def open(self, study: BoundStudy, config_text: str, config_name: str, same_config: bool = True) -> dict:
         """Create the folder, or check that it holds this study; the manifest's content.
@@ -348,7 +353,7 @@ class CaseStore:
         doc = json.loads(self.manifest.read_text())
         digest = model_digest(config_text)
         if (digest is None or "model_sha256" in doc
-                or doc.get("config_sha256") != hashlib.sha256(config_text.encode()).hexdigest()):
+                or doc.get("config_sha256") != config_digest(config_text)):
             return False
         doc["model_sha256"] = digest
         write_atomic(self.manifest, json.dumps(doc, indent=1) + "\n")
