@@ -242,6 +242,85 @@ def test_runtime_param_set_of_horizon_and_weights_is_used_from_the_next_period(t
     assert os.path.isdir(bag)
 
 
+def _replayed_switches(laws, states, commands, road, period_ns, back: int = 64, confirm: int = 100):
+    """The periods at which the recorded commands move from ``laws[i]`` to ``laws[i + 1]``, the rebuilt law
+    taking over the running one's memory as the controller node does: every command is one of the laws
+    fed the recorded states and road from period 0, exactly. Where the new law's first commands are the
+    old one's too (both at a bound) the switch is found by going back: up to ``back`` periods before the
+    first command the running law does not give, the new law taking the memory of that period and
+    answering every command from there on as recorded, for ``confirm`` periods past that command (a
+    wrong start gives the recorded areas while both laws sit at a bound, and parts from them soon)."""
+    def answer(law, j):
+        ns = commands[j][0]
+        k = ns // period_ns
+        return law.command(states[ns], road_ahead=_road_ahead(road, k, law.road_ahead_periods)).areas_m2
+
+    law, i, switches, memories, j = make_controller(*laws[0]), 0, [], {}, 0
+    while j < len(commands):
+        memories[j] = {name: getattr(law, name).copy() for name in law.carried}
+        memories.pop(j - back, None)
+        if answer(law, j) == commands[j][1]:
+            j += 1
+            continue
+        assert i + 1 < len(laws), f"period {commands[j][0] // period_ns}: not the last law's command"
+        found = None
+        for start in sorted(memories, reverse=True):
+            for name, value in memories[start].items():
+                getattr(law, name)[...] = value
+            new = make_controller(*laws[i + 1])
+            new.carry_memory(law)
+            ahead = range(start, min(j + confirm, len(commands)))
+            if all(answer(new, m) == commands[m][1] for m in ahead):  # (then go on from the end of ahead)
+                found, j = new, ahead[-1]
+                break
+        assert found is not None, \
+            f"period {commands[j][0] // period_ns}: neither the running law nor the next one gives the command"
+        new = found
+        law, i, j = new, i + 1, j + 1
+        switches.append(start)
+        memories = {}
+    assert i == len(laws) - 1, f"the commands end with law {i} of {len(laws) - 1}"
+    return [commands[m][0] // period_ns for m in switches]
+
+
+@pytest.mark.slow
+def test_runtime_param_set_of_the_mpc_horizon_and_weights_is_used_from_the_next_period(tmp_path):
+    """Lock-step, recorded, preview_mpc: ``ros2 param set /controller control.mpc_q_tire 12``, then
+    ``control.mpc_horizon 0.06``: the commands are the law as started, then with the new weight, then
+    with the shorter horizon too, each switch at one period and the rebuilt law going on from the
+    running one's memory (recomputed offline from the recorded states and road); a horizon longer than
+    the road sends is refused naming the road's ahead_periods."""
+    bag = tmp_path / "mpc_param_set"
+    base = load_params()
+    nodes = {s.name: s.parameters for s in graph_spec("iso8608:D:1", "preview_mpc", "lockstep", 600.0, bag,
+                                                      params=base)}
+    sends = nodes["road"]["ahead_periods"]
+    period = base.control_period_s
+    starts = []  # each switch is at or after the period the clock showed when its parameter was set
+    with Graph(nodes, next_domain()) as g:
+        g.wait_sim_time(0.3)
+        far = g.probe("set-param", "/controller", "control.mpc_horizon", json.dumps((sends + 10) / 1000.0))
+        assert not far["successful"] and f"sends {sends} periods ahead" in far["reason"], far
+        assert "ahead_periods" in far["reason"], far
+        for key, value, rule in (("mpc_q_tire", 12.0, lambda e: True),
+                                 ("mpc_horizon", 0.06, lambda e: e["road_ahead_periods"] == "60")):
+            before = g.sim_time()
+            ok = g.probe("set-param", "/controller", f"control.{key}", json.dumps(value))
+            assert ok["successful"], ok
+            g.wait_event(lambda e, key=key, value=value, rule=rule: e["name"] == "susp_ros: controller configuration"
+                         and float(e.get(key, "nan")) == value and rule(e))
+            starts.append(int(before / period) - 5)  # (the probe's clock lags the plant's: never ahead)
+            g.wait_sim_time(g.sim_time() + 0.3)
+        _stop(g)
+    states, commands, road, period_ns = _recorded(bag)
+    tire = with_overrides(base, {"control.mpc_q_tire": 12.0})
+    laws = [("preview_mpc", base), ("preview_mpc", tire),
+            ("preview_mpc", with_overrides(tire, {"control.mpc_horizon": 0.06}))]
+    first, second = _replayed_switches(laws, states, commands, road, period_ns)
+    assert starts[0] <= first and starts[1] <= second and second > first + 100, (first, second, starts)
+    assert second < len(commands) - 100, (second, len(commands))
+
+
 @pytest.mark.slow
 def test_a_road_lowered_below_the_horizon_mid_run_is_a_lost_road_ahead_until_raised():
     """Lock-step: ``ros2 param set /road ahead_periods 5`` mid-run makes the road ahead lost (WARN, the

@@ -287,6 +287,41 @@ def test_reset_starts_a_run_again(params):
     assert [law.command(x, road_ahead=road).areas_m2 for x in xs] == first
 
 
+@pytest.mark.parametrize("name", ["preview_mpc", "preview_hybrid"])
+def test_a_law_rebuilt_for_new_values_goes_on_from_the_running_ones_memory(params, name):
+    """The controller node rebuilds a law for a runtime parameter change and hands it the running law's
+    memory (``carry_memory``): rebuilt for the same values it answers exactly as the running law would
+    have, where a law built afresh does not (the valve model and the filters would start again); for
+    other values (a longer horizon) it goes on from that memory, not from a restart."""
+    p = with_overrides(params, {"valve.time_constant": 0.02})
+    X, zl, zr, _ = _recorded(p, "iso8608:D:1", 160)
+    running, twin = make_controller(name, p), make_controller(name, p)
+
+    def ahead(law, k):
+        n = getattr(law, "road_ahead_periods", 0) + 1
+        return zl[k:k + n], zr[k:k + n]
+
+    for k in range(100):
+        running.command(X[k], road_ahead=ahead(running, k))
+        twin.command(X[k], road_ahead=ahead(twin, k))
+    rebuilt, fresh = make_controller(name, p), make_controller(name, p)
+    rebuilt.carry_memory(running)
+    same = differ = 0
+    for k in range(100, 160):
+        a = twin.command(X[k], road_ahead=ahead(twin, k)).areas_m2
+        assert rebuilt.command(X[k], road_ahead=ahead(rebuilt, k)).areas_m2 == a
+        same += fresh.command(X[k], road_ahead=ahead(fresh, k)).areas_m2 == a
+        differ += 1
+    assert same < differ  # a fresh law answers otherwise: the memory matters on this run
+    longer = with_overrides(p, {"control.mpc_horizon": 0.12, "control.ph_horizon": 0.12})
+    carried, restarted = make_controller(name, longer), make_controller(name, longer)
+    carried.carry_memory(running)
+    assert [carried.command(X[k], road_ahead=ahead(carried, k)).areas_m2 for k in range(100, 160)] != \
+        [restarted.command(X[k], road_ahead=ahead(restarted, k)).areas_m2 for k in range(100, 160)]
+    other = make_controller("knee_hybrid", p)
+    other.carry_memory(running)  # another law's memory is not taken (and nothing fails)
+
+
 def test_keys_rules(params):
     for key, bad in (("control.mpc_horizon", 0.0), ("control.mpc_horizon", 1.5), ("control.mpc_blocks", 0),
                      ("control.mpc_blocks", 2.5), ("control.mpc_q_tire", -1.0), ("control.mpc_q_travel", -1.0),

@@ -3,10 +3,10 @@
 #   python -m susp_ros.sweep --study config/studies/robustness.yaml --out robustness.parquet
 # (add --scheduler tcp://HOST:PORT for an existing Dask cluster). Each grid is the product of
 # its scenarios (roads: ISO 8608 classes x seeds, as iso8608:<class>:<seed>), the controllers
-# and its set values; the study is the grids one after the other: 4455 + 66 = 4521 runs.
+# and its set values; the study is the grids one after the other: 4860 + 72 = 4932 runs.
 # On the roads the tire can leave the road (unilateral: no tension, the wheel flies until it
 # lands; lift-offs and lift-off time come out per run); the bumps keep the paper's linear tire.
-controllers: [passive, skyhook, groundhook, hybrid, shadd, clipped_lqr, bounded_hybrid, fl_lqr, knee_hybrid, preview_lqr, preview_hybrid]
+controllers: [passive, skyhook, groundhook, hybrid, shadd, clipped_lqr, bounded_hybrid, fl_lqr, knee_hybrid, preview_lqr, preview_hybrid, preview_mpc]
 grids:
   roads:                       # 9 roads x 5 speeds x 3 masses x 3 valves = 405 cases per controller
     roads:

@@ -90,6 +90,9 @@ class Controller:
 
     name = "base"
     _kernel_kind: int | None = None
+    #: The attributes (numpy arrays) that hold the law's memory from one command to the next; a law
+    #: rebuilt for new parameter values takes them over from the running one (:meth:`carry_memory`).
+    carried: tuple[str, ...] = ()
 
     def __init__(self, params: Params, plant: Plant | None = None) -> None:
         self.params = params
@@ -143,6 +146,19 @@ class Controller:
 
     def _areas(self, x: np.ndarray) -> tuple[float, float]:
         raise NotImplementedError
+
+    def carry_memory(self, running: Controller) -> None:
+        """Take over the memory of ``running``, the same law built for other values, so that a runtime
+        parameter change goes on from where the law is (its valve model, its filters) instead of
+        starting a run: each of :attr:`carried` with the same shape in both is copied; one of another
+        shape (a plan over another number of blocks) stays as built. Another law's memory is not taken.
+        """
+        if type(running) is not type(self):
+            return
+        for name in self.carried:
+            mine, theirs = getattr(self, name), getattr(running, name)
+            if mine.shape == theirs.shape:
+                mine[...] = theirs
 
     def u_of(self, x: np.ndarray, areas: tuple[float, float]) -> tuple[float, float]:
         """u = k(A, s_dot) sign(s_dot) per strut (0 when s_dot = 0)."""

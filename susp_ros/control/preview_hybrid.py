@@ -207,6 +207,7 @@ class PreviewHybridController(Controller):
     """
 
     name = "preview_hybrid"
+    carried = ("memory",)
     tuning_space = TUNING_SPACE
 
     def __init__(self, params: Params, plant: Plant | None = None) -> None:

@@ -444,6 +444,7 @@ class PreviewMpcController(Controller):
 
     name = "preview_mpc"
     tuning_space = TUNING_SPACE
+    carried = ("memory", "wk", "solution", "active")
 
     #: Active-set iterations allowed per period (each adds or frees one bound; 2 per variable is ample).
     MAX_ITER_PER_VARIABLE = 4

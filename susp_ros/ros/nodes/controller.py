@@ -212,6 +212,7 @@ class ControllerNode(SuspNode):
         self._next = None
         if built != new:  # (not the values checked: build it for these)
             controller = make_controller(self.kind, new)
+        controller.carry_memory(self.controller)  # (a law with memory goes on from where it is)
         controller.nonfinite_states = self.controller.nonfinite_states
         self.controller = controller  # the next state gets the new law
         self.periods_ahead = road_ahead_periods(controller)
