@@ -103,6 +103,7 @@
       mpc_q_travel: 30.0             # weight of (strut compression / stroke limit)^2
       mpc_force_weight: 0.004        # weight of (damping force / static tire load)^2 per period
       mpc_rate_cap: 0.3              # [m/s] predicted strut rates for the later blocks' force intervals clipped to this
+      mpc_obstacle_law: bounded_hybrid  # blend toward it when the road ahead shows an obstacle (preview_hybrid's schedule) | none
       # preview_hybrid (susp_ros/control/preview_hybrid.py): the knee hybrid kernel on its road design
       # (phr_* below, named as kh_*) blended toward bounded_hybrid's values (bh_*) when the road ahead
       # shows an obstacle; docs/model.md, "Preview hybrid".

@@ -143,6 +143,13 @@ class _Transcription:
         self.split = (8, 8 + n_zi, 8 + n_zi + nu)
         self.zi, self.U, self.last = self.zi0.copy(), np.zeros(nu), None
         self.valve = [params.valve.nominal_orifice_area] * 2
+        # the obstacle blend, as docs/model.md's "Preview hybrid" states it
+        self.blend_on = ctl.mpc_obstacle_law == "bounded_hybrid"
+        self.m = min(max(round(ctl.ph_obstacle_length / (params.road.speed * T)), 1), self.n)
+        self.attack = math.inf if ctl.ph_attack_time == 0 else T / ctl.ph_attack_time
+        self.release = math.inf if ctl.ph_release_time == 0 else T / ctl.ph_release_time
+        self.hold_periods = round(ctl.ph_hold_time / T)
+        self.sigma, self.hold = 0.0, 0
 
     def _simulate(self, x, zi, U, w):
         """Outputs (weighted, period by period) and strut rates over the horizon; U in N."""
@@ -192,7 +199,22 @@ class _Transcription:
         U[free] = lsq_linear(M[:, free], rhs - M[:, ~free] @ lo[~free], bounds=(lo[free], hi[free]),
                              method="bvls", tol=1e-15).x
         self.U = U
-        areas = list(kernels.areas_for_forces(x, U[0] * self.f0, U[1] * self.f0, c, kp))
+        forces = U[:2] * self.f0
+        if self.blend_on:
+            ctl = p.control
+            indicator = max(abs(z[j] - z[j - self.m]) for z in (zl, zr) for j in range(self.m, len(zl)))
+            target = min(max((indicator - ctl.ph_onset_height) / (ctl.ph_full_height - ctl.ph_onset_height), 0), 1)
+            if target >= self.sigma:
+                self.sigma, self.hold = min(target, self.sigma + self.attack), self.hold_periods
+            elif self.hold > 0:
+                self.hold -= 1
+            else:
+                self.sigma = max(target, self.sigma - self.release)
+            if self.sigma > 0:
+                bump = kernels.knee_hybrid_forces(x, c, kp, kernels.BH)
+                bump = np.array(kernels.inverter_forces(kernels.KIND_KNEE_HYBRID, x, *bump, c, kp))
+                forces = (1 - self.sigma) * forces + self.sigma * bump
+        areas = list(kernels.areas_for_forces(x, forces[0], forces[1], c, kp))
         applied = list(areas)
         if self.e > 0:
             for i in range(2):
@@ -232,6 +254,40 @@ def test_kernel_equals_a_plain_python_transcription(params, tau):
         hard += sum(a in box for a in ours)
     assert law.unfinished == 0
     assert 0 < hard < 2 * len(X)  # the box bites on some periods, not on all: the test sees both
+
+
+def test_kernel_equals_the_transcription_through_the_bump_with_its_blend(params):
+    """Through the paper's same_time bump (passive's states, 20 ms valve) the obstacle blend rises to 1
+    and falls again: the law's areas equal the transcription's, its blend the transcription's."""
+    p = with_overrides(params, {"valve.time_constant": 0.02, "control.mpc_horizon": 0.04, "control.mpc_blocks": 5,
+                                "control.ph_hold_time": 0.05, "control.ph_release_time": 0.05})
+    X, zl, zr, ahead = _recorded(p, "same_time", int(round((p.road.first_bump_time + 0.3) * 1000)))
+    law, ref = PreviewMpcController(p), _Transcription(p)
+    sigmas = []
+    for k in range(int(round((p.road.first_bump_time - 0.1) * 1000)), len(X)):
+        ours = law.command(X[k], road_ahead=(zl[k:k + ahead], zr[k:k + ahead])).areas_m2
+        theirs = ref.command(X[k], zl[k:k + ahead], zr[k:k + ahead])
+        np.testing.assert_allclose(ours, theirs, rtol=1e-7, atol=0)
+        assert law.sigma == pytest.approx(ref.sigma, abs=1e-12)
+        sigmas.append(law.sigma)
+    assert max(sigmas) == 1.0 and 0.0 < min(s for s in sigmas if s > 0) < 1.0 and sigmas[-1] < 1.0
+
+
+def test_without_the_obstacle_law_the_plan_alone_rides_the_bump(params):
+    """``control.mpc_obstacle_law: none``: no blend through the bump, the transcription's plan alone,
+    other commands than with the blend."""
+    p = with_overrides(params, {"control.mpc_horizon": 0.04, "control.mpc_blocks": 5})
+    X, zl, zr, ahead = _recorded(p, "same_time", int(round((p.road.first_bump_time + 0.1) * 1000)))
+    plain = with_overrides(p, {"control.mpc_obstacle_law": "none"})
+    law, ref, blended = PreviewMpcController(plain), _Transcription(plain), PreviewMpcController(p)
+    differ = 0
+    for k in range(int(round((p.road.first_bump_time - 0.1) * 1000)), len(X)):
+        road = (zl[k:k + ahead], zr[k:k + ahead])
+        ours = law.command(X[k], road_ahead=road).areas_m2
+        np.testing.assert_allclose(ours, ref.command(X[k], *road), rtol=1e-7, atol=0)
+        assert law.sigma == 0.0
+        differ += blended.command(X[k], road_ahead=road).areas_m2 != ours
+    assert differ > 50
 
 
 def test_no_preview_form_is_the_law_on_a_zero_road(params):

@@ -29,9 +29,17 @@ nothing beyond:
    active set. The first block's forces go through the per-strut inversion into the box of the
    orifice areas (:func:`kernels.areas_for_forces`: they are inside the box, nothing is clipped), then
    preview_hybrid's valve lead (``control.ph_valve_lead`` and ``valve.time_constant``).
-6. The law's memory, carried between commands: the Wk filter's state (stepped with the model's heave
+6. The obstacle blend (``control.mpc_obstacle_law: bounded_hybrid``): preview_hybrid's obstacle
+   indicator on the same road ahead and its blend sigma (``control.ph_obstacle_length``,
+   ``ph_onset_height`` ... ``ph_release_time``; the indicator's lag clamped to this law's N). While
+   sigma > 0 the first block's forces become (1 - sigma) F_plan + sigma F_bump, F_bump bounded_hybrid's
+   demand through knee_hybrid's inverter (preview_hybrid's forces at sigma = 1): inside each strut's
+   interval as both are. The plan is the law on rough roads (the study's class D roads stay below the
+   onset); a bump, which the linear plan with its small tire and travel weights rides softly into the
+   stops, gets the bump design. ``none``: the plan alone.
+7. The law's memory, carried between commands: the Wk filter's state (stepped with the model's heave
    acceleration at the last state and the force the last command gave there), the last solution and
-   active set, and the law's model of the valve.
+   active set, the law's model of the valve, and the blend with its hold.
 
 Without a road ahead (none given, not N + 1 finite heights per tire) the road ahead is taken as zero,
 the equilibrium: the no-preview form, the same law on a flat road, with no jump in its memory.
@@ -48,6 +56,7 @@ import scipy.signal
 from numba import njit
 
 from susp_ros.control import kernels
+from susp_ros.control import preview_hybrid as ph
 from susp_ros.control.base import Command, Controller
 from susp_ros.control.baselines import physical_linear_model
 from susp_ros.model import hydraulics as hy
@@ -357,12 +366,15 @@ def box_qp(H: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray, x: np.n
 def mpc_command(x: np.ndarray, zl: np.ndarray, zr: np.ndarray, c: np.ndarray, kp: np.ndarray, H: np.ndarray,
                 gz: np.ndarray, gw: np.ndarray, sz: np.ndarray, su: np.ndarray, sw: np.ndarray, wk_a: np.ndarray,
                 wk_b: np.ndarray, acc_x: np.ndarray, acc_f: np.ndarray, sched: np.ndarray,
-                memory: np.ndarray, wk: np.ndarray, U: np.ndarray, state: np.ndarray) -> tuple:
-    """(A_l, A_r, u1, u2, iterations) of preview_mpc at a finite state ``x`` with the road ahead
+                memory: np.ndarray, wk: np.ndarray, U: np.ndarray, state: np.ndarray, obstacle: np.ndarray,
+                blend: np.ndarray) -> tuple:
+    """(A_l, A_r, u1, u2, iterations, sigma) of preview_mpc at a finite state ``x`` with the road ahead
     (zl, zr) (empty arrays: none; the road is then zero): the Wk filter step, the box of each block,
-    the QP, the first block's areas and the valve lead; the memory (``memory``, the Wk filter state
-    ``wk``, the solution ``U`` and its ``state``) updated in place. ``sched`` = (F0, rate cap, valve
-    decay per period, QP iteration limit)."""
+    the QP, the obstacle blend, the first block's areas and the valve lead; the memory (``memory``, the
+    Wk filter state ``wk``, the solution ``U`` and its ``state``, ``blend``: preview_hybrid's blend and
+    hold) updated in place. ``sched`` = (F0, rate cap, valve decay per period, QP iteration limit,
+    1 if the obstacle blend is on); ``obstacle``: preview_hybrid's schedule
+    (:func:`.preview_hybrid.pack_schedule`, its lag this law's)."""
     f0, cap, decay, max_iter = sched[0], sched[1], sched[2], int(sched[3])
     nz_x = x.shape[0]
     nf = wk.shape[0]
@@ -410,7 +422,19 @@ def mpc_command(x: np.ndarray, zl: np.ndarray, zr: np.ndarray, c: np.ndarray, kp
             lo[2 * b + side] = f_lo / f0
             hi[2 * b + side] = f_hi / f0
     iterations = box_qp(H, g, lo, hi, U, state, max_iter)
-    a_l, a_r = kernels.areas_for_forces(x, U[0] * f0, U[1] * f0, c, kp)
+    f_l, f_r = U[0] * f0, U[1] * f0
+    sigma = 0.0
+    if sched[4] > 0.0:
+        indicator = math.nan
+        if n_road > 0:
+            indicator = ph.obstacle_indicator(zl, zr, int(obstacle[ph.LAG]))
+        sigma = ph.blend_step(indicator, obstacle, blend)
+    if sigma > 0.0:
+        b_l, b_r = kernels.knee_hybrid_forces(x, c, kp, kernels.BH)
+        b_l, b_r = kernels.inverter_forces(kernels.KIND_KNEE_HYBRID, x, b_l, b_r, c, kp)
+        f_l = (1.0 - sigma) * f_l + sigma * b_l
+        f_r = (1.0 - sigma) * f_r + sigma * b_r
+    a_l, a_r = kernels.areas_for_forces(x, f_l, f_r, c, kp)
     if decay > 0.0:  # the valve lead (preview_hybrid's): the command that brings the valve to (a_l, a_r)
         v_l, v_r = memory[VALVE_L], memory[VALVE_R]
         a_l = kernels.clip_area((a_l - decay * v_l) / (1.0 - decay), kp)
@@ -426,10 +450,19 @@ def mpc_command(x: np.ndarray, zl: np.ndarray, zr: np.ndarray, c: np.ndarray, kp
     memory[len(MEMORY_NAMES):len(MEMORY_NAMES) + nz_x] = x
     memory[HAS_LAST] = 1.0
     u1, u2 = u_pair(x, a_l, a_r, c)
-    return a_l, a_r, u1, u2, iterations
+    return a_l, a_r, u1, u2, iterations, sigma
 
 
 _NO_ROAD = np.zeros(0)
+
+
+def obstacle_schedule(params: Params, periods_ahead: int) -> np.ndarray:
+    """preview_hybrid's schedule constants (:func:`.preview_hybrid.pack_schedule`) for this law: the
+    indicator's lag m = round(d / (v T)) clamped to 1..N of this law's horizon."""
+    out = ph.pack_schedule(params)
+    m = int(round(params.control.ph_obstacle_length / (params.road.speed * params.control_period_s)))
+    out[ph.LAG] = float(max(1, min(m, periods_ahead)))
+    return out
 
 
 class PreviewMpcController(Controller):
@@ -444,7 +477,7 @@ class PreviewMpcController(Controller):
 
     name = "preview_mpc"
     tuning_space = TUNING_SPACE
-    carried = ("memory", "wk", "solution", "active")
+    carried = ("memory", "wk", "solution", "active", "blend")
 
     #: Active-set iterations allowed per period (each adds or frees one bound; 2 per variable is ample).
     MAX_ITER_PER_VARIABLE = 4
@@ -459,7 +492,11 @@ class PreviewMpcController(Controller):
         n_u = 2 * len(d.lengths)
         self.schedule = np.array([d.force_scale, params.control.mpc_rate_cap,
                                   math.exp(-params.control_period_s / tau) if lead else 0.0,
-                                  float(self.MAX_ITER_PER_VARIABLE * n_u)])
+                                  float(self.MAX_ITER_PER_VARIABLE * n_u),
+                                  1.0 if params.control.mpc_obstacle_law == "bounded_hybrid" else 0.0])
+        self.obstacle = obstacle_schedule(params, d.periods_ahead)
+        self.blend = np.zeros(2)  # preview_hybrid's (blend, hold periods left)
+        self.sigma = 0.0  # the last command's blend
         self.memory = np.zeros(len(MEMORY_NAMES) + N_STATE)
         self.wk = np.zeros(d.wk_a.shape[0])
         self.solution = np.zeros(n_u)
@@ -480,6 +517,8 @@ class PreviewMpcController(Controller):
         self.wk[:] = 0.0
         self.solution[:] = 0.0
         self.active[:] = FREE
+        self.blend[:] = 0.0
+        self.sigma = 0.0
 
     def _road(self, road_ahead):
         """The road ahead as two contiguous float arrays of N + 1 finite heights, or None."""
@@ -509,10 +548,10 @@ class PreviewMpcController(Controller):
         road = self._road(road_ahead)
         zl, zr = (_NO_ROAD, _NO_ROAD) if road is None else road
         d = self.design
-        a_l, a_r, u1, u2, iterations = mpc_command(
+        a_l, a_r, u1, u2, iterations, self.sigma = mpc_command(
             x, zl, zr, self.c, self.kp, d.hessian, d.grad_state, d.grad_road, d.rate_state,
             d.rate_force, d.rate_road, d.wk_a, d.wk_b, d.acc_state, d.acc_force, self.schedule, self.memory,
-            self.wk, self.solution, self.active)
+            self.wk, self.solution, self.active, self.obstacle, self.blend)
         if iterations < 0:
             self.unfinished += 1
         return Command((a_l, a_r), (u1, u2))

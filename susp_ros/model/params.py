@@ -337,6 +337,13 @@ class ControlParams(_Group):
         "preview_mpc: the predicted strut rates that set the later blocks' force intervals are clipped to +- this",
         "m/s",
     )
+    mpc_obstacle_law: str = _f(
+        Rule.one_of(("bounded_hybrid", "none")),
+        "preview_mpc: bounded_hybrid = blend the plan's forces toward bounded_hybrid's when the road ahead shows "
+        "an obstacle (preview_hybrid's indicator and blend, control.ph_obstacle_length, ph_onset_height ... "
+        "ph_release_time); none = the plan alone",
+        "",
+    )
     ph_horizon: float = _f(
         Rule.between(0.0, 2.0),
         "preview_hybrid: how far ahead the law reads the road under both tires (0 = its no-preview form)",
