@@ -216,7 +216,8 @@ def check_report(data: dict, started: dt.datetime, wall: float) -> None:
     assert _count(data["realtime_missed_steps"], "realtime_missed_steps") <= run_s * rate_hz + 1
     assert _count(data["recorder_drops_1khz"], "recorder_drops_1khz") == 0
     assert _count(realtime["drops"], "realtime drops") == 0
-    _check_preview_figure(realtime["preview_lqr"], rate_hz)
+    for law in ("preview_lqr", "preview_mpc"):
+        _check_preview_figure(realtime[law], rate_hz)
 
     # the composed graph beside the separate one: the same work, fewer processes; RSS of all of them
     composed = data["ros_composed"]
@@ -371,7 +372,7 @@ def test_lockstep_figures_agree_with_its_bag_and_the_engine(quick_run):
 
 
 def _check_preview_figure(preview: dict, rate_hz: float) -> None:
-    """ros_realtime's preview_lqr run: one command per state answered, the law's command inside the
+    """ros_realtime's run of a preview law: one command per state answered, the law's command inside the
     node's answer (each call's time), the target's verdict from its own p99."""
     steps = int(preview["steps"])
     assert steps == round(preview["duration_s"] * rate_hz) + 1

@@ -100,6 +100,10 @@ def main() -> None:
         from susp_ros.control.preview import PreviewLqrController
 
         PreviewLqrController.command = timed("preview_lqr command", PreviewLqrController.command)
+    if "preview_mpc command" in sampled:
+        from susp_ros.control.preview_mpc import PreviewMpcController
+
+        PreviewMpcController.command = timed("preview_mpc command", PreviewMpcController.command)
     for name in ("plant", "controller", "road", "recorder"):  # the nodes import it by name
         mod = sys.modules.get(f"susp_ros.ros.nodes.{name}")
         if mod is not None:

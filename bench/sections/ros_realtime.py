@@ -5,11 +5,11 @@ configured control rate (1 kHz), recorder on; then the same on the spin clock.
 Fraction of commands in time, latency p50/p99/max, missed plant ticks (wall-clock periods the
 plant did not step in) and recorder drops, from the plant's ``run complete`` diagnostic and
 the bag: 60 s on the default clock (``--quick``: 3 s), 20 s on the spin clock (``--quick``: 3 s).
-Then ``preview_lqr`` (the road ahead read from ``/suspension/road``) on the default clock, 20 s
-(``--quick``: 3 s), its controller under :mod:`budget_probe`: one command of the law in the
-controller node (``PreviewLqrController.command``, thread CPU time per call) and the node's whole
-answer to a state (decode, road window, command, publish), p50 / p99 / max, beside the run's fraction
-in time and latency (target: a command p99 <= 0.2 ms, :data:`PREVIEW_COMMAND_P99_MS`).
+Then each law of :data:`PREVIEW_LAWS` (the road ahead read from ``/suspension/road``) on the default
+clock, 20 s each (``--quick``: 3 s), its controller under :mod:`budget_probe`: one command of the law
+in the controller node (its ``command``, thread CPU time per call) and the node's whole answer to a
+state (decode, road window, command, publish), p50 / p99 / max, beside the run's fraction in time and
+latency (target: a command p99 <= 0.2 ms, :data:`PREVIEW_COMMAND_P99_MS`).
 The realtime bounds of :data:`BOUNDS` are checked here (not in the test suite: they depend on the
 machine and its load), each run's result under ``bounds`` in the JSON and as a table row.
 """
@@ -48,10 +48,12 @@ BOUNDS = {
 
 
 PROBE = Path(__file__).resolve().parent / "budget_probe.py"
-#: One preview_lqr command in the controller node, p99 [ms]: the target of the preview law's issue.
+#: One command of a preview law in the controller node, p99 [ms]: the target of the preview law's issue.
 PREVIEW_COMMAND_P99_MS = 0.2
-#: The controller's parts timed per call under the probe: its answer to a state, the law's command in it.
-ANSWER, LAW_COMMAND = "controller takes /suspension/joint_states", "preview_lqr command"
+#: The laws that read the road ahead, each timed in its own run.
+PREVIEW_LAWS = ("preview_lqr", "preview_mpc")
+#: The controller's answer to a state, timed per call under the probe (with the law's command in it).
+ANSWER = "controller takes /suspension/joint_states"
 
 
 def _quantiles_ms(values: list[float]) -> dict:
@@ -60,18 +62,20 @@ def _quantiles_ms(values: list[float]) -> dict:
             "max_ms": float(a.max())}
 
 
-def preview_run(duration: float) -> dict:
-    """A realtime ``preview_lqr`` run with its controller probed: the run's entry, and per call the
-    law's command and the controller's answer (thread CPU and wall time, quantiles in ms)."""
+def preview_run(duration: float, law: str = "preview_lqr") -> dict:
+    """A realtime run of ``law`` (one of :data:`PREVIEW_LAWS`) with its controller probed: the run's
+    entry, and per call the law's command and the controller's answer (thread CPU and wall time,
+    quantiles in ms)."""
+    command = f"{law} command"
     out_dir = Path(tempfile.mkdtemp(prefix="bench_preview_"))
     try:
-        diag, counts = graph_run("realtime", duration, controller="preview_lqr", python=(
-            sys.executable, str(PROBE), str(out_dir), "--samples", f"{ANSWER},{LAW_COMMAND}", "-m"))
+        diag, counts = graph_run("realtime", duration, controller=law, python=(
+            sys.executable, str(PROBE), str(out_dir), "--samples", f"{ANSWER},{command}", "-m"))
         data = json.loads((out_dir / "controller.json").read_text())
     finally:
         shutil.rmtree(out_dir, ignore_errors=True)
     entry = _entry(diag, counts, duration, "timer")
-    for key, name in ((LAW_COMMAND, "command"), (ANSWER, "answer")):
+    for key, name in ((command, "command"), (ANSWER, "answer")):
         got = data["samples"][key]
         entry[name] = {"cpu": _quantiles_ms(got["cpu_s"]), "wall": _quantiles_ms(got["wall_s"])}
     return entry
@@ -123,22 +127,24 @@ def run(quick: bool, out: Output) -> dict:
     out.row(f"  the same on the spin clock, {spin_s:g} s: in time / p99 / missed ticks / fallback",
             f"{spin['in_time_fraction']:.4f} / {spin['latency_p99_ms']:.3g} ms / {spin['missed_ticks']} / "
             f"{spin['fallback_periods']}")
-    preview_s = 3.0 if quick else 20.0
-    preview = preview_run(preview_s)
-    preview["bounds"] = bounds(preview)
-    cmd, answer = preview["command"], preview["answer"]
-    preview["command_p99_target_ms"] = PREVIEW_COMMAND_P99_MS
-    preview["command_p99_met"] = cmd["cpu"]["p99_ms"] <= PREVIEW_COMMAND_P99_MS
-    out.row(f"preview_lqr realtime {preview_s:g} s: one command in the controller node, CPU p50 / p99 / max "
-            f"({cmd['cpu']['n']} calls; target p99 <= {PREVIEW_COMMAND_P99_MS:g} ms)",
-            f"{cmd['cpu']['p50_ms']:.4f} / {cmd['cpu']['p99_ms']:.4f} / {cmd['cpu']['max_ms']:.3f}", "ms")
-    out.row("  the same, wall time / the node's whole answer to a state, CPU p99 and wall p99",
-            f"{cmd['wall']['p99_ms']:.4f} / {answer['cpu']['p99_ms']:.4f} / {answer['wall']['p99_ms']:.4f}", "ms")
-    out.row("  preview_lqr: in time / latency p99 / missed ticks / fallback periods",
-            f"{preview['in_time_fraction']:.4f} / {preview['latency_p99_ms']:.3g} ms / {preview['missed_ticks']} / "
-            f"{preview['fallback_periods']}")
     details = {"duration_s": duration, "diagnostic": main["diagnostic"], "drops": main["drops"], "default": main,
-               "spin": spin, "preview_lqr": preview}
+               "spin": spin}
+    preview_s = 3.0 if quick else 20.0
+    for law in PREVIEW_LAWS:
+        preview = preview_run(preview_s, law)
+        preview["bounds"] = bounds(preview)
+        cmd, answer = preview["command"], preview["answer"]
+        preview["command_p99_target_ms"] = PREVIEW_COMMAND_P99_MS
+        preview["command_p99_met"] = cmd["cpu"]["p99_ms"] <= PREVIEW_COMMAND_P99_MS
+        out.row(f"{law} realtime {preview_s:g} s: one command in the controller node, CPU p50 / p99 / max "
+                f"({cmd['cpu']['n']} calls; target p99 <= {PREVIEW_COMMAND_P99_MS:g} ms)",
+                f"{cmd['cpu']['p50_ms']:.4f} / {cmd['cpu']['p99_ms']:.4f} / {cmd['cpu']['max_ms']:.3f}", "ms")
+        out.row("  the same, wall time / the node's whole answer to a state, CPU p99 and wall p99",
+                f"{cmd['wall']['p99_ms']:.4f} / {answer['cpu']['p99_ms']:.4f} / {answer['wall']['p99_ms']:.4f}", "ms")
+        out.row(f"  {law}: in time / latency p99 / missed ticks / fallback periods",
+                f"{preview['in_time_fraction']:.4f} / {preview['latency_p99_ms']:.3g} ms / {preview['missed_ticks']} / "
+                f"{preview['fallback_periods']}")
+        details[law] = preview
     if bag is not None:
         details["bag"] = str(bag)
     return details

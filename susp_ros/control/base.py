@@ -79,6 +79,26 @@ def _kernel_kind(cls: type) -> int | None:
     return owner._kernel_kind
 
 
+def road_window(road_ahead: tuple | None, periods_ahead: int, *, finite: bool = False
+                ) -> tuple[np.ndarray, np.ndarray] | None:
+    """The road ahead a law reads, as two C-contiguous float64 arrays of ``periods_ahead`` + 1 heights
+    (left, right), or None: none given, none read (0 periods ahead), not of that shape, or
+    (``finite``) a height that is not finite."""
+    if road_ahead is None or periods_ahead == 0:
+        return None
+    n = periods_ahead + 1
+    zl, zr = road_ahead
+    if not (isinstance(zl, np.ndarray) and zl.dtype == np.float64 and zl.flags.c_contiguous):
+        zl = np.ascontiguousarray(zl, dtype=np.float64)
+    if not (isinstance(zr, np.ndarray) and zr.dtype == np.float64 and zr.flags.c_contiguous):
+        zr = np.ascontiguousarray(zr, dtype=np.float64)
+    if zl.shape != (n,) or zr.shape != (n,):
+        return None
+    if finite and not (np.all(np.isfinite(zl)) and np.all(np.isfinite(zr))):
+        return None
+    return zl, zr
+
+
 class Controller:
     """Base class: limits, the passive command, the non-finite guard and its count.
 

@@ -126,6 +126,18 @@ def clip_area(area: float, kp: np.ndarray) -> float:
 
 
 @njit(cache=True, error_model="numpy")
+def valve_lead(area: float, valve: float, decay: float, kp: np.ndarray) -> tuple:
+    """(A_c, the valve's area at t_k+1): the command that brings a first-order valve at ``valve`` [m^2]
+    to ``area`` by the period's end, A_c = (area - e valve) / (1 - e) clipped to [A_min, A_max]
+    (e = ``decay`` = exp(-T / tau), docs/model.md 3), and where the valve then is. With e = 0 (no lag,
+    or no lead) the command is ``area`` and the valve is there."""
+    if decay == 0.0:
+        return area, area
+    cmd = clip_area((area - decay * valve) / (1.0 - decay), kp)
+    return cmd, cmd + (valve - cmd) * decay
+
+
+@njit(cache=True, error_model="numpy")
 def area_for_force(force_n: float, sd: float, c: np.ndarray, kp: np.ndarray) -> float:
     """Orifice area [m^2] whose damping force is closest to ``force_n`` [N] at rate ``sd`` [m/s] (docs/model.md 6).
 

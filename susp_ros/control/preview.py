@@ -32,7 +32,7 @@ import scipy.linalg
 from numba import njit
 
 from susp_ros.control import kernels
-from susp_ros.control.base import Command, Controller
+from susp_ros.control.base import Command, Controller, road_window
 from susp_ros.control.lqr import _MIRROR_U, _MIRROR_X, OUTPUT_NAMES, WeightError, cost_matrices, linear_model
 from susp_ros.model.layout import DZ_LW, DZ_RW, N_STATE
 from susp_ros.model.params import Params
@@ -234,27 +234,12 @@ class PreviewLqrController(Controller):
     def virtual_inputs(self, x: np.ndarray, road_ahead=None) -> tuple[float, float]:
         """nu [m/s^2, rad/s^2] at state ``x`` with the road ahead (:meth:`command`); -K_x x without it."""
         x = np.ascontiguousarray(x, dtype=float)
-        road = self._road(road_ahead)
+        road = road_window(road_ahead, self.road_ahead_periods)
         if road is None:
             return kernels.state_feedback(x, self.gain)
         d = self.design
         nu1, nu2, _ = preview_inputs(x, self.gain, d.road_left, d.road_right, road[0], road[1])
         return nu1, nu2
-
-    def _road(self, road_ahead):
-        """The road ahead as two contiguous float arrays of N + 1, or None (none given, none used,
-        or not of that shape)."""
-        if road_ahead is None or self.road_ahead_periods == 0:
-            return None
-        n = self.road_ahead_periods + 1
-        zl, zr = road_ahead
-        if not (isinstance(zl, np.ndarray) and zl.dtype == np.float64 and zl.flags.c_contiguous):
-            zl = np.ascontiguousarray(zl, dtype=np.float64)
-        if not (isinstance(zr, np.ndarray) and zr.dtype == np.float64 and zr.flags.c_contiguous):
-            zr = np.ascontiguousarray(zr, dtype=np.float64)
-        if zl.shape != (n,) or zr.shape != (n,):
-            return None
-        return zl, zr
 
     def command(self, x: np.ndarray, road_ahead: tuple[np.ndarray, np.ndarray] | None = None) -> Command:
         """Command for state ``x`` and the road ahead: ``road_ahead`` = (z_lr, z_rr) [m], each
@@ -266,7 +251,7 @@ class PreviewLqrController(Controller):
             self.nonfinite_states += 1
             return self.passive_command()
         x = np.ascontiguousarray(x)
-        road = self._road(road_ahead)
+        road = road_window(road_ahead, self.road_ahead_periods)
         if road is None:
             a_l, a_r, u1, u2 = kernels.command(kernels.KIND_FL_LQR, x, self.c, self.kp, self.gain)
         else:

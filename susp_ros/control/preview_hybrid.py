@@ -42,7 +42,7 @@ import numpy as np
 from numba import njit
 
 from susp_ros.control import kernels
-from susp_ros.control.base import Command, Controller
+from susp_ros.control.base import Command, Controller, road_window
 from susp_ros.model.layout import N_STATE, slots
 from susp_ros.model.params import Params
 from susp_ros.model.plant import Plant, u_pair
@@ -154,15 +154,8 @@ def valve_lead(a_l: float, a_r: float, sched: np.ndarray, memory: np.ndarray, kp
     """The commands (A_c,l, A_c,r) [m^2] that bring the law's model of the valve from its areas at t_k
     (``memory``) to (a_l, a_r) by t_k+1, clipped to [A_min, A_max]; the model is stepped on them. With
     no lead (decay 0) the commands are (a_l, a_r) and the model follows them at once."""
-    e = sched[VALVE_DECAY]
-    if e == 0.0:
-        memory[VALVE_L] = a_l
-        memory[VALVE_R] = a_r
-        return a_l, a_r
-    c_l = kernels.clip_area((a_l - e * memory[VALVE_L]) / (1.0 - e), kp)
-    c_r = kernels.clip_area((a_r - e * memory[VALVE_R]) / (1.0 - e), kp)
-    memory[VALVE_L] = c_l + (memory[VALVE_L] - c_l) * e
-    memory[VALVE_R] = c_r + (memory[VALVE_R] - c_r) * e
+    c_l, memory[VALVE_L] = kernels.valve_lead(a_l, memory[VALVE_L], sched[VALVE_DECAY], kp)
+    c_r, memory[VALVE_R] = kernels.valve_lead(a_r, memory[VALVE_R], sched[VALVE_DECAY], kp)
     return c_l, c_r
 
 
@@ -245,21 +238,6 @@ class PreviewHybridController(Controller):
         """Damping force demands (Fd_l*, Fd_r*) [N] before the inverter at blend ``blend`` (no memory)."""
         return blended_forces(np.ascontiguousarray(x, dtype=float), float(blend), self.c, self.kp)
 
-    def _road(self, road_ahead):
-        """The road ahead as two contiguous float arrays of N + 1, or None (none given, none used, or
-        not of that shape)."""
-        if road_ahead is None or self._periods_ahead == 0:
-            return None
-        n = self._periods_ahead + 1
-        zl, zr = road_ahead
-        if not (isinstance(zl, np.ndarray) and zl.dtype == np.float64 and zl.flags.c_contiguous):
-            zl = np.ascontiguousarray(zl, dtype=np.float64)
-        if not (isinstance(zr, np.ndarray) and zr.dtype == np.float64 and zr.flags.c_contiguous):
-            zr = np.ascontiguousarray(zr, dtype=np.float64)
-        if zl.shape != (n,) or zr.shape != (n,):
-            return None
-        return zl, zr
-
     def command(self, x: np.ndarray, road_ahead: tuple[np.ndarray, np.ndarray] | None = None) -> Command:
         """Command for state ``x`` and the road ahead: ``road_ahead`` = (z_lr, z_rr) [m], each
         :attr:`road_ahead_periods` + 1 heights at t_k, ..., t_k + N T. Without it (or with a road that is
@@ -274,7 +252,7 @@ class PreviewHybridController(Controller):
                 self.memory[i] = self.area_nominal + (self.memory[i] - self.area_nominal) * e
             return self.passive_command()
         x = np.ascontiguousarray(x)
-        road = self._road(road_ahead)
+        road = road_window(road_ahead, self._periods_ahead)
         zl, zr = (_NO_ROAD, _NO_ROAD) if road is None else road
         a_l, a_r, u1, u2, _ = preview_hybrid_command(x, self.c, self.kp, self.schedule, zl, zr, self.memory)
         return Command((a_l, a_r), (u1, u2))

@@ -57,7 +57,7 @@ from numba import njit
 
 from susp_ros.control import kernels
 from susp_ros.control import preview_hybrid as ph
-from susp_ros.control.base import Command, Controller
+from susp_ros.control.base import Command, Controller, road_window
 from susp_ros.control.baselines import physical_linear_model
 from susp_ros.model import hydraulics as hy
 from susp_ros.model.layout import DTHETA, DZ_B, DZ_LW, DZ_RW, N_STATE, THETA, Z_B, Z_LW, Z_RW, slots
@@ -435,16 +435,11 @@ def mpc_command(x: np.ndarray, zl: np.ndarray, zr: np.ndarray, c: np.ndarray, kp
         f_l = (1.0 - sigma) * f_l + sigma * b_l
         f_r = (1.0 - sigma) * f_r + sigma * b_r
     a_l, a_r = kernels.areas_for_forces(x, f_l, f_r, c, kp)
-    if decay > 0.0:  # the valve lead (preview_hybrid's): the command that brings the valve to (a_l, a_r)
-        v_l, v_r = memory[VALVE_L], memory[VALVE_R]
-        a_l = kernels.clip_area((a_l - decay * v_l) / (1.0 - decay), kp)
-        a_r = kernels.clip_area((a_r - decay * v_r) / (1.0 - decay), kp)
-        applied_l, applied_r = v_l, v_r
-        memory[VALVE_L] = a_l + (v_l - a_l) * decay
-        memory[VALVE_R] = a_r + (v_r - a_r) * decay
-    else:
-        applied_l, applied_r = a_l, a_r
-        memory[VALVE_L], memory[VALVE_R] = a_l, a_r
+    # the valve lead (preview_hybrid's): the command that brings the valve to (a_l, a_r); the force of
+    # this period is the one of the area the valve has at t_k (the law's area itself without a lag)
+    applied_l, applied_r = (memory[VALVE_L], memory[VALVE_R]) if decay > 0.0 else (a_l, a_r)
+    a_l, memory[VALVE_L] = kernels.valve_lead(a_l, memory[VALVE_L], decay, kp)
+    a_r, memory[VALVE_R] = kernels.valve_lead(a_r, memory[VALVE_R], decay, kp)
     memory[FD_L] = hy.damping_force(applied_l, sd_l, c)
     memory[FD_R] = hy.damping_force(applied_r, sd_r, c)
     memory[len(MEMORY_NAMES):len(MEMORY_NAMES) + nz_x] = x
@@ -520,16 +515,6 @@ class PreviewMpcController(Controller):
         self.blend[:] = 0.0
         self.sigma = 0.0
 
-    def _road(self, road_ahead):
-        """The road ahead as two contiguous float arrays of N + 1 finite heights, or None."""
-        if road_ahead is None:
-            return None
-        n = self.road_ahead_periods + 1
-        zl, zr = (np.ascontiguousarray(z, dtype=np.float64) for z in road_ahead)
-        if zl.shape != (n,) or zr.shape != (n,) or not (np.all(np.isfinite(zl)) and np.all(np.isfinite(zr))):
-            return None
-        return zl, zr
-
     def command(self, x: np.ndarray, road_ahead: tuple[np.ndarray, np.ndarray] | None = None) -> Command:
         """Command for state ``x`` and the road ahead: ``road_ahead`` = (z_lr, z_rr) [m], each
         :attr:`road_ahead_periods` + 1 heights at t_k, ..., t_k + N T. Without it (or with a road that is
@@ -545,7 +530,7 @@ class PreviewMpcController(Controller):
             self.memory[HAS_LAST] = 0.0
             return self.passive_command()
         x = np.ascontiguousarray(x)
-        road = self._road(road_ahead)
+        road = road_window(road_ahead, self.road_ahead_periods, finite=True)
         zl, zr = (_NO_ROAD, _NO_ROAD) if road is None else road
         d = self.design
         a_l, a_r, u1, u2, iterations, self.sigma = mpc_command(
