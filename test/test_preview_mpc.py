@@ -186,8 +186,16 @@ class _Transcription:
         for k, length in enumerate(self.lengths):
             sds = (sd_l, sd_r) if k == 0 else np.clip(rates[start + length // 2], -p.control.mpc_rate_cap,
                                                       p.control.mpc_rate_cap)
-            for sd in sds:
+            for side, sd in enumerate(sds):
                 f_lo, f_hi = kernels.force_interval(float(sd), c, kp)
+                if self.e > 0 and abs(sd) >= kp[kernels.VELOCITY_THRESHOLD]:
+                    # the areas a first-order valve reaches from its area now in j periods, j the block's
+                    # middle (1 for the first): each bound's force at the strut's rate
+                    share = 1 - self.e ** max(start + length // 2, 1)
+                    v = self.valve[side]
+                    ends = [damping_force(v + (bound - v) * share, float(sd), c)
+                            for bound in (p.valve.orifice_area_min, p.valve.orifice_area_max)]
+                    f_lo, f_hi = max(f_lo, min(ends)), min(f_hi, max(ends))
                 lo.append(f_lo / self.f0)
                 hi.append(f_hi / self.f0)
             start += length

@@ -23,7 +23,10 @@ nothing beyond:
 4. The constraints: each block's force on each strut inside the interval its orifice can produce at
    the strut's rate (:func:`kernels.force_interval`): the measured rate for the first block, for the
    later ones the rate the model predicts at the block's middle under the previous period's solution,
-   clipped to +-``control.mpc_rate_cap``.
+   clipped to +-``control.mpc_rate_cap``. With the valve lead on, the areas are those the valve can
+   reach by then: after j periods of the hardest or softest command a first-order valve at A_v is at
+   A_v + (A_lim - A_v) (1 - e^j) (e = exp(-T / tau); j = 1 for the first block, the block's middle
+   period for the others), so the interval is the forces of the areas between those two.
 5. The QP (a strictly convex quadratic in the 2 x blocks forces over a box) is solved exactly by a
    primal active-set method (:func:`box_qp`), warm-started from the previous period's solution and
    active set. The first block's forces go through the per-strut inversion into the box of the
@@ -367,14 +370,15 @@ def mpc_command(x: np.ndarray, zl: np.ndarray, zr: np.ndarray, c: np.ndarray, kp
                 gz: np.ndarray, gw: np.ndarray, sz: np.ndarray, su: np.ndarray, sw: np.ndarray, wk_a: np.ndarray,
                 wk_b: np.ndarray, acc_x: np.ndarray, acc_f: np.ndarray, sched: np.ndarray,
                 memory: np.ndarray, wk: np.ndarray, U: np.ndarray, state: np.ndarray, obstacle: np.ndarray,
-                blend: np.ndarray) -> tuple:
+                blend: np.ndarray, reach: np.ndarray) -> tuple:
     """(A_l, A_r, u1, u2, iterations, sigma) of preview_mpc at a finite state ``x`` with the road ahead
     (zl, zr) (empty arrays: none; the road is then zero): the Wk filter step, the box of each block,
     the QP, the obstacle blend, the first block's areas and the valve lead; the memory (``memory``, the
     Wk filter state ``wk``, the solution ``U`` and its ``state``, ``blend``: preview_hybrid's blend and
     hold) updated in place. ``sched`` = (F0, rate cap, valve decay per period, QP iteration limit,
     1 if the obstacle blend is on); ``obstacle``: preview_hybrid's schedule
-    (:func:`.preview_hybrid.pack_schedule`, its lag this law's)."""
+    (:func:`.preview_hybrid.pack_schedule`, its lag this law's); ``reach``: per block the share
+    1 - e^j of the way to either bound of the box the valve can go by the block (1: the whole box)."""
     f0, cap, decay, max_iter = sched[0], sched[1], sched[2], int(sched[3])
     nz_x = x.shape[0]
     nf = wk.shape[0]
@@ -419,6 +423,14 @@ def mpc_command(x: np.ndarray, zl: np.ndarray, zr: np.ndarray, c: np.ndarray, kp
             else:
                 sd = min(max(rate[2 * b + side], -cap), cap)
             f_lo, f_hi = kernels.force_interval(sd, c, kp)
+            if reach[b] < 1.0 and abs(sd) >= kp[kernels.VELOCITY_THRESHOLD]:  # the areas the valve reaches
+                av = memory[VALVE_L] if side == 0 else memory[VALVE_R]
+                v = sd * abs(sd)
+                f_1 = hy.damping_coefficient(av + (kp[kernels.AREA_MIN] - av) * reach[b], sd, c) * v
+                f_2 = hy.damping_coefficient(av + (kp[kernels.AREA_MAX] - av) * reach[b], sd, c) * v
+                f_lo, f_hi = max(f_lo, min(f_1, f_2)), min(f_hi, max(f_1, f_2))
+                if f_lo > f_hi:  # (round-off at a valve on a bound)
+                    f_lo = f_hi = 0.5 * (f_lo + f_hi)
             lo[2 * b + side] = f_lo / f0
             hi[2 * b + side] = f_hi / f0
     iterations = box_qp(H, g, lo, hi, U, state, max_iter)
@@ -449,6 +461,15 @@ def mpc_command(x: np.ndarray, zl: np.ndarray, zr: np.ndarray, c: np.ndarray, kp
 
 
 _NO_ROAD = np.zeros(0)
+
+
+def valve_reach(lengths: tuple[int, ...], decay: float) -> np.ndarray:
+    """Per block, 1 - e^j: how far toward either bound of the box a first-order valve of decay e per
+    period gets in j periods (j = 1 for the first block, the block's middle period for the others);
+    all 1 without the valve lead (e = 0: the whole box at once)."""
+    n = np.asarray(lengths)
+    j = np.maximum(np.cumsum(n) - n + n // 2, 1).astype(float)
+    return np.ascontiguousarray(1.0 - decay**j)
 
 
 def obstacle_schedule(params: Params, periods_ahead: int) -> np.ndarray:
@@ -490,6 +511,7 @@ class PreviewMpcController(Controller):
                                   float(self.MAX_ITER_PER_VARIABLE * n_u),
                                   1.0 if params.control.mpc_obstacle_law == "bounded_hybrid" else 0.0])
         self.obstacle = obstacle_schedule(params, d.periods_ahead)
+        self.reach = valve_reach(d.lengths, self.schedule[2])
         self.blend = np.zeros(2)  # preview_hybrid's (blend, hold periods left)
         self.sigma = 0.0  # the last command's blend
         self.memory = np.zeros(len(MEMORY_NAMES) + N_STATE)
@@ -536,7 +558,7 @@ class PreviewMpcController(Controller):
         a_l, a_r, u1, u2, iterations, self.sigma = mpc_command(
             x, zl, zr, self.c, self.kp, d.hessian, d.grad_state, d.grad_road, d.rate_state,
             d.rate_force, d.rate_road, d.wk_a, d.wk_b, d.acc_state, d.acc_force, self.schedule, self.memory,
-            self.wk, self.solution, self.active, self.obstacle, self.blend)
+            self.wk, self.solution, self.active, self.obstacle, self.blend, self.reach)
         if iterations < 0:
             self.unfinished += 1
         return Command((a_l, a_r), (u1, u2))
