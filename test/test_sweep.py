@@ -344,7 +344,7 @@ def test_ctrl_c_cancels_and_writes_nothing(dask_cluster, tmp_path):
 def test_the_robustness_study_expands_to_its_grid(params):
     specs, inputs = study.load_study(ROOT / "config" / "studies" / "robustness.yaml", params)
     controllers = ["passive", "skyhook", "groundhook", "hybrid", "shadd", "clipped_lqr", "bounded_hybrid", "fl_lqr",
-                   "knee_hybrid", "preview_lqr", "preview_hybrid"]
+                   "knee_hybrid", "preview_lqr", "preview_hybrid", "preview_mpc"]
     roads = [f"iso8608:{c}:{s}" for c in "BCD" for s in (1, 2, 3)]
     speeds, masses, taus = [5.0, 10.0, 15.0, 20.0, 25.0], [9000.0, 12000.0, 15000.0], [0.0, 0.01, 0.02]
     expect = [{"scenario": r, "controller": c, "road.duration": 20.0, "vehicle.tire_contact": "unilateral",
@@ -352,7 +352,7 @@ def test_the_robustness_study_expands_to_its_grid(params):
               for r in roads for c in controllers for v in speeds for m in masses for t in taus]
     expect += [{"scenario": b, "controller": c, "valve.time_constant": t}
                for b in ("same_time", "different_time") for c in controllers for t in taus]
-    assert len(specs) == 9 * 11 * 5 * 3 * 3 + 2 * 11 * 3 == 4521
+    assert len(specs) == 9 * 12 * 5 * 3 * 3 + 2 * 12 * 3 == 4932
     assert specs == expect
     assert inputs == ["scenario", "controller", "road.duration", "vehicle.tire_contact", "road.speed",
                       "vehicle.body_mass", "valve.time_constant"]
