@@ -79,10 +79,12 @@ TUNING_SPACE: tuple[tuple[str, float, float], ...] = (
 )
 
 
-def lag_periods(params: Params) -> int:
+def lag_periods(params: Params, n_ahead: int | None = None) -> int:
     """m: the periods the vehicle takes to cover ``control.ph_obstacle_length`` at ``road.speed``,
-    at least 1 and at most the horizon's N (a shorter horizon sees a shorter distance)."""
-    n_ahead = int(round(params.control.ph_horizon / params.control_period_s))
+    at least 1 and at most the horizon's N (a shorter horizon sees a shorter distance): ``n_ahead``,
+    or this law's N from ``control.ph_horizon``."""
+    if n_ahead is None:
+        n_ahead = int(round(params.control.ph_horizon / params.control_period_s))
     m = int(round(params.control.ph_obstacle_length / (params.road.speed * params.control_period_s)))
     return max(1, min(m, n_ahead))
 

@@ -476,8 +476,7 @@ def obstacle_schedule(params: Params, periods_ahead: int) -> np.ndarray:
     """preview_hybrid's schedule constants (:func:`.preview_hybrid.pack_schedule`) for this law: the
     indicator's lag m = round(d / (v T)) clamped to 1..N of this law's horizon."""
     out = ph.pack_schedule(params)
-    m = int(round(params.control.ph_obstacle_length / (params.road.speed * params.control_period_s)))
-    out[ph.LAG] = float(max(1, min(m, periods_ahead)))
+    out[ph.LAG] = float(ph.lag_periods(params, periods_ahead))
     return out
 
 
@@ -513,7 +512,6 @@ class PreviewMpcController(Controller):
         self.obstacle = obstacle_schedule(params, d.periods_ahead)
         self.reach = valve_reach(d.lengths, self.schedule[2])
         self.blend = np.zeros(2)  # preview_hybrid's (blend, hold periods left)
-        self.sigma = 0.0  # the last command's blend
         self.memory = np.zeros(len(MEMORY_NAMES) + N_STATE)
         self.wk = np.zeros(d.wk_a.shape[0])
         self.solution = np.zeros(n_u)
@@ -526,6 +524,11 @@ class PreviewMpcController(Controller):
         """N: the command at t_k takes the road at t_k, ..., t_k + N T."""
         return self.design.periods_ahead
 
+    @property
+    def sigma(self) -> float:
+        """The obstacle blend of the last command (0 before the first, and with the blend off)."""
+        return float(self.blend[0])
+
     def reset(self) -> None:
         """Forget the memory: the next command starts a run (Wk filter at rest, no previous solution,
         the valve at nominal)."""
@@ -535,7 +538,6 @@ class PreviewMpcController(Controller):
         self.solution[:] = 0.0
         self.active[:] = FREE
         self.blend[:] = 0.0
-        self.sigma = 0.0
 
     def command(self, x: np.ndarray, road_ahead: tuple[np.ndarray, np.ndarray] | None = None) -> Command:
         """Command for state ``x`` and the road ahead: ``road_ahead`` = (z_lr, z_rr) [m], each
@@ -555,7 +557,7 @@ class PreviewMpcController(Controller):
         road = road_window(road_ahead, self.road_ahead_periods, finite=True)
         zl, zr = (_NO_ROAD, _NO_ROAD) if road is None else road
         d = self.design
-        a_l, a_r, u1, u2, iterations, self.sigma = mpc_command(
+        a_l, a_r, u1, u2, iterations, _ = mpc_command(
             x, zl, zr, self.c, self.kp, d.hessian, d.grad_state, d.grad_road, d.rate_state,
             d.rate_force, d.rate_road, d.wk_a, d.wk_b, d.acc_state, d.acc_force, self.schedule, self.memory,
             self.wk, self.solution, self.active, self.obstacle, self.blend, self.reach)
