@@ -27,7 +27,9 @@ the least worst margin of the paper's 16 bump targets any command sequence reach
 ``python -m susp_ros.bound preview --scenario S ... --out DIR`` is the value of the road ahead
 (:mod:`susp_ros.apps.bound_preview`): the bound with only h seconds of road known at each step.
 ``python -m susp_ros.bound study FILE --out DIR ...`` is the bound study (:mod:`susp_ros.apps.bound_study`):
-every law against the bound on every case of a study file.
+every law against the bound on every case of a study file. ``python -m susp_ros.bound designs --tuning
+FILE --out DIR`` scores a tuned law's designs against a bound study folder
+(:mod:`susp_ros.apps.bound_designs`): the measured front of worst bump margin, mean Wk and worst G.
 """
 
 from __future__ import annotations
@@ -97,6 +99,10 @@ def main(argv: list[str] | None = None) -> int:
         from susp_ros.apps import bound_preview
 
         return bound_preview.main(argv[1:])
+    if argv[:1] == ["designs"]:  # a tuned law's designs against the bound (susp_ros.apps.bound_designs)
+        from susp_ros.apps import bound_designs
+
+        return bound_designs.main(argv[1:])
     if argv[:1] == ["study"]:  # the bound study (susp_ros.apps.bound_study)
         from susp_ros.apps import bound_study
 

@@ -62,6 +62,7 @@ from susp_ros.files import check_output_dir, check_writable, write_atomic
 from susp_ros.model.params import default_config_path, load_params
 from susp_ros.model.scenarios import PAPER_SCENARIOS
 from susp_ros.studies.cluster import local_cluster, map_runs
+from susp_ros.studies.designs import sampled_designs, values_of
 
 # log10 bounds of (q1 z_b, q2 theta, q3 mean deflection, q4 = q5 wheel accelerations, r2 roll input).
 # One weight for both wheels: the vehicle is symmetric, and unequal wheel weights make the
@@ -101,6 +102,19 @@ def _init(config: str, objective: str = "targets", design: str | Path | None = N
         if bad is not None:
             raise InputError(f"--design {design or DEFAULT_DESIGN}: passive fails on {bad['scenario']}: {bad['error']}")
         _STATE.update(design=specs, design_inputs=inputs, design_passive=rows)
+
+
+@contextlib.contextmanager
+def design_session(config: str | None, objective: str, design: str | Path | None, client=None):
+    """For the body of the ``with``: the config, its passive runs (and those of the design subset
+    for a robust ``objective``) ready, and ``client`` (a Dask client, or None: this process) running
+    the candidates' rows of :func:`evaluate_controllers` and :func:`run_rows`."""
+    _init(config, objective, design)
+    _STATE["client"] = client
+    try:
+        yield
+    finally:
+        _STATE.pop("client", None)
 
 
 def _design_name(design: str | None) -> str:
@@ -230,21 +244,6 @@ def tunable_controllers() -> dict[str, tuple]:
     return {n: tuple(c.tuning_space) for n, c in CONTROLLERS.items() if getattr(c, "tuning_space", None)}
 
 
-def values_of(space: tuple, u: np.ndarray) -> dict[str, float]:
-    """Config values for normalized coordinates ``u`` (clipped to [0, 1])."""
-    u = np.clip(np.asarray(u, float), 0.0, 1.0)
-    return {key: float(lo + (hi - lo) * ui) for (key, lo, hi), ui in zip(space, u, strict=True)}
-
-
-def coords_of(space: tuple, params) -> np.ndarray:
-    """Normalized coordinates of the values in ``params`` (clipped to the box)."""
-    out = []
-    for key, lo, hi in space:
-        group, _, name = key.partition(".")
-        out.append((float(getattr(getattr(params, group), name)) - lo) / (hi - lo))
-    return np.clip(np.array(out), 0.0, 1.0)
-
-
 def _ctl_specs(name: str, space: tuple, u) -> tuple[dict, list[dict]]:
     values = values_of(space, u)
     base = {"u": list(map(float, np.clip(u, 0.0, 1.0))), "values": values}
@@ -260,13 +259,25 @@ def evaluate_controllers(name: str, space: tuple, us: list) -> list[dict]:
     """Records of controller ``name`` at normalized coordinates ``us``, their runs mapped together."""
     pairs = [_ctl_specs(name, space, u) for u in us]
     if _STATE.get("objective") in ROBUST_OBJECTIVES:
-        pairs = [(base, _robust_specs(name, base["values"])) for base, _ in pairs]
-        rows = run_rows([spec for _, specs in pairs for spec in specs])
-        n = len(_STATE["design"])
-        return [robust_record(base, rows[i * n : (i + 1) * n]) for i, (base, _) in enumerate(pairs)]
+        return evaluate_records(name, [base for base, _ in pairs])
     rows = run_rows([spec for _, specs in pairs for spec in specs])
     n = len(PAPER_SCENARIOS)
     return [_record(base, rows[i * n : (i + 1) * n]) for i, (base, _) in enumerate(pairs)]
+
+
+def evaluate_records(name: str, bases: list[dict]) -> list[dict]:
+    """Robust records (:func:`robust_record`) of controller ``name`` on the design subset, one per
+    ``bases`` entry (a dict whose ``values`` are the config values of the candidate), their runs
+    mapped together."""
+    pairs = [(base, _robust_specs(name, base["values"])) for base in bases]
+    rows = run_rows([spec for _, specs in pairs for spec in specs])
+    n = len(_STATE["design"])
+    return [robust_record(base, rows[i * n : (i + 1) * n]) for i, (base, _) in enumerate(pairs)]
+
+
+def design_runs() -> int:
+    """Runs of one candidate on the design subset (after :func:`design_session`)."""
+    return len(_STATE["design"])
 
 
 def evaluate_controller(name: str, space: tuple, u: np.ndarray) -> dict:
@@ -293,9 +304,8 @@ def tune_controller(args, name: str, space: tuple, started: float) -> int:
     out.mkdir(parents=True, exist_ok=True)
     robust = args.objective in ROBUST_OBJECTIVES
     _init(args.config, args.objective if robust else "targets", args.design)
-    rng = np.random.default_rng(args.seed)
     dim = len(space)
-    design = [coords_of(space, _STATE["params"])] + [rng.random(dim) for _ in range(args.samples)]
+    design = sampled_designs(space, _STATE["params"], args.seed, args.samples)
     with dask_client(args) as client:  # the design through the sweep's map; the refinement in this process
         _STATE["client"] = client
         try:

@@ -13,6 +13,7 @@ import importlib
 import logging
 import os
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -86,8 +87,11 @@ def local_cluster(n_workers: int, worker_ttl: str | None = None):
     from distributed import LocalCluster
 
     extra = {} if worker_ttl is None else {"scheduler_kwargs": {"worker_ttl": worker_ttl}}
-    return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                        dashboard_address=None, worker_dashboard_address=None, silence_logs=logging.ERROR, **extra)
+    with warnings.catch_warnings():  # another cluster holds 8787: this one takes a free port (no warning)
+        warnings.filterwarnings("ignore", message=r"Port \d+ is already in use", category=UserWarning)
+        return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                            dashboard_address=None, worker_dashboard_address=None, silence_logs=logging.ERROR,
+                            **extra)
 
 
 def map_runs(client, params, specs: list[dict], duration_s: float | None, batch: int,
