@@ -54,6 +54,9 @@ def test_the_front_is_every_design_no_other_beats_on_all_three() -> None:
     assert got == want
     assert 0 < len(got) < len(valid)
     assert ds.front([_objs((1.0, 1.0, 0.5)), _objs((1.0, 1.0, 0.5))]) == [0, 1]  # equals do not beat each other
+    a, b = _objs((1.0, 1.0, 0.5)), _objs((1.0, 2.0, 0.4))  # b loses on the three figures, wins on the roads
+    a["road_cases_all_met"], b["road_cases_all_met"] = 3, 9
+    assert ds.front([a, b]) == [0] and ds.front([a, b], roads=True) == [0, 1]
 
 
 def test_bound_scores_are_the_gap_closure_of_the_stored_bound() -> None:
@@ -127,6 +130,7 @@ def test_the_shipped_design_scores_what_the_bound_and_robustness_studies_stored(
     j = {c: run(p, "iso8608:C:1", c)[1]["wk_rms_body_acceleration"] for c in ("passive", "preview_mpc")}
     assert shipped["mean_wk_change_pct"] == pytest.approx(100.0 * (j["preview_mpc"] / j["passive"] - 1.0), abs=1e-9)
     assert doc["front"] == ds.front(doc["designs"])
+    assert doc["front_with_roads"] == ds.front(doc["designs"], roads=True)
     assert (out / "designs_preview_mpc.md").read_text().count("| shipped |") == 1
     assert (out / "designs_preview_mpc.png").stat().st_size > 0
 

@@ -12,7 +12,8 @@ sweep's map on a local Dask cluster (``--workers``, on 127.0.0.1) or ``--schedul
 
 Writes ``DIR/designs_<law>.json`` (per design its values, bump margins per valve, design-road
 figures, per bound case J, G and whether it keeps passive's limits; the front), ``.md`` and
-``.png`` (mean Wk against worst G, coloured by the worst bump margin, the front marked).
+``.png`` (mean Wk against worst G, coloured by the worst bump margin, each design labelled with its
+design road cases meeting all four road targets, both fronts marked).
 
 Checked before the result is written: passive's run of every bound case gives the folder's stored
 J_passive and limits, and the shipped design's J on every case the law the folder scored
@@ -123,15 +124,17 @@ def _markdown(doc: dict) -> str:
              f"{', '.join(taus)}, on the {doc['design_road_cases']} road cases of `{doc['design']}` and on the "
              f"{doc['bound_cases']} solved cases of `{doc['bound']}`; {doc['runs']} runs in {doc['wall_s']:.0f} s. "
              "Front: no other design is at least as good on the worst bump margin, the mean Wk change and the "
-             "worst G and better on one.", "",
-             "| design | front | bump margin " + " / ".join(taus) + " | worst | mean Wk change, design roads "
-             "| design road cases meeting all four | G mean / worst | breaks passive's limits in |",
-             "|---|---|---|---|---|---|---|---|"]
-    on_front = set(doc["front"])
+             "worst G and better on one; with roads: the design road cases meeting all four road targets as a "
+             "fourth figure.", "",
+             "| design | front | front with roads | bump margin " + " / ".join(taus) + " | worst | mean Wk change, "
+             "design roads | design road cases meeting all four | G mean / worst | breaks passive's limits in |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    on_front, on_front4 = set(doc["front"]), set(doc["front_with_roads"])
     for i, d in enumerate(doc["designs"]):
         b = d["bumps"]
         per = " / ".join(pct(b["per_tau"].get(t, {}).get("margin_pct")) for t in taus)
-        lines.append(f"| {d['label']} | {'yes' if i in on_front else ''} | {per} | {pct(b['worst_margin_pct'])} | "
+        lines.append(f"| {d['label']} | {'yes' if i in on_front else ''} | {'yes' if i in on_front4 else ''} | "
+                     f"{per} | {pct(b['worst_margin_pct'])} | "
                      f"{pct(d['mean_wk_change_pct'])} | {d['road_cases_all_met']}/{doc['design_road_cases']} | "
                      f"{g(d['bound']['mean_g'])} / {g(d['bound']['worst_g'])} | "
                      f"{d['bound']['breaks_constraints']}/{doc['bound_cases']} |")
@@ -152,9 +155,14 @@ def _plot(doc: dict, path: Path) -> None:
         cs = [d["bump_worst_margin_pct"] for _, d in pts]
         sc = ax.scatter(xs, ys, c=cs, cmap="viridis", s=18)
         fig.colorbar(sc, ax=ax, label="worst bump margin over the valves [%]")
-        front = [d for i, d in pts if i in set(doc["front"])]
-        ax.scatter([d["worst_g"] for d in front], [d["mean_wk_change_pct"] for d in front], s=70,
-                   facecolors="none", edgecolors="tab:orange", label="front")
+        for key, size, colour, label in (("front_with_roads", 120, "tab:gray", "front with roads"),
+                                         ("front", 70, "tab:orange", "front")):
+            on = [d for i, d in pts if i in set(doc[key])]
+            ax.scatter([d["worst_g"] for d in on], [d["mean_wk_change_pct"] for d in on], s=size,
+                       facecolors="none", edgecolors=colour, label=label)
+        for _, d in pts:
+            ax.annotate(str(d["road_cases_all_met"]), (d["worst_g"], d["mean_wk_change_pct"]), fontsize=5,
+                        xytext=(3, 2), textcoords="offset points")
         for marker, label in (("*", "shipped"), ("^", "tuned best")):
             hit = [d for _, d in pts if d["label"] == label]
             if hit:
@@ -212,7 +220,7 @@ def main(argv: list[str] | None = None) -> int:
                "samples": len(designs) - 2 - 2 * len(variants), "variants": variants, "design": design_file,
                "design_road_cases": max(len(r["roads"]) for r in road), "bound": args.bound,
                "bound_cases": len(records), "runs": runs, "wall_s": time.monotonic() - started, "designs": scored,
-               "front": ds.front(scored)}
+               "front": ds.front(scored), "front_with_roads": ds.front(scored, roads=True)}
         out.mkdir(parents=True, exist_ok=True)
         stem = out / f"designs_{name}"
         write_atomic(stem.with_suffix(".json"), json.dumps(doc, indent=1) + "\n")

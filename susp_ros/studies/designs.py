@@ -8,7 +8,8 @@ robustness study, and its J, G and whether it keeps passive's limits on every so
 bound study folder. The designs are the points the tune sampled (its seed and count: the same
 coordinates, :func:`sampled_designs`), its best point, and variants of either with extra settings.
 The measured front is the designs no other design beats on all three of the worst bump margin
-(lower is better), the mean Wk change on the design roads (lower) and the worst G (higher).
+(lower is better), the mean Wk change on the design roads (lower) and the worst G (higher); the
+front with roads adds the design road cases meeting all four road targets (higher) as a fourth.
 """
 
 from __future__ import annotations
@@ -162,19 +163,21 @@ def bump_scores(rows: Sequence[Mapping], passive_rows: Sequence[Mapping]) -> dic
             "ideal_margin_pct": margins.get(tau_label(0.0)), "worst_margin_pct": worst}
 
 
-def objectives(point: Mapping) -> tuple[float, float, float] | None:
-    """(worst bump margin, mean Wk change, -worst G) of a scored design, all lower-is-better; None when
-    one of them is missing (a failed run)."""
-    vals = (point.get("bump_worst_margin_pct"), point.get("mean_wk_change_pct"), point.get("worst_g"))
+def objectives(point: Mapping, roads: bool = False) -> tuple[float, ...] | None:
+    """(worst bump margin, mean Wk change, -worst G) of a scored design, all lower-is-better, and with
+    ``roads`` -(design road cases meeting all four road targets) too; None when one of them is
+    missing (a failed run)."""
+    keys = ("bump_worst_margin_pct", "mean_wk_change_pct", "worst_g") + (("road_cases_all_met",) if roads else ())
+    vals = [point.get(k) for k in keys]
     if any(v is None or not math.isfinite(float(v)) for v in vals):
         return None
-    return float(vals[0]), float(vals[1]), -float(vals[2])
+    return (float(vals[0]), float(vals[1])) + tuple(-float(v) for v in vals[2:])
 
 
-def front(points: Sequence[Mapping]) -> list[int]:
-    """Indices of the points no other point beats: at least as good on all three objectives and
-    better on one (:func:`objectives`), in the order of ``points``."""
-    objs = [objectives(p) for p in points]
+def front(points: Sequence[Mapping], roads: bool = False) -> list[int]:
+    """Indices of the points no other point beats: at least as good on all the objectives and
+    better on one (:func:`objectives`, with ``roads`` the fourth), in the order of ``points``."""
+    objs = [objectives(p, roads) for p in points]
 
     def beaten(i: int) -> bool:
         a = objs[i]
