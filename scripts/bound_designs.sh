@@ -9,8 +9,8 @@
 #   bash scripts/bound_designs.sh
 #
 # Every run is computed again (on this project's 2-core machines about 11 min for preview_mpc's 50
-# designs, 6 for preview_hybrid's 30). It refuses (one line, exit 2) when report/bound's laws were scored under another config:
-# bash scripts/bound.sh --rescore-laws first.
+# designs, 6 for preview_hybrid's 30). It refuses (one line, exit 2) when report/bound's laws were
+# scored under another config: bash scripts/bound.sh --rescore-laws first.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 [ $# -eq 0 ] || { echo "error: $1: scripts/bound_designs.sh takes no options (its runs are in the script)" >&2; exit 2; }

@@ -179,6 +179,18 @@ def bound_table(summary: dict) -> str:
         lines.append(f"| `{name}` | {_g(e['mean_g'])} / {_g(e['worst_g'])} | {e['cases']} "
                      f"| {e['breaks_constraints']}/{summary['solved']} "
                      f"| {_g(e['mean_g_keeping'])} / {_g(e['worst_g_keeping'])} ({e['cases_keeping']}) |")
+    wk = summary.get("wk_target")
+    if wk and wk["j_bound_ratio_max"] is not None:
+        out = wk["out_of_reach"]
+        where = (f"the bound misses it on {len(out)} of the {summary['solved']} solved cases ({', '.join(out)}): "
+                 "there a law's Wk target is to come within 10 % of J_bound" if out else
+                 f"the bound reaches it on every one of the {summary['solved']} solved cases, so no case's Wk "
+                 "target becomes \"within 10 % of J_bound\"")
+        lines += ["", *textwrap.wrap(
+            f"Is the Wk road target (Wk RMS <= {wk['ratio']:g} x passive) within reach of the bound? J_bound / "
+            f"J_passive is at most {wk['j_bound_ratio_max']:.3f}: {where}. The bound minimises Wk RMS under "
+            "passive's tire load and travel; it says nothing of whether the tire load target (0.95 x) is within "
+            "reach as well.", 96, break_on_hyphens=False)]
     return "\n".join(lines)
 
 

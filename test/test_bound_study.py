@@ -312,6 +312,14 @@ def test_the_committed_bound_report_is_its_cases_and_no_law_beats_the_bound():
     assert set(summary["laws"]) >= set(CONTROLLERS)
     study = bs.load_bound_study(ROOT / summary["study"], load_params())
     assert summary["cases_in_study"] == len(study.cases)
+    # the Wk road target (0.85 x passive) against the bound, from the J values of the records
+    ratios = {}
+    for p in (out / "cases").glob("*.json"):
+        rec = json.loads(p.read_text())
+        if rec["status"] == "solved":
+            ratios[rec["case"]] = rec["bound"]["j_bound"] / rec["bound"]["j_passive"]
+    assert summary["wk_target"]["j_bound_ratio_max"] == pytest.approx(max(ratios.values()), rel=1e-12)
+    assert set(summary["wk_target"]["out_of_reach"]) == {c for c, q in ratios.items() if q > 0.85}
     # the preview curves: against the case's stored bound, G recomputed from the J values
     for curve in summary["preview"]:
         rec = json.loads((out / "cases" / f"{curve['case']}.json").read_text())

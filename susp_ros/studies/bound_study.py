@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from susp_ros.analysis.road_targets import RATIO_TARGETS
 from susp_ros.control import CONTROLLERS
 from susp_ros.control.replay import ReplayController, check_commands, commands_csv, read_commands
 from susp_ros.engine.study import INPUT_COLUMNS, study_specs
@@ -475,7 +476,9 @@ def summarize(study: BoundStudy, records: Mapping[str, Mapping], runs: Sequence[
     unsolved, failed, not run), per law the mean and worst (least) G over the solved cases where G
     is defined (all of them; and those where the law keeps the constraints), the cases where it
     breaks them, and any case where a law keeps them with a J below the bound's (the bound is then
-    not the best); and every case's row."""
+    not the best); whether the bound itself reaches the Wk road target (J_bound <= 0.85 J_passive:
+    the largest ratio and the cases where it does not, whose Wk target for a law becomes "within 10 %
+    of J_bound"); and every case's row."""
     ids = [case_id(c) for c in study.cases]
     rows = [_case_row(records[i]) for i in ids if i in records]
     solved = [r for r in rows if r["status"] == "solved"]
@@ -495,6 +498,8 @@ def summarize(study: BoundStudy, records: Mapping[str, Mapping], runs: Sequence[
                                     and r["laws"][name]["keeps_constraints"]
                                     and r["laws"][name]["j"] < r["j_bound"] * (1.0 - 1e-9)],
         }
+    wk_limit = dict(RATIO_TARGETS)["wk_rms_body_acceleration"]
+    ratios = {r["case"]: r["j_bound"] / r["j_passive"] for r in solved if r["j_passive"] > 0}
     spreads = [r["starts_spread_j"] for r in solved if r["starts_spread_j"] is not None]
     walls = [float(r["wall_s"]) for r in rows if r.get("wall_s") is not None]
     return {
@@ -517,6 +522,8 @@ def summarize(study: BoundStudy, records: Mapping[str, Mapping], runs: Sequence[
         "g_rule": "G = (J_passive - J_law) / (J_passive - J_bound); undefined when J_passive - J_bound < "
                   f"{GAP_MIN_REL:g} J_passive; worst = the least G",
         "starts_spread_j": {"max": max(spreads) if spreads else None, "mean": _mean(spreads)},
+        "wk_target": {"ratio": wk_limit, "j_bound_ratio_max": max(ratios.values()) if ratios else None,
+                      "out_of_reach": [c for c, q in ratios.items() if q > wk_limit]},
         "case_wall_s": {"sum": sum(walls), "mean": _mean(walls), "max": max(walls) if walls else None},
         "runs": list(runs),
         "laws": per_law,
@@ -599,6 +606,14 @@ def markdown(summary: Mapping, png: str | None) -> str:
         lines += [f"Spread of the starts' replayed J (max - min over the starts' replayed sequences, a start "
                   f"stopped at its iteration limit included) per case: "
                   f"mean {sp['mean']:.3g}, largest {sp['max']:.3g} m/s^2.", ""]
+    wk = s["wk_target"]
+    if wk["j_bound_ratio_max"] is not None:
+        out = wk["out_of_reach"]
+        lines += [f"The Wk road target (Wk RMS <= {wk['ratio']:g} x passive) against the bound: J_bound / J_passive "
+                  f"at most {wk['j_bound_ratio_max']:.3f}; "
+                  + (f"out of the bound's reach on {len(out)} cases ({'; '.join(label[c] for c in out)}), where a "
+                     "law's Wk target becomes within 10 % of J_bound." if out else
+                     "within the bound's reach on every solved case."), ""]
     if png:
         lines += ["## G against speed", "", f"![G against speed per ISO 8608 class]({png})", ""]
     bumps = s.get("bumps") or []
