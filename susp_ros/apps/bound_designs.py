@@ -168,8 +168,7 @@ def _plot(doc: dict, path: Path) -> None:
             if hit:
                 ax.scatter([hit[0]["worst_g"]], [hit[0]["mean_wk_change_pct"]], marker=marker, s=110, color="r",
                            label=label)
-    for x, lab in ((0.8, "target worst G 0.8"),):
-        ax.axvline(x, color="k", lw=0.6, ls="--", label=lab)
+    ax.axvline(0.8, color="k", lw=0.6, ls="--", label="target worst G 0.8")
     ax.set_xlabel(f"worst gap closure G over {doc['bound_cases']} bound cases (higher is better)")
     ax.set_ylabel("mean Wk RMS change vs passive, design roads [%]")
     ax.set_title(f"{doc['controller']}: designs against the bound")
