@@ -15,7 +15,7 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 [ $# -eq 0 ] || { echo "error: $1: scripts/bound_designs.sh takes no options (its runs are in the script)" >&2; exit 2; }
 RUNS=(
-  "report/tuning_preview_mpc_robust.json --variant control.mpc_obstacle_law=none --variant control.mpc_horizon=0.15 --variant control.mpc_horizon=0.2 --variant control.ph_onset_height=0.02"
+  "report/tuning_preview_mpc_robust.json --variant control.mpc_obstacle_law=none --variant control.mpc_horizon=0.1 --variant control.mpc_horizon=0.2 --variant control.ph_onset_height=0.02"
   "report/tuning_preview_hybrid_robust.json --variant control.ph_horizon=0.2 --variant control.ph_onset_height=0.02"
 )
 cd "$ROOT"
