@@ -100,7 +100,7 @@
       kh_mass_exponent: 1.0          # p [-] the gains and bounds scale with (body_mass / m_ref)^p
       # preview_mpc (susp_ros/control/preview_mpc.py): a linear MPC on the road ahead, a box QP on the
       # damping forces per period; docs/model.md, "Preview MPC".
-      mpc_horizon: 0.1               # h [s] predicted and road ahead under both tires the law reads
+      mpc_horizon: 0.15              # h [s] predicted and road ahead under both tires the law reads
       mpc_blocks: 8                  # decision blocks over h: forces held 1, 1, 2, 4, ... periods
       mpc_q_tire: 3.0                # weight of (dynamic tire force / static tire load)^2
       mpc_q_travel: 30.0             # weight of (strut compression / stroke limit)^2
