@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from susp_ros.engine.study import unflatten
 from susp_ros.errors import UserError
 from susp_ros.model.params import Params
 from susp_ros.model.scenarios import PAPER_SCENARIOS
@@ -97,10 +98,6 @@ def bump_specs(controller: str, values: Mapping[str, Any], taus: Sequence[float]
     return [{"scenario": s, "controller": controller, **values, TAU: float(t)} for t in taus for s in PAPER_SCENARIOS]
 
 
-def _flat_limits(row: Mapping) -> Limits:
-    return Limits(float(row["dynamic_tire_load_rms_ratio.max"]), float(row["peak_strut_travel_ratio"]))
-
-
 def check_passive(records: Sequence[Mapping], rows: Sequence[Mapping]) -> None:
     """Passive's runs here must give each case's stored J_passive and limits (within 1e-9).
 
@@ -113,7 +110,7 @@ def check_passive(records: Sequence[Mapping], rows: Sequence[Mapping]) -> None:
         b = rec["bound"]
         if row.get("error") is not None:
             raise UserError(f"bound folder: case {rec['case']}: passive fails here: {row['error']}")
-        got, want = _flat_limits(row), Limits(**b["limits"])
+        got, want = Limits.of(unflatten(row)), Limits(**b["limits"])
         pairs = ((float(row["wk_rms_body_acceleration"]), float(b["j_passive"])),
                  (got.tire_rms_ratio, want.tire_rms_ratio), (got.travel_ratio, want.travel_ratio))
         if not all(abs(a - w) <= STORED_REL * abs(w) for a, w in pairs):
@@ -135,9 +132,7 @@ def bound_scores(records: Sequence[Mapping], rows: Sequence[Mapping]) -> dict:
             cases.append({"case": rec["case"], "j": None, "g": None, "keeps_constraints": None})
             continue
         j = float(row["wk_rms_body_acceleration"])
-        lim = _flat_limits(row)
-        keeps = Limits(**b["limits"]).kept_by({"dynamic_tire_load_rms_ratio": {"max": lim.tire_rms_ratio},
-                                               "peak_strut_travel_ratio": lim.travel_ratio})
+        keeps = Limits(**b["limits"]).kept_by(unflatten(row))
         g = gap_closure(float(b["j_passive"]), float(b["j_bound"]), j)
         cases.append({"case": rec["case"], "j": j, "g": g, "keeps_constraints": keeps})
         if g is not None:
